@@ -1,0 +1,1 @@
+"""rslpf.baselines."""
