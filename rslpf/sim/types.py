@@ -133,11 +133,15 @@ class CarSet:
 @dataclass(frozen=True)
 class RoadGraph:
     """The drivable network: nodes (N, 2) m and undirected edges (E, 2) node indices, each
-    edge with a polyline (K, 2) from its first node to its second (lane centre of the road)."""
+    edge with its road's centreline polyline (K, 2) from its first node to its second, the
+    road's full width (E,) m and speed limit (E,) m/s. Traffic drives on the left (UK):
+    a lane centre is offset to the left of the direction of travel."""
 
     nodes: np.ndarray
     edges: np.ndarray
     polylines: tuple[np.ndarray, ...]
+    widths: np.ndarray
+    speed_limits: np.ndarray
 
 
 @dataclass(frozen=True)
