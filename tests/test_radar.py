@@ -1,0 +1,52 @@
+"""rslpf.radar: the polar scan type and the Oxford-SDK Cartesian conversion."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rslpf.errors import ShapeError
+from rslpf.geometry import radar_pixel_from_vehicle
+from rslpf.radar import RadarScan, polar_to_cartesian
+
+
+def point_scan(x: float, y: float, azimuths: int = 400, bins: int = 800, res: float = 0.1) -> RadarScan:
+    """A scan with one bright return at vehicle-frame (x forward, y left)."""
+    phi = np.mod(np.arctan2(-y, x), 2 * np.pi)  # azimuth clockwise from forward
+    r = np.hypot(x, y)
+    az = np.arange(azimuths) * 2 * np.pi / azimuths
+    power = np.zeros((azimuths, bins), np.float32)
+    a = int(round(phi / (2 * np.pi / azimuths))) % azimuths
+    b = int(round((r - res / 2) / res))
+    rows = np.arange(a - 2, a + 3) % azimuths  # 5 azimuths x 2.5 m: wider than a test pixel
+    power[rows, b - 12 : b + 13] = 1.0
+    return RadarScan(np.arange(azimuths, dtype=np.int64), az, np.ones(azimuths, bool), power, res, res / 2)
+
+
+class TestPolarToCartesian:
+    @pytest.mark.parametrize("x,y", [(30.0, 0.0), (0.0, 25.0), (-20.0, -20.0), (15.0, -35.0)])
+    def test_point_lands_at_the_convention_pixel(self, x: float, y: float) -> None:
+        scan = point_scan(x, y)
+        cart = polar_to_cartesian(scan, 128, 1.0)
+        peak = np.unravel_index(np.argmax(cart.image), cart.image.shape)
+        np.testing.assert_allclose(peak, radar_pixel_from_vehicle(np.array([x, y]), 128, 1.0), atol=1.0)
+
+    def test_wraparound_has_no_seam(self) -> None:
+        az = np.arange(400) * 2 * np.pi / 400
+        power = np.ones((400, 500), np.float32) * 0.5
+        scan = RadarScan(np.arange(400, dtype=np.int64), az, np.ones(400, bool), power, 0.1, 0.05)
+        img = polar_to_cartesian(scan, 64, 0.5).image
+        inside = img[:32, 30:34]  # straight ahead: the azimuth 0 / 2 pi seam
+        np.testing.assert_allclose(inside, 0.5, atol=1e-5)
+
+    def test_beyond_range_is_zero(self) -> None:
+        scan = point_scan(5.0, 0.0, bins=100)
+        img = polar_to_cartesian(scan, 64, 1.0).image
+        assert img[0, 0] == 0.0
+
+    def test_rejects_nan(self) -> None:
+        s = point_scan(5.0, 0.0)
+        bad = s.power.copy()
+        bad[0, 0] = np.nan
+        with pytest.raises(ShapeError, match="NaN"):
+            RadarScan(s.timestamps, s.azimuths, s.valid, bad, 0.1, 0.05, source="x.png")
