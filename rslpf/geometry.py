@@ -147,9 +147,7 @@ class RasterGeoref:
         )
 
 
-def crop_pixel_from_world(
-    xy: np.ndarray, centre_xy: np.ndarray, n: int, resolution: float
-) -> np.ndarray:
+def crop_pixel_from_world(xy: np.ndarray, centre_xy: np.ndarray, n: int, resolution: float) -> np.ndarray:
     """(row, col) in an n x n north-up crop centred on ``centre_xy`` of world points (..., 2).
 
     col = (x - x_c) / res + c, row = -(y - y_c) / res + c, with c = (n - 1) / 2.
@@ -161,9 +159,7 @@ def crop_pixel_from_world(
     return np.stack([row, col], -1)
 
 
-def crop_world_from_pixel(
-    rc: np.ndarray, centre_xy: np.ndarray, n: int, resolution: float
-) -> np.ndarray:
+def crop_world_from_pixel(rc: np.ndarray, centre_xy: np.ndarray, n: int, resolution: float) -> np.ndarray:
     """World points (..., 2) of (row, col) pixels in an n x n north-up crop (inverse of above)."""
     rc, centre = np.asarray(rc, dtype=np.float64), np.asarray(centre_xy, dtype=np.float64)
     c = image_centre(n)

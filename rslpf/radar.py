@@ -103,7 +103,9 @@ def polar_to_cartesian(
     Pixels beyond the scan's last bin are 0.
     """
     if size <= 0 or resolution <= 0:
-        raise ShapeError(f"polar_to_cartesian: size and resolution must be positive, got {size}, {resolution}")
+        raise ShapeError(
+            f"polar_to_cartesian: size and resolution must be positive, got {size}, {resolution}"
+        )
     c = image_centre(size)
     offsets = (np.arange(size, dtype=np.float64) - c) * resolution
     right = offsets[None, :]  # column axis: the vehicle's right (-y)

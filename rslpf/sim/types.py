@@ -121,8 +121,13 @@ class CarSet:
         """(N, 4, 2) box corners in the world, counter-clockwise."""
         hl, hw = self.length / 2.0, self.width / 2.0
         local = np.stack(
-            [np.stack([hl, hw], -1), np.stack([-hl, hw], -1), np.stack([-hl, -hw], -1),
-             np.stack([hl, -hw], -1)], 1
+            [
+                np.stack([hl, hw], -1),
+                np.stack([-hl, hw], -1),
+                np.stack([-hl, -hw], -1),
+                np.stack([hl, -hw], -1),
+            ],
+            1,
         )
         c, s = np.cos(self.yaw)[:, None], np.sin(self.yaw)[:, None]
         x = self.xy[:, None, 0] + c * local[..., 0] - s * local[..., 1]

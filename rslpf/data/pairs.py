@@ -1,0 +1,213 @@
+"""Training pairs for RSL-Net, as the paper trains on them (offsets as DESIGN.md defines them).
+
+For a frame with true pose (x, y, theta) one pair holds:
+
+- ``radar``: the Cartesian radar image at the true pose, forward up, (N, N);
+- ``satellite``: a north-up crop (C, N, N) centred on the perturbed prior position p0 = p - d;
+- ``prior_heading`` = theta + delta0, delta0 uniform in [-max_heading_offset, max_heading_offset];
+- ``offset`` d = p_true - p_prior (m, east/north), uniform in [-max_offset_m, max_offset_m]^2;
+- ``target_rotated`` I_R*: the radar rotated north-up by the true heading;
+- ``target_shifted`` I: I_R* translated by d into the crop's frame (zero-filled, never
+  re-simulated): the true vehicle position lies at crop pixel c + (-d_y, d_x) / res.
+
+Simulating scans is the slow part, so several pairs (different offsets) share a scan, and a
+bank of pairs is generated once and cached as uint8 arrays (``PairBank``).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from ..errors import DataFormatError
+from ..radar import polar_to_cartesian, rotate_north_up
+from .drive import Drive
+
+__all__ = ["PairConfig", "make_pairs", "cartesian_radar", "shift_image", "PairBank", "PairDataset"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class PairConfig:
+    """Image geometry and offset distribution of training pairs (metres, radians)."""
+
+    size: int = 128
+    resolution: float = 1.3
+    max_offset_m: float = 21.66
+    max_heading_offset: float = float(np.pi / 8)
+    pairs_per_scan: int = 3
+    motion_compensation: bool = True
+
+
+def cartesian_radar(
+    drive: Drive, frame: int, size: int, resolution: float, motion: bool = True
+) -> np.ndarray:
+    """Frame ``frame``'s radar as an (N, N) forward-up Cartesian image, motion-compensated with
+    the drive's odometry when ``motion`` and odometry are available."""
+    scan = drive.scan(frame)
+    if motion and len(drive) > 1:
+        from ..motion import motion_compensate, velocity_from_odometry
+
+        j = frame if frame > 0 else 1
+        dt = (drive.timestamps[j] - drive.timestamps[j - 1]) * 1e-6
+        scan = motion_compensate(scan, velocity_from_odometry(drive.odometry[j], dt))
+    return polar_to_cartesian(scan, size, resolution).image
+
+
+def shift_image(image: np.ndarray, offset_m: np.ndarray, resolution: float) -> np.ndarray:
+    """Translate a north-up image (N, N) so that its centre content moves by ``offset_m``
+    (east, north) metres: columns by +d_x / res, rows by -d_y / res; zero-filled."""
+    m = np.array([[1.0, 0.0, offset_m[0] / resolution], [0.0, 1.0, -offset_m[1] / resolution]])
+    return cv2.warpAffine(
+        image,
+        m,
+        (image.shape[1], image.shape[0]),
+        flags=cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=0.0,
+    )
+
+
+def make_pairs(drive: Drive, frame: int, rng: np.random.Generator, config: PairConfig) -> list[dict]:
+    """``config.pairs_per_scan`` pairs for one frame (one simulated scan, several priors)."""
+    if drive.satellite is None:
+        raise DataFormatError(f"{drive.name}: training pairs need a satellite map")
+    pose = drive.poses[frame]
+    radar = cartesian_radar(drive, frame, config.size, config.resolution, config.motion_compensation)
+    rotated = rotate_north_up(radar, float(pose[2]))
+    out = []
+    for _ in range(config.pairs_per_scan):
+        d = rng.uniform(-config.max_offset_m, config.max_offset_m, size=2)
+        delta0 = rng.uniform(-config.max_heading_offset, config.max_heading_offset)
+        crop = drive.satellite.crop(pose[:2] - d, config.size, config.resolution, allow_partial=True)
+        out.append(
+            dict(
+                radar=radar,
+                satellite=crop.image,
+                prior_heading=float(pose[2] + delta0),
+                true_heading=float(pose[2]),
+                offset=d.astype(np.float32),
+                target_rotated=rotated,
+                target_shifted=shift_image(rotated, d, config.resolution),
+            )
+        )
+    return out
+
+
+def _to_u8(a: np.ndarray) -> np.ndarray:
+    return np.clip(np.round(a * 255.0), 0, 255).astype(np.uint8)
+
+
+class PairBank:
+    """A cached bank of training pairs: uint8 images plus float offsets and headings.
+
+    Only the radar image, the crop, the headings and the offset are stored; the targets are
+    derived when read (rotation and shift are exact functions of them).
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise DataFormatError(f"{self.path}: no pair bank here (build it with PairBank.build)")
+        with np.load(self.path, allow_pickle=False) as z:
+            self.arrays = {k: z[k] for k in z.files if k != "meta"}
+            self.meta = json.loads(str(z["meta"]))
+        self.config = PairConfig(**self.meta["config"])
+
+    def __len__(self) -> int:
+        return int(self.arrays["offset"].shape[0])
+
+    @staticmethod
+    def build(
+        drives: list[Drive],
+        frames_per_drive: int,
+        path: str | Path,
+        config: PairConfig,
+        seed: int,
+        progress: bool = True,
+    ) -> PairBank:
+        """Generate pairs from ``frames_per_drive`` evenly spaced frames of each drive and write
+        them atomically to ``path`` (.npz). Logs samples per second."""
+        from tqdm import tqdm
+
+        rng = np.random.default_rng(seed)
+        cols: dict[str, list] = {
+            k: [] for k in ("radar", "satellite", "prior_heading", "true_heading", "offset")
+        }
+        jobs = []
+        for drive in drives:
+            step = max(1, len(drive) // frames_per_drive)
+            jobs += [(drive, f) for f in range(0, len(drive), step)[:frames_per_drive]]
+        t0 = time.perf_counter()
+        for drive, f in tqdm(jobs, desc="pairs", unit="scan", disable=not progress):
+            for p in make_pairs(drive, f, rng, config):
+                cols["radar"].append(_to_u8(p["radar"]))
+                cols["satellite"].append(_to_u8(p["satellite"]))
+                for k in ("prior_heading", "true_heading", "offset"):
+                    cols[k].append(p[k])
+        seconds = time.perf_counter() - t0
+        arrays = {k: np.stack(v) for k, v in cols.items()}
+        n = len(arrays["offset"])
+        meta = dict(
+            config=asdict(config),
+            seed=seed,
+            drives=[d.name for d in drives],
+            drive_meta=[
+                {k: v for k, v in d.meta.items() if isinstance(v, (int, float, str))} for d in drives
+            ],
+            frames_per_drive=frames_per_drive,
+            samples=n,
+            seconds=seconds,
+            samples_per_second=n / max(seconds, 1e-9),
+        )
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.npz")
+        try:
+            np.savez(tmp, meta=np.array(json.dumps(meta)), **arrays)
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
+        log.info("pair bank %s: %d samples, %.2f samples/s generating", path, n, meta["samples_per_second"])
+        return PairBank(path)
+
+
+class PairDataset(Dataset):
+    """Torch view of a PairBank: float32 tensors in [0, 1] with the derived targets.
+
+    Items: ``radar`` (1, N, N), ``satellite`` (C, N, N), ``prior_heading`` (), ``true_heading``
+    (), ``offset`` (2,) m, ``target_rotated`` (1, N, N), ``target_shifted`` (1, N, N).
+    """
+
+    def __init__(self, bank: PairBank, indices: np.ndarray | None = None) -> None:
+        self.bank = bank
+        self.indices = np.arange(len(bank)) if indices is None else np.asarray(indices)
+
+    def __len__(self) -> int:
+        return int(self.indices.shape[0])
+
+    def __getitem__(self, k: int) -> dict[str, torch.Tensor]:
+        i = int(self.indices[k])
+        a, res = self.bank.arrays, self.bank.config.resolution
+        radar = a["radar"][i].astype(np.float32) / 255.0
+        rotated = rotate_north_up(radar, float(a["true_heading"][i]))
+        shifted = shift_image(rotated, a["offset"][i], res)
+        return dict(
+            radar=torch.from_numpy(radar)[None],
+            satellite=torch.from_numpy(a["satellite"][i].astype(np.float32) / 255.0),
+            prior_heading=torch.tensor(float(a["prior_heading"][i])),
+            true_heading=torch.tensor(float(a["true_heading"][i])),
+            offset=torch.from_numpy(a["offset"][i].astype(np.float32)),
+            target_rotated=torch.from_numpy(rotated)[None],
+            target_shifted=torch.from_numpy(shifted)[None],
+        )
