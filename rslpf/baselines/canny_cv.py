@@ -1,0 +1,105 @@
+"""Classical baseline: Canny edges of both images and an exhaustive (x, y, theta) cost volume.
+
+The paper's "Canny edges + CV" row. No learning. For each heading of the search grid the
+radar's edge map is rotated north-up, and its correlation with the satellite crop's edge map
+is computed for every (x, y) shift by zero-padded FFTs; the best (x, y, theta) wins.
+Edges are widened by a Gaussian before correlating (a soft chamfer), which tolerates the
+offsets between where a radar sees a wall and where a roof edge lies in the image.
+
+Offsets follow DESIGN.md: d = p_true - p_prior (m, east/north); the radar's position lies at
+crop pixel c + (-d_y, d_x) / res, and a correlation peak at shift (u_row, u_col) means
+d = (u_col * res, -u_row * res).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from ..radar import rotate_north_up
+
+__all__ = ["CannyCVConfig", "CannyCVResult", "canny_edges", "localise", "correlate_shifts"]
+
+
+@dataclass(frozen=True)
+class CannyCVConfig:
+    """Tuning of the classical matcher (pixels of the working image; radians; metres)."""
+
+    blur_sigma_px: float = 1.0  # smoothing before Canny
+    low_quantile: float = 0.7  # Canny thresholds from gradient-magnitude quantiles
+    high_quantile: float = 0.9
+    spread_sigma_px: float = 1.5  # widening of edges before correlation
+    heading_range: float = float(np.pi / 8)
+    heading_step: float = float(np.radians(1.0))
+    search_radius_m: float = 40.0
+    normalise: bool = True  # zero-mean edge maps (penalises shifts onto empty areas)
+
+
+@dataclass(frozen=True)
+class CannyCVResult:
+    """Estimated offset d (m, east/north), heading (rad) and the best score per heading."""
+
+    offset: np.ndarray
+    heading: float
+    scores: np.ndarray
+    headings: np.ndarray
+
+
+def canny_edges(image: np.ndarray, config: CannyCVConfig) -> np.ndarray:
+    """Float32 edge map (N, N) in {0, 1} of a greyscale or (C, N, N) image in [0, 1]."""
+    img = image.mean(0) if image.ndim == 3 else image
+    u8 = np.clip(img * 255.0, 0, 255).astype(np.uint8)
+    if config.blur_sigma_px > 0:
+        u8 = cv2.GaussianBlur(u8, (0, 0), config.blur_sigma_px)
+    gx = cv2.Sobel(u8, cv2.CV_32F, 1, 0)
+    gy = cv2.Sobel(u8, cv2.CV_32F, 0, 1)
+    mag = np.hypot(gx, gy)
+    nz = mag[mag > 0]
+    if nz.size == 0:
+        return np.zeros_like(img, dtype=np.float32)
+    # OpenCV's Canny compares L1 Sobel magnitudes; quantiles of L2 are a close, stable proxy.
+    low, high = np.quantile(nz, [config.low_quantile, config.high_quantile])
+    return (cv2.Canny(u8, float(low), float(high), L2gradient=True) > 0).astype(np.float32)
+
+
+def correlate_shifts(fixed: np.ndarray, moving: np.ndarray, radius_px: int) -> np.ndarray:
+    """C[k, u] = sum_p fixed[p + u] * moving[k, p] for every shift |u_row|, |u_col| <= radius_px.
+
+    ``fixed`` (N, N); ``moving`` (K, N, N). Zero-padded FFTs, so no wrap-around. Returns
+    (K, 2R + 1, 2R + 1) with shift u = (i - R, j - R).
+    """
+    n = fixed.shape[-1]
+    size = cv2.getOptimalDFTSize(n + radius_px + 1)
+    f = np.fft.rfft2(fixed, s=(size, size))
+    m = np.fft.rfft2(moving, s=(size, size))
+    corr = np.fft.irfft2(f[None] * np.conj(m), s=(size, size))
+    idx = np.arange(-radius_px, radius_px + 1) % size
+    return corr[:, idx][:, :, idx]
+
+
+def localise(
+    radar: np.ndarray,
+    satellite: np.ndarray,
+    prior_heading: float,
+    resolution: float,
+    config: CannyCVConfig = CannyCVConfig(),
+) -> CannyCVResult:
+    """Best (d, heading) for a forward-up radar image (N, N) and a north-up crop (C, N, N)
+    at ``resolution`` m/px, searching headings prior_heading + [-range, range]."""
+    deltas = np.arange(-config.heading_range, config.heading_range + 1e-9, config.heading_step)
+    headings = prior_heading + deltas
+    radar_edges = canny_edges(radar, config)
+    sat_edges = canny_edges(satellite, config)
+    if config.spread_sigma_px > 0:
+        radar_edges = cv2.GaussianBlur(radar_edges, (0, 0), config.spread_sigma_px)
+        sat_edges = cv2.GaussianBlur(sat_edges, (0, 0), config.spread_sigma_px)
+    if config.normalise:
+        sat_edges = sat_edges - sat_edges.mean()
+    rotated = np.stack([rotate_north_up(radar_edges, float(h)) for h in headings])
+    radius = int(np.ceil(config.search_radius_m / resolution))
+    corr = correlate_shifts(sat_edges, rotated, radius)
+    k, i, j = np.unravel_index(np.argmax(corr), corr.shape)
+    offset = np.array([(j - radius) * resolution, -(i - radius) * resolution])
+    return CannyCVResult(offset, float(headings[k]), corr.reshape(len(headings), -1).max(1), headings)
