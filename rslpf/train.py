@@ -1,0 +1,380 @@
+"""Train RSL-Net in the paper's three stages: ``python -m rslpf.train --help``.
+
+1. ``rotation``: the rotation selector h, L1 between its alpha-weighted image and the radar
+   rotated north-up by the true heading;
+2. ``generator``: g fed the TRUE rotated radar, L1 against the radar shifted into the crop's pose;
+3. ``end_to_end``: everything, with only an L1 loss on the translation (metres).
+
+Pairs come from cached banks (``python -m rslpf.data.bank``). Each stage has a budget in steps
+and minutes; a checkpoint (model, optimiser, stage, step, RNG states, history) is written
+atomically every ``checkpoint_every_s`` and at stage ends, and a rerun with the same ``--out``
+resumes from it. Runs unchanged on CUDA (``--device cuda``) and under ``torchrun`` (DDP; gloo
+on CPU, NCCL on GPU).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import torch
+import torch.distributed as dist
+import torch.nn.functional as F
+from torch import nn
+from torch.utils.data import DataLoader, DistributedSampler, RandomSampler
+
+from .data.pairs import PairBank, PairDataset
+from .errors import RslpfError
+from .net.checkpoint import load_checkpoint, save_checkpoint
+from .net.config import NetConfig, get_config
+from .net.rslnet import RSLNet
+
+__all__ = ["TrainConfig", "Trainer", "main", "STAGES"]
+
+log = logging.getLogger(__name__)
+STAGES = ("rotation", "generator", "end_to_end")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything a training run depends on (written as JSON beside its checkpoints)."""
+
+    train_bank: str
+    val_bank: str
+    out: str
+    net: str = "cpu"
+    device: str = "cpu"
+    seed: int = 0
+    batch_size: int = 8
+    lr: float = 3e-4
+    weight_decay: float = 1e-5
+    steps: dict = field(default_factory=lambda: {"rotation": 1500, "generator": 1500, "end_to_end": 3000})
+    minutes: dict = field(default_factory=lambda: {"rotation": 12.0, "generator": 12.0, "end_to_end": 30.0})
+    train_headings: int = 11  # headings per sample in training (the true one among them)
+    val_every: int = 250
+    val_samples: int = 96
+    checkpoint_every_s: float = 90.0
+    threads: int = 0  # torch intra-op threads (0: torch's default)
+    stop_after_steps: int = 0  # testing aid: stop (as if killed) after this many steps
+
+
+def resolve_net_config(spec: str) -> NetConfig:
+    """A net config by name (``cpu``, ``paper``) or from a JSON file of ``NetConfig.to_dict``."""
+    path = Path(spec)
+    if spec.endswith(".json"):
+        if not path.is_file():
+            raise RslpfError(f"{path}: no such net config file")
+        try:
+            config = NetConfig.from_dict(json.loads(path.read_text()))
+        except json.JSONDecodeError as exc:
+            raise RslpfError(f"{path}: line {exc.lineno}: not valid JSON ({exc.msg})") from exc
+    else:
+        config = get_config(spec)
+    config.validate()
+    return config
+
+
+def subsample_deltas(
+    true_delta: torch.Tensor, grid: torch.Tensor, k: int, gen: torch.Generator
+) -> torch.Tensor:
+    """(B, k) heading offsets from ``grid`` for training: the bin nearest each sample's true
+    offset plus k - 1 others drawn at random, sorted. The softmax over a subset still teaches
+    h to score the true heading highest, at a fraction of the cost."""
+    b, n = true_delta.shape[0], grid.numel()
+    k = min(k, n)
+    nearest = torch.argmin((grid[None, :] - true_delta[:, None]).abs(), dim=1)
+    scores = torch.rand(b, n, generator=gen)
+    scores[torch.arange(b), nearest] = -1.0  # always chosen
+    idx = torch.sort(torch.argsort(scores, dim=1)[:, :k], dim=1).values
+    return grid[idx]
+
+
+class StageLoss(nn.Module):
+    """The loss of one training stage as a module, so that DDP can wrap it (its gradient
+    hooks fire on what ``forward`` touches)."""
+
+    def __init__(self, model: RSLNet, train_headings: int, gen: torch.Generator) -> None:
+        super().__init__()
+        self.model = model
+        self.train_headings = train_headings
+        self.gen = gen
+
+    def forward(self, stage: str, b: dict) -> torch.Tensor:
+        m = self.model
+        if stage == "generator":
+            return F.l1_loss(m.generator(b["target_rotated"], b["satellite"]), b["target_shifted"])
+        true_delta = torch.remainder(b["true_heading"] - b["prior_heading"] + math.pi, 2 * math.pi) - math.pi
+        grid = m.rotation.default_deltas.cpu()
+        deltas = subsample_deltas(true_delta.cpu(), grid, self.train_headings, self.gen).to(b["radar"].device)
+        if stage == "rotation":
+            rot = m.rotation(b["radar"], b["satellite"], b["prior_heading"], deltas)
+            return F.l1_loss(rot.rotated, b["target_rotated"])
+        out = m(b["radar"], b["satellite"], b["prior_heading"], deltas)
+        return F.l1_loss(out.offset_soft, b["offset"])
+
+
+class Trainer:
+    """Runs the stages of a TrainConfig, resuming from ``out/checkpoint.pt`` when present."""
+
+    def __init__(self, config: TrainConfig) -> None:
+        self.config = config
+        self.out = Path(config.out)
+        self.rank = int(os.environ.get("RANK", "0"))
+        self.world = int(os.environ.get("WORLD_SIZE", "1"))
+        self.device = torch.device(config.device)
+        self.net_config: NetConfig = resolve_net_config(config.net)
+        self.model: RSLNet | None = None
+
+    # -- setup ------------------------------------------------------------------------------
+    def _setup(self) -> None:
+        if self.config.threads:
+            torch.set_num_threads(self.config.threads)
+        if self.world > 1 and not dist.is_initialized():
+            dist.init_process_group("nccl" if self.device.type == "cuda" else "gloo")
+        self.train_set = PairDataset(PairBank(self.config.train_bank))
+        self.val_set = PairDataset(PairBank(self.config.val_bank))
+        bank_cfg = self.train_set.bank.config
+        if (
+            bank_cfg.size != self.net_config.image_size
+            or abs(bank_cfg.resolution - self.net_config.resolution) > 1e-9
+        ):
+            raise RslpfError(
+                f"{self.config.train_bank}: bank images are {bank_cfg.size} px at {bank_cfg.resolution} m/px "
+                f"but net config {self.net_config.name!r} needs {self.net_config.image_size} px at "
+                f"{self.net_config.resolution} m/px"
+            )
+        torch.manual_seed(self.config.seed + self.rank)
+        self.model = RSLNet(self.net_config).to(self.device)
+        self.gen = torch.Generator().manual_seed(self.config.seed * 7919 + self.rank)
+        self.state = {"stage": 0, "step": 0, "elapsed_s": 0.0, "history": []}
+        self.optimizer = None
+        self._resume()
+
+    def _optimizer_for(self, stage: str) -> torch.optim.Optimizer:
+        m = self.model
+        modules = {"rotation": [m.rotation], "generator": [m.generator], "end_to_end": [m]}[stage]
+        for p in m.parameters():
+            p.requires_grad_(False)
+        params = [p for mod in modules for p in mod.parameters()]
+        for p in params:
+            p.requires_grad_(True)
+        return torch.optim.AdamW(params, lr=self.config.lr, weight_decay=self.config.weight_decay)
+
+    def _resume(self) -> None:
+        path = self.out / "checkpoint.pt"
+        stage = STAGES[self.state["stage"]]
+        self.optimizer = self._optimizer_for(stage)
+        if not path.is_file():
+            return
+        data = load_checkpoint(path)
+        if data["net_config"] != self.net_config.to_dict():
+            raise RslpfError(f"{path}: checkpoint is for another net config; use another --out")
+        self.model.load_state_dict(data["model"])
+        self.state = dict(data["state"])
+        self.optimizer = self._optimizer_for(STAGES[min(self.state["stage"], len(STAGES) - 1)])
+        if data.get("optimizer") is not None:
+            self.optimizer.load_state_dict(data["optimizer"])
+        self.gen.set_state(data["generator_state"])
+        log.info(
+            "resumed %s at stage %s step %d", path, STAGES[min(self.state["stage"], 2)], self.state["step"]
+        )
+        print(
+            f"resumed from {path}: stage {STAGES[min(self.state['stage'], 2)]}, step {self.state['step']}",
+            file=sys.stderr,
+        )
+
+    def _save(self) -> None:
+        if self.rank != 0:
+            return
+        save_checkpoint(
+            self.out / "checkpoint.pt",
+            {
+                "net_config": self.net_config.to_dict(),
+                "train_config": asdict(self.config),
+                "model": self.model.state_dict(),
+                "optimizer": self.optimizer.state_dict() if self.optimizer else None,
+                "state": self.state,
+                "generator_state": self.gen.get_state(),
+            },
+        )
+
+    # -- losses -----------------------------------------------------------------------------
+    def _batch(self, batch: dict) -> dict:
+        return {k: v.to(self.device, non_blocking=True) for k, v in batch.items()}
+
+    @torch.inference_mode()
+    def validate(self) -> dict:
+        """Stage-independent figures on the validation bank with the full heading grid."""
+        m = self.model.eval()
+        n = min(self.config.val_samples, len(self.val_set))
+        loader = DataLoader(
+            torch.utils.data.Subset(self.val_set, range(n)), batch_size=self.config.batch_size
+        )
+        e_theta, e_xy, l_h, l_g = [], [], [], []
+        for batch in loader:
+            b = self._batch(batch)
+            out = m(b["radar"], b["satellite"], b["prior_heading"])
+            dth = torch.remainder(out.heading - b["true_heading"] + math.pi, 2 * math.pi) - math.pi
+            e_theta.append(dth.abs().rad2deg())
+            e_xy.append((out.offset_argmax - b["offset"]).norm(dim=1))
+            l_h.append(F.l1_loss(out.rotated, b["target_rotated"], reduction="none").mean((1, 2, 3)))
+            l_g.append(
+                F.l1_loss(
+                    m.generator(b["target_rotated"], b["satellite"]), b["target_shifted"], reduction="none"
+                ).mean((1, 2, 3))
+            )
+        m.train()
+        cat = lambda xs: torch.cat(xs).float()  # noqa: E731
+        return {
+            "val_e_theta_mean_deg": cat(e_theta).mean().item(),
+            "val_e_xy_mean": cat(e_xy).mean().item(),
+            "val_e_xy_median": cat(e_xy).median().item(),
+            "val_loss_rotation": cat(l_h).mean().item(),
+            "val_loss_generator": cat(l_g).mean().item(),
+        }
+
+    # -- the loop ---------------------------------------------------------------------------
+    def run(self) -> dict:
+        from tqdm import tqdm
+
+        self._setup()
+        self.out.mkdir(parents=True, exist_ok=True)
+        if self.rank == 0:
+            (self.out / "train_config.json").write_text(
+                json.dumps({"train": asdict(self.config), "net": self.net_config.to_dict()}, indent=2)
+            )
+        steps_done_this_run = 0
+        while self.state["stage"] < len(STAGES):
+            stage = STAGES[self.state["stage"]]
+            budget_steps = int(self.config.steps[stage])
+            budget_s = float(self.config.minutes[stage]) * 60.0
+            stage_model: nn.Module = StageLoss(self.model, self.config.train_headings, self.gen)
+            if self.world > 1:
+                stage_model = nn.parallel.DistributedDataParallel(stage_model, find_unused_parameters=True)
+            sampler = (
+                DistributedSampler(self.train_set, seed=self.config.seed + self.state["stage"])
+                if self.world > 1
+                else RandomSampler(self.train_set, replacement=True, num_samples=10**9, generator=self.gen)
+            )
+            loader = iter(
+                DataLoader(self.train_set, batch_size=self.config.batch_size, sampler=sampler, drop_last=True)
+            )
+            bar = tqdm(
+                total=budget_steps,
+                initial=self.state["step"],
+                desc=stage,
+                disable=self.rank != 0,
+                dynamic_ncols=True,
+            )
+            last_save = time.monotonic()
+            t_start = time.monotonic() - self.state["elapsed_s"]
+            self.model.train()
+            while self.state["step"] < budget_steps and time.monotonic() - t_start < budget_s:
+                try:
+                    batch = next(loader)
+                except StopIteration:
+                    if isinstance(sampler, DistributedSampler):
+                        sampler.set_epoch(self.state["step"])
+                    loader = iter(
+                        DataLoader(
+                            self.train_set, batch_size=self.config.batch_size, sampler=sampler, drop_last=True
+                        )
+                    )
+                    batch = next(loader)
+                loss = stage_model(stage, self._batch(batch))
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(self.model.parameters(), 5.0)
+                self.optimizer.step()
+                self.state["step"] += 1
+                self.state["elapsed_s"] = time.monotonic() - t_start
+                steps_done_this_run += 1
+                bar.update(1)
+                bar.set_postfix(loss=f"{loss.item():.4f}")
+                if self.state["step"] % self.config.val_every == 0:
+                    self._record(stage, loss.item())
+                if time.monotonic() - last_save > self.config.checkpoint_every_s:
+                    self._save()
+                    last_save = time.monotonic()
+                if self.config.stop_after_steps and steps_done_this_run >= self.config.stop_after_steps:
+                    self._save()
+                    bar.close()
+                    return {"stopped": True, **self.state}
+            bar.close()
+            self._record(stage, loss.item() if self.state["step"] else float("nan"))
+            self.state.update(stage=self.state["stage"] + 1, step=0, elapsed_s=0.0)
+            if self.state["stage"] < len(STAGES):
+                self.optimizer = self._optimizer_for(STAGES[self.state["stage"]])
+            self._save()
+        if self.world > 1:
+            dist.barrier()
+        return {"stopped": False, **self.state}
+
+    def _record(self, stage: str, loss: float) -> None:
+        entry = {
+            "stage": stage,
+            "step": self.state["step"],
+            "train_loss": loss,
+            "time_s": round(self.state["elapsed_s"], 1),
+            **self.validate(),
+        }
+        self.state["history"].append(entry)
+        if self.rank == 0:
+            log.info("%s", entry)
+            print(json.dumps(entry), file=sys.stderr)
+
+
+def parse_args(argv: list[str] | None = None) -> TrainConfig:
+    p = argparse.ArgumentParser(prog="python -m rslpf.train", description=__doc__.split("\n\n")[0])
+    p.add_argument("--train-bank", required=True, help="pair bank .npz (python -m rslpf.data.bank)")
+    p.add_argument("--val-bank", required=True, help="validation pair bank .npz (held-out worlds)")
+    p.add_argument("--out", required=True, help="run folder: checkpoint.pt, train_config.json, history")
+    p.add_argument("--net", default="cpu", help="net config: cpu, paper, or a NetConfig JSON file")
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--batch-size", type=int, default=8)
+    p.add_argument("--lr", type=float, default=3e-4)
+    p.add_argument("--steps", type=int, nargs=3, metavar=("ROT", "GEN", "E2E"), help="step budget per stage")
+    p.add_argument(
+        "--minutes", type=float, nargs=3, metavar=("ROT", "GEN", "E2E"), help="time budget per stage"
+    )
+    p.add_argument("--train-headings", type=int, default=11)
+    p.add_argument("--val-every", type=int, default=250)
+    p.add_argument("--threads", type=int, default=0)
+    p.add_argument("--stop-after-steps", type=int, default=0, help=argparse.SUPPRESS)
+    a = p.parse_args(argv)
+    cfg = TrainConfig(
+        train_bank=a.train_bank, val_bank=a.val_bank, out=a.out, net=a.net, device=a.device, seed=a.seed,
+        batch_size=a.batch_size, lr=a.lr, train_headings=a.train_headings, val_every=a.val_every,
+        threads=a.threads, stop_after_steps=a.stop_after_steps,
+    )  # fmt: skip
+    if a.steps:
+        cfg = replace(cfg, steps=dict(zip(STAGES, a.steps, strict=True)))
+    if a.minutes:
+        cfg = replace(cfg, minutes=dict(zip(STAGES, a.minutes, strict=True)))
+    return cfg
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        cfg = parse_args(argv)
+        result = Trainer(cfg).run()
+    except RslpfError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    hist = result.get("history") or []
+    if hist:
+        print(json.dumps(hist[-1]))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,109 @@
+"""rslpf.train: the three stages run, a killed run resumes from its checkpoint, DDP on gloo."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from rslpf.data.pairs import PairConfig
+from rslpf.net.checkpoint import load_checkpoint, load_model
+from rslpf.net.config import (
+    CorrelationConfig,
+    EmbeddingConfig,
+    GeneratorConfig,
+    NetConfig,
+    RotationSelectorConfig,
+)
+from rslpf.train import TrainConfig, Trainer, subsample_deltas
+
+TINY = NetConfig(
+    name="tiny",
+    image_size=64,
+    resolution=1.0,
+    rotation=RotationSelectorConfig(input_size=0, base_channels=4, max_channels=8, num_res_blocks=1),
+    generator=GeneratorConfig(base_channels=4, max_channels=8, num_down=2, num_res_blocks=1),
+    embedding=EmbeddingConfig(base_channels=4, max_channels=8, num_levels=3),
+    correlation=CorrelationConfig(search_radius_m=16.0),
+)
+
+
+def write_bank(path: Path, n: int, seed: int) -> None:
+    """A small bank in PairBank's format: blobs in the radar, the same blobs in the crop."""
+    rng = np.random.default_rng(seed)
+    size = TINY.image_size
+    radar = (rng.random((n, size, size)) * 60).astype(np.uint8)
+    sat = (rng.random((n, 3, size, size)) * 255).astype(np.uint8)
+    meta = dict(config=vars(PairConfig(size=size, resolution=1.0)), seed=seed, samples=n)
+    np.savez(
+        path,
+        meta=np.array(json.dumps(meta)),
+        radar=radar,
+        satellite=sat,
+        prior_heading=rng.uniform(-3, 3, n),
+        true_heading=rng.uniform(-3, 3, n),
+        offset=rng.uniform(-10, 10, (n, 2)).astype(np.float32),
+    )
+
+
+@pytest.fixture()
+def banks(tmp_path: Path) -> tuple[Path, Path, Path]:
+    write_bank(tmp_path / "train.npz", 24, 0)
+    write_bank(tmp_path / "val.npz", 8, 1)
+    (tmp_path / "tiny.json").write_text(json.dumps(TINY.to_dict()))
+    return tmp_path / "train.npz", tmp_path / "val.npz", tmp_path / "tiny.json"
+
+
+def config(banks, out: Path, **kw) -> TrainConfig:
+    train, val, net = banks
+    base = dict(
+        train_bank=str(train), val_bank=str(val), out=str(out), net=str(net), batch_size=4,
+        steps={"rotation": 3, "generator": 3, "end_to_end": 4}, val_every=100, val_samples=8,
+        train_headings=5, threads=1,
+    )  # fmt: skip
+    base.update(kw)
+    return TrainConfig(**base)
+
+
+def test_subsample_keeps_the_true_heading() -> None:
+    grid = torch.linspace(-0.4, 0.4, 45)
+    true = torch.tensor([0.11, -0.3, 0.0])
+    d = subsample_deltas(true, grid, 7, torch.Generator().manual_seed(0))
+    assert d.shape == (3, 7)
+    for row, t in zip(d, true, strict=True):
+        assert (row - t).abs().min() <= (grid[1] - grid[0]) / 2 + 1e-6
+        assert torch.all(row[1:] > row[:-1])
+
+
+def test_interrupted_run_resumes(banks, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    first = Trainer(config(banks, out, stop_after_steps=5)).run()
+    assert first["stopped"] and first["stage"] == 1 and first["step"] == 2
+    saved = load_checkpoint(out / "checkpoint.pt")
+    assert saved["state"]["stage"] == 1 and saved["state"]["step"] == 2
+    final = Trainer(config(banks, out)).run()
+    assert not final["stopped"] and final["stage"] == 3
+    stages = [h["stage"] for h in final["history"]]
+    assert stages == ["rotation", "generator", "end_to_end"]
+    model, data = load_model(out / "checkpoint.pt")
+    assert model.config.name == "tiny" and data["state"]["stage"] == 3
+
+
+def test_torchrun_gloo_smoke(banks, tmp_path: Path) -> None:
+    train, val, net = banks
+    out = tmp_path / "ddp"
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [
+        sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29517",
+        "-m", "rslpf.train", "--train-bank", str(train), "--val-bank", str(val), "--out", str(out),
+        "--net", str(net), "--batch-size", "2", "--steps", "2", "2", "2", "--train-headings", "5", "--threads", "1",
+    ]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert load_checkpoint(out / "checkpoint.pt")["state"]["stage"] == 3
