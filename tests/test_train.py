@@ -102,7 +102,8 @@ def test_torchrun_gloo_smoke(banks, tmp_path: Path) -> None:
     cmd = [
         sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29517",
         "-m", "rslpf.train", "--train-bank", str(train), "--val-bank", str(val), "--out", str(out),
-        "--net", str(net), "--batch-size", "2", "--steps", "2", "2", "2", "--train-headings", "5", "--threads", "1",
+        "--net", str(net), "--batch-size", "2", "--steps", "2", "2", "2",
+        "--train-headings", "5", "--threads", "1",
     ]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env=env)
     assert proc.returncode == 0, proc.stderr[-3000:]
