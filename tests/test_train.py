@@ -11,27 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from tiny_net import TINY
 
 from rslpf.data.pairs import PairConfig
 from rslpf.net.checkpoint import load_checkpoint, load_model
-from rslpf.net.config import (
-    CorrelationConfig,
-    EmbeddingConfig,
-    GeneratorConfig,
-    NetConfig,
-    RotationSelectorConfig,
-)
 from rslpf.train import TrainConfig, Trainer, subsample_deltas
-
-TINY = NetConfig(
-    name="tiny",
-    image_size=64,
-    resolution=1.0,
-    rotation=RotationSelectorConfig(input_size=0, base_channels=4, max_channels=8, num_res_blocks=1),
-    generator=GeneratorConfig(base_channels=4, max_channels=8, num_down=2, num_res_blocks=1),
-    embedding=EmbeddingConfig(base_channels=4, max_channels=8, num_levels=3),
-    correlation=CorrelationConfig(search_radius_m=16.0),
-)
 
 
 def write_bank(path: Path, n: int, seed: int) -> None:

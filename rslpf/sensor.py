@@ -1,0 +1,176 @@
+"""SensorModel: RSL-Net as a sensor model for any estimator (DESIGN.md, the sensor model
+contract).
+
+``SensorModel.pretrained().measure(radar, satellite_map, prior_pose)`` crops the map north-up
+around the prior position, runs RSL-Net with the heading grid centred on the prior heading,
+and returns a :class:`~rslpf.measurement.Measurement`: rotation probabilities and the
+correlation surface as log-densities (per radian, per m^2) with calibrated temperatures.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .errors import ShapeError
+from .maps import SatelliteMap
+from .measurement import Measurement
+from .net.checkpoint import load_model
+from .net.rslnet import RSLNet, RSLNetOutput
+from .radar import CartesianImage, RadarScan, polar_to_cartesian
+
+__all__ = ["SensorModel", "Measurement", "DEFAULT_WEIGHTS", "Calibration"]
+
+log = logging.getLogger(__name__)
+
+DEFAULT_WEIGHTS = Path(__file__).parent / "weights" / "rslnet_cpu.pt"
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Temperatures applied to the network's log-probabilities: p ~ p_net ** (1 / T).
+    T > 1 broadens an over-confident surface. ``floor`` is the uniform mixture weight."""
+
+    temperature_xy: float = 1.0
+    temperature_theta: float = 1.0
+    floor: float = 0.02
+
+
+class SensorModel:
+    """RSL-Net as a likelihood. Construct with a loaded model, or ``SensorModel.pretrained()``."""
+
+    def __init__(
+        self, model: RSLNet, calibration: Calibration = Calibration(), meta: dict | None = None
+    ) -> None:
+        self.model = model.eval()
+        self.config = model.config
+        self.calibration = calibration
+        self.meta = dict(meta or {})
+
+    @property
+    def device(self) -> torch.device:
+        return next(self.model.parameters()).device
+
+    @staticmethod
+    def pretrained(path: str | Path | None = None, device: str | torch.device = "cpu") -> SensorModel:
+        """Load the shipped weights (``rslpf/weights/rslnet_cpu.pt``) or a given checkpoint;
+        its calibration (if stored) comes with it."""
+        model, data = load_model(path or DEFAULT_WEIGHTS, device=device)
+        meta = data.get("meta") or {}
+        cal = meta.get("calibration") or {}
+        calibration = Calibration(
+            **{k: float(v) for k, v in cal.items() if k in Calibration.__dataclass_fields__}
+        )
+        return SensorModel(model, calibration, meta)
+
+    # -- inputs -----------------------------------------------------------------------------
+    def radar_image(
+        self, radar: RadarScan | CartesianImage, velocity: np.ndarray | None = None
+    ) -> np.ndarray:
+        """The network's radar input (N, N): a polar scan is motion-compensated (when the body
+        velocity (vx, vy, omega) is given) and converted; a Cartesian image must already have
+        the network's size and resolution (no silent resizing)."""
+        n, res = self.config.image_size, self.config.resolution
+        if isinstance(radar, RadarScan):
+            if velocity is not None and np.all(np.isfinite(velocity)):
+                from .motion import motion_compensate
+
+                radar = motion_compensate(radar, np.asarray(velocity, np.float64))
+            return polar_to_cartesian(radar, n, res).image
+        if isinstance(radar, CartesianImage):
+            if radar.size != n or abs(radar.resolution - res) > 1e-6 * res:
+                raise ShapeError(
+                    f"SensorModel ({self.config.name}): radar image is {radar.size} px at "
+                    f"{radar.resolution:.4g} m/px, the network needs {n} px at {res:.4g} m/px"
+                )
+            img = np.asarray(radar.image, np.float32)
+            if not np.all(np.isfinite(img)):
+                raise ShapeError("SensorModel: radar image contains NaN or inf")
+            return img
+        raise ShapeError(
+            f"SensorModel: radar must be a RadarScan or CartesianImage, got {type(radar).__name__}"
+        )
+
+    def satellite_crop(self, satellite_map: SatelliteMap, prior_xy: np.ndarray) -> np.ndarray:
+        """The north-up crop (C, N, N) at the prior position; single-band maps are replicated
+        to the network's channels. Raises OutsideMapError when the crop leaves the map."""
+        crop = satellite_map.crop(prior_xy, self.config.image_size, self.config.resolution).image
+        c = self.config.satellite_channels
+        if crop.shape[0] == 1 and c > 1:
+            crop = np.repeat(crop, c, axis=0)
+        if crop.shape[0] != c:
+            raise ShapeError(f"{satellite_map.source}: {crop.shape[0]} bands, the network needs {c}")
+        return crop
+
+    # -- measuring --------------------------------------------------------------------------
+    @torch.inference_mode()
+    def forward(
+        self, radar_images: np.ndarray, crops: np.ndarray, prior_headings: np.ndarray
+    ) -> RSLNetOutput:
+        """Run the network on stacked inputs (B, N, N), (B, C, N, N), (B,) (radians)."""
+        dev = self.device
+        r = torch.from_numpy(np.ascontiguousarray(radar_images, np.float32))[:, None].to(dev)
+        s = torch.from_numpy(np.ascontiguousarray(crops, np.float32)).to(dev)
+        h = torch.as_tensor(np.asarray(prior_headings, np.float32), device=dev)
+        return self.model(r, s, h)
+
+    def measurements_from_output(
+        self, out: RSLNetOutput, prior_poses: np.ndarray, extras: dict
+    ) -> list[Measurement]:
+        """Convert a batched network output into Measurements (rows flipped to run north)."""
+        cal = self.calibration
+        grid_x = out.offsets_east.detach().cpu().double().numpy()
+        grid_y = out.offsets_north.detach().cpu().double().numpy()[::-1].copy()
+        surf = out.surface.detach().cpu().double().numpy()[:, ::-1, :]
+        alpha = out.alpha.detach().cpu().double().numpy()
+        deltas = out.deltas.detach().cpu().double().numpy()
+        res = []
+        for b, prior in enumerate(np.asarray(prior_poses, np.float64)):
+            m = Measurement.from_scores(
+                prior, grid_x, grid_y, surf[b], prior[2] + deltas[b], np.log(np.maximum(alpha[b], 1e-300)),
+                cal.temperature_xy, cal.temperature_theta, cal.floor,
+                extras={**extras, "offset_soft_net": out.offset_soft[b].detach().cpu().numpy()},
+            )  # fmt: skip
+            res.append(m)
+        return res
+
+    def measure(
+        self,
+        radar: RadarScan | CartesianImage,
+        satellite_map: SatelliteMap,
+        prior_pose: np.ndarray,
+        velocity: np.ndarray | None = None,
+    ) -> Measurement:
+        """Localise one frame against the map around ``prior_pose`` (x0, y0, theta0)."""
+        return self.measure_batch(
+            [radar], satellite_map, np.asarray(prior_pose)[None], None if velocity is None else [velocity]
+        )[0]
+
+    def measure_batch(
+        self,
+        radars: Sequence[RadarScan | CartesianImage],
+        satellite_map: SatelliteMap,
+        prior_poses: np.ndarray,
+        velocities: Sequence[np.ndarray | None] | None = None,
+    ) -> list[Measurement]:
+        """Batched ``measure`` over frames sharing one map; prior_poses (B, 3)."""
+        prior = np.asarray(prior_poses, np.float64).reshape(-1, 3)
+        if len(radars) != prior.shape[0]:
+            raise ShapeError(f"measure_batch: {len(radars)} radars but {prior.shape[0]} prior poses")
+        if not np.all(np.isfinite(prior)):
+            raise ShapeError("measure_batch: prior poses contain NaN")
+        vels = velocities or [None] * len(radars)
+        t0 = time.perf_counter()
+        images = np.stack([self.radar_image(r, v) for r, v in zip(radars, vels, strict=True)])
+        crops = np.stack([self.satellite_crop(satellite_map, p[:2]) for p in prior])
+        t1 = time.perf_counter()
+        out = self.forward(images, crops, prior[:, 2])
+        t2 = time.perf_counter()
+        extras = {"ms_inputs": 1e3 * (t1 - t0) / len(prior), "ms_network": 1e3 * (t2 - t1) / len(prior)}
+        return self.measurements_from_output(out, prior, extras)

@@ -1,0 +1,87 @@
+"""rslpf.SensorModel: inputs, the surface's index-to-offset map, bad input."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+from tiny_net import TINY
+
+from rslpf.errors import OutsideMapError, ShapeError
+from rslpf.geometry import RasterGeoref
+from rslpf.maps import SatelliteMap
+from rslpf.net.checkpoint import export_weights
+from rslpf.net.rslnet import RSLNet
+from rslpf.radar import CartesianImage, RadarScan
+from rslpf.sensor import SensorModel
+
+
+@pytest.fixture(scope="module")
+def sensor() -> SensorModel:
+    torch.manual_seed(0)
+    return SensorModel(RSLNet(TINY))
+
+
+def grey_map() -> SatelliteMap:
+    g = RasterGeoref(0.0, 400.0, 0.5, 800, 800)
+    img = np.random.default_rng(0).random((800, 800, 1)).astype(np.float32)
+    return SatelliteMap(img, g, source="grey.tif")
+
+
+def scan() -> RadarScan:
+    rng = np.random.default_rng(1)
+    return RadarScan(
+        np.arange(400, dtype=np.int64) * 625, np.arange(400) * 2 * np.pi / 400, np.ones(400, bool),
+        rng.random((400, 600)).astype(np.float32), 0.0432 * 4, 0.0864,
+    )  # fmt: skip
+
+
+class TestSensorModel:
+    def test_measure_polar_and_single_band_map(self, sensor: SensorModel) -> None:
+        m = sensor.measure(scan(), grey_map(), np.array([200.0, 200.0, 0.3]))
+        r = TINY.search_radius_px
+        assert m.log_surface.shape == (2 * r + 1, 2 * r + 1)
+        assert np.all(np.diff(m.grid_y) > 0) and np.all(np.diff(m.grid_x) > 0)
+        assert m.rotation_probs.sum() == pytest.approx(1.0)
+        assert m.headings[m.headings.size // 2] == pytest.approx(0.3)
+        assert np.isfinite(m.log_likelihood(np.array([[201.0, 199.0, 0.31]]))).all()
+        assert m.covariance().shape == (3, 3)
+
+    def test_surface_index_to_offset(self, sensor: SensorModel, monkeypatch) -> None:
+        real = sensor.model.forward
+
+        def peaked(*args, **kw):
+            out = real(*args, **kw)
+            s = torch.full_like(out.surface, -50.0)
+            s[:, 3, 20] = 0.0  # row 3 (north of centre), column 20 (east of centre)
+            return replace(out, surface=s)
+
+        monkeypatch.setattr(sensor.model, "forward", peaked)
+        m = sensor.measure(scan(), grey_map(), np.array([200.0, 200.0, 0.0]))
+        r, res = TINY.search_radius_px, TINY.resolution
+        np.testing.assert_allclose(m.offset, [(20 - r) * res, -(3 - r) * res], atol=1e-6)
+        np.testing.assert_allclose(m.pose[:2], [200.0 + (20 - r) * res, 200.0 - (3 - r) * res], atol=1e-6)
+
+    def test_bad_inputs(self, sensor: SensorModel) -> None:
+        with pytest.raises(ShapeError, match="needs 64 px"):
+            sensor.measure(
+                CartesianImage(np.zeros((32, 32), np.float32), 1.0), grey_map(), np.array([200, 200, 0.0])
+            )
+        with pytest.raises(ShapeError, match="NaN"):
+            img = np.zeros((64, 64), np.float32)
+            img[3, 3] = np.nan
+            sensor.measure(CartesianImage(img, 1.0), grey_map(), np.array([200, 200, 0.0]))
+        with pytest.raises(OutsideMapError, match="grey.tif"):
+            sensor.measure(scan(), grey_map(), np.array([5.0, 5.0, 0.0]))
+
+    def test_pretrained_round_trip(self, sensor: SensorModel, tmp_path) -> None:
+        path = tmp_path / "w.pt"
+        export_weights(sensor.model, path, {"calibration": {"temperature_xy": 2.0, "temperature_theta": 1.5}})
+        loaded = SensorModel.pretrained(path)
+        assert loaded.calibration.temperature_xy == 2.0 and loaded.config == TINY
+        bad = tmp_path / "bad.pt"
+        bad.write_bytes(b"not a checkpoint")
+        with pytest.raises(Exception, match="bad.pt"):
+            SensorModel.pretrained(bad)
