@@ -1,0 +1,278 @@
+"""RSL-Net configurations: frozen, validated, JSON-serialisable dataclasses.
+
+Two named configurations ship with rslpf (``get_config(name)``):
+
+- ``paper``: the paper's setup, 256 x 256 images at 0.8665 m/px, a heading search of
+  [-pi/8, pi/8] at 1 degree and an (x, y) search of [-128, 128] px (110.9 m). The paper
+  gives no layer widths; we take 64 base channels as in the pix2pix/CycleGAN ResNet
+  generator lineage it builds on (CycleGAN's bottleneck width 256 for h and g, pix2pix's
+  U-Net cap of 512 for e_A and e_B).
+- ``cpu``: a reduced network chosen by measurement (benchmarks/speed_net.py) so that one
+  full localisation (all 45 headings, batch 1, 2 threads, torch.inference_mode) stays well
+  under 150 ms on a 2-core CPU: 128 px at 1.3 m/px (166 m field of view), narrow layers
+  and a rotation selector that scores headings on a 64 px downsampled pair.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from ..errors import ConfigError
+
+__all__ = [
+    "NORMS",
+    "RotationSelectorConfig",
+    "GeneratorConfig",
+    "EmbeddingConfig",
+    "CorrelationConfig",
+    "NetConfig",
+    "get_config",
+    "CONFIG_NAMES",
+]
+
+NORMS = ("group", "instance", "batch", "none")
+OUTPUT_ACTIVATIONS = ("sigmoid", "clamp")
+EMBEDDING_ACTIVATIONS = ("identity", "tanh", "sigmoid")
+
+
+def _require(cond: bool, where: str, message: str) -> None:
+    if not cond:
+        raise ConfigError(f"{where}: {message}")
+
+
+def _positive_int(value: Any, where: str, name: str, minimum: int = 1) -> None:
+    _require(
+        isinstance(value, int) and not isinstance(value, bool) and value >= minimum,
+        where,
+        f"{name} must be an integer >= {minimum}, got {value!r}",
+    )
+
+
+@dataclass(frozen=True)
+class RotationSelectorConfig:
+    """The rotation selector h: ``num_down`` stride-2 convolutions, ``num_res_blocks`` ResNet
+    blocks, then one score per heading.
+
+    ``input_size`` is the side (px) of the downsampled radar/satellite pair h scores
+    (0: the full image size); the alpha-weighted sum of rotated images is always formed at
+    full size. Channels double per down-convolution from ``base_channels`` up to
+    ``max_channels``.
+    """
+
+    input_size: int = 0
+    base_channels: int = 64
+    max_channels: int = 256
+    num_down: int = 5
+    num_res_blocks: int = 6
+
+    def validate(self, where: str = "RotationSelectorConfig") -> None:
+        _positive_int(self.input_size, where, "input_size", minimum=0)
+        _positive_int(self.base_channels, where, "base_channels")
+        _positive_int(self.max_channels, where, "max_channels")
+        _positive_int(self.num_down, where, "num_down", minimum=0)
+        _positive_int(self.num_res_blocks, where, "num_res_blocks", minimum=0)
+        _require(self.max_channels >= self.base_channels, where, "max_channels < base_channels")
+        _require(self.input_size == 0 or self.input_size >= 8, where,
+                 f"input_size must be 0 (full size) or >= 8 px, got {self.input_size}")
+
+
+@dataclass(frozen=True)
+class GeneratorConfig:
+    """The generator g: encoder-decoder with ``num_down`` stride-2 down-convolutions,
+    ``num_res_blocks`` ResNet blocks and as many up-convolutions; output in [0, 1]."""
+
+    base_channels: int = 64
+    max_channels: int = 256
+    num_down: int = 4
+    num_res_blocks: int = 9
+    stem_kernel: int = 7
+    output_activation: str = "sigmoid"
+
+    def validate(self, where: str = "GeneratorConfig") -> None:
+        _positive_int(self.base_channels, where, "base_channels")
+        _positive_int(self.max_channels, where, "max_channels")
+        _positive_int(self.num_down, where, "num_down", minimum=0)
+        _positive_int(self.num_res_blocks, where, "num_res_blocks", minimum=0)
+        _positive_int(self.stem_kernel, where, "stem_kernel")
+        _require(self.stem_kernel % 2 == 1, where, f"stem_kernel must be odd, got {self.stem_kernel}")
+        _require(self.max_channels >= self.base_channels, where, "max_channels < base_channels")
+        _require(self.output_activation in OUTPUT_ACTIVATIONS, where,
+                 f"output_activation must be one of {OUTPUT_ACTIVATIONS}, got {self.output_activation!r}")
+
+
+@dataclass(frozen=True)
+class EmbeddingConfig:
+    """The embeddings e_A, e_B: U-Nets with ``num_levels`` down- and up-convolutions and skip
+    connections (same architecture, separate weights)."""
+
+    base_channels: int = 64
+    max_channels: int = 512
+    num_levels: int = 6
+    out_channels: int = 1
+    output_activation: str = "identity"
+
+    def validate(self, where: str = "EmbeddingConfig") -> None:
+        _positive_int(self.base_channels, where, "base_channels")
+        _positive_int(self.max_channels, where, "max_channels")
+        _positive_int(self.num_levels, where, "num_levels")
+        _positive_int(self.out_channels, where, "out_channels")
+        _require(self.max_channels >= self.base_channels, where, "max_channels < base_channels")
+        _require(self.output_activation in EMBEDDING_ACTIVATIONS, where,
+                 f"output_activation must be one of {EMBEDDING_ACTIVATIONS}, "
+                 f"got {self.output_activation!r}")
+
+
+@dataclass(frozen=True)
+class CorrelationConfig:
+    """The correlation p: search over offsets |dx|, |dy| <= ``search_radius_m`` (metres,
+    rounded to whole pixels) and a softmax at ``temperature`` (on correlations normalised
+    to [-1, 1]); the temperature is a learned parameter when ``learn_temperature``."""
+
+    search_radius_m: float = 128 * 0.8665
+    temperature: float = 0.05
+    learn_temperature: bool = True
+
+    def validate(self, where: str = "CorrelationConfig") -> None:
+        _require(math.isfinite(self.search_radius_m) and self.search_radius_m > 0, where,
+                 f"search_radius_m must be positive, got {self.search_radius_m!r}")
+        _require(math.isfinite(self.temperature) and self.temperature > 0, where,
+                 f"temperature must be positive, got {self.temperature!r}")
+        _require(isinstance(self.learn_temperature, bool), where, "learn_temperature must be a bool")
+
+
+@dataclass(frozen=True)
+class NetConfig:
+    """The whole RSL-Net: image geometry, heading grid and the four modules.
+
+    ``image_size`` (px) and ``resolution`` (m/px) are shared by the radar image (forward up)
+    and the satellite crop (north-up). The heading grid is delta = k * heading_step_rad for
+    |delta| <= heading_range_rad, centred on the prior (default 45 headings at 1 degree).
+    """
+
+    name: str = "custom"
+    image_size: int = 256
+    resolution: float = 0.8665
+    satellite_channels: int = 3
+    heading_range_rad: float = math.pi / 8
+    heading_step_rad: float = math.pi / 180
+    norm: str = "group"
+    norm_groups: int = 8
+    rotation: RotationSelectorConfig = field(default_factory=RotationSelectorConfig)
+    generator: GeneratorConfig = field(default_factory=GeneratorConfig)
+    embedding: EmbeddingConfig = field(default_factory=EmbeddingConfig)
+    correlation: CorrelationConfig = field(default_factory=CorrelationConfig)
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        where = f"NetConfig {self.name!r}"
+        _positive_int(self.image_size, where, "image_size", minimum=8)
+        _require(math.isfinite(self.resolution) and self.resolution > 0, where,
+                 f"resolution must be positive (m/px), got {self.resolution!r}")
+        _positive_int(self.satellite_channels, where, "satellite_channels")
+        _require(0 <= self.heading_range_rad < math.pi, where,
+                 f"heading_range_rad must be in [0, pi), got {self.heading_range_rad!r}")
+        _require(self.heading_step_rad > 0, where,
+                 f"heading_step_rad must be positive, got {self.heading_step_rad!r}")
+        _require(self.norm in NORMS, where, f"norm must be one of {NORMS}, got {self.norm!r}")
+        _positive_int(self.norm_groups, where, "norm_groups")
+        self.rotation.validate(f"{where}.rotation")
+        self.generator.validate(f"{where}.generator")
+        self.embedding.validate(f"{where}.embedding")
+        self.correlation.validate(f"{where}.correlation")
+        _require(self.rotation.input_size <= self.image_size, where,
+                 f"rotation.input_size {self.rotation.input_size} > image_size {self.image_size}")
+        bottleneck = -(-self.image_size // 2**self.generator.num_down)
+        _require(bottleneck >= 2, where,
+                 f"image_size {self.image_size} leaves a {bottleneck} px generator bottleneck "
+                 f"after {self.generator.num_down} down-convolutions (need >= 2)")
+        r = self.search_radius_px
+        _require(1 <= r <= self.image_size - 1, where,
+                 f"search radius {self.correlation.search_radius_m} m = {r} px must be within "
+                 f"[1, image_size - 1 = {self.image_size - 1}] px")
+
+    @property
+    def num_headings(self) -> int:
+        """Size K of the default heading grid (odd: it contains delta = 0)."""
+        return 2 * int(math.floor(self.heading_range_rad / self.heading_step_rad + 1e-9)) + 1
+
+    @property
+    def search_radius_px(self) -> int:
+        """The (x, y) search radius in whole pixels; the surface is (2 r + 1) x (2 r + 1)."""
+        return int(round(self.correlation.search_radius_m / self.resolution))
+
+    @property
+    def rotation_input_size(self) -> int:
+        """Side (px) of the pair the rotation selector scores."""
+        return self.rotation.input_size or self.image_size
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain, JSON-serialisable dict (nested dicts for the modules)."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> NetConfig:
+        """Inverse of ``to_dict``; unknown keys raise ConfigError."""
+        if not isinstance(data, dict):
+            raise ConfigError(f"NetConfig.from_dict: expected a dict, got {type(data).__name__}")
+        subs = {"rotation": RotationSelectorConfig, "generator": GeneratorConfig,
+                "embedding": EmbeddingConfig, "correlation": CorrelationConfig}
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise ConfigError(f"NetConfig.from_dict: unknown keys {sorted(unknown)}")
+        kwargs: dict[str, Any] = {}
+        for key, value in data.items():
+            if key in subs:
+                sub_cls = subs[key]
+                if not isinstance(value, dict):
+                    raise ConfigError(f"NetConfig.from_dict: {key} must be a dict, got {value!r}")
+                sub_known = {f.name for f in dataclasses.fields(sub_cls)}
+                bad = set(value) - sub_known
+                if bad:
+                    raise ConfigError(f"NetConfig.from_dict: unknown keys in {key}: {sorted(bad)}")
+                kwargs[key] = sub_cls(**value)
+            else:
+                kwargs[key] = value
+        try:
+            return cls(**kwargs)
+        except TypeError as exc:
+            raise ConfigError(f"NetConfig.from_dict: {exc}") from exc
+
+    def replace(self, **changes: Any) -> NetConfig:
+        """A copy with top-level fields changed (validated)."""
+        return dataclasses.replace(self, **changes)
+
+
+def _paper() -> NetConfig:
+    return NetConfig(name="paper")
+
+
+def _cpu() -> NetConfig:
+    # Chosen with benchmarks/speed_net.py on the 2-core dev machine; see its docstring.
+    resolution = 1.3
+    return NetConfig(
+        name="cpu",
+        image_size=128,
+        resolution=resolution,
+        rotation=RotationSelectorConfig(input_size=64, base_channels=16, max_channels=64),
+        generator=GeneratorConfig(base_channels=16, max_channels=64, stem_kernel=7),
+        embedding=EmbeddingConfig(base_channels=16, max_channels=64),
+        correlation=CorrelationConfig(search_radius_m=64 * resolution),
+    )
+
+
+_CONFIGS = {"paper": _paper, "cpu": _cpu}
+CONFIG_NAMES = tuple(_CONFIGS)
+
+
+def get_config(name: str) -> NetConfig:
+    """The named configuration (``paper`` or ``cpu``)."""
+    try:
+        return _CONFIGS[name]()
+    except KeyError:
+        raise ConfigError(f"unknown net config {name!r}; known: {list(_CONFIGS)}") from None

@@ -1,0 +1,124 @@
+"""RSL-Net assembled: h (rotation selector), g (generator), e_A, e_B (U-Nets), p (correlation).
+
+    rotated   = h({I_R rotated north-up for theta0 + delta_k}, I_S)   (alpha-weighted sum)
+    synthetic = g(rotated, I_S)                                        (crop pose)
+    surface   = p(e_A(synthetic), e_B(rotated))                        (offsets d of the vehicle)
+
+Inputs: the forward-up Cartesian radar image (B, 1, N, N) and the north-up satellite crop
+(B, C, N, N), both at the config's size and resolution, and the prior heading theta0 (B,).
+The surface is over d = p_true - p_prior (metres, east/north); its index map is in
+``rslpf.net.correlation``. No device is hard-coded: move the module with ``.to(device)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from ..errors import ShapeError
+from .config import NetConfig
+from .correlation import Correlation
+from .generator import Generator
+from .layers import count_parameters
+from .rotation import RotationSelector
+from .unet import UNet
+
+__all__ = ["RSLNet", "RSLNetOutput"]
+
+
+@dataclass
+class RSLNetOutput:
+    """One forward pass. Angles in radians, offsets in metres (east, north).
+
+    alpha (B, K) heading probabilities; deltas (B, K) heading offsets from the prior;
+    headings (B, K) = wrap(theta0 + delta); heading (B,) the argmax heading; rotated
+    (B, 1, N, N) the soft-selected north-up radar image; synthetic (B, 1, N, N) g's output
+    in the crop's pose; emb_a, emb_b (B, C_e, N, N); surface (B, S, S) log-probabilities per
+    cell (rows south, columns east; cell area resolution**2 m^2); offset_soft (B, 2)
+    soft-argmax and offset_argmax (B, 2) argmax of d; offsets_east (S,) and offsets_north
+    (S,) the surface's metric axes; resolution m/px.
+    """
+
+    alpha: torch.Tensor
+    deltas: torch.Tensor
+    headings: torch.Tensor
+    heading: torch.Tensor
+    rotated: torch.Tensor
+    synthetic: torch.Tensor
+    emb_a: torch.Tensor
+    emb_b: torch.Tensor
+    surface: torch.Tensor
+    offset_soft: torch.Tensor
+    offset_argmax: torch.Tensor
+    offsets_east: torch.Tensor
+    offsets_north: torch.Tensor
+    resolution: float
+
+
+class RSLNet(nn.Module):
+    """The full network; ``forward(radar, satellite, prior_heading, deltas=None)``."""
+
+    def __init__(self, config: NetConfig) -> None:
+        super().__init__()
+        self.config = config
+        self.rotation = RotationSelector(config)
+        self.generator = Generator(config)
+        self.embed_a = UNet(config, in_channels=1)
+        self.embed_b = UNet(config, in_channels=1)
+        self.correlation = Correlation(config)
+
+    def _check(self, radar: torch.Tensor, satellite: torch.Tensor) -> None:
+        n, c = self.config.image_size, self.config.satellite_channels
+        b = radar.shape[0] if radar.ndim == 4 else -1
+        if radar.shape != (b, 1, n, n) or satellite.shape != (b, c, n, n):
+            raise ShapeError(
+                f"RSLNet ({self.config.name}): expected radar (B, 1, {n}, {n}) and satellite "
+                f"(B, {c}, {n}, {n}), got {tuple(radar.shape)} and {tuple(satellite.shape)}"
+            )
+
+    def forward(
+        self,
+        radar: torch.Tensor,
+        satellite: torch.Tensor,
+        prior_heading: torch.Tensor,
+        deltas: torch.Tensor | None = None,
+    ) -> RSLNetOutput:
+        """Localise: radar (B, 1, N, N) forward up, satellite (B, C, N, N) north-up,
+        prior_heading (B,) radians; ``deltas`` (K,) or (B, K) overrides the heading grid
+        (e.g. a subsampled set during training)."""
+        self._check(radar, satellite)
+        rot = self.rotation(radar, satellite, prior_heading, deltas)
+        synthetic = self.generator(rot.rotated, satellite)
+        emb_a = self.embed_a(synthetic)
+        emb_b = self.embed_b(rot.rotated)
+        corr = self.correlation(emb_a, emb_b)
+        return RSLNetOutput(
+            alpha=rot.alpha,
+            deltas=rot.deltas,
+            headings=rot.headings,
+            heading=rot.heading,
+            rotated=rot.rotated,
+            synthetic=synthetic,
+            emb_a=emb_a,
+            emb_b=emb_b,
+            surface=corr.surface,
+            offset_soft=corr.offset_soft,
+            offset_argmax=corr.offset_argmax,
+            offsets_east=corr.offsets_east,
+            offsets_north=corr.offsets_north,
+            resolution=float(self.config.resolution),
+        )
+
+    def parameter_counts(self) -> dict[str, int]:
+        """Trainable parameters per module and in total."""
+        counts = {
+            "rotation_selector": count_parameters(self.rotation),
+            "generator": count_parameters(self.generator),
+            "embed_a": count_parameters(self.embed_a),
+            "embed_b": count_parameters(self.embed_b),
+            "correlation": count_parameters(self.correlation),
+        }
+        counts["total"] = sum(counts.values())
+        return counts
