@@ -1,0 +1,239 @@
+"""Per-frame RSL-Net evaluation as in the paper: ``python -m rslpf.evaluate --drive robotcar_01``.
+
+Every ``--every``-th frame (default 5), the prior is the truth plus a position offset uniform
+in [-21.66, 21.66] m in x and y and a heading offset uniform in [-pi/8, pi/8] (seeded). Two
+passes: predictions are exported to ``DIR/predictions.npz``, then scored into
+``DIR/metrics.json`` (the paper's Table I columns and the ratio under thresholds). Figures
+like the paper's Figure 1 go to ``DIR/frame_*.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import RslpfError
+from .metrics import pose_errors, ratio_under_threshold, summarise
+
+__all__ = ["EvalConfig", "draw_priors", "predict", "score", "main", "THRESHOLDS_M"]
+
+log = logging.getLogger(__name__)
+THRESHOLDS_M = np.arange(0.5, 20.01, 0.5)
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """What an evaluation ran with (written beside its outputs)."""
+
+    drive: str
+    out: str
+    weights: str | None = None
+    every: int = 5
+    frames: int = 0  # 0: all frames (every ``every``-th)
+    seed: int = 0
+    max_offset_m: float = 21.66
+    max_heading_offset_rad: float = float(np.pi / 8)
+    figures: int = 4
+    device: str = "cpu"
+    satellite: str | None = None
+    batch_size: int = 4
+
+
+def draw_priors(
+    truth: np.ndarray, rng: np.random.Generator, max_offset_m: float, max_heading: float
+) -> np.ndarray:
+    """Perturbed priors (F, 3): truth + U(-max, max) in world x and y, and in heading."""
+    off = rng.uniform(-max_offset_m, max_offset_m, size=(truth.shape[0], 2))
+    dth = rng.uniform(-max_heading, max_heading, size=truth.shape[0])
+    return np.column_stack([truth[:, :2] + off, truth[:, 2] + dth])
+
+
+def frame_velocity(drive, i: int) -> np.ndarray | None:
+    """Body velocity (vx, vy, omega) at frame i from the drive's odometry, for de-skewing."""
+    if len(drive) < 2:
+        return None
+    j = max(i, 1)
+    dt = (drive.timestamps[j] - drive.timestamps[j - 1]) * 1e-6
+    from .motion import velocity_from_odometry
+
+    return velocity_from_odometry(drive.odometry[j], dt)
+
+
+def predict(
+    drive, sensor, frames: np.ndarray, priors: np.ndarray, batch_size: int = 4, progress: bool = True
+) -> dict:
+    """Pass 1: run the sensor model on each frame; returns arrays keyed like predictions.npz."""
+    from tqdm import tqdm
+
+    from .errors import OutsideMapError
+
+    est = np.full((frames.size, 3), np.nan)
+    soft = np.full((frames.size, 3), np.nan)
+    quality = np.full(frames.size, np.nan)
+    ms = np.full(frames.size, np.nan)
+    ms_data = np.full(frames.size, np.nan)
+    for start in tqdm(range(0, frames.size, batch_size), desc=f"evaluate {drive.name}", disable=not progress):
+        idx = np.arange(start, min(start + batch_size, frames.size))
+        t0 = time.perf_counter()
+        scans = [drive.scan(int(frames[k])) for k in idx]
+        t1 = time.perf_counter()
+        try:
+            meas = sensor.measure_batch(
+                scans, drive.satellite, priors[idx], [frame_velocity(drive, int(frames[k])) for k in idx]
+            )
+        except OutsideMapError as exc:
+            log.warning("skipping frames %s: %s", frames[idx].tolist(), exc)
+            continue
+        t2 = time.perf_counter()
+        for k, m in zip(idx, meas, strict=True):
+            est[k] = m.pose
+            d = m.offset_expectation
+            soft[k] = [m.prior_pose[0] + d[0], m.prior_pose[1] + d[1], m.heading]
+            quality[k] = m.quality()
+            ms[k] = 1e3 * (t2 - t1) / idx.size
+            ms_data[k] = 1e3 * (t1 - t0) / idx.size
+    return dict(
+        frames=frames, priors=priors, estimate=est, soft=soft, quality=quality, ms=ms, ms_data=ms_data
+    )
+
+
+def score(pred: dict, truth: np.ndarray) -> dict:
+    """Pass 2: the paper's Table I columns, medians, e_xy figures and the ratio curve."""
+    gt = truth[pred["frames"]]
+    out = summarise(pred["estimate"], gt)
+    out["soft_argmax"] = {k: v for k, v in summarise(pred["soft"], gt).items() if k.startswith("e_")}
+    out["prior"] = {k: v for k, v in summarise(pred["priors"], gt).items() if k.startswith("e_")}
+    ratios = ratio_under_threshold(pred["estimate"], gt, THRESHOLDS_M)
+    out["ratio_thresholds_m"] = THRESHOLDS_M.tolist()
+    out["ratio_under_threshold"] = ratios.tolist()
+    err = pose_errors(pred["estimate"], gt)
+    for t in (1.0, 2.0, 5.0, 10.0):
+        out[f"ratio_xy_under_{t:g}m_theta_under_5deg"] = float(
+            ratio_under_threshold(pred["estimate"], gt, np.array([t]))[0]
+        )
+    out["ratio_theta_under_5deg"] = float(
+        np.mean(np.degrees(np.abs(np.nan_to_num(err[:, 2], nan=np.inf))) < 5.0)
+    )
+    out["ms_per_localisation"] = float(np.nanmean(pred["ms"])) if np.isfinite(pred["ms"]).any() else None
+    out["ms_per_frame_data"] = (
+        float(np.nanmean(pred["ms_data"])) if np.isfinite(pred["ms_data"]).any() else None
+    )
+    return out
+
+
+def figures(drive, sensor, pred: dict, out: Path, count: int) -> list[Path]:
+    """Figure-1-like panels for ``count`` evenly spread frames."""
+    import torch
+
+    from .plots import stage_figure
+
+    paths = []
+    for k in np.linspace(0, pred["frames"].size - 1, count).round().astype(int) if count else []:
+        f, prior = int(pred["frames"][k]), pred["priors"][k]
+        radar = sensor.radar_image(drive.scan(f), frame_velocity(drive, f))
+        crop = sensor.satellite_crop(drive.satellite, prior[:2])
+        res = sensor.forward(radar[None], crop[None], prior[2:3])
+        with torch.no_grad():
+            panels = {
+                "satellite I_S": crop,
+                "radar I_R": radar,
+                "rotated radar": res.rotated[0, 0].cpu().numpy(),
+                "synthetic radar": res.synthetic[0, 0].cpu().numpy(),
+                "e_A(synthetic)": res.emb_a[0].cpu().numpy(),
+                "e_B(rotated)": res.emb_b[0].cpu().numpy(),
+            }
+        e = pose_errors(pred["estimate"][k : k + 1], drive.poses[f : f + 1])[0]
+        title = (
+            f"{drive.name} frame {f}: e_x {e[0]:.1f} m, e_y {e[1]:.1f} m, e_theta {np.degrees(e[2]):.1f} deg"
+        )
+        paths.append(stage_figure(panels, out / f"frame_{f:05d}.png", title))
+    return paths
+
+
+def parse_args(argv: list[str] | None) -> EvalConfig:
+    p = argparse.ArgumentParser(prog="python -m rslpf.evaluate", description=__doc__.split("\n\n")[0])
+    p.add_argument(
+        "--drive", default="robotcar_01", help="built-in name, urban:SEED, highway:SEED, or a folder"
+    )
+    p.add_argument("--out", default=None, help="output folder (default runs/eval-<drive>-<time>)")
+    p.add_argument("--weights", default=None, help="checkpoint (default: the shipped weights)")
+    p.add_argument("--every", type=int, default=5)
+    p.add_argument("--frames", type=int, default=0, help="evaluate at most N frames (0: all)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--max-offset", type=float, default=21.66, help="prior position offset bound (m)")
+    p.add_argument("--figures", type=int, default=4)
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--satellite", default=None, help="overhead imagery for a real drive folder")
+    p.add_argument("--batch-size", type=int, default=4)
+    a = p.parse_args(argv)
+    out = a.out or f"runs/eval-{a.drive.replace(':', '_').replace('/', '_')}-{time.strftime('%Y%m%d-%H%M%S')}"
+    return EvalConfig(
+        drive=a.drive, out=out, weights=a.weights, every=a.every, frames=a.frames, seed=a.seed,
+        max_offset_m=a.max_offset, figures=a.figures, device=a.device, satellite=a.satellite,
+        batch_size=a.batch_size,
+    )  # fmt: skip
+
+
+def print_table(name: str, m: dict) -> None:
+    def f(v):
+        return "   -  " if v is None else f"{v:6.2f}"
+
+    print(f"\n{name}: {m['frames']} frames")
+    print("             e_theta(deg)   e_x(m)   e_y(m)   e_xy(m)  <2m    <5m")
+    print(
+        f"  mean       {f(m['e_theta_mean_deg'])}        {f(m['e_x_mean'])}   {f(m['e_y_mean'])}   {f(m['e_xy_mean'])}"
+    )
+    print(f"  median     {f(m['e_theta_median_deg'])}        {f(m['e_x_median'])}   {f(m['e_y_median'])}   {f(m['e_xy_median'])}"
+          f"  {m['within_2m']:.2f}   {m['within_5m']:.2f}")  # fmt: skip
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        cfg = parse_args(argv)
+        from .data.drives import load_drive
+        from .sensor import SensorModel
+
+        out = Path(cfg.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
+        drive = load_drive(cfg.drive, satellite=cfg.satellite)
+        if drive.satellite is None:
+            raise RslpfError(f"{cfg.drive}: no overhead imagery; pass --satellite")
+        sensor = SensorModel.pretrained(cfg.weights, device=cfg.device)
+        frames = np.arange(0, len(drive), cfg.every)
+        if cfg.frames:
+            frames = frames[: cfg.frames]
+        rng = np.random.default_rng(cfg.seed)
+        priors = draw_priors(drive.poses[frames], rng, cfg.max_offset_m, cfg.max_heading_offset_rad)
+        pred_path = out / "predictions.npz"
+        pred = predict(drive, sensor, frames, priors, cfg.batch_size)
+        np.savez(pred_path, **pred)
+        metrics = score(dict(np.load(pred_path)), drive.poses)
+        metrics.update(
+            drive=drive.name,
+            seed=cfg.seed,
+            weights=str(cfg.weights or "shipped"),
+            sensor_meta={k: v for k, v in sensor.meta.items() if k != "history"},
+        )
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
+        figures(drive, sensor, pred, out, cfg.figures)
+    except RslpfError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print_table(f"RSL-Net per frame on {drive.name} (every {cfg.every}th frame, seed {cfg.seed})", metrics)
+    print(f"  prior (no localisation): e_xy mean {metrics['prior']['e_xy_mean']:.2f} m")
+    print(f"  ms per localisation: {metrics['ms_per_localisation']:.1f}")
+    print(f"wrote {out}/metrics.json")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

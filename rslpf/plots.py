@@ -1,0 +1,163 @@
+"""Figures: network stages (the paper's Figure 1), drive maps, error plots. Matplotlib with the
+non-interactive Agg backend; every function writes a PNG and returns its path."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .maps import SatelliteMap  # noqa: E402
+
+__all__ = [
+    "stage_figure",
+    "trajectory_figure",
+    "error_figure",
+    "ratio_figure",
+    "histogram_figure",
+    "show_image",
+]
+
+
+def _rgb(image: np.ndarray) -> np.ndarray:
+    """(C, N, N) or (N, N) in [0, 1] to something imshow shows as the image looks."""
+    img = np.asarray(image)
+    if img.ndim == 3 and img.shape[0] in (1, 3):
+        img = img.transpose(1, 2, 0)
+    if img.ndim == 3 and img.shape[2] == 1:
+        img = img[..., 0]
+    return np.clip(img, 0, 1)
+
+
+def show_image(ax, image: np.ndarray, title: str, cmap: str = "gray", robust: bool = False) -> None:
+    """imshow without axes; ``robust`` stretches to the 1st-99th percentiles (embeddings)."""
+    img = np.asarray(image, dtype=np.float64)
+    if robust:
+        img = img[0] if img.ndim == 3 else img
+        lo, hi = np.percentile(img, [1, 99])
+        ax.imshow(np.clip((img - lo) / max(hi - lo, 1e-12), 0, 1), cmap="magma")
+    else:
+        ax.imshow(_rgb(img), cmap=cmap, vmin=0, vmax=1)
+    ax.set_title(title, fontsize=8)
+    ax.set_axis_off()
+
+
+def stage_figure(panels: Mapping[str, np.ndarray], path: str | Path, title: str = "") -> Path:
+    """One row of named images; names starting with 'e_' are shown with a robust stretch."""
+    n = len(panels)
+    fig, axes = plt.subplots(1, n, figsize=(2.2 * n, 2.5), squeeze=False)
+    for ax, (name, img) in zip(axes[0], panels.items(), strict=True):
+        show_image(ax, img, name, robust=name.startswith("e_"))
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def trajectory_figure(
+    satellite: SatelliteMap | None,
+    tracks: Mapping[str, np.ndarray],
+    path: str | Path,
+    title: str = "",
+    max_pixels: int = 2500,
+) -> Path:
+    """Tracks (name -> (F, 2 or 3) world poses) over the satellite map (downsampled to at most
+    ``max_pixels`` per side); the first track is drawn thickest (ground truth)."""
+    fig, ax = plt.subplots(figsize=(8, 8))
+    if satellite is not None:
+        step = max(1, int(np.ceil(max(satellite.image.shape[:2]) / max_pixels)))
+        img = satellite.image[::step, ::step]
+        x0, y0, x1, y1 = satellite.bounds
+        ax.imshow(_rgb(img), extent=(x0, x1, y0, y1), origin="upper", cmap="gray")
+    styles = ["-", "--", "-.", ":", "-", "--"]
+    for k, (name, t) in enumerate(tracks.items()):
+        t = np.asarray(t)
+        ax.plot(t[:, 0], t[:, 1], styles[k % len(styles)], lw=2.5 if k == 0 else 1.2, label=name)
+    allxy = np.concatenate([np.asarray(t)[:, :2] for t in tracks.values()])
+    allxy = allxy[np.isfinite(allxy).all(1)]
+    if allxy.size:
+        pad = 40.0
+        ax.set_xlim(allxy[:, 0].min() - pad, allxy[:, 0].max() + pad)
+        ax.set_ylim(allxy[:, 1].min() - pad, allxy[:, 1].max() + pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel("east (m)")
+    ax.set_ylabel("north (m)")
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def error_figure(
+    times_s: np.ndarray, errors: Mapping[str, np.ndarray], path: str | Path, title: str = ""
+) -> Path:
+    """Position error e_xy (m) over time for each method."""
+    fig, ax = plt.subplots(figsize=(10, 4))
+    for name, e in errors.items():
+        ax.plot(times_s, e, lw=1.0, label=name)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("position error e_xy (m)")
+    ax.set_yscale("symlog", linthresh=1.0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def ratio_figure(
+    thresholds: np.ndarray, ratios: Mapping[str, np.ndarray], path: str | Path, title: str = ""
+) -> Path:
+    """Share of frames with |e_x|, |e_y| < threshold and |e_theta| < 5 deg (the paper's Fig. 5)."""
+    fig, ax = plt.subplots(figsize=(5, 4))
+    for name, r in ratios.items():
+        ax.plot(thresholds, r, lw=1.5, label=name)
+    ax.set_xlabel("translation threshold (m)")
+    ax.set_ylabel("ratio of frames")
+    ax.set_ylim(0, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    ax.set_title(title)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def histogram_figure(
+    errors: np.ndarray,
+    path: str | Path,
+    title: str = "",
+    labels: Sequence[str] = ("e_x (m)", "e_y (m)", "e_theta (deg)"),
+) -> Path:
+    """Histograms of e_x, e_y, e_theta (columns of ``errors``, theta in degrees) with mean and
+    standard deviation (the paper's Figure 4)."""
+    fig, axes = plt.subplots(1, 3, figsize=(11, 3))
+    for ax, col, label in zip(axes, np.asarray(errors).T, labels, strict=True):
+        col = col[np.isfinite(col)]
+        ax.hist(col, bins=30, color="tab:blue", alpha=0.8)
+        if col.size:
+            ax.set_title(f"{label}: mu={col.mean():.2f}, sigma={col.std():.2f}", fontsize=8)
+        ax.set_xlabel(label)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
