@@ -181,17 +181,22 @@ def parse_args(argv: list[str] | None) -> EvalConfig:
     )  # fmt: skip
 
 
-def print_table(name: str, m: dict) -> None:
-    def f(v):
-        return "   -  " if v is None else f"{v:6.2f}"
+def format_table(rows: dict[str, dict]) -> str:
+    """A text table of mean and median errors per method (the product, not debug output)."""
 
-    print(f"\n{name}: {m['frames']} frames")
-    print("             e_theta(deg)   e_x(m)   e_y(m)   e_xy(m)  <2m    <5m")
-    print(
-        f"  mean       {f(m['e_theta_mean_deg'])}        {f(m['e_x_mean'])}   {f(m['e_y_mean'])}   {f(m['e_xy_mean'])}"
-    )
-    print(f"  median     {f(m['e_theta_median_deg'])}        {f(m['e_x_median'])}   {f(m['e_y_median'])}   {f(m['e_xy_median'])}"
-          f"  {m['within_2m']:.2f}   {m['within_5m']:.2f}")  # fmt: skip
+    def f(v, w=7):
+        return f"{'-':>{w}}" if v is None else f"{v:{w}.2f}"
+
+    head = f"{'method':<22}{'e_th mean':>10}{'e_x mean':>9}{'e_y mean':>9}{'e_th med':>9}{'e_x med':>8}"
+    head += f"{'e_y med':>8}{'e_xy mean':>10}{'e_xy med':>9}{'e_xy max':>9}{'<2m':>6}{'<5m':>6}"
+    lines = [head, "-" * len(head)]
+    for name, m in rows.items():
+        line = f"{name:<22}{f(m['e_theta_mean_deg'], 10)}{f(m['e_x_mean'], 9)}{f(m['e_y_mean'], 9)}"
+        line += f"{f(m['e_theta_median_deg'], 9)}{f(m['e_x_median'], 8)}{f(m['e_y_median'], 8)}"
+        line += f"{f(m['e_xy_mean'], 10)}{f(m['e_xy_median'], 9)}{f(m['e_xy_max'], 9)}"
+        line += f"{f(m['within_2m'], 6)}{f(m['within_5m'], 6)}"
+        lines.append(line)
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -228,9 +233,10 @@ def main(argv: list[str] | None = None) -> int:
     except RslpfError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print_table(f"RSL-Net per frame on {drive.name} (every {cfg.every}th frame, seed {cfg.seed})", metrics)
-    print(f"  prior (no localisation): e_xy mean {metrics['prior']['e_xy_mean']:.2f} m")
-    print(f"  ms per localisation: {metrics['ms_per_localisation']:.1f}")
+    print(f"{drive.name}: every {cfg.every}th frame, {metrics['frames']} frames, prior seed {cfg.seed}")
+    prior = {**metrics["prior"], "within_2m": None, "within_5m": None}
+    print(format_table({"prior (no localisation)": prior, "RSL-Net": metrics}))
+    print(f"ms per localisation: {metrics['ms_per_localisation']:.1f}")
     print(f"wrote {out}/metrics.json")
     return 0
 
