@@ -1,0 +1,311 @@
+"""Realism check: statistics of simulated Navtech scans beside the real Oxford ones.
+
+    python -m rslpf.sim.compare_real [--data ../shared/data/oxford_radar_tiny]
+                                     [--world urban:SEED | street:SEED] [--scans N]
+
+prints, for both, the uint8 power quantiles, the share of bins above 20/40/60/80, the mean
+power per tenth of the range and the lag-1 correlations along range and azimuth (mean
+removed along that axis, pooled over scans), and saves a side-by-side Cartesian image.
+``street:SEED`` is a small hand-made street scene (terraces, front hedges and walls, trees,
+parked cars, lamps) for use without the world generator.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..data.navtech import decode_navtech_png
+from ..errors import RslpfError
+from ..radar import RadarScan, polar_to_cartesian
+from .radar import RadarConfig, RadarSimulator
+from .types import Area, Building, CarSet, LineFeature, PointSet, Road, RoadGraph, World
+
+__all__ = ["scan_statistics", "street_world", "street_poses", "road_poses", "sweep_poses", "main"]
+
+log = logging.getLogger(__name__)
+
+
+# ---------------------------------------------------------------------------- statistics
+def _lag1(x: np.ndarray, axis: int) -> float:
+    d = x - x.mean(axis=axis, keepdims=True)
+    n = d.shape[axis]
+    a, b = np.take(d, np.arange(n - 1), axis=axis), np.take(d, np.arange(1, n), axis=axis)
+    return float((a * b).sum() / (d * d).sum())
+
+
+def scan_statistics(powers: list[np.ndarray]) -> dict[str, float | list[float]]:
+    """Figures of a list of (A, B) uint8-valued power arrays (0-255), pooled over scans."""
+    p = np.stack([np.asarray(x, dtype=np.float64) for x in powers])
+    d_r = p - p.mean(axis=2, keepdims=True)
+    d_a = p - p.mean(axis=1, keepdims=True)
+    return {
+        "mean": float(p.mean()),
+        "median": float(np.median(p)),
+        "p99": float(np.percentile(p, 99)),
+        "max": float(p.max()),
+        **{f">{t}": float((p > t).mean()) for t in (20, 40, 60, 80)},
+        "tenths": [float(t.mean()) for t in np.array_split(p, 10, axis=2)],
+        "lag1_range": float((d_r[..., :-1] * d_r[..., 1:]).sum() / (d_r * d_r).sum()),
+        "lag1_azimuth": float((d_a[:, :-1] * d_a[:, 1:]).sum() / (d_a * d_a).sum()),
+    }
+
+
+def _u8(scan: RadarScan) -> np.ndarray:
+    return np.rint(scan.power * 255.0)
+
+
+# ---------------------------------------------------------------------------- a street scene
+def _rect(cx: float, cy: float, along: float, across: float, yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    local = np.array([[along, across], [-along, across], [-along, -across], [along, -across]]) / 2.0
+    return np.stack([cx + c * local[:, 0] - s * local[:, 1], cy + s * local[:, 0] + c * local[:, 1]], 1)
+
+
+def street_world(seed: int, blocks: int = 3, block: float = 110.0) -> World:
+    """A dense residential grid: streets lined with houses behind front hedges, walls and
+    fences, street trees, lamp posts and parked cars on both kerbs (world m, origin at the
+    centre). Deterministic in ``seed``."""
+    rng = np.random.default_rng(seed)
+    half = blocks * block / 2.0
+    coords = np.arange(blocks + 1) * block - half
+    road_w, pave = 10.0, 3.0
+    buildings, lines, roads, areas = [], [], [], []
+    trees, poles, cars = [], [], []
+    nodes = np.array([(x, y) for y in coords for x in coords])
+    edges, polylines = [], []
+    n = blocks + 1
+    for i in range(n):
+        for j in range(n):
+            if j + 1 < n:
+                edges.append((i * n + j, i * n + j + 1))
+            if i + 1 < n:
+                edges.append((i * n + j, (i + 1) * n + j))
+    for e0, e1 in edges:
+        polylines.append(np.stack([nodes[e0], nodes[e1]]))
+    for pl in polylines:
+        roads.append(Road(pl, road_w))
+    # each street side: a row of plots (front garden, house, back garden) along the kerb
+    for pl in polylines:
+        p0, p1 = pl
+        length = float(np.hypot(*(p1 - p0)))
+        u = (p1 - p0) / length
+        yaw = float(np.arctan2(u[1], u[0]))
+        for side in (1.0, -1.0):
+            nrm = side * np.array([-u[1], u[0]])
+
+            def at(along: float, out: float, u=u, nrm=nrm, p0=p0) -> np.ndarray:
+                return p0 + u * along + nrm * out
+
+            kerb, front = road_w / 2.0, road_w / 2.0 + pave
+            back = block / 2.0 - 1.0
+            areas.append(Area(np.stack([at(0, kerb), at(length, kerb), at(length, front), at(0, front)]),
+                              "pavement"))
+            areas.append(Area(np.stack([at(0, front), at(length, front), at(length, back), at(0, back)]),
+                              "garden"))
+            s = front + 2.0
+            while s < length - front - 8.0:
+                plot = rng.uniform(12.0, 24.0)
+                width = plot * rng.uniform(0.45, 0.8)
+                depth = rng.uniform(8.0, 14.0)
+                setback = rng.uniform(3.0, 14.0)
+                x0 = s + rng.uniform(1.0, plot - width - 0.5)
+                centre = at(x0 + width / 2, front + setback + depth / 2)
+                buildings.append(Building(_rect(*centre, width, depth, yaw), rng.uniform(6, 12),
+                                          (0.5, 0.4, 0.4), material=str(rng.choice(
+                                              ["brick", "brick", "brick", "concrete", "glass"]))))
+                if rng.uniform() < 0.4:  # a shed or garage in the back garden
+                    c = at(s + rng.uniform(2, plot - 2), min(back - 3, front + setback + depth + rng.uniform(4, 15)))
+                    buildings.append(Building(_rect(*c, rng.uniform(2.5, 5), rng.uniform(2, 4), yaw),
+                                              rng.uniform(2.2, 3.0), (0.4, 0.4, 0.4), material="metal"))
+                kind = str(rng.choice(["hedge", "wall", "fence", "none"], p=[0.4, 0.3, 0.15, 0.15]))
+                gate = rng.uniform(2.5, 4.0)
+                if kind != "none":
+                    height = {"hedge": rng.uniform(1.0, 2.5), "wall": rng.uniform(0.5, 1.5),
+                              "fence": rng.uniform(0.9, 1.8)}[kind]
+                    lines.append(LineFeature(np.stack([at(s + gate, front + 0.5), at(s + plot, front + 0.5)]),
+                                             kind, height, 0.9 if kind == "hedge" else 0.25))
+                lines.append(LineFeature(np.stack([at(s + plot, front + 1.0), at(s + plot, back)]),
+                                         "fence", rng.uniform(1.2, 2.0), 0.1))
+                for _ in range(rng.integers(0, 4)):
+                    t = at(s + rng.uniform(1, plot - 1), rng.uniform(front + 1.5, back - 2))
+                    trees.append((*t, rng.uniform(1.5, 4.0), rng.uniform(5, 15), rng.uniform(0.1, 0.3)))
+                s += plot
+            for s in np.arange(rng.uniform(5, 15), length - 5, rng.uniform(10, 20)):
+                if rng.uniform() < 0.7:
+                    t = at(s, kerb + 1.2)
+                    trees.append((*t, rng.uniform(2.0, 4.5), rng.uniform(6, 16), rng.uniform(0.15, 0.35)))
+            for s in np.arange(rng.uniform(5, 25), length - 5, 30.0):
+                poles.append((*at(s, kerb + 0.4), 0.1, 7.0, 0.0, "lamp"))
+                if rng.uniform() < 0.3:
+                    poles.append((*at(s + 4.0, kerb + 0.3), 0.05, 2.5, 0.0, "sign"))
+            s = front + 2.0
+            while s < length - front - 5.0:
+                if rng.uniform() < 0.65:
+                    clen = rng.uniform(3.8, 5.0)
+                    c = at(s + clen / 2, kerb - 1.1)
+                    cars.append((*c, yaw + rng.normal(0, 0.03), clen, rng.uniform(1.7, 1.95),
+                                 rng.uniform(1.4, 1.8)))
+                    s += clen + rng.uniform(0.6, 2.5)
+                else:
+                    s += rng.uniform(3.0, 12.0)
+    t = np.array(trees, dtype=float).reshape(-1, 5)
+    tree_set = PointSet(t[:, :2], t[:, 2], t[:, 3], t[:, 4], np.full(len(t), "tree"))
+    pxy = np.array([p[:2] for p in poles], dtype=float).reshape(-1, 2)
+    pole_set = PointSet(pxy, np.array([p[2] for p in poles]), np.array([p[3] for p in poles]),
+                        np.zeros(len(poles)), np.array([p[5] for p in poles]))
+    cv = np.array(cars, dtype=float).reshape(-1, 6)
+    car_set = CarSet(cv[:, :2], cv[:, 2], cv[:, 3], cv[:, 4], cv[:, 5], np.full((len(cv), 3), 0.5))
+    graph = RoadGraph(nodes, np.array(edges), tuple(polylines), np.full(len(edges), road_w),
+                      np.full(len(edges), 13.4))
+    return World("urban", seed, (-half - 40, -half - 40, half + 40, half + 40), tuple(buildings),
+                 tuple(roads), tuple(lines), tuple(areas), tree_set, pole_set, car_set,
+                 CarSet.empty(), graph)
+
+
+# ---------------------------------------------------------------------------- poses
+def road_poses(world: World, n: int, rng: np.random.Generator) -> np.ndarray:
+    """(n, 3) poses on the road graph's edges (lane centre, left-hand traffic), away from the
+    ends of an edge, heading along it."""
+    g = world.road_graph
+    out = []
+    lengths = np.array([np.hypot(*np.diff(p, axis=0).T).sum() for p in g.polylines])
+    while len(out) < n:
+        e = int(rng.choice(len(lengths), p=lengths / lengths.sum()))
+        pl = g.polylines[e]
+        seg = np.hypot(*np.diff(pl, axis=0).T)
+        if seg.sum() < 30.0:
+            continue
+        s = rng.uniform(12.0, seg.sum() - 12.0)
+        i = int(np.searchsorted(np.cumsum(seg), s))
+        i = min(i, len(seg) - 1)
+        f = (s - np.concatenate([[0.0], np.cumsum(seg)])[i]) / seg[i]
+        p = pl[i] + f * (pl[i + 1] - pl[i])
+        d = (pl[i + 1] - pl[i]) / seg[i]
+        if rng.uniform() < 0.5:
+            d = -d
+        lane = g.widths[e] / 4.0
+        p = p + lane * np.array([-d[1], d[0]])
+        out.append((p[0], p[1], float(np.arctan2(d[1], d[0]))))
+    return np.array(out)
+
+
+def street_poses(world: World, n: int, rng: np.random.Generator) -> np.ndarray:
+    return road_poses(world, n, rng)
+
+
+def sweep_poses(mid_pose: np.ndarray, speed: float, yaw_rate: float, config: RadarConfig,
+                t0_us: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Per-azimuth poses (A, 3) and timestamps (A,) us of a sweep at constant speed (m/s,
+    forward) and yaw rate (rad/s), the middle azimuth at ``mid_pose``."""
+    a = config.azimuths
+    dt = np.arange(a) * (config.sweep_us / a)
+    ts = (t0_us + np.round(dt)).astype(np.int64)
+    t = (dt - dt[a // 2]) * 1e-6
+    th = mid_pose[2] + yaw_rate * t
+    if abs(yaw_rate) < 1e-9:
+        x = mid_pose[0] + speed * t * np.cos(mid_pose[2])
+        y = mid_pose[1] + speed * t * np.sin(mid_pose[2])
+    else:
+        rad = speed / yaw_rate
+        x = mid_pose[0] + rad * (np.sin(th) - np.sin(mid_pose[2]))
+        y = mid_pose[1] - rad * (np.cos(th) - np.cos(mid_pose[2]))
+    return np.stack([x, y, th], 1), ts
+
+
+# ---------------------------------------------------------------------------- CLI
+def _load_world(spec: str) -> World:
+    kind, _, seed = spec.partition(":")
+    seed_i = int(seed or 0)
+    if kind == "street":
+        return street_world(seed_i)
+    from .world import generate_world  # the world generator (another module)
+
+    return generate_world(kind, seed_i)
+
+
+def _table(real: dict, sim: dict) -> str:
+    rows = []
+    for key in ("mean", "median", "p99", "max", ">20", ">40", ">60", ">80"):
+        fmt = "{:8.1%}" if key.startswith(">") else "{:8.1f}"
+        rows.append(f"{key:<14}{fmt.format(real[key]) if real else '       -'}{fmt.format(sim[key])}")
+    for i in range(10):
+        r = f"{real['tenths'][i]:8.1f}" if real else "       -"
+        rows.append(f"{'tenth ' + str(i + 1):<14}{r}{sim['tenths'][i]:8.1f}")
+    for key in ("lag1_range", "lag1_azimuth"):
+        r = f"{real[key]:8.3f}" if real else "       -"
+        rows.append(f"{key:<14}{r}{sim[key]:8.3f}")
+    return "\n".join([f"{'':<14}{'real':>8}{'sim':>8}"] + rows)
+
+
+def _side_by_side(real: RadarScan | None, sim: RadarScan, path: Path, size: int, res: float) -> None:
+    def img(scan: RadarScan) -> np.ndarray:
+        return (np.clip(polar_to_cartesian(scan, size, res).image * 3.0, 0, 1) * 255).astype(np.uint8)
+
+    tiles = [img(s) for s in (real, sim) if s is not None]
+    gap = np.full((size, 8), 128, np.uint8)
+    out = tiles[0] if len(tiles) == 1 else np.concatenate([tiles[0], gap, tiles[1]], axis=1)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", type=Path, default=Path("../shared/data/oxford_radar_tiny"))
+    ap.add_argument("--world", default="urban:0", help="KIND:SEED (urban, highway, street)")
+    ap.add_argument("--scans", type=int, default=6)
+    ap.add_argument("--seed", type=int, default=0, help="seed of the poses and the sensor noise")
+    ap.add_argument("--speed", type=float, default=9.0, help="m/s during the simulated sweeps")
+    ap.add_argument("--image", type=Path, default=None, help="side-by-side PNG (real | sim)")
+    ap.add_argument("--image-size", type=int, default=512)
+    ap.add_argument("--image-res", type=float, default=0.3)
+    ap.add_argument("--json", type=Path, default=None, help="write both tables as JSON here")
+    args = ap.parse_args(argv)
+    try:
+        real_scans = []
+        if args.data.is_dir():
+            files = sorted((args.data / "radar").glob("*.png"))
+            real_scans = [decode_navtech_png(f, 0.0432, 0.0216)[0] for f in files]
+        else:
+            print(f"no real data at {args.data}: simulated column only", file=sys.stderr)
+        world = _load_world(args.world)
+        config = RadarConfig()
+        sim = RadarSimulator(world, config)
+        rng = np.random.default_rng(args.seed)
+        mids = road_poses(world, args.scans, rng)
+        sim_scans, times = [], []
+        for mid in mids:
+            poses, ts = sweep_poses(mid, args.speed, 0.0, config)
+            t = time.perf_counter()
+            sim_scans.append(sim.simulate(poses, ts, rng))
+            times.append(time.perf_counter() - t)
+    except RslpfError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    real = scan_statistics([_u8(s) for s in real_scans]) if real_scans else {}
+    simulated = scan_statistics([_u8(s) for s in sim_scans])
+    print(f"real: {len(real_scans)} scans from {args.data}; sim: {len(sim_scans)} scans of "
+          f"{args.world}, seed {args.seed}, {args.speed} m/s")
+    print(_table(real, simulated))
+    print(f"simulation: {1e3 * np.median(times):.0f} ms per scan (median; first {1e3 * times[0]:.0f} ms "
+          f"with rasterisation)")
+    if args.image is not None:
+        _side_by_side(real_scans[0] if real_scans else None, sim_scans[0], args.image, args.image_size,
+                      args.image_res)
+        print(f"image: {args.image}")
+    if args.json is not None:
+        args.json.write_text(json.dumps({"real": real, "sim": simulated, "world": args.world,
+                                         "seed": args.seed, "scans": args.scans}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,262 @@
+"""Rasterising a World into radar scatter layers (what the Navtech simulator marches rays over).
+
+The layers are a north-up raster (pixel-is-area, as ``RasterGeoref``) over a window of the
+world, stored as uint8 to keep memory small (a 470 m window at 0.25 m/px is ~24 MB):
+
+- ``layers[..., 0]``: extinction alpha (1/m of power along a ray), ``EXTINCTION_SCALE`` per unit;
+- ``layers[..., 1]``: diffuse backscatter of the intercepted power, ``REFLECTIVITY_SCALE`` per unit;
+- ``layers[..., 2]``: specular backscatter (at normal incidence, falls with incidence angle);
+- ``layers[..., 3]``: relative ground backscatter of flat cover in [0, 1] (x 255);
+- ``normals[..., 0:2]``: (cos 2n, sin 2n) of the surface normal angle n of hard surfaces
+  (walls, fences, facades) mapped from [-1, 1] to [0, 255]; the doubled angle makes the
+  normal's sign irrelevant and interpolates safely (undefined normals shrink towards 0).
+
+Vehicles, poles and tree trunks are not rasterised: the simulator treats them analytically
+(ray-box intersection, point scatterers), so thin or moving objects are never missed.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from ..geometry import RasterGeoref
+from .types import Building, LineFeature, World
+
+__all__ = [
+    "Material",
+    "BUILDING_MATERIALS",
+    "LINE_MATERIALS",
+    "GROUND_BACKSCATTER",
+    "EXTINCTION_SCALE",
+    "REFLECTIVITY_SCALE",
+    "ScatterWindow",
+    "ScatterRaster",
+]
+
+log = logging.getLogger(__name__)
+
+EXTINCTION_SCALE = 10.0  # uint8 units per 1/m: alpha up to 25.5 /m
+REFLECTIVITY_SCALE = 50.0  # uint8 units per unit reflectivity: up to 5.1
+_SHIFT = 4  # cv2 sub-pixel bits for drawing
+_SUB = float(1 << _SHIFT)
+
+
+@dataclass(frozen=True)
+class Material:
+    """Radar behaviour of a vertical structure.
+
+    ``transmission``: one-way power transmission through the object at normal incidence
+    (objects as tall as the beam); ``diffuse``/``specular``: backscattered fraction of the
+    intercepted power, isotropic and at normal incidence (falls as cos^m of the incidence).
+    """
+
+    transmission: float
+    diffuse: float
+    specular: float
+
+
+# Footprints are filled: their extinction is a property of the facade plus interior.
+BUILDING_MATERIALS: dict[str, Material] = {
+    "brick": Material(0.0, 0.45, 1.6),
+    "concrete": Material(0.0, 0.35, 1.8),
+    "glass": Material(0.0, 0.15, 3.0),
+    "metal": Material(0.0, 0.6, 4.0),
+}
+BUILDING_EXTINCTION = 8.0  # 1/m inside a footprint: opaque after ~0.5 m
+LINE_MATERIALS: dict[str, Material] = {
+    "wall": Material(0.05, 0.45, 1.2),
+    "fence": Material(0.45, 0.9, 0.6),
+    "hedge": Material(0.30, 0.45, 0.0),
+    "barrier": Material(0.25, 0.5, 3.0),
+    "kerb": Material(0.95, 0.15, 0.3),
+}
+CANOPY = Material(0.0, 0.03, 0.0)
+CANOPY_EXTINCTION = 0.35  # 1/m of foliage within the beam
+CANOPY_BEAM_FRACTION = 0.6  # share of the fan beam a canopy blocks (the rest passes under it)
+# Relative backscatter of flat ground (x the simulator's ground gain); smooth surfaces at
+# grazing incidence return almost nothing.
+GROUND_BACKSCATTER: dict[str, float] = {
+    "road": 0.08,
+    "pavement": 0.15,
+    "car_park": 0.12,
+    "courtyard": 0.15,
+    "grass": 0.45,
+    "field": 0.5,
+    "garden": 0.8,
+    "water": 0.02,
+    "default": 0.35,
+}
+_HARD_KINDS = ("wall", "fence", "barrier")
+
+
+@dataclass(frozen=True)
+class ScatterWindow:
+    """uint8 scatter layers (H, W, 4) and normals (H, W, 2) over ``georef``'s extent."""
+
+    layers: np.ndarray
+    normals: np.ndarray
+    georef: RasterGeoref
+
+    def contains(self, x_min: float, y_min: float, x_max: float, y_max: float) -> bool:
+        bx0, by0, bx1, by1 = self.georef.bounds
+        return bx0 <= x_min and by0 <= y_min and x_max <= bx1 and y_max <= by1
+
+    def pixel_maps(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """float32 (col, row) maps for cv2.remap of world points x, y (m)."""
+        g = self.georef
+        col = (x - g.x_left) * (1.0 / g.resolution) - 0.5
+        row = (g.y_top - y) * (1.0 / g.resolution) - 0.5
+        return col.astype(np.float32), row.astype(np.float32)
+
+
+def _line_material(line: LineFeature, beam_height: float) -> tuple[float, float, float]:
+    """(tau at normal incidence, diffuse, specular) of a line, accounting for its height."""
+    m = LINE_MATERIALS.get(line.kind, LINE_MATERIALS["wall"])
+    share = float(np.clip(line.height / beam_height, 0.05, 1.0))
+    transmission = 1.0 - share * (1.0 - m.transmission)
+    return -np.log(max(transmission, 1e-3)), share * m.diffuse, share * m.specular
+
+
+class ScatterRaster:
+    """Lazily rasterises a World's radar scatter layers around a region, caching the last
+    window (consecutive frames of a drive reuse it until the vehicle leaves its margin)."""
+
+    def __init__(
+        self, world: World, resolution: float = 0.25, margin: float = 60.0, beam_height: float = 2.0
+    ) -> None:
+        self.world = world
+        self.resolution = float(resolution)
+        self.margin = float(margin)
+        self.beam_height = float(beam_height)
+        self._window: ScatterWindow | None = None
+        self._index: dict[str, tuple[list, np.ndarray]] | None = None
+
+    # --- spatial index: (objects, (N, 4) bounding boxes) per layer, built on first use ---
+    def _build_index(self) -> dict[str, tuple[list, np.ndarray]]:
+        def boxes(arrays: list[np.ndarray], pad: list[float]) -> np.ndarray:
+            if not arrays:
+                return np.zeros((0, 4))
+            lo = np.array([a.min(0) for a in arrays]) - np.asarray(pad)[:, None]
+            hi = np.array([a.max(0) for a in arrays]) + np.asarray(pad)[:, None]
+            return np.concatenate([lo, hi], 1)
+
+        w = self.world
+        buildings = list(w.buildings_at_drive())
+        lines = list(w.lines)
+        roads = list(w.roads)
+        areas = list(w.areas)
+        return {
+            "buildings": (buildings, boxes([b.footprint for b in buildings], [0.0] * len(buildings))),
+            "lines": (lines, boxes([ln.points for ln in lines], [ln.thickness for ln in lines])),
+            "roads": (roads, boxes([r.centreline for r in roads], [r.width / 2 for r in roads])),
+            "areas": (areas, boxes([a.polygon for a in areas], [0.0] * len(areas))),
+        }
+
+    def _select(self, name: str, bbox: tuple[float, float, float, float]) -> list:
+        assert self._index is not None
+        objects, b = self._index[name]
+        if not objects:
+            return []
+        x0, y0, x1, y1 = bbox
+        keep = (b[:, 0] <= x1) & (b[:, 2] >= x0) & (b[:, 1] <= y1) & (b[:, 3] >= y0)
+        return [objects[i] for i in np.flatnonzero(keep)]
+
+    def window(self, x_min: float, y_min: float, x_max: float, y_max: float) -> ScatterWindow:
+        """Scatter layers covering the box (world m), from the cache when it already does."""
+        if self._window is not None and self._window.contains(x_min, y_min, x_max, y_max):
+            return self._window
+        if self._index is None:
+            self._index = self._build_index()
+        res = self.resolution
+        x_left = np.floor((x_min - self.margin) / res) * res
+        y_top = np.ceil((y_max + self.margin) / res) * res
+        width = int(np.ceil((x_max + self.margin - x_left) / res))
+        height = int(np.ceil((y_top - (y_min - self.margin)) / res))
+        georef = RasterGeoref(float(x_left), float(y_top), res, height, width)
+        self._window = None  # free the old window before allocating the new one
+        self._window = self._rasterise(georef)
+        log.debug("rasterised scatter window %d x %d px at %.2f m/px", width, height, res)
+        return self._window
+
+    # --- drawing ---
+    def _pts(self, georef: RasterGeoref, xy: np.ndarray) -> np.ndarray:
+        rc = georef.pixel_from_world(xy)
+        return np.round(rc[:, ::-1] * _SUB).astype(np.int32)  # (col, row) fixed point
+
+    def _rasterise(self, georef: RasterGeoref) -> ScatterWindow:
+        res, h, w = georef.resolution, georef.height, georef.width
+        bbox = georef.bounds
+        ground = np.full((h, w), int(round(255 * GROUND_BACKSCATTER["default"])), np.uint8)
+        for area in self._select("areas", bbox):
+            value = GROUND_BACKSCATTER.get(area.kind, GROUND_BACKSCATTER["default"])
+            cv2.fillPoly(ground, [self._pts(georef, area.polygon)], int(round(255 * value)),
+                         cv2.LINE_8, _SHIFT)
+        road_value = int(round(255 * GROUND_BACKSCATTER["road"]))
+        for road in self._select("roads", bbox):
+            cv2.polylines(ground, [self._pts(georef, road.centreline)], False, road_value,
+                          max(1, int(round(road.width / res))), cv2.LINE_8, _SHIFT)
+
+        struct = np.zeros((h, w, 3), np.uint8)  # extinction, diffuse, specular
+        hard = np.zeros((h, w), np.uint8)
+        self._draw_canopies(struct, georef)
+        for line in self._select("lines", bbox):
+            thick_px = max(1, int(round(line.thickness / res)))
+            tau, diffuse, specular = _line_material(line, self.beam_height)
+            colour = self._colour(tau / (thick_px * res), diffuse, specular)
+            pts = [self._pts(georef, line.points)]
+            cv2.polylines(struct, pts, False, colour, thick_px, cv2.LINE_8, _SHIFT)
+            if line.kind in _HARD_KINDS:
+                cv2.polylines(hard, pts, False, 255, thick_px, cv2.LINE_8, _SHIFT)
+        by_material: dict[str, list[Building]] = {}
+        for b in self._select("buildings", bbox):
+            by_material.setdefault(b.material, []).append(b)
+        for material, group in by_material.items():
+            m = BUILDING_MATERIALS.get(material, BUILDING_MATERIALS["brick"])
+            polys = [self._pts(georef, b.footprint) for b in group]
+            cv2.fillPoly(struct, polys, self._colour(BUILDING_EXTINCTION, m.diffuse, m.specular),
+                         cv2.LINE_8, _SHIFT)
+            cv2.fillPoly(hard, polys, 255, cv2.LINE_8, _SHIFT)
+        layers = np.concatenate([struct, ground[..., None]], axis=2)
+        return ScatterWindow(layers, self._normals(hard), georef)
+
+    def _draw_canopies(self, struct: np.ndarray, georef: RasterGeoref) -> None:
+        trees = self.world.trees
+        if len(trees) == 0:
+            return
+        radius = trees.radius * self.world.tree_growth
+        x0, y0, x1, y1 = georef.bounds
+        keep = ((trees.xy[:, 0] + radius >= x0) & (trees.xy[:, 0] - radius <= x1)
+                & (trees.xy[:, 1] + radius >= y0) & (trees.xy[:, 1] - radius <= y1))
+        colour = self._colour(CANOPY_EXTINCTION * CANOPY_BEAM_FRACTION,
+                              CANOPY.diffuse * CANOPY_BEAM_FRACTION, 0.0)
+        centres = self._pts(georef, trees.xy[keep])
+        radii = np.maximum(np.round(radius[keep] / georef.resolution * _SUB), _SUB).astype(int)
+        for (cx, cy), r in zip(centres, radii, strict=True):
+            cv2.circle(struct, (int(cx), int(cy)), int(r), colour, -1, cv2.LINE_8, _SHIFT)
+
+    @staticmethod
+    def _colour(extinction: float, diffuse: float, specular: float) -> tuple[int, int, int]:
+        def q(v: float, scale: float) -> int:
+            return int(np.clip(round(v * scale), 0, 255))
+
+        return (q(extinction, EXTINCTION_SCALE), q(diffuse, REFLECTIVITY_SCALE),
+                q(specular, REFLECTIVITY_SCALE))
+
+    @staticmethod
+    def _normals(hard: np.ndarray) -> np.ndarray:
+        """Doubled-angle normals (H, W, 2) uint8 from the gradient of the hard-surface mask."""
+        m = cv2.GaussianBlur(hard.astype(np.float32) * (1.0 / 255.0), (0, 0), 1.0)
+        gx = cv2.Sobel(m, cv2.CV_32F, 1, 0, ksize=3)  # d/dcol = d/dx (east)
+        gy = -cv2.Sobel(m, cv2.CV_32F, 0, 1, ksize=3)  # -d/drow = d/dy (north)
+        g2 = gx * gx + gy * gy
+        inv = np.where(g2 > 1e-4, 1.0 / np.maximum(g2, 1e-12), 0.0).astype(np.float32)
+        c2 = (gx * gx - gy * gy) * inv
+        s2 = 2.0 * gx * gy * inv
+        out = np.empty(hard.shape + (2,), np.uint8)
+        out[..., 0] = np.clip(np.rint((c2 + 1.0) * 127.5), 0, 255)
+        out[..., 1] = np.clip(np.rint((s2 + 1.0) * 127.5), 0, 255)
+        return out
