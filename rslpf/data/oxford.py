@@ -335,7 +335,7 @@ def _align_chain(
         for half in (window_us, window_us * 4, np.inf):
             sel = same & (np.abs(chain.time - chain.time[j]) <= half)
             a = antenna[sel]
-            if sel.sum() >= 3 and np.ptp(a, 0).max() > 10.0:
+            if sel.sum() >= 3 and np.hypot(*np.ptp(a, 0)) > 10.0:
                 break
         else:
             continue  # never moved 10 m: no heading from GPS

@@ -1,0 +1,345 @@
+"""Oxford Radar RobotCar loader: real scans and CSVs, synthetic drives, bad input."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from rslpf.data.navtech import encode_navtech_png
+from rslpf.data.oxford import (
+    OXFORD_BINS,
+    load_oxford_drive,
+    load_scan,
+    read_csv,
+    read_gps,
+    read_radar_odometry,
+    read_radar_timestamps,
+    true_north_grid_angle,
+    utm_crs_from_zone,
+)
+from rslpf.errors import DataFormatError
+from rslpf.geometry import (
+    compose,
+    inverse,
+    radar_pixel_from_vehicle,
+    relative,
+    transform_points,
+    vehicle_from_radar_pixel,
+    wrap_angle,
+)
+from rslpf.radar import RadarScan, polar_to_cartesian
+
+GPS_HEADER = ("timestamp,num_satellites,latitude,longitude,altitude,latitude_sigma,longitude_sigma,"
+              "altitude_sigma,northing,easting,down,utm_zone")
+ODO_HEADER = ("source_timestamp,destination_timestamp,x,y,z,roll,pitch,yaw,source_radar_timestamp,"
+              "destination_radar_timestamp")
+INS_HEADER = ("timestamp,ins_status,latitude,longitude,altitude,northing,easting,down,utm_zone,"
+              "velocity_north,velocity_east,velocity_down,roll,pitch,yaw")
+
+
+@pytest.fixture(scope="module")
+def tiny(shared_data) -> Path:
+    return shared_data / "oxford_radar_tiny"
+
+
+# ---------------------------------------------------------------- real files
+
+
+def test_real_scans_decode(tiny):
+    pngs = sorted((tiny / "radar").glob("*.png"))
+    assert len(pngs) == 11
+    power = []
+    for p in pngs:
+        s = load_scan(p)
+        assert s.power.shape == (400, OXFORD_BINS) and s.power.dtype == np.float32
+        assert s.range_resolution == 0.0432 and s.first_bin_range == pytest.approx(0.0216)
+        assert s.timestamps.dtype == np.int64 and s.timestamps[0] == int(p.stem)  # name = sweep start
+        assert np.all(np.diff(s.timestamps) > 0)
+        assert 0.24e6 < s.timestamps[-1] - s.timestamps[0] < 0.26e6  # 4 Hz
+        ticks = np.round(s.azimuths / (2 * np.pi) * 5600)
+        assert np.all(np.diff(ticks) == 14) and s.valid.all()
+        power.append(np.round(s.power * 255))
+    p = np.stack(power)
+    # The README's statistics of these 11 scans.
+    assert p.mean() == pytest.approx(11.6, abs=0.1)
+    assert np.median(p) == 6 and np.percentile(p, 99) == 74 and p.max() == 136
+
+
+def test_real_csvs(tiny):
+    gps = read_gps(tiny / "gps" / "gps.csv")
+    assert gps.crs == "EPSG:32630" and gps.xy.shape == (2833, 2)
+    assert 0.4 < np.median(gps.sigma) < 1.0
+    odo = read_radar_odometry(tiny / "gt" / "radar_odometry.csv")
+    raw = read_radar_odometry(tiny / "gt" / "radar_odometry.csv", mirrored=True)
+    assert odo.motion.shape == (2249, 3)
+    np.testing.assert_array_equal(odo.motion[:, 1], -raw.motion[:, 1])
+    np.testing.assert_allclose(odo.motion[:, 2], -raw.motion[:, 2])
+    assert np.all(odo.source_radar[:-1] == odo.destination_radar[1:])  # one unbroken chain
+    stamps = read_radar_timestamps(tiny / "radar.timestamps")
+    assert stamps.tolist() == sorted(int(p.stem) for p in (tiny / "radar").glob("*.png"))
+
+
+def test_real_drive(tiny):
+    d = load_oxford_drive(tiny)
+    assert len(d) == 11 and d.meta["pose_source"] == "odometry" and d.meta["crs"] == "EPSG:32630"
+    names = np.array([int(p.stem) for p in sorted((tiny / "radar").glob("*.png"))])
+    mid = np.array([load_scan(p).timestamps[200] for p in sorted((tiny / "radar").glob("*.png"))])
+    np.testing.assert_array_equal(d.timestamps, mid)  # the middle azimuth, ~121 ms after the name
+    assert np.all((d.timestamps - names > 115_000) & (d.timestamps - names < 130_000))
+    assert np.hypot(*(d.poses[:, :2] - d.gnss).T).max() < 1.5
+    cog = d.gnss_course()
+    assert np.degrees(np.abs(wrap_angle(d.poses[:, 2] - cog))).max() < 4.0
+    assert np.all((d.odometry[1:, 0] > 1.5) & (d.odometry[1:, 0] < 2.6)) and d.meta["odometry_missing"] == 0
+    # The heading's change follows the converted odometry (left turn: heading grows).
+    turn = wrap_angle(d.poses[-1, 2] - d.poses[0, 2])
+    assert turn == pytest.approx(d.odometry[1:, 2].sum(), abs=0.01) and turn > 0
+    assert d.scan(4).source.endswith(f"{names[4]}.png")
+    gps_only = load_oxford_drive(tiny, pose_source="gps", mid_sweep="odometry")
+    np.testing.assert_allclose(gps_only.poses[:, :2], gps_only.gnss)
+    assert np.abs(gps_only.timestamps - d.timestamps).max() < 5000
+
+
+def _warp_score(src: np.ndarray, dst: np.ndarray, T_dst_src: np.ndarray, res: float) -> float:
+    """Normalised correlation of ``dst`` with ``src`` warped onto it (see the test below)."""
+    n = dst.shape[0]
+    rc = np.stack(np.meshgrid(np.arange(n), np.arange(n), indexing="ij"), -1).astype(float)
+    p_src = vehicle_from_radar_pixel(rc, n, res)
+    p_dst = transform_points(T_dst_src, p_src)
+    rc_dst = radar_pixel_from_vehicle(p_dst, n, res).astype(np.float32)
+    warped = cv2.remap(dst, rc_dst[..., 1], rc_dst[..., 0], cv2.INTER_LINEAR, borderValue=0.0)
+    r_src, r_dst = np.hypot(*p_src.transpose(2, 0, 1)), np.hypot(*p_dst.transpose(2, 0, 1))
+    m = (r_src > 5) & (r_dst > 5) & (r_src < n * res / 2) & (r_dst < n * res / 2)
+    a, b = warped[m] - warped[m].mean(), src[m] - src[m].mean()
+    return float((a * b).sum() / np.sqrt((a * a).sum() * (b * b).sum()))
+
+
+def test_handedness_on_real_scans(tiny):
+    """Warp: with A = frame i-1 (the odometry's destination) and B = frame i (its source),
+    T_AB = Drive.odometry[i] is B's pose in A's vehicle frame. The warped image is drawn on
+    B's pixel grid: each B pixel's vehicle-frame point p_B is mapped to p_A = T_AB p_B
+    (= R(theta) p_B + t) and takes A's Cartesian image there (bilinear). Right odometry lines
+    A's static scenery up with B's image; the score is the normalised correlation of the warped
+    A with B over pixels 5 m .. 76.8 m from both radars. The mirrored conversion (y and yaw
+    not negated) must score lower."""
+    d = load_oxford_drive(tiny)
+    raw = read_radar_odometry(tiny / "gt" / "radar_odometry.csv", mirrored=True)
+    pairs = zip(raw.source_radar, raw.destination_radar, strict=True)
+    row = {(int(s), int(t)): k for k, (s, t) in enumerate(pairs)}
+    stamps = [int(Path(d.scan_source.paths[i]).stem) for i in range(len(d))]
+    res, n = 0.3, 512
+    images = [polar_to_cartesian(d.scan(i), n, res).image for i in range(len(d))]
+    conv, mirr = [], []
+    for i in range(1, len(d)):
+        mirrored = raw.motion[row[(stamps[i], stamps[i - 1])]]
+        conv.append(_warp_score(images[i], images[i - 1], d.odometry[i], res))
+        mirr.append(_warp_score(images[i], images[i - 1], mirrored, res))
+        if abs(d.odometry[i, 2]) > 0.003:  # where the frames turn, every pair must prefer it
+            assert conv[-1] > mirr[-1] + 0.005, (i, conv[-1], mirr[-1])
+    assert np.mean(conv) > np.mean(mirr) + 0.02
+    # Over 10 frames (1.9 deg of turn, 0.7 m of drift to the left) the gap is large.
+    T_conv, T_mirr = np.zeros(3), np.zeros(3)
+    for i in range(1, len(d)):
+        T_conv = compose(T_conv, d.odometry[i])
+        T_mirr = compose(T_mirr, raw.motion[row[(stamps[i], stamps[i - 1])]])
+    far_conv = _warp_score(images[-1], images[0], T_conv, res)
+    far_mirr = _warp_score(images[-1], images[0], T_mirr, res)
+    print(f"\nhandedness NCC per pair: converted {np.round(conv, 4).tolist()}, "
+          f"mirrored {np.round(mirr, 4).tolist()}; frame 0->10: {far_conv:.4f} vs {far_mirr:.4f}")
+    assert far_conv > far_mirr + 0.08
+
+
+def test_meridian_convergence():
+    ll = np.array([-1.26, 51.76])
+    alpha = true_north_grid_angle(ll, "EPSG:32630")
+    assert math.degrees(alpha) - 90 == pytest.approx(1.37, abs=0.03)  # east of 3 W: > 0
+    saved = sys.modules.get("pyproj")
+    sys.modules["pyproj"] = None  # the formula without pyproj
+    try:
+        formula = true_north_grid_angle(ll, "EPSG:32630")
+    finally:
+        sys.modules["pyproj"] = saved
+    assert math.degrees(formula - alpha) == pytest.approx(0.0, abs=0.01)
+    assert utm_crs_from_zone("30U") == "EPSG:32630" and utm_crs_from_zone("17T") == "EPSG:32617"
+    assert utm_crs_from_zone("56H") == "EPSG:32756"
+
+
+# ---------------------------------------------------------------- synthetic drives
+
+
+T0 = 1_600_000_000_000_000
+
+
+def _arc(t_us: np.ndarray) -> np.ndarray:
+    """A left-hand arc at 8 m/s, 0.05 rad/s: radar poses in UTM 30 near Oxford."""
+    t = (t_us - T0) * 1e-6
+    v, w, th0 = 8.0, 0.05, 0.4
+    th = th0 + w * t
+    return np.stack([620000 + v / w * (np.sin(th) - np.sin(th0)),
+                     5736000 - v / w * (np.cos(th) - np.cos(th0)), wrap_angle(th)], -1)
+
+
+def _write_scan(path: Path, t0: int, bins: int = OXFORD_BINS) -> None:
+    a = 400
+    scan = RadarScan(
+        timestamps=t0 + np.arange(a, dtype=np.int64) * 625,
+        azimuths=(np.arange(a) * 14 + 13) * 2 * np.pi / 5600,
+        valid=np.ones(a, bool), power=np.zeros((a, bins), np.float32), range_resolution=0.0432,
+        first_bin_range=0.0216,
+    )
+    encode_navtech_png(scan, path)
+
+
+def _make_drive(root: Path, frames: int = 12, T_ins_radar=(0.0, 0.0, 0.0), ins: bool = False,
+                gps_noise: float = 0.0, seed: int = 0) -> tuple[Path, np.ndarray]:
+    """A drive folder with blank scans, gps.csv (and ins.csv) and radar_odometry.csv on the arc."""
+    import pyproj
+
+    rng = np.random.default_rng(seed)
+    (root / "radar").mkdir(parents=True)
+    (root / "gps").mkdir()
+    (root / "gt").mkdir()
+    starts = T0 + np.arange(frames, dtype=np.int64) * 250_000
+    mids = starts + 200 * 625  # the middle azimuth
+    for s in starts:
+        _write_scan(root / "radar" / f"{s}.png", int(s))
+    (root / "radar.timestamps").write_text("".join(f"{s} 1\n" for s in starts))
+    truth = _arc(mids)
+    to_ll = pyproj.Transformer.from_crs("EPSG:32630", "EPSG:4326", always_xy=True)
+    tg = np.arange(T0 - 2_000_000, int(mids[-1]) + 2_000_000, 200_000, dtype=np.int64)
+    ins_pose = compose(_arc(tg), inverse(np.asarray(T_ins_radar, float)))
+    xy = ins_pose[:, :2] + rng.normal(0, gps_noise, (tg.size, 2)) if gps_noise else ins_pose[:, :2]
+    lon, lat = to_ll.transform(xy[:, 0], xy[:, 1])
+    lines = [GPS_HEADER] + [
+        f"{t:019d},7,{la:.8f},{lo:.8f},65.0,0.5,0.5,0.9,{y:.4f},{x:.4f},-65.0,30U"
+        for t, la, lo, x, y in zip(tg, lat, lon, xy[:, 0], xy[:, 1], strict=True)
+    ]
+    (root / "gps" / "gps.csv").write_text("\n".join(lines) + "\n")
+    if ins:  # yaw to TRUE north, from geodesic azimuths (independent of the projection maths)
+        geod = pyproj.Geod(ellps="WGS84")
+        ahead = transform_points(ins_pose, np.array([1.0, 0.0]))
+        lon2, lat2 = to_ll.transform(ahead[:, 0], ahead[:, 1])
+        lon1, lat1 = to_ll.transform(ins_pose[:, 0], ins_pose[:, 1])
+        az, _, _ = geod.inv(lon1, lat1, lon2, lat2)
+        rows = [INS_HEADER] + [
+            f"{t},INS_SOLUTION_GOOD,{la:.9f},{lo:.9f},65.0,{p[1]:.4f},{p[0]:.4f},-65.0,30U,0,0,0,0,0,{math.radians(a):.8f}"
+            for t, la, lo, p, a in zip(tg, lat1, lon1, ins_pose, az, strict=True)
+        ]
+        (root / "gps" / "ins.csv").write_text("\n".join(rows) + "\n")
+    rel = relative(truth[:-1], truth[1:])
+    rows = [ODO_HEADER] + [
+        f"{mids[i + 1]},{mids[i]},{r[0]:.6f},{-r[1]:.6f},0,0,0,{-r[2]:.6f},{starts[i + 1]},{starts[i]}"
+        for i, r in enumerate(rel)
+    ]
+    (root / "gt" / "radar_odometry.csv").write_text("\n".join(rows) + "\n")
+    return root, truth
+
+
+def test_synthetic_odometry_alignment_with_lever_arm(tmp_path):
+    (tmp_path / "d" / "extrinsics").mkdir(parents=True)
+    # SDK frame (x forward, y right, z down, yaw clockwise): radar 1.5 m ahead, 0.4 m right of the INS.
+    (tmp_path / "d" / "extrinsics" / "radar.txt").write_text("1.5 0.4 -0.5 0 0.05 0.02\n")
+    (tmp_path / "d" / "extrinsics" / "ins.txt").write_text("0 0 0 0 0 0\n")
+    T_ins_radar = np.array([1.5, -0.4, -0.02])
+    root, truth = _make_drive(tmp_path / "d", T_ins_radar=T_ins_radar, gps_noise=0.3)
+    d = load_oxford_drive(root)
+    assert d.meta["pose_source"] == "odometry"
+    np.testing.assert_allclose(d.meta["T_ins_radar"], T_ins_radar, atol=1e-12)
+    e = d.poses - truth
+    assert np.hypot(e[:, 0], e[:, 1]).max() < 0.3
+    assert np.degrees(np.abs(wrap_angle(e[:, 2]))).max() < 0.5
+    np.testing.assert_allclose(d.odometry[1:], relative(truth[:-1], truth[1:]), atol=1e-5)
+    g = load_oxford_drive(root, pose_source="gps")  # noiseless course would be exact; noisy: close
+    assert np.hypot(*(g.poses[:, :2] - truth[:, :2]).T).max() < 1.0
+
+
+def test_synthetic_ins_heading_is_grid_heading(tmp_path):
+    root, truth = _make_drive(tmp_path / "d", ins=True)
+    d = load_oxford_drive(root)
+    assert d.meta["pose_source"] == "ins" and d.meta["convergence_deg"] == pytest.approx(1.37, abs=0.05)
+    assert np.hypot(*(d.poses[:, :2] - truth[:, :2]).T).max() < 0.01
+    assert np.degrees(np.abs(wrap_angle(d.poses[:, 2] - truth[:, 2]))).max() < 0.01
+
+
+def test_satellite_argument(tmp_path, shared_data):
+    root, _ = _make_drive(tmp_path / "d", frames=8)
+    tif = shared_data / "aerial" / "rotterdam_pan1.tif"
+    d = load_oxford_drive(root, satellite=tif)  # Rotterdam is in zone 31: reprojected into 30
+    assert d.satellite is not None and d.satellite.crs == "EPSG:32630"
+
+
+# ---------------------------------------------------------------- bad input
+
+
+def test_bad_scans(tmp_path):
+    good = tmp_path / "good.png"
+    _write_scan(good, T0)
+    corrupt = tmp_path / "corrupt.png"
+    corrupt.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(range(256)) * 4)
+    with pytest.raises(DataFormatError, match="corrupt.png"):
+        load_scan(corrupt)
+    truncated = tmp_path / "truncated.png"
+    truncated.write_bytes(good.read_bytes()[: len(good.read_bytes()) // 2])
+    with pytest.raises(DataFormatError, match="truncated.png.*corrupt or truncated"):
+        load_scan(truncated)
+    narrow = tmp_path / "narrow.png"
+    _write_scan(narrow, T0, bins=3000)
+    with pytest.raises(DataFormatError, match="narrow.png: 3000 range bins.*expected 3768"):
+        load_scan(narrow)
+    assert load_scan(narrow, expected_bins=None).num_bins == 3000
+
+
+def test_bad_drive_folders(tmp_path):
+    (tmp_path / "empty" / "radar").mkdir(parents=True)
+    with pytest.raises(DataFormatError, match="no radar scans"):
+        load_oxford_drive(tmp_path / "empty")
+    root, _ = _make_drive(tmp_path / "d", frames=8)
+    bad = sorted((root / "radar").glob("*.png"))[2]
+    bad.write_bytes(bad.read_bytes()[:1000])
+    with pytest.raises(DataFormatError, match=rf"frame 2: .*{bad.name}"):
+        load_oxford_drive(root)
+    d = load_oxford_drive(root, mid_sweep="odometry")  # decoding is lazy now...
+    with pytest.raises(DataFormatError, match=rf"frame 2: .*{bad.name}"):
+        d.scan(2)  # ...and the frame names itself when read
+    (root / "gps" / "gps.csv").unlink()
+    with pytest.raises(DataFormatError, match="no ground truth"):
+        load_oxford_drive(root)
+
+
+def test_bad_csvs(tmp_path):
+    p = tmp_path / "gps.csv"
+    p.write_text(GPS_HEADER.replace(",easting", "") + "\n")
+    with pytest.raises(DataFormatError, match=r"gps.csv: line 1: missing column 'easting'"):
+        read_gps(p)
+    row = "{t:019d},7,51.7,-1.2,65.0,0.5,0.5,0.9,{n},620000.0,-65.0,30U"
+    p.write_text("\n".join([GPS_HEADER, row.format(t=10, n=5736000.0), row.format(t=20, n="nan")]) + "\n")
+    with pytest.raises(DataFormatError, match=r"gps.csv: line 3: column 'northing' is 'nan'"):
+        read_gps(p)
+    p.write_text("\n".join([GPS_HEADER, row.format(t=20, n=1.0), row.format(t=30, n=2.0),
+                            row.format(t=25, n=3.0)]) + "\n")
+    with pytest.raises(DataFormatError, match=r"gps.csv: line 4: timestamps out of order"):
+        read_gps(p)
+    p.write_text("\n".join([GPS_HEADER, row.format(t=20, n="x1")]) + "\n")
+    with pytest.raises(DataFormatError, match=r"line 2: column 'northing': not a number"):
+        read_gps(p)
+    p.write_text("\n".join([GPS_HEADER, "1,2,3"]) + "\n")
+    with pytest.raises(DataFormatError, match=r"line 2: 3 fields, the header has 12"):
+        read_gps(p)
+    p.write_text("")
+    with pytest.raises(DataFormatError, match="empty file"):
+        read_csv(p, ("x",))
+    p.write_text(GPS_HEADER + "\n\n")
+    with pytest.raises(DataFormatError, match="no data rows"):
+        read_gps(p)
+    odo = tmp_path / "radar_odometry.csv"
+    odo.write_text(ODO_HEADER.replace("yaw,", "") + "\n")
+    with pytest.raises(DataFormatError, match="missing column 'yaw'"):
+        read_radar_odometry(odo)
+    ts = tmp_path / "radar.timestamps"
+    ts.write_text("5 1\n4 1\n")
+    with pytest.raises(DataFormatError, match="radar.timestamps: line 2: timestamps out of order"):
+        read_radar_timestamps(ts)
