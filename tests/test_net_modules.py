@@ -96,7 +96,8 @@ def test_one_hot_alpha_selects_full_size_rotation(monkeypatch: pytest.MonkeyPatc
 @pytest.mark.parametrize("n", [32, 30, 33])
 def test_generator_shape_and_range(n: int) -> None:
     g = Generator(tiny(n))
-    out = g(torch.rand(2, 1, n, n), torch.rand(2, 3, n, n))
+    with torch.no_grad():
+        out = g(torch.rand(2, 1, n, n), torch.rand(2, 3, n, n))
     assert out.shape == (2, 1, n, n)
     assert float(out.min()) >= 0.0 and float(out.max()) <= 1.0
 

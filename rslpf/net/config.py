@@ -8,9 +8,15 @@ Two named configurations ship with rslpf (``get_config(name)``):
   generator lineage it builds on (CycleGAN's bottleneck width 256 for h and g, pix2pix's
   U-Net cap of 512 for e_A and e_B).
 - ``cpu``: a reduced network chosen by measurement (benchmarks/speed_net.py) so that one
-  full localisation (all 45 headings, batch 1, 2 threads, torch.inference_mode) stays well
-  under 150 ms on a 2-core CPU: 128 px at 1.3 m/px (166 m field of view), narrow layers
-  and a rotation selector that scores headings on a 64 px downsampled pair.
+  full localisation (all 45 headings, batch 1, 2 threads, torch.inference_mode) takes
+  about 40 ms on a 2-core CPU: 128 px at 1.3 m/px (166 m field of view, search +-83 m),
+  narrow layers and a rotation selector that scores headings on a 96 px downsampled pair.
+
+Measured (benchmarks/speed_net.py, 2 threads, batch 1, min of 3 runs x 10, shared 2-core
+Xeon; ms): h over 45 headings 12-17, g 14, e_A + e_B 5.5, p 0.4, whole pass 36.5-41.
+Levers: the selector's input size (64/96/128 px: 8/17/23 ms), g's width (16 -> 32 base:
++8 ms), U-Net width (16 -> 32: +5 ms), 160 px at 1.1 m/px (+11 ms at base 16); GroupNorm
+costs ~nothing against no norm, InstanceNorm +25%.
 """
 
 from __future__ import annotations
@@ -253,14 +259,19 @@ def _paper() -> NetConfig:
 
 
 def _cpu() -> NetConfig:
-    # Chosen with benchmarks/speed_net.py on the 2-core dev machine; see its docstring.
+    # Chosen with benchmarks/speed_net.py on the 2-core dev machine (2 threads, batch 1,
+    # 45 headings): ~40 ms per localisation. 128 px at 1.3 m/px keeps a 166 m field of view
+    # (the paper's 222 m, the +-21.66 m offsets x 3.8); scoring headings at 96 px keeps 1
+    # degree at 0.8 px of motion near the edge (64 px: 0.56 px, 10 ms less); the generator,
+    # the hardest mapping (satellite -> radar appearance), gets the extra width (32 vs 16
+    # base: +8 ms), the U-Nets stay at 16 (32 would add 5 ms).
     resolution = 1.3
     return NetConfig(
         name="cpu",
         image_size=128,
         resolution=resolution,
-        rotation=RotationSelectorConfig(input_size=64, base_channels=16, max_channels=64),
-        generator=GeneratorConfig(base_channels=16, max_channels=64, stem_kernel=7),
+        rotation=RotationSelectorConfig(input_size=96, base_channels=16, max_channels=64),
+        generator=GeneratorConfig(base_channels=32, max_channels=128, stem_kernel=7),
         embedding=EmbeddingConfig(base_channels=16, max_channels=64),
         correlation=CorrelationConfig(search_radius_m=64 * resolution),
     )

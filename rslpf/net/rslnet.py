@@ -8,6 +8,10 @@ Inputs: the forward-up Cartesian radar image (B, 1, N, N) and the north-up satel
 (B, C, N, N), both at the config's size and resolution, and the prior heading theta0 (B,).
 The surface is over d = p_true - p_prior (metres, east/north); its index map is in
 ``rslpf.net.correlation``. No device is hard-coded: move the module with ``.to(device)``.
+
+On CPU, ``net.to(memory_format=torch.channels_last)`` with channels-last inputs made g and
+the U-Nets ~15-20% faster (the whole pass ~5%) in benchmarks/speed_net.py; outputs agree to
+1e-4. Per-stage timings of the shipped configs are in the config module's docstring.
 """
 
 from __future__ import annotations
