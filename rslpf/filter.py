@@ -1,0 +1,430 @@
+"""ParticleFilter: Monte Carlo localisation of (x, y, theta) with RSL-Net measurements,
+odometry and GNSS.
+
+State: particles (N, 3) world frame (m, m, rad) and log-weights (N,). Each frame:
+``predict`` (odometry motion model), ``predicted_pose`` (where the caller crops the
+satellite map), ``update`` (the measurement's log-likelihood, tempered because consecutive
+frames' errors are correlated), ``update_gnss``, ``estimate``, ``resample_if_needed``.
+
+Recovery follows Augmented MCL (Thrun et al., Probabilistic Robotics, 8.3.5): short- and
+long-term averages w_fast, w_slow of the measurement likelihood; while w_fast / w_slow is low
+the filter is lost and a share of the particles is re-drawn around the GNSS fix and heading
+prior. The likelihood averaged is the particles' mean likelihood relative to the
+likelihood at the measurement's own mode, a number in (0, 1]: unit-free, and a flat
+(uninformative) measurement scores near 1, not as a lost filter.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import Counter
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.special import logsumexp
+
+from .data.drive import Drive
+from .errors import ConfigError, ShapeError
+from .geometry import wrap_angle
+from .gnss import gnss_log_likelihood, valid_fix
+from .measurement import Measurement
+from .motion_model import MotionNoise, MotionResolver, sample_odometry
+
+__all__ = [
+    "ParticleFilterConfig",
+    "ParticleFilter",
+    "FrameLog",
+    "FilterRun",
+    "resample_indices",
+    "run_filter",
+]
+
+log = logging.getLogger(__name__)
+
+RESAMPLERS = ("systematic", "stratified", "multinomial")
+
+
+@dataclass(frozen=True)
+class ParticleFilterConfig:
+    """Particle filter settings. Metres, radians, shares of the particle count.
+
+    likelihood_exponent: the measurement log-likelihood is multiplied by it (< 1 tempers a
+        likelihood whose errors are correlated between consecutive frames).
+    fuse_gnss / gnss_sigma_scale / gnss_exponent: GNSS as a likelihood every frame (its errors
+        are a slowly wandering bias, hence a weak exponent by default).
+    quality_threshold: measurements whose quality() is below it are skipped.
+    resample_threshold: resample when ESS < resample_threshold * N.
+    alpha_slow, alpha_fast, recovery_ratio, max_inject_fraction: Augmented MCL; inject
+        min(max_inject_fraction, 1 - w_fast / w_slow) of the particles while the ratio is
+        below recovery_ratio.
+    inject_sigma_scale, inject_min_sigma_xy, inject_heading_sigma: spread of injected
+        particles around the GNSS fix (reported sigma times the scale, at least the minimum)
+        and the heading prior (or the current mean heading when none is known).
+    recovery_from_measurement: also inject around the measurement's mode (sensor resetting).
+    """
+
+    n_particles: int = 2000
+    motion: MotionNoise = field(default_factory=MotionNoise)
+    likelihood_exponent: float = 0.5
+    quality_threshold: float = 0.0
+    fuse_gnss: bool = True
+    gnss_sigma_scale: float = 1.0
+    gnss_exponent: float = 0.05
+    resample_threshold: float = 0.5
+    resampler: str = "systematic"
+    recovery: bool = True
+    alpha_slow: float = 0.01
+    alpha_fast: float = 0.25
+    recovery_ratio: float = 0.5
+    max_inject_fraction: float = 0.25
+    inject_sigma_scale: float = 2.0
+    inject_min_sigma_xy: float = 3.0
+    inject_heading_sigma: float = 0.15
+    recovery_from_measurement: bool = False
+
+    def __post_init__(self) -> None:
+        if self.n_particles < 2:
+            raise ConfigError(f"ParticleFilterConfig: n_particles must be >= 2, got {self.n_particles}")
+        if self.resampler not in RESAMPLERS:
+            raise ConfigError(f"ParticleFilterConfig: resampler must be one of {RESAMPLERS}")
+        if not 0 < self.likelihood_exponent <= 1 or not 0 <= self.gnss_exponent <= 1:
+            raise ConfigError("ParticleFilterConfig: exponents must lie in (0, 1]")
+        if not 0 < self.alpha_slow < self.alpha_fast <= 1:
+            raise ConfigError("ParticleFilterConfig: need 0 < alpha_slow < alpha_fast <= 1")
+        if not 0 <= self.max_inject_fraction <= 1 or not 0 < self.resample_threshold <= 1:
+            raise ConfigError("ParticleFilterConfig: fractions must lie in [0, 1]")
+
+
+def resample_indices(
+    weights: np.ndarray, method: str, rng: np.random.Generator, n: int | None = None
+) -> np.ndarray:
+    """Indices (n,) drawn from normalised ``weights`` (N,): systematic (one uniform offset),
+    stratified (one uniform per stratum) or multinomial."""
+    count = weights.size if n is None else n
+    if method == "multinomial":
+        return rng.choice(weights.size, size=count, p=weights)
+    if method == "systematic":
+        u = (rng.random() + np.arange(count)) / count
+    elif method == "stratified":
+        u = (rng.random(count) + np.arange(count)) / count
+    else:
+        raise ConfigError(f"unknown resampler {method!r}; use one of {RESAMPLERS}")
+    cdf = np.cumsum(weights)
+    cdf[-1] = 1.0
+    return np.minimum(np.searchsorted(cdf, u, side="right"), weights.size - 1)
+
+
+class ParticleFilter:
+    """Monte Carlo localisation; see the module docstring. ``counts`` records every update
+    skipped and why (missing/spike odometry, None/NaN/low-quality measurement, GNSS outage)."""
+
+    def __init__(self, config: ParticleFilterConfig | None = None) -> None:
+        self.config = config or ParticleFilterConfig()
+        self.particles = np.zeros((0, 3))
+        self.log_weights = np.zeros(0)
+        self.counts: Counter[str] = Counter()
+        self._resolver = MotionResolver(self.config.motion)
+        self._log_w_slow: float | None = None
+        self._log_w_fast: float | None = None
+        self._recovery_prior: tuple[np.ndarray, float, float, float] | None = None
+        self._last_measurement: Measurement | None = None
+        self._predicted: np.ndarray | None = None
+
+    # -- set-up ---------------------------------------------------------------------------
+    @property
+    def initialised(self) -> bool:
+        return self.particles.shape[0] > 0
+
+    def initialise(
+        self,
+        gnss_xy: np.ndarray,
+        gnss_sigma: float,
+        heading: float,
+        heading_sigma: float,
+        rng: np.random.Generator,
+    ) -> None:
+        """Draw N particles around a GNSS fix (m, world) with ``gnss_sigma`` per axis and a
+        heading prior (rad; NaN: uniform heading); equal weights."""
+        if not valid_fix(gnss_xy, gnss_sigma):
+            raise ConfigError(f"ParticleFilter.initialise: invalid GNSS fix {gnss_xy} +- {gnss_sigma}")
+        n = self.config.n_particles
+        self.particles = self._draw(
+            n, np.asarray(gnss_xy, np.float64), gnss_sigma, heading, heading_sigma, rng
+        )
+        self.log_weights = np.full(n, -np.log(n))
+        self._predicted = self.estimate()[0]
+
+    @staticmethod
+    def _draw(n: int, xy: np.ndarray, sigma: float, heading: float, heading_sigma: float,
+              rng: np.random.Generator) -> np.ndarray:  # fmt: skip
+        out = np.empty((n, 3))
+        out[:, :2] = xy[None, :] + sigma * rng.standard_normal((n, 2))
+        if np.isfinite(heading) and np.isfinite(heading_sigma):
+            out[:, 2] = wrap_angle(heading + heading_sigma * rng.standard_normal(n))
+        else:
+            out[:, 2] = rng.uniform(-np.pi, np.pi, n)
+        return out
+
+    # -- motion ---------------------------------------------------------------------------
+    def predict(self, odometry: np.ndarray, rng: np.random.Generator, dt_s: float | None = None) -> str:
+        """Move every particle by the odometry (3,) (previous vehicle frame) with sampled
+        noise; NaN or implausible odometry falls back to the motion model's default with
+        inflated noise. Returns the motion's status ("ok", "missing", "spike")."""
+        self._require_init("predict")
+        motion = self._resolver.resolve(odometry, dt_s)
+        if motion.status != "ok":
+            self.counts[f"odometry_{motion.status}"] += 1
+            log.debug("odometry %s: moving by %s with inflated noise", motion.status, motion.delta)
+        self.particles = sample_odometry(self.particles, motion, self.config.motion, rng)
+        self._recovery_prior = None
+        self._last_measurement = None
+        self._predicted = self.estimate()[0]
+        return motion.status
+
+    def predicted_pose(self) -> np.ndarray:
+        """(3,) the weighted mean pose after the last predict (or initialise): where the
+        caller should crop the satellite map for this frame's measurement."""
+        self._require_init("predicted_pose")
+        assert self._predicted is not None
+        return self._predicted.copy()
+
+    # -- measurements ---------------------------------------------------------------------
+    def update(self, measurement: Measurement | None) -> str:
+        """Weight the particles by the measurement's tempered log-likelihood. Returns "ok",
+        or why it was skipped: "none", "nan" (a non-finite likelihood), "low_quality"."""
+        self._require_init("update")
+        if measurement is None:
+            return self._skip("measurement_none", "none")
+        if self.config.quality_threshold > 0 and measurement.quality() < self.config.quality_threshold:
+            return self._skip("measurement_low_quality", "low_quality")
+        ll = measurement.log_likelihood(self.particles)
+        peak = measurement.log_likelihood(measurement.pose[None, :])[0]
+        if not (np.all(np.isfinite(ll)) and np.isfinite(peak)):
+            return self._skip("measurement_nan", "nan")
+        ll = self.config.likelihood_exponent * ll
+        log_w = self.log_weights - logsumexp(self.log_weights)
+        # Mean likelihood of the particle set relative to the measurement's mode: in (0, ~1].
+        self._track_likelihood(
+            float(min(logsumexp(log_w + ll) - self.config.likelihood_exponent * peak, 0.0))
+        )
+        self._set_log_weights(self.log_weights + ll)
+        self._last_measurement = measurement
+        return "ok"
+
+    def update_gnss(
+        self,
+        xy: np.ndarray | None,
+        sigma: float | None,
+        heading: float = np.nan,
+        heading_sigma: float = np.nan,
+    ) -> str:
+        """Remember a GNSS fix (and heading prior, e.g. its course over ground) for recovery
+        and, if ``fuse_gnss``, weight the particles by its Gaussian likelihood. Returns
+        "fused", "stored" (not fused) or "outage" (NaN fix, skipped)."""
+        self._require_init("update_gnss")
+        if not valid_fix(xy, sigma):
+            return self._skip("gnss_outage", "outage")
+        fix = np.asarray(xy, np.float64)
+        self._recovery_prior = (fix, float(sigma), float(heading), float(heading_sigma))
+        if not self.config.fuse_gnss or self.config.gnss_exponent == 0:
+            return "stored"
+        ll = gnss_log_likelihood(self.particles[:, :2], fix, float(sigma) * self.config.gnss_sigma_scale)
+        self._set_log_weights(self.log_weights + self.config.gnss_exponent * ll)
+        return "fused"
+
+    def _set_log_weights(self, log_weights: np.ndarray) -> None:
+        self.log_weights = log_weights - logsumexp(log_weights)
+
+    def _skip(self, key: str, status: str) -> str:
+        self.counts[key] += 1
+        return status
+
+    # -- lost-filter detection and resampling ---------------------------------------------
+    def _track_likelihood(self, log_mean: float) -> None:
+        if self._log_w_slow is None or self._log_w_fast is None:
+            self._log_w_slow = self._log_w_fast = log_mean
+            return
+        a_s, a_f = self.config.alpha_slow, self.config.alpha_fast
+        self._log_w_slow = float(np.logaddexp(np.log1p(-a_s) + self._log_w_slow, np.log(a_s) + log_mean))
+        self._log_w_fast = float(np.logaddexp(np.log1p(-a_f) + self._log_w_fast, np.log(a_f) + log_mean))
+
+    @property
+    def recovery_ratio(self) -> float:
+        """w_fast / w_slow (1 before any measurement); low means lost."""
+        if self._log_w_slow is None or self._log_w_fast is None:
+            return 1.0
+        return float(np.exp(self._log_w_fast - self._log_w_slow))
+
+    @property
+    def effective_sample_size(self) -> float:
+        """1 / sum(w^2) of the normalised weights, in [1, N]."""
+        return float(np.exp(-logsumexp(2.0 * self.log_weights)))
+
+    def resample_if_needed(self, rng: np.random.Generator) -> tuple[bool, int]:
+        """Resample when the ESS is below the threshold or particles are to be injected;
+        returns (resampled, number of particles injected)."""
+        self._require_init("resample")
+        n = self.particles.shape[0]
+        inject = self._inject_count(n)
+        if inject == 0 and self.effective_sample_size >= self.config.resample_threshold * n:
+            return False, 0
+        weights = np.exp(self.log_weights)
+        keep = resample_indices(weights / weights.sum(), self.config.resampler, rng, n - inject)
+        fresh = self._injected(inject, rng)
+        self.particles = np.concatenate([self.particles[keep], fresh], 0)
+        self.log_weights = np.full(n, -np.log(n))
+        if inject:
+            self.counts["particles_injected"] += inject
+            # Judge the injected particles afresh: without this reset, the broader cloud they
+            # make keeps w_fast low and the filter keeps injecting after it has recovered.
+            self._log_w_fast = self._log_w_slow
+        return True, inject
+
+    def _inject_count(self, n: int) -> int:
+        ratio = self.recovery_ratio
+        if not self.config.recovery or ratio >= self.config.recovery_ratio:
+            return 0
+        if self._recovery_prior is None and not (
+            self.config.recovery_from_measurement and self._last_measurement
+        ):
+            self.counts["recovery_without_prior"] += 1
+            return 0
+        return int(round(n * min(self.config.max_inject_fraction, 1.0 - ratio)))
+
+    def _injected(self, count: int, rng: np.random.Generator) -> np.ndarray:
+        if count == 0:
+            return np.zeros((0, 3))
+        sources: list[tuple[np.ndarray, float, float, float]] = []
+        if self._recovery_prior is not None:
+            xy, sigma, heading, heading_sigma = self._recovery_prior
+            if not np.isfinite(heading):
+                heading, heading_sigma = self.estimate()[0][2], self.config.inject_heading_sigma
+            spread = max(sigma * self.config.inject_sigma_scale, self.config.inject_min_sigma_xy)
+            sources.append((xy, spread, heading, heading_sigma))
+        m = self._last_measurement
+        if self.config.recovery_from_measurement and m is not None:
+            cov = m.covariance()
+            spread = max(float(np.sqrt(0.5 * (cov[0, 0] + cov[1, 1]))), self.config.inject_min_sigma_xy)
+            sources.append((m.pose[:2], spread, m.heading, float(np.sqrt(cov[2, 2]))))
+        split = np.array_split(np.arange(count), len(sources))
+        return np.concatenate([self._draw(len(s), *src, rng) for s, src in zip(split, sources, strict=True)])
+
+    # -- estimates ------------------------------------------------------------------------
+    def estimate(self) -> tuple[np.ndarray, np.ndarray]:
+        """Weighted mean pose (3,) (circular mean heading) and its 3 x 3 covariance (world
+        frame: east, north, theta; heading deviations wrapped about the mean)."""
+        self._require_init("estimate")
+        w = np.exp(self.log_weights - self.log_weights.max())
+        w /= w.sum()
+        p = self.particles
+        theta = float(np.arctan2(w @ np.sin(p[:, 2]), w @ np.cos(p[:, 2])))
+        mean = np.array([w @ p[:, 0], w @ p[:, 1], theta])
+        d = np.stack([p[:, 0] - mean[0], p[:, 1] - mean[1], wrap_angle(p[:, 2] - theta)], 1)
+        cov = (d * w[:, None]).T @ d
+        return mean, 0.5 * (cov + cov.T)
+
+    def _require_init(self, what: str) -> None:
+        if not self.initialised:
+            raise ConfigError(f"ParticleFilter.{what}: call initialise() first")
+        if self.particles.ndim != 2 or self.particles.shape[1] != 3:
+            raise ShapeError(f"ParticleFilter: particles have shape {self.particles.shape}")
+
+
+# -- stepping a whole drive -----------------------------------------------------------------
+MeasurementSource = Sequence[Measurement | None] | Callable[[int, np.ndarray], Measurement | None]
+
+
+@dataclass(frozen=True)
+class FrameLog:
+    """What the filter did in one frame: odometry "ok" / "missing" / "spike" / "initialised"
+    / "not_initialised"; measurement "ok" / "none" / "nan" / "low_quality" / "not_initialised";
+    gnss "fused" / "stored" / "outage" / "not_initialised"; the ESS after the updates; whether
+    it resampled and how many particles it injected; w_fast / w_slow."""
+
+    frame: int
+    odometry: str
+    measurement: str
+    gnss: str
+    ess: float
+    resampled: bool
+    injected: int
+    recovery_ratio: float
+
+
+@dataclass(frozen=True)
+class FilterRun:
+    """A filtered drive: posterior ``estimates`` (F, 3) and ``covariances`` (F, 3, 3) (world
+    frame; NaN before initialisation), ``predicted`` (F, 3) poses (the crop centres), the
+    per-frame ``log`` and the config and seed it ran with."""
+
+    estimates: np.ndarray
+    covariances: np.ndarray
+    predicted: np.ndarray
+    log: list[FrameLog]
+    config: ParticleFilterConfig
+    seed: int | None = None
+
+    def skipped(self) -> dict[str, int]:
+        """Counts of every non-nominal event, e.g. {"measurement_none": 3, "gnss_outage": 40}."""
+        out: Counter[str] = Counter()
+        for r in self.log:
+            for key, value, ok in (
+                ("odometry", r.odometry, ("ok", "initialised")),
+                ("measurement", r.measurement, ("ok",)),
+                ("gnss", r.gnss, ("fused", "stored")),
+            ):
+                if value not in ok:
+                    out[f"{key}_{value}"] += 1
+            out["particles_injected"] += r.injected
+        return {k: v for k, v in sorted(out.items()) if v}
+
+
+def run_filter(
+    drive: Drive,
+    measurements: MeasurementSource,
+    config: ParticleFilterConfig | None = None,
+    rng: np.random.Generator | None = None,
+    init_heading_sigma: float = 0.3,
+    seed: int | None = None,
+) -> FilterRun:
+    """Step a particle filter through ``drive``.
+
+    ``measurements`` is either one Measurement (or None) per frame, or a callable
+    ``(frame, predicted_pose) -> Measurement | None`` that measures around the filter's
+    prediction (closed loop, as the real system crops the map). The filter starts at the
+    first valid GNSS fix with the GNSS course over ground as heading prior
+    (``init_heading_sigma`` rad; uniform if no course is known). ``rng`` defaults to
+    ``np.random.default_rng(seed)``.
+    """
+    config = config or ParticleFilterConfig()
+    rng = rng if rng is not None else np.random.default_rng(seed)
+    n = len(drive)
+    if not callable(measurements) and len(measurements) != n:
+        raise ShapeError(f"{drive.name}: {len(measurements)} measurements for {n} frames")
+    course = drive.gnss_course()
+    dts = np.diff(drive.timestamps.astype(np.float64)) * 1e-6
+    pf = ParticleFilter(config)
+    est, cov, pred = np.full((n, 3), np.nan), np.full((n, 3, 3), np.nan), np.full((n, 3), np.nan)
+    logs: list[FrameLog] = []
+    for i in range(n):
+        fix, sigma = drive.gnss[i], float(drive.gnss_sigma[i])
+        if not pf.initialised:
+            if not valid_fix(fix, sigma):
+                logs.append(FrameLog(i, "not_initialised", "not_initialised", "outage", 0.0, False, 0, 1.0))
+                continue
+            pf.initialise(fix, sigma, course[i], init_heading_sigma, rng)
+            odo_status = "initialised"
+        else:
+            odo_status = pf.predict(drive.odometry[i], rng, dts[i - 1])
+        pred[i] = pf.predicted_pose()
+        m = measurements(i, pred[i]) if callable(measurements) else measurements[i]
+        m_status = pf.update(m)
+        g_status = pf.update_gnss(fix, sigma, course[i], init_heading_sigma)
+        est[i], cov[i] = pf.estimate()
+        ess = pf.effective_sample_size
+        resampled, injected = pf.resample_if_needed(rng)
+        logs.append(FrameLog(i, odo_status, m_status, g_status, ess, resampled, injected, pf.recovery_ratio))
+    run = FilterRun(est, cov, pred, logs, config, seed)
+    log.info("%s: filtered %d frames; skipped %s", drive.name, n, run.skipped())
+    return run

@@ -1,0 +1,175 @@
+"""rslpf.filter and rslpf.motion_model: the particle filter on synthetic RSL-Net measurements."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from estimation_helpers import faulted, kidnapped, measurement_xy_errors, scenario, xy_errors
+
+from rslpf.errors import ConfigError
+from rslpf.filter import ParticleFilter, ParticleFilterConfig, resample_indices, run_filter
+from rslpf.geometry import compose, relative, wrap_angle
+from rslpf.measurement import Measurement
+from rslpf.motion_model import Motion, MotionNoise, MotionResolver, odometry_covariance, sample_odometry
+
+
+@pytest.fixture(scope="module")
+def drive_and_measurements():
+    return scenario(seed=0)
+
+
+class TestMotionModel:
+    def test_samples_match_linearised_covariance(self) -> None:
+        noise = MotionNoise(alpha1=0.02, alpha2=1e-4, alpha3=0.004, alpha4=1e-3)
+        motion = Motion(np.array([2.0, 0.3, 0.2]))
+        start = np.tile([5.0, -3.0, 0.4], (40000, 1))
+        moved = sample_odometry(start, motion, noise, np.random.default_rng(1))
+        rel = relative(start, moved)
+        rel[:, 2] = wrap_angle(rel[:, 2])
+        np.testing.assert_allclose(rel.mean(0), motion.delta, atol=0.01)
+        sample_cov = np.cov(rel.T)
+        model = odometry_covariance(motion, noise, tangent=False)
+        np.testing.assert_allclose(np.sqrt(np.diag(sample_cov)), np.sqrt(np.diag(model)), rtol=0.05)
+        assert sample_cov[0, 1] == pytest.approx(model[0, 1], abs=0.1 * np.sqrt(model[0, 0] * model[1, 1]))
+
+    def test_noise_grows_with_distance_and_turn(self) -> None:
+        noise = MotionNoise()
+        still = odometry_covariance(Motion(np.zeros(3)), noise)
+        drive = odometry_covariance(Motion(np.array([3.0, 0.0, 0.0])), noise)
+        turn = odometry_covariance(Motion(np.array([3.0, 0.0, 0.5])), noise)
+        assert drive[0, 0] > 4 * still[0, 0] and drive[2, 2] > still[2, 2]
+        assert turn[2, 2] > drive[2, 2]
+
+    def test_resolver_missing_and_spike_fall_back_to_constant_velocity(self) -> None:
+        r = MotionResolver(MotionNoise(nominal_dt_s=0.25))
+        assert r.resolve(np.array([2.0, 0.1, 0.02]), 0.25).status == "ok"
+        gap = r.resolve(np.full(3, np.nan), 0.75)  # three frames' worth of time
+        assert gap.status == "missing"
+        np.testing.assert_allclose(gap.delta, [6.0, 0.3, 0.06])
+        assert gap.extra_sigma_xy == pytest.approx(3.0 * MotionNoise().missing_sigma_xy)
+        spike = r.resolve(np.array([80.0, -35.0, 2.5]), 0.25)
+        assert spike.status == "spike"
+        np.testing.assert_allclose(spike.delta, [2.0, 0.1, 0.02])
+        default = MotionResolver(MotionNoise(missing_motion="default", default_motion=(1.0, 0.0, 0.0)))
+        np.testing.assert_allclose(default.resolve(np.full(3, np.nan)).delta, [1.0, 0.0, 0.0])
+
+
+class TestResampling:
+    @pytest.mark.parametrize("method", ["systematic", "stratified"])
+    def test_counts_follow_weights(self, method: str) -> None:
+        w = np.array([0.5, 0.25, 0.125, 0.125])
+        idx = resample_indices(w, method, np.random.default_rng(3), 800)
+        counts = np.bincount(idx, minlength=4)
+        tol = 1 if method == "systematic" else 40
+        assert np.all(np.abs(counts - 800 * w) <= tol)
+
+    def test_same_seed_same_indices(self) -> None:
+        w = np.random.default_rng(0).random(100)
+        w /= w.sum()
+        a = resample_indices(w, "systematic", np.random.default_rng(5))
+        b = resample_indices(w, "systematic", np.random.default_rng(5))
+        np.testing.assert_array_equal(a, b)
+
+
+class TestParticleFilter:
+    def test_initialise_and_circular_estimate(self) -> None:
+        pf = ParticleFilter(ParticleFilterConfig(n_particles=20000))
+        pf.initialise(np.array([10.0, 20.0]), 2.0, np.pi - 0.01, 0.1, np.random.default_rng(0))
+        mean, cov = pf.estimate()
+        np.testing.assert_allclose(mean[:2], [10.0, 20.0], atol=0.05)
+        assert abs(wrap_angle(mean[2] - (np.pi - 0.01))) < 0.005  # not pulled to 0 across +-pi
+        np.testing.assert_allclose(np.sqrt(np.diag(cov)), [2.0, 2.0, 0.1], rtol=0.03)
+        assert pf.effective_sample_size == pytest.approx(20000)
+
+    def test_not_initialised_and_bad_config(self) -> None:
+        with pytest.raises(ConfigError):
+            ParticleFilter().predict(np.zeros(3), np.random.default_rng(0))
+        with pytest.raises(ConfigError):
+            ParticleFilterConfig(resampler="roulette")
+        with pytest.raises(ConfigError):
+            ParticleFilter().initialise(np.array([np.nan, 0.0]), 1.0, 0.0, 0.1, np.random.default_rng(0))
+
+    def test_predict_moves_along_heading_and_predicted_pose_is_the_mean(self) -> None:
+        pf = ParticleFilter()
+        rng = np.random.default_rng(1)
+        pf.initialise(np.array([0.0, 0.0]), 0.01, np.pi / 2, 0.001, rng)
+        assert pf.predict(np.array([2.0, 0.0, 0.1]), rng) == "ok"
+        np.testing.assert_allclose(
+            pf.predicted_pose(), compose(np.array([0, 0, np.pi / 2]), [2.0, 0, 0.1]), atol=0.02
+        )
+        np.testing.assert_allclose(pf.predicted_pose(), pf.estimate()[0])
+
+    def test_tempered_update_and_skips_never_reach_weights(self, drive_and_measurements) -> None:
+        drive, meas = drive_and_measurements
+        rng = np.random.default_rng(2)
+        pf = ParticleFilter(ParticleFilterConfig(likelihood_exponent=0.5))
+        pf.initialise(drive.gnss[3], 5.0, drive.poses[3, 2], 0.1, rng)
+        before = pf.log_weights.copy()
+        assert pf.update(meas[3]) == "ok"
+        expected = 0.5 * meas[3].log_likelihood(pf.particles)
+        expected -= np.log(np.exp(before + expected).sum())
+        np.testing.assert_allclose(pf.log_weights, before + expected, atol=1e-9)
+        weights = pf.log_weights.copy()
+        m = meas[4]
+        bad = Measurement(
+            m.prior_pose, m.grid_x, m.grid_y, m.log_surface, m.headings, np.full(m.headings.size, np.nan)
+        )
+        with np.errstate(invalid="ignore"):
+            assert pf.update(bad) == "nan"
+        assert pf.update(None) == "none"
+        assert pf.update_gnss(np.array([np.nan, np.nan]), np.nan) == "outage"
+        np.testing.assert_array_equal(pf.log_weights, weights)
+        assert pf.counts == {"measurement_nan": 1, "measurement_none": 1, "gnss_outage": 1}
+
+    def test_accuracy_beats_single_frames(self, drive_and_measurements) -> None:
+        drive, meas = drive_and_measurements
+        run = run_filter(drive, meas, ParticleFilterConfig(), seed=7)
+        err = xy_errors(run.estimates, drive.poses)
+        per_frame = measurement_xy_errors(meas, drive.poses)
+        print(f"\nfilter mean |e_xy| {err.mean():.2f} m (median {np.median(err):.2f}), "
+              f"measurements {per_frame.mean():.2f} m (median {np.median(per_frame):.2f})")  # fmt: skip
+        assert per_frame.mean() > 6.0  # 3 m errors and 10% outliers: the test is not trivial
+        assert err.mean() < 1.5 and err.mean() < 0.25 * per_frame.mean()
+        assert np.median(err) < 0.4 * np.median(per_frame)
+        heading = np.degrees(np.abs(wrap_angle(run.estimates[:, 2] - drive.poses[:, 2])))
+        assert heading.mean() < 1.5
+        # The reported covariance is of the right size: most errors within 3 sigma.
+        sd = np.sqrt(0.5 * (run.covariances[:, 0, 0] + run.covariances[:, 1, 1]))
+        assert np.mean(err < 3 * np.sqrt(2) * sd) > 0.8
+        again = run_filter(drive, meas, ParticleFilterConfig(), seed=7)
+        np.testing.assert_array_equal(run.estimates, again.estimates)
+
+    def test_faults_are_skipped_and_reported(self, drive_and_measurements) -> None:
+        drive, meas, where = faulted(*drive_and_measurements)
+        run = run_filter(drive, meas, ParticleFilterConfig(), seed=3)
+        assert np.all(np.isfinite(run.estimates)) and np.all(np.isfinite(run.covariances))
+        skipped = run.skipped()
+        assert skipped["odometry_missing"] == len(where["nan_odometry"])
+        assert skipped["odometry_spike"] == len(where["spike"])
+        assert skipped["gnss_outage"] == len(where["gnss_outage"])
+        assert skipped["measurement_none"] == len(where["no_measurement"])
+        assert [r.frame for r in run.log if r.odometry == "spike"] == where["spike"]
+        err = xy_errors(run.estimates, drive.poses)
+        print(f"\nfaulted drive: filter mean |e_xy| {err.mean():.2f} m, max {err.max():.2f} m; {skipped}")
+        assert err.mean() < 2.0 and err.max() < 10.0
+
+
+class TestRecovery:
+    @pytest.mark.parametrize("seed", [0, 3])
+    def test_kidnapped_vehicle_is_found_again(self, seed: int) -> None:
+        k = 100
+        drive, sensor = kidnapped(seed, frame=k)
+        config = ParticleFilterConfig(fuse_gnss=False)  # GNSS only seeds the recovery
+        run = run_filter(drive, sensor, config, seed=seed)
+        err = xy_errors(run.estimates, drive.poses)
+        assert err[k - 20 : k].mean() < 2.5 and err[k] > 55.0
+        found = int(np.flatnonzero(err[k:] < 5.0)[0])
+        injected = sum(r.injected for r in run.log[k:])
+        after = err[k + 15 :].mean()
+        print(
+            f"\nkidnapped by 59.4 m: under 5 m after {found} frames, then {after:.2f} m; {injected} injected"
+        )
+        assert found <= 10
+        assert after < 2.5
+        lost = run_filter(drive, sensor, ParticleFilterConfig(fuse_gnss=False, recovery=False), seed=seed)
+        assert xy_errors(lost.estimates, drive.poses)[k + 15 :].mean() > 40.0
