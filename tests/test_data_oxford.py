@@ -153,6 +153,22 @@ def test_handedness_on_real_scans(tiny):
     assert far_conv > far_mirr + 0.08
 
 
+def test_odometry_handedness_against_gps(tiny):
+    """The whole drive's odometry (2,249 rows, ~3 km), integrated and aligned to GPS in 30 s
+    windows, fits the GPS track to ~1 m; the mirrored conversion curls away from it."""
+    from rslpf.data.oxford import _align_chain, _integrate
+
+    gps = read_gps(tiny / "gps" / "gps.csv")
+    fits = {}
+    for mirrored in (False, True):
+        chain = _integrate(read_radar_odometry(tiny / "gt" / "radar_odometry.csv", mirrored=mirrored))
+        _, rms = _align_chain(chain, np.arange(chain.radar.size), gps, np.zeros(3), 30e6)
+        fits[mirrored] = float(np.nanmedian(rms))
+    print(f"\nodometry vs GPS, median RMS fit in 30 s windows: converted {fits[False]:.2f} m, "
+          f"mirrored {fits[True]:.2f} m")
+    assert fits[False] < 1.5 and fits[True] > 5.0
+
+
 def test_meridian_convergence():
     ll = np.array([-1.26, 51.76])
     alpha = true_north_grid_angle(ll, "EPSG:32630")

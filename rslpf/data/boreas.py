@@ -17,6 +17,7 @@ theta = heading; computing it from the whole rotation keeps that true for any ro
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -25,9 +26,10 @@ from ..errors import DataFormatError
 from ..geometry import relative, wrap_angle
 from ..maps import SatelliteMap
 from ..radar import RadarScan
+from .csv_table import read_csv
 from .drive import Drive
 from .navtech import decode_navtech_png
-from .oxford import _satellite_in, read_csv
+from .oxford import _satellite_in
 
 __all__ = [
     "BOREAS_UPGRADE_TIME_S",
@@ -157,18 +159,18 @@ def load_boreas_drive(
     return Drive(
         name=folder.name, timestamps=times, poses=poses, gnss=np.stack([nan, nan], 1),
         gnss_sigma=nan.copy(), odometry=odometry,
-        satellite=None if satellite is None else _satellite_in(satellite, crs),
+        satellite=_satellite_in(satellite, crs),
         scan_source=_BoreasScans(tuple(pngs)),
         meta={"kind": "boreas", "folder": str(folder), "crs": crs, "frames": len(pngs),
               "pose_source": str(pose_path), "gnss": None, "odometry_source": "ground truth"},
     )
 
 
+@dataclass(frozen=True)
 class _BoreasScans:
-    """Decodes frame i's PNG on demand."""
+    """Decodes frame i's PNG on demand (picklable, unlike a closure)."""
 
-    def __init__(self, paths: tuple[Path, ...]) -> None:
-        self.paths = paths
+    paths: tuple[Path, ...]
 
     def __call__(self, i: int) -> RadarScan:
         try:

@@ -22,11 +22,23 @@ import numpy as np
 from tqdm import tqdm
 
 from ..errors import ConfigError, DataFormatError
-from ..geometry import compose, inverse, relative, transform_points, wrap_angle
+from ..geometry import compose, inverse, relative, transform_points
 from ..maps import SatelliteMap
 from ..radar import RadarScan
+from .csv_table import read_csv
 from .drive import Drive, course_over_ground
 from .navtech import decode_navtech_png
+from .oxford_files import (
+    GpsTrack,
+    InsTrack,
+    RadarOdometry,
+    read_extrinsics,
+    read_gps,
+    read_ins,
+    read_radar_odometry,
+    read_radar_timestamps,
+    utm_crs_from_zone,
+)
 
 __all__ = [
     "OXFORD_RANGE_RESOLUTION",
@@ -62,207 +74,6 @@ def load_scan(path: str | Path, expected_bins: int | None = OXFORD_BINS) -> Rada
     res = OXFORD_RANGE_RESOLUTION
     scan, _ = decode_navtech_png(path, res, 0.5 * res, expected_bins=expected_bins)
     return scan
-
-
-def read_csv(
-    path: str | Path,
-    columns: tuple[str, ...] = (),
-    int_columns: tuple[str, ...] = (),
-    text_columns: tuple[str, ...] = (),
-    time_column: str | None = None,
-) -> dict[str, np.ndarray]:
-    """Read named columns of a CSV with a header line: floats (must be finite), int64s
-    and strings. ``time_column`` (an int column) must increase strictly. Errors name the
-    file, the line (1-based, the header is line 1) and the column."""
-    path = Path(path)
-    if not path.is_file():
-        raise DataFormatError(f"{path}: no such file")
-    try:
-        lines = path.read_text().splitlines()
-    except UnicodeDecodeError as exc:
-        raise DataFormatError(f"{path}: not a text CSV ({exc})") from exc
-    if not lines or not lines[0].strip():
-        raise DataFormatError(f"{path}: empty file (no header line)")
-    header = [h.strip() for h in lines[0].split(",")]
-    for name in (*columns, *int_columns, *text_columns):
-        if name not in header:
-            raise DataFormatError(f"{path}: line 1: missing column {name!r} (header: {','.join(header)})")
-    numbers = [i + 1 for i, s in enumerate(lines) if i > 0 and s.strip()]
-    if not numbers:
-        raise DataFormatError(f"{path}: no data rows after the header")
-    fields = [lines[n - 1].split(",") for n in numbers]
-    for n, f in zip(numbers, fields, strict=True):
-        if len(f) != len(header):
-            raise DataFormatError(f"{path}: line {n}: {len(f)} fields, the header has {len(header)}")
-    out: dict[str, np.ndarray] = {}
-    for name, kind in [(c, float) for c in columns] + [(c, int) for c in int_columns]:
-        j = header.index(name)
-        raw = [f[j].strip() for f in fields]
-        try:
-            values = np.array([kind(s) for s in raw], dtype=np.float64 if kind is float else np.int64)
-        except (ValueError, OverflowError):
-            k = next(k for k, s in enumerate(raw) if not _parses(s, kind))
-            raise DataFormatError(
-                f"{path}: line {numbers[k]}: column {name!r}: not a number: {raw[k]!r}"
-            ) from None
-        if kind is float and not np.all(np.isfinite(values)):
-            k = int(np.flatnonzero(~np.isfinite(values))[0])
-            raise DataFormatError(f"{path}: line {numbers[k]}: column {name!r} is {raw[k]!r} (NaN or inf)")
-        out[name] = values
-    for name in text_columns:
-        out[name] = np.array([f[header.index(name)].strip() for f in fields])
-    if time_column is not None:
-        t = out[time_column]
-        if t.size > 1 and np.any(np.diff(t) <= 0):
-            k = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
-            raise DataFormatError(
-                f"{path}: line {numbers[k]}: timestamps out of order ({t[k]} after {t[k - 1]})"
-            )
-    return out
-
-
-def _parses(text: str, kind: type) -> bool:
-    try:
-        kind(text)
-    except (ValueError, OverflowError):
-        return False
-    return True
-
-
-def utm_crs_from_zone(zone: str, source: str = "") -> str:
-    """"30U" -> "EPSG:32630" (bands N-X north, C-M south)."""
-    z = zone.strip().upper()
-    digits, band = z.rstrip("ABCDEFGHIJKLMNOPQRSTUVWXYZ"), z.lstrip("0123456789")
-    if not digits.isdigit() or not 1 <= int(digits) <= 60 or len(band) > 1:
-        raise DataFormatError(f"{source}: not a UTM zone: {zone!r}")
-    south = band != "" and band < "N"
-    return f"EPSG:{(32700 if south else 32600) + int(digits)}"
-
-
-@dataclass(frozen=True)
-class GpsTrack:
-    """GPS fixes: ``timestamps`` int64 us, ``xy`` (N, 2) UTM m, ``lonlat`` (N, 2) degrees,
-    ``sigma`` (N,) per-axis horizontal 1-sigma (m) = sqrt((s_lat^2 + s_lon^2) / 2)."""
-
-    timestamps: np.ndarray
-    xy: np.ndarray
-    lonlat: np.ndarray
-    sigma: np.ndarray
-    crs: str
-
-
-def _single_zone(zones: np.ndarray, path: Path) -> str:
-    if np.any(zones != zones[0]):
-        k = int(np.flatnonzero(zones != zones[0])[0])
-        raise DataFormatError(f"{path}: line {k + 2}: UTM zone changes ({zones[0]} -> {zones[k]})")
-    return utm_crs_from_zone(str(zones[0]), str(path))
-
-
-def read_gps(path: str | Path) -> GpsTrack:
-    """Read ``gps/gps.csv`` (columns as in the dataset's README)."""
-    path = Path(path)
-    t = read_csv(
-        path,
-        ("latitude", "longitude", "latitude_sigma", "longitude_sigma", "northing", "easting"),
-        int_columns=("timestamp",), text_columns=("utm_zone",), time_column="timestamp",
-    )
-    sigma = np.sqrt(0.5 * (t["latitude_sigma"] ** 2 + t["longitude_sigma"] ** 2))
-    return GpsTrack(
-        t["timestamp"], np.stack([t["easting"], t["northing"]], 1),
-        np.stack([t["longitude"], t["latitude"]], 1), sigma, _single_zone(t["utm_zone"], path),
-    )
-
-
-@dataclass(frozen=True)
-class InsTrack:
-    """INS solutions: ``xy`` (N, 2) UTM m, ``lonlat`` degrees, ``yaw`` (N,) NED yaw (rad,
-    clockwise from TRUE north), ``status`` strings."""
-
-    timestamps: np.ndarray
-    xy: np.ndarray
-    lonlat: np.ndarray
-    yaw: np.ndarray
-    status: np.ndarray
-    crs: str
-
-
-def read_ins(path: str | Path) -> InsTrack:
-    """Read ``gps/ins.csv``."""
-    path = Path(path)
-    t = read_csv(
-        path, ("latitude", "longitude", "northing", "easting", "yaw"),
-        int_columns=("timestamp",), text_columns=("utm_zone", "ins_status"), time_column="timestamp",
-    )
-    return InsTrack(
-        t["timestamp"], np.stack([t["easting"], t["northing"]], 1),
-        np.stack([t["longitude"], t["latitude"]], 1), t["yaw"], t["ins_status"],
-        _single_zone(t["utm_zone"], path),
-    )
-
-
-@dataclass(frozen=True)
-class RadarOdometry:
-    """Rows of ``gt/radar_odometry.csv``: ``motion`` (N, 3) = T_dest_source in rslpf's frame
-    (x forward, y left, CCW yaw); ``*_radar`` the scans' PNG names, ``*_time`` mid-sweep us."""
-
-    source_radar: np.ndarray
-    destination_radar: np.ndarray
-    source_time: np.ndarray
-    destination_time: np.ndarray
-    motion: np.ndarray
-
-
-def read_radar_odometry(path: str | Path, mirrored: bool = False) -> RadarOdometry:
-    """Read ``gt/radar_odometry.csv``, negating y and yaw (SDK: y right, yaw clockwise).
-
-    ``mirrored=True`` skips the negation: only for the handedness test.
-    """
-    t = read_csv(
-        path, ("x", "y", "yaw"),
-        int_columns=("source_timestamp", "destination_timestamp", "source_radar_timestamp",
-                     "destination_radar_timestamp"),
-        time_column="source_timestamp",
-    )
-    sign = 1.0 if mirrored else -1.0
-    motion = np.stack([t["x"], sign * t["y"], wrap_angle(sign * t["yaw"])], 1)
-    return RadarOdometry(
-        t["source_radar_timestamp"], t["destination_radar_timestamp"],
-        t["source_timestamp"], t["destination_timestamp"], motion,
-    )
-
-
-def read_radar_timestamps(path: str | Path) -> np.ndarray:
-    """``radar.timestamps``: one "<timestamp_us> <chunk>" per line -> int64 timestamps."""
-    path = Path(path)
-    if not path.is_file():
-        raise DataFormatError(f"{path}: no such file")
-    out: list[int] = []
-    for n, line in enumerate(path.read_text().splitlines(), start=1):
-        if not line.strip():
-            continue
-        parts = line.split()
-        if not parts[0].isdigit() or len(parts) > 2:
-            raise DataFormatError(f"{path}: line {n}: expected '<timestamp_us> <chunk>', got {line!r}")
-        out.append(int(parts[0]))
-        if len(out) > 1 and out[-1] <= out[-2]:
-            raise DataFormatError(f"{path}: line {n}: timestamps out of order ({out[-1]} after {out[-2]})")
-    if not out:
-        raise DataFormatError(f"{path}: no timestamps")
-    return np.array(out, dtype=np.int64)
-
-
-def read_extrinsics(path: str | Path) -> np.ndarray:
-    """An SDK extrinsics file "x y z roll pitch yaw" (m, rad; x forward, y right, z down) ->
-    the planar pose (x, -y, -yaw) in rslpf's frame. Roll and pitch are dropped."""
-    path = Path(path)
-    text = path.read_text().split() if path.is_file() else []
-    try:
-        values = [float(v) for v in text]
-    except ValueError:
-        raise DataFormatError(f"{path}: line 1: expected 6 numbers 'x y z roll pitch yaw'") from None
-    if len(values) != 6 or not np.all(np.isfinite(values)):
-        raise DataFormatError(f"{path}: line 1: expected 6 finite numbers 'x y z roll pitch yaw'")
-    return np.array([values[0], -values[1], wrap_angle(-values[5])])
 
 
 def true_north_grid_angle(lonlat: np.ndarray, crs: str) -> np.ndarray:
@@ -464,12 +275,14 @@ def load_oxford_drive(
         nodes = np.array([node[int(s)] for s in stamps])
         poses, rms = _align_chain(chain, nodes, gps, inverse(T_ins_radar), window_s * 1e6)
         finite = rms[np.isfinite(rms)]
-        meta.update(window_s=window_s, alignment_rms_m=float(np.median(finite)) if finite.size else None)
+        meta.update(window_s=window_s, alignment_rms_m=float(np.median(finite)) if finite.size else None,
+                    note="truth = radar odometry aligned to gps.csv: odometry matches it by construction")
     elif pose_source == "gps":
         cog = np.unwrap(course_over_ground(gps.xy, min_step=0.5))
         T_world_ins = np.concatenate([_interp(gps.timestamps, times, gps.xy),
                                       _interp(gps.timestamps, times, cog[:, None])], 1)
         poses = compose(T_world_ins, T_ins_radar)
+        meta["note"] = "truth = gps.csv itself: gnss equals the truth's position"
     else:
         raise ConfigError(f"{folder}: unknown pose_source {pose_source!r} (auto, ins, odometry, gps)")
     bad = ~np.isfinite(poses).all(1)
@@ -516,8 +329,8 @@ def _frame_odometry(
 
 
 def _satellite_in(satellite: SatelliteMap | str | Path | None, crs: str) -> SatelliteMap | None:
-    """The drive's map in its CRS."""
-    if satellite is None:
+    """The drive's map in its CRS (None or False: no map)."""
+    if satellite is None or satellite is False:
         return None
     from .imagery import load_imagery, reproject_map
 
