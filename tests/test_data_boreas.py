@@ -153,6 +153,15 @@ def test_bad_sequences(tmp_path):
         load_boreas_drive(tmp_path / "s")
 
 
+def test_gps_time_in_seconds(tmp_path):
+    truth = _make_sequence(tmp_path / "s")
+    poses = tmp_path / "s" / "applanix" / "radar_poses.csv"
+    lines = poses.read_text().splitlines()
+    secs = [lines[0]] + [f"{int(f.split(',')[0]) / 1e6:.6f}," + f.split(",", 1)[1] for f in lines[1:]]
+    poses.write_text("\n".join(secs) + "\n")
+    np.testing.assert_allclose(load_boreas_drive(tmp_path / "s").poses, truth)
+
+
 def test_local_positions_get_local_crs(tmp_path):
     _make_sequence(tmp_path / "s")
     poses = tmp_path / "s" / "applanix" / "radar_poses.csv"

@@ -102,15 +102,21 @@ def radar_heading(roll: np.ndarray, pitch: np.ndarray, heading: np.ndarray) -> n
 
 
 def read_radar_poses(path: str | Path) -> dict[str, np.ndarray]:
-    """``applanix/radar_poses.csv``: {"time": int64 us, "xy": (N, 2), "theta": (N,)}."""
+    """``applanix/radar_poses.csv``: {"time": int64 us, "xy": (N, 2), "theta": (N,)}.
+
+    GPSTime is UTC microseconds (matching the scans' names); values under 1e12 are taken as
+    seconds and converted.
+    """
     path = Path(path)
-    t = read_csv(path, POSE_COLUMNS, int_columns=("GPSTime",), time_column="GPSTime")
+    t = read_csv(path, ("GPSTime", *POSE_COLUMNS), time_column="GPSTime")
+    seconds = t["GPSTime"] < 1e12
+    time = np.round(np.where(seconds, t["GPSTime"] * 1e6, t["GPSTime"])).astype(np.int64)
     up = np.cos(t["roll"]) * np.cos(t["pitch"])  # z component of the radar's z axis in ENU
     if np.any(np.abs(up) < 0.9):
         k = int(np.flatnonzero(np.abs(up) < 0.9)[0])
         log.warning("%s: line %d: the radar is tilted more than 25 deg", path, k + 2)
     return {
-        "time": t["GPSTime"],
+        "time": time,
         "xy": np.stack([t["easting"], t["northing"]], 1),
         "theta": radar_heading(t["roll"], t["pitch"], t["heading"]),
     }
