@@ -48,6 +48,14 @@ def copy_drive(drive: Drive, **changes) -> Drive:
     return Drive(**fields)
 
 
+def head(drive: Drive, n: int) -> Drive:
+    """The first n frames of a drive."""
+    return copy_drive(
+        drive, timestamps=drive.timestamps[:n], poses=drive.poses[:n], odometry=drive.odometry[:n],
+        gnss=drive.gnss[:n], gnss_sigma=drive.gnss_sigma[:n],
+    )  # fmt: skip
+
+
 @dataclasses.dataclass(frozen=True)
 class Faults:
     """Which frames of a faulted scenario carry which fault."""

@@ -1,0 +1,378 @@
+"""PoseGraphSmoother: RSL-Net measurements, odometry and GNSS in a GTSAM Pose2 factor graph.
+
+One Pose2 variable per frame. Odometry is a BetweenFactorPose2 whose noise comes from the
+shared motion model (rslpf.motion_model, growing with distance and turn); a missing or
+implausible odometry becomes a constant-velocity factor with inflated noise, so the graph
+stays connected. Each measurement is a PriorFactorPose2 on ``measurement.pose`` behind a
+robust kernel (Huber or Cauchy). Its covariance is in the world frame (east, north, theta);
+GTSAM's Pose2 error is in the body frame of the prior (x forward, y left, then theta), so it is
+rotated: Sigma_body = R(theta)^T Sigma_xy R(theta). GNSS fixes are weak position-only factors
+(PoseTranslationPrior2D: a world-frame error, isotropic noise). Measurements below a quality
+threshold are down-weighted (covariance inflated) or skipped, and counted.
+
+Batch mode optimises the whole drive with Levenberg-Marquardt (gtsam.Marginals for
+covariances); incremental mode updates iSAM2 at every ``add_frame``.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import gtsam
+import numpy as np
+
+from .data.drive import Drive
+from .errors import ConfigError, ShapeError
+from .geometry import compose, wrap_angle
+from .gnss import valid_fix
+from .measurement import Measurement
+from .motion_model import MotionNoise, MotionResolver, odometry_covariance
+
+__all__ = [
+    "SmootherConfig",
+    "SmootherFrameLog",
+    "SmootherRun",
+    "PoseGraphSmoother",
+    "body_covariance",
+    "world_covariance",
+    "smooth_drive",
+]
+
+log = logging.getLogger(__name__)
+
+KERNELS = ("huber", "cauchy", "none")
+_KERNEL_WIDTH = {"huber": 1.345, "cauchy": 2.3849, "none": 1.0}
+_CHI2_3DOF_99 = 11.345
+
+
+@dataclass(frozen=True)
+class SmootherConfig:
+    """Smoother settings. Metres, radians.
+
+    likelihood_exponent: measurement covariances are divided by it (< 1 accounts for errors
+        correlated between consecutive frames, as the particle filter's tempering).
+    kernel, kernel_width: robust kernel on measurement factors and its width in sigmas
+        (None: the usual 95%-efficiency constants, Huber 1.345, Cauchy 2.3849).
+    min_sigma_xy, min_sigma_theta: floors added to every measurement's covariance.
+    quality_threshold, low_quality ("inflate" | "skip"), low_quality_inflation.
+    use_gnss, gnss_sigma_scale: weak GNSS position factors (reported sigma times the scale).
+    anchor_sigma_xy, anchor_sigma_theta: a weak prior on the first pose, so the graph is
+        well-posed even if every measurement is skipped.
+    """
+
+    motion: MotionNoise = field(default_factory=MotionNoise)
+    likelihood_exponent: float = 0.5
+    kernel: str = "huber"
+    kernel_width: float | None = None
+    min_sigma_xy: float = 0.3
+    min_sigma_theta: float = float(np.radians(0.3))
+    quality_threshold: float = 0.0
+    low_quality: str = "inflate"
+    low_quality_inflation: float = 25.0
+    use_gnss: bool = True
+    gnss_sigma_scale: float = 10.0
+    anchor_sigma_xy: float = 100.0
+    anchor_sigma_theta: float = float(np.pi)
+    lm_max_iterations: int = 100
+    isam_relinearize_threshold: float = 0.01
+    isam_extra_updates: int = 1
+
+    def __post_init__(self) -> None:
+        if self.kernel not in KERNELS:
+            raise ConfigError(f"SmootherConfig: kernel must be one of {KERNELS}, got {self.kernel!r}")
+        if self.low_quality not in ("inflate", "skip"):
+            raise ConfigError(
+                f"SmootherConfig: low_quality must be 'inflate' or 'skip', got {self.low_quality!r}"
+            )
+        if not 0 < self.likelihood_exponent <= 1:
+            raise ConfigError("SmootherConfig: likelihood_exponent must lie in (0, 1]")
+        if (
+            (self.kernel_width is not None and self.kernel_width <= 0)
+            or self.gnss_sigma_scale <= 0
+            or self.low_quality_inflation < 1
+        ):
+            raise ConfigError("SmootherConfig: kernel_width, gnss_sigma_scale > 0, inflation >= 1")
+
+
+def _rotation3(theta: float) -> np.ndarray:
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def body_covariance(cov_world: np.ndarray, theta: float) -> np.ndarray:
+    """World-frame (east, north, theta) covariance -> Pose2 tangent (forward, left, theta) at
+    heading ``theta``: R^T Sigma R with R = blockdiag(R(theta), 1)."""
+    r = _rotation3(theta)
+    out = r.T @ np.asarray(cov_world, np.float64) @ r
+    return 0.5 * (out + out.T)
+
+
+def world_covariance(cov_body: np.ndarray, theta: float) -> np.ndarray:
+    """Inverse of :func:`body_covariance`: R Sigma R^T."""
+    r = _rotation3(theta)
+    out = r @ np.asarray(cov_body, np.float64) @ r.T
+    return 0.5 * (out + out.T)
+
+
+def _pose2(p: np.ndarray) -> gtsam.Pose2:
+    return gtsam.Pose2(float(p[0]), float(p[1]), float(p[2]))
+
+
+def _array(p: gtsam.Pose2) -> np.ndarray:
+    return np.array([p.x(), p.y(), p.theta()])
+
+
+@dataclass(frozen=True)
+class SmootherFrameLog:
+    """One frame: odometry "ok" / "missing" / "spike" / "first"; measurement "ok" / "none" /
+    "nan" / "low_quality_inflated" / "low_quality_skipped"; gnss "ok" / "outage" / "unused"."""
+
+    frame: int
+    odometry: str
+    measurement: str
+    gnss: str
+
+
+class PoseGraphSmoother:
+    """Pose2 factor graph over a drive; batch (LM) or incremental (iSAM2). Call
+    :meth:`add_frame` for every frame in order, then :meth:`estimate`."""
+
+    def __init__(self, config: SmootherConfig | None = None, incremental: bool = False) -> None:
+        self.config = config or SmootherConfig()
+        self.incremental = incremental
+        self.graph = gtsam.NonlinearFactorGraph()
+        self.initial = gtsam.Values()
+        self.log: list[SmootherFrameLog] = []
+        self.counts: Counter[str] = Counter()
+        self.measurement_frames: list[int] = []
+        self._measurements: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # pose, world cov used
+        self._resolver = MotionResolver(self.config.motion)
+        self._last_guess: np.ndarray | None = None
+        self._batch_result: gtsam.Values | None = None
+        if incremental:
+            params = gtsam.ISAM2Params()
+            params.setRelinearizeThreshold(self.config.isam_relinearize_threshold)
+            params.relinearizeSkip = 1
+            self.isam = gtsam.ISAM2(params)
+            self._new_graph = gtsam.NonlinearFactorGraph()
+            self._new_values = gtsam.Values()
+
+    def __len__(self) -> int:
+        return len(self.log)
+
+    # -- building the graph ---------------------------------------------------------------
+    @property
+    def _kernel_width(self) -> float:
+        width = self.config.kernel_width
+        return _KERNEL_WIDTH[self.config.kernel] if width is None else width
+
+    def _add(self, factor: gtsam.NonlinearFactor) -> None:
+        self.graph.add(factor)
+        if self.incremental:
+            self._new_graph.add(factor)
+
+    def _robust(self, cov: np.ndarray) -> gtsam.noiseModel.Base:
+        gauss = gtsam.noiseModel.Gaussian.Covariance(cov)
+        k = self._kernel_width
+        if self.config.kernel == "huber":
+            return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(k), gauss)
+        if self.config.kernel == "cauchy":
+            return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Cauchy.Create(k), gauss)
+        return gauss
+
+    def add_frame(
+        self,
+        odometry: np.ndarray | None,
+        measurement: Measurement | None,
+        gnss_xy: np.ndarray | None = None,
+        gnss_sigma: float | None = None,
+        dt_s: float | None = None,
+        initial_pose: np.ndarray | None = None,
+    ) -> SmootherFrameLog:
+        """Add frame i = len(self): its odometry (3,) from frame i-1 (ignored for the first
+        frame), its measurement (or None), its GNSS fix (or NaN/None) and optionally an
+        initial guess (3,) (default: the previous estimate moved by the odometry)."""
+        i, cfg = len(self), self.config
+        guess = None if initial_pose is None else np.asarray(initial_pose, np.float64)
+        if guess is not None and (guess.shape != (3,) or not np.all(np.isfinite(guess))):
+            guess = None
+        m_ok = measurement is not None and bool(
+            np.all(np.isfinite(measurement.pose)) and np.all(np.isfinite(measurement.covariance()))
+        )
+        if i == 0:
+            odo_status = "first"
+            if guess is None and m_ok:
+                guess = measurement.pose
+            if guess is None and valid_fix(gnss_xy, gnss_sigma):
+                guess = np.array([gnss_xy[0], gnss_xy[1], 0.0])
+            if guess is None:
+                raise ConfigError(
+                    "PoseGraphSmoother: the first frame needs an initial pose, a measurement or a GNSS fix"
+                )
+            anchor = np.diag([cfg.anchor_sigma_xy**2, cfg.anchor_sigma_xy**2, cfg.anchor_sigma_theta**2])
+            self._add(gtsam.PriorFactorPose2(i, _pose2(guess), gtsam.noiseModel.Gaussian.Covariance(anchor)))
+        else:
+            motion = self._resolver.resolve(np.full(3, np.nan) if odometry is None else odometry, dt_s)
+            odo_status = motion.status
+            if motion.status != "ok":
+                self.counts[f"odometry_{motion.status}"] += 1
+            cov = odometry_covariance(motion, cfg.motion, tangent=True)
+            noise = gtsam.noiseModel.Gaussian.Covariance(cov)
+            self._add(gtsam.BetweenFactorPose2(i - 1, i, _pose2(motion.delta), noise))
+            if guess is None:
+                assert self._last_guess is not None
+                guess = compose(self._last_guess, motion.delta)
+        m_status = self._add_measurement(i, measurement, m_ok)
+        g_status = "unused"
+        if cfg.use_gnss:
+            g_status = "ok" if valid_fix(gnss_xy, gnss_sigma) else "outage"
+            if g_status == "ok":
+                noise = gtsam.noiseModel.Isotropic.Sigma(2, float(gnss_sigma) * cfg.gnss_sigma_scale)
+                self._add(
+                    gtsam.PoseTranslationPrior2D(i, np.asarray(gnss_xy, np.float64), self._robust_gnss(noise))
+                )
+            else:
+                self.counts["gnss_outage"] += 1
+        guess = np.array([guess[0], guess[1], float(wrap_angle(guess[2]))])
+        self.initial.insert(i, _pose2(guess))
+        self._last_guess = guess
+        self._batch_result = None
+        if self.incremental:
+            self._new_values.insert(i, _pose2(guess))
+            self.isam.update(self._new_graph, self._new_values)
+            for _ in range(cfg.isam_extra_updates):
+                self.isam.update()
+            self._new_graph = gtsam.NonlinearFactorGraph()
+            self._new_values = gtsam.Values()
+            self._last_guess = _array(self.isam.calculateEstimatePose2(i))
+        record = SmootherFrameLog(i, odo_status, m_status, g_status)
+        self.log.append(record)
+        return record
+
+    def _robust_gnss(self, noise: gtsam.noiseModel.Base) -> gtsam.noiseModel.Base:
+        if self.config.kernel == "none":
+            return noise
+        return gtsam.noiseModel.Robust.Create(
+            gtsam.noiseModel.mEstimator.Huber.Create(_KERNEL_WIDTH["huber"]), noise
+        )
+
+    def _add_measurement(self, i: int, measurement: Measurement | None, finite: bool) -> str:
+        cfg = self.config
+        if measurement is None:
+            self.counts["measurement_none"] += 1
+            return "none"
+        if not finite:
+            self.counts["measurement_nan"] += 1
+            return "nan"
+        status = "ok"
+        cov = measurement.covariance() / cfg.likelihood_exponent
+        cov = cov + np.diag([cfg.min_sigma_xy**2, cfg.min_sigma_xy**2, cfg.min_sigma_theta**2])
+        if cfg.quality_threshold > 0 and measurement.quality() < cfg.quality_threshold:
+            if cfg.low_quality == "skip":
+                self.counts["measurement_low_quality_skipped"] += 1
+                return "low_quality_skipped"
+            cov = cov * cfg.low_quality_inflation
+            status = "low_quality_inflated"
+            self.counts["measurement_low_quality_inflated"] += 1
+        pose = measurement.pose
+        self._add(gtsam.PriorFactorPose2(i, _pose2(pose), self._robust(body_covariance(cov, pose[2]))))
+        self.measurement_frames.append(i)
+        self._measurements[i] = (pose, cov)
+        return status
+
+    # -- solving --------------------------------------------------------------------------
+    def _solve(self) -> gtsam.Values:
+        if self.incremental:
+            return self.isam.calculateEstimate()
+        if self._batch_result is None:
+            params = gtsam.LevenbergMarquardtParams()
+            params.setMaxIterations(self.config.lm_max_iterations)
+            optimizer = gtsam.LevenbergMarquardtOptimizer(self.graph, self.initial, params)
+            self._batch_result = optimizer.optimize()
+            log.debug("LM: %d iterations, error %.3f", optimizer.iterations(), optimizer.error())
+        return self._batch_result
+
+    def estimate(self, covariances: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+        """Poses (F, 3) and, if asked, marginal covariances (F, 3, 3) rotated into the world
+        frame (east, north, theta) like the particle filter's."""
+        if len(self) == 0:
+            raise ConfigError("PoseGraphSmoother.estimate: no frames added")
+        values = self._solve()
+        poses = np.array([_array(values.atPose2(i)) for i in range(len(self))])
+        if not covariances:
+            return poses, None
+        if self.incremental:
+            body = [self.isam.marginalCovariance(i) for i in range(len(self))]
+        else:
+            marginals = gtsam.Marginals(self.graph, values)
+            body = [marginals.marginalCovariance(i) for i in range(len(self))]
+        return poses, np.array([world_covariance(c, p[2]) for c, p in zip(body, poses, strict=True)])
+
+    def measurement_outliers(self, poses: np.ndarray) -> list[int]:
+        """Frames whose measurement lies beyond the 99% region (3-dof Mahalanobis distance, with
+        the covariance the graph used) of the estimate ``poses``: the ones the kernel rejected."""
+        out = []
+        for i, (pose, cov) in self._measurements.items():
+            d = pose - poses[i]
+            d[2] = wrap_angle(d[2])
+            if float(d @ np.linalg.solve(cov, d)) > _CHI2_3DOF_99:
+                out.append(i)
+        return out
+
+
+@dataclass(frozen=True)
+class SmootherRun:
+    """A smoothed drive: ``estimates`` (F, 3), ``covariances`` (F, 3, 3) world frame, the
+    per-frame ``log``, event ``counts`` and the frames whose measurement was an outlier."""
+
+    estimates: np.ndarray
+    covariances: np.ndarray | None
+    log: list[SmootherFrameLog]
+    counts: dict[str, int]
+    outlier_frames: list[int]
+    config: SmootherConfig
+
+
+def smooth_drive(
+    drive: Drive,
+    measurements: Sequence[Measurement | None],
+    config: SmootherConfig | None = None,
+    incremental: bool = False,
+    initial_poses: np.ndarray | None = None,
+    covariances: bool = True,
+) -> SmootherRun:
+    """Smooth a whole drive: one Measurement (or None) per frame; ``initial_poses`` (F, 3)
+    (e.g. the particle filter's estimates) seed the optimisation, else dead reckoning from
+    the first frame's measurement or GNSS fix."""
+    n = len(drive)
+    if len(measurements) != n:
+        raise ShapeError(f"{drive.name}: {len(measurements)} measurements for {n} frames")
+    if initial_poses is not None and np.shape(initial_poses) != (n, 3):
+        raise ShapeError(
+            f"{drive.name}: initial_poses has shape {np.shape(initial_poses)}, expected ({n}, 3)"
+        )
+    smoother = PoseGraphSmoother(config, incremental)
+    dts = np.diff(drive.timestamps.astype(np.float64)) * 1e-6
+    course = drive.gnss_course()
+    for i in range(n):
+        guess = None if initial_poses is None else initial_poses[i]
+        if (
+            i == 0
+            and guess is None
+            and measurements[0] is None
+            and valid_fix(drive.gnss[0], drive.gnss_sigma[0])
+        ):
+            guess = np.array([*drive.gnss[0], course[0] if np.isfinite(course[0]) else 0.0])
+        smoother.add_frame(
+            drive.odometry[i], measurements[i], drive.gnss[i], float(drive.gnss_sigma[i]),
+            dts[i - 1] if i else None, guess,
+        )  # fmt: skip
+    poses, covs = smoother.estimate(covariances)
+    run = SmootherRun(poses, covs, smoother.log, dict(smoother.counts), smoother.measurement_outliers(poses),
+                      smoother.config)  # fmt: skip
+    log.info("%s: smoothed %d frames; %s; %d measurement outliers", drive.name, n, run.counts,
+             len(run.outlier_frames))  # fmt: skip
+    return run

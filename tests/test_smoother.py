@@ -1,0 +1,150 @@
+"""rslpf.smoother: the GTSAM pose graph on synthetic RSL-Net measurements."""
+
+from __future__ import annotations
+
+import gtsam
+import numpy as np
+import pytest
+from estimation_helpers import faulted, head, measurement_xy_errors, scenario, xy_errors
+
+from rslpf.errors import ConfigError
+from rslpf.geometry import wrap_angle
+from rslpf.measurement import Measurement
+from rslpf.smoother import (
+    PoseGraphSmoother,
+    SmootherConfig,
+    body_covariance,
+    smooth_drive,
+    world_covariance,
+)
+from rslpf.synthetic import SyntheticSensorConfig
+
+
+@pytest.fixture(scope="module")
+def drive_and_measurements():
+    return scenario(seed=0)
+
+
+def north_certain_measurement(prior: np.ndarray, offset=(10.0, 10.0)) -> Measurement:
+    """A measurement certain along world north (sigma 0.3 m) and vague along east (flat)."""
+    grid = np.arange(-30.0, 30.0 + 1e-9, 0.5)
+    gx, gy = np.meshgrid(grid, grid)
+    scores = -0.5 * ((gx - offset[0]) / 200.0) ** 2 - 0.5 * ((gy - offset[1]) / 0.3) ** 2
+    heads = prior[2] + np.radians(np.arange(-22, 23, 1.0))
+    return Measurement.from_scores(prior, grid, grid, scores, heads, -0.5 * ((heads - prior[2]) / 0.02) ** 2)
+
+
+class TestCovarianceFrames:
+    def test_body_covariance_rotates_world_axes(self) -> None:
+        north_certain = np.diag([100.0, 0.01, 0.001])  # east vague, north certain
+        # Heading east: the vehicle's left (body y) is north.
+        np.testing.assert_allclose(body_covariance(north_certain, 0.0), north_certain, atol=1e-12)
+        # Heading north: the vehicle's forward (body x) is north.
+        np.testing.assert_allclose(
+            body_covariance(north_certain, np.pi / 2), np.diag([0.01, 100.0, 0.001]), atol=1e-9
+        )
+        c = body_covariance(north_certain, 0.7)
+        np.testing.assert_allclose(world_covariance(c, 0.7), north_certain, atol=1e-9)
+
+    def test_gtsam_prior_error_is_body_frame(self) -> None:
+        f = gtsam.PriorFactorPose2(0, gtsam.Pose2(0, 0, np.pi / 2), gtsam.noiseModel.Unit.Create(3))
+        v = gtsam.Values()
+        v.insert(0, gtsam.Pose2(1.0, 0.0, np.pi / 2))  # 1 m east of a north-facing prior
+        np.testing.assert_allclose(f.unwhitenedError(v), [0.0, -1.0, 0.0], atol=1e-12)  # = 1 m right
+
+    @pytest.mark.parametrize("heading", [0.0, np.pi / 2, 2.3])
+    def test_certain_north_constrains_north_in_the_graph(self, heading: float) -> None:
+        prior = np.array([0.0, 0.0, heading])
+        m = north_certain_measurement(prior)
+        cov = m.covariance()
+        assert cov[1, 1] < 0.2 and cov[0, 0] > 20.0
+        config = SmootherConfig(kernel="none", anchor_sigma_xy=5.0, use_gnss=False)
+        s = PoseGraphSmoother(config)
+        s.add_frame(None, m, initial_pose=prior)
+        pose, covs = s.estimate()
+        # The anchor (5 m) holds east; the measurement pulls north to its 10 m.
+        assert pose[0, 1] == pytest.approx(10.0, abs=0.3)
+        assert abs(pose[0, 0]) < 4.0
+        assert np.sqrt(covs[0, 1, 1]) < 0.8 and np.sqrt(covs[0, 0, 0]) > 3.0
+
+
+class TestSmoother:
+    @pytest.mark.parametrize("incremental", [False, True])
+    def test_accuracy_beats_single_frames(self, drive_and_measurements, incremental: bool) -> None:
+        drive, meas = drive_and_measurements
+        run = smooth_drive(drive, meas, SmootherConfig(), incremental=incremental)
+        err = xy_errors(run.estimates, drive.poses)
+        per_frame = measurement_xy_errors(meas, drive.poses)
+        mode = "iSAM2" if incremental else "batch LM"
+        flagged = set(run.outlier_frames)
+        print(f"\n{mode}: mean |e_xy| {err.mean():.2f} m (median {np.median(err):.2f}), "
+              f"measurements {per_frame.mean():.2f} m; {len(flagged)} outliers flagged")  # fmt: skip
+        assert per_frame.mean() > 6.0
+        assert err.mean() < 1.2 and err.mean() < 0.2 * per_frame.mean()
+        heading = np.degrees(np.abs(wrap_angle(run.estimates[:, 2] - drive.poses[:, 2])))
+        assert heading.mean() < 1.0
+        outliers = {i for i, m in enumerate(meas) if m.extras["synthetic_kind"] == "outlier"}
+        assert len(flagged & outliers) >= 0.9 * len(outliers) and len(flagged - outliers) <= 5
+        eig = np.linalg.eigvalsh(run.covariances)
+        assert np.all(eig > 0)
+
+    def test_batch_and_incremental_agree(self, drive_and_measurements) -> None:
+        drive, meas = drive_and_measurements
+        d = head(drive, 60)
+        batch = smooth_drive(d, meas[:60], SmootherConfig())
+        inc = smooth_drive(d, meas[:60], SmootherConfig(), incremental=True)
+        np.testing.assert_allclose(inc.estimates[:, :2], batch.estimates[:, :2], atol=0.05)
+        np.testing.assert_allclose(inc.covariances, batch.covariances, rtol=0.05, atol=1e-4)
+
+    def test_robust_kernels_beat_plain_least_squares(self, drive_and_measurements) -> None:
+        drive, meas = drive_and_measurements
+        errs = {k: xy_errors(smooth_drive(drive, meas, SmootherConfig(kernel=k), covariances=False).estimates,
+                             drive.poses).mean() for k in ("huber", "cauchy", "none")}  # fmt: skip
+        print("\nmean |e_xy| by kernel:", {k: round(float(v), 2) for k, v in errs.items()})
+        assert errs["huber"] < errs["none"] and errs["cauchy"] < errs["none"]
+
+    @pytest.mark.parametrize("policy", ["skip", "inflate"])
+    def test_low_quality_measurements_are_counted(self, policy: str) -> None:
+        drive, meas = scenario(seed=1, n_frames=80, sensor=SyntheticSensorConfig(flat_rate=0.25))
+        threshold = 0.1
+        low = sum(m.quality() < threshold for m in meas)
+        flat = sum(m.extras["synthetic_kind"] == "flat" for m in meas)
+        assert low >= 0.8 * flat > 5
+        config = SmootherConfig(quality_threshold=threshold, low_quality=policy)
+        run = smooth_drive(drive, meas, config, covariances=False)
+        key = "measurement_low_quality_skipped" if policy == "skip" else "measurement_low_quality_inflated"
+        assert run.counts[key] == low
+        assert xy_errors(run.estimates, drive.poses).mean() < 1.5
+
+    def test_faults_are_skipped_and_reported(self, drive_and_measurements) -> None:
+        drive, meas, where = faulted(*drive_and_measurements)
+        m = meas[20]
+        meas[20] = Measurement(m.prior_pose, m.grid_x, m.grid_y, m.log_surface, m.headings,
+                               np.full(m.headings.size, np.nan))  # fmt: skip
+        with np.errstate(invalid="ignore"):
+            run = smooth_drive(drive, meas, SmootherConfig(), incremental=True)
+        assert np.all(np.isfinite(run.estimates)) and np.all(np.isfinite(run.covariances))
+        assert run.counts["odometry_missing"] == len(where["nan_odometry"])
+        assert run.counts["odometry_spike"] == len(where["spike"])
+        assert run.counts["gnss_outage"] == len(where["gnss_outage"])
+        assert run.counts["measurement_none"] == len(where["no_measurement"])
+        assert run.counts["measurement_nan"] == 1 and run.log[20].measurement == "nan"
+        err = xy_errors(run.estimates, drive.poses)
+        print(f"\nfaulted drive: iSAM2 mean |e_xy| {err.mean():.2f} m, max {err.max():.2f} m; {run.counts}")
+        assert err.mean() < 1.5 and err.max() < 6.0
+
+    def test_gnss_only_follows_gnss(self, drive_and_measurements) -> None:
+        drive, _ = drive_and_measurements
+        run = smooth_drive(drive, [None] * len(drive), SmootherConfig(gnss_sigma_scale=1.0))
+        err = xy_errors(run.estimates, drive.poses)
+        gnss_err = np.hypot(*(drive.gnss - drive.poses[:, :2]).T)
+        assert err.mean() < gnss_err.mean() + 0.5 and err.mean() < 5.0
+        assert run.counts["measurement_none"] == len(drive)
+
+    def test_first_frame_needs_something_and_bad_config(self) -> None:
+        with pytest.raises(ConfigError):
+            PoseGraphSmoother().add_frame(None, None)
+        with pytest.raises(ConfigError):
+            SmootherConfig(kernel="tukey-ish")
+        with pytest.raises(ConfigError):
+            PoseGraphSmoother().estimate()
