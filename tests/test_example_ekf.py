@@ -1,0 +1,57 @@
+"""examples/ekf_filterpy.py: the sensor model inside a filterpy EKF runs and localises."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from estimation_helpers import FAULTS, faulted, measurement_xy_errors, scenario, xy_errors
+
+SCRIPT = Path(__file__).resolve().parents[1] / "examples" / "ekf_filterpy.py"
+
+
+@pytest.fixture(scope="module")
+def example():
+    spec = importlib.util.spec_from_file_location("ekf_filterpy", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    assert spec.loader is not None
+    sys.modules["ekf_filterpy"] = module  # dataclasses look their module up while it loads
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_help_runs_as_a_script() -> None:
+    out = subprocess.run([sys.executable, str(SCRIPT), "--help"], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and "--frames" in out.stdout
+
+
+def test_main_writes_json(example, tmp_path: Path, capsys) -> None:
+    assert example.main(["--frames", "60", "--seed", "2", "--out", str(tmp_path / "ekf.json")]) == 0
+    report = json.loads((tmp_path / "ekf.json").read_text())
+    assert report["args"]["seed"] == "2" and "likelihood_exponent" in report["config"]
+    assert report["results"]["ekf"]["e_xy_mean"] < report["results"]["measurements"]["e_xy_mean"]
+    assert "ekf" in capsys.readouterr().out
+
+
+def test_run_ekf_beats_single_frames(example) -> None:
+    drive, meas = scenario(seed=0)
+    run = example.run_ekf(drive, meas)
+    err, per_frame = xy_errors(run.estimates, drive.poses), measurement_xy_errors(meas, drive.poses)
+    print(f"\nEKF mean |e_xy| {err.mean():.2f} m vs measurements {per_frame.mean():.2f} m; {run.counts}")
+    assert err.mean() < 1.5 and err.mean() < 0.25 * per_frame.mean()
+    outliers = sum(m.extras["synthetic_kind"] == "outlier" for m in meas)
+    assert outliers - 2 <= run.counts["measurement_rejected"] <= outliers + 5
+
+
+def test_run_ekf_survives_faults(example) -> None:
+    drive, meas, where = faulted(*scenario(seed=0))
+    run = example.run_ekf(drive, meas)
+    assert np.all(np.isfinite(run.estimates))
+    assert run.counts["odometry_missing"] == len(where["nan_odometry"])
+    assert run.counts["odometry_spike"] == 1 and run.counts["measurement_none"] == len(FAULTS.no_measurement)
+    assert xy_errors(run.estimates, drive.poses).mean() < 2.0
