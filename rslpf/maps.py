@@ -37,13 +37,15 @@ class SatelliteMap:
     """A north-up overhead image: ``image`` (H, W, C) float32 in [0, 1] placed by ``georef``.
 
     ``crs`` names the world frame the georeference is in (e.g. "EPSG:32630" or "local").
-    ``source`` names where it came from, for error messages.
+    ``source`` names where it came from, for error messages. ``meta`` holds what the
+    producer knows about the image (e.g. a simulated image's true georeferencing error).
     """
 
     image: np.ndarray
     georef: RasterGeoref
     crs: str = "local"
     source: str = "in-memory"
+    meta: dict = field(default_factory=dict, compare=False)
     _pyramid: dict[float, tuple[np.ndarray, RasterGeoref]] = field(
         default_factory=dict, repr=False, compare=False
     )
