@@ -1,0 +1,308 @@
+"""A vehicle's continuous-time trajectory along a route's lane centre.
+
+The lane centre is the route's centreline offset to the LEFT of the direction of travel (UK)
+by a fraction of the road's width, with every corner replaced by a circular arc (junction
+turns at a kerb-like radius, bends of a road as wide as the polyline allows). Along it a speed
+profile respects the speed limits, a lateral acceleration limit on curvature, acceleration
+and braking limits and occasional stops at junctions. Poses are evaluated at any times,
+vectorised, so a radar can be cast from each azimuth's own pose.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry import wrap_angle
+from .route import Route
+from .types import RoadGraph
+
+__all__ = ["PathConfig", "SpeedConfig", "LanePath", "Trajectory", "lane_path", "plan_speed"]
+
+
+@dataclass(frozen=True)
+class PathConfig:
+    """Lane-centre geometry. Radii in metres, as multiples of the road width where noted."""
+
+    lane_offset: float = 0.25  # lane centre left of the centreline, fraction of the width
+    left_turn_radius: float = 0.8  # x road width (the inside turn when driving on the left)
+    right_turn_radius: float = 1.6  # x road width (across the oncoming lane)
+    min_turn_radius: float = 4.0
+    max_turn_radius: float = 25.0
+    bend_radius: float = 300.0  # wanted at road bends; limited by the polyline's segments
+    road_margin: float = 0.3  # the lane centre stays this far inside the road's edge at turns
+    ds: float = 0.25  # sampling step along the path (m)
+
+
+@dataclass(frozen=True)
+class SpeedConfig:
+    """Speed profile limits (m/s, m/s^2, s)."""
+
+    accel: float = 1.0
+    decel: float = 1.6
+    lateral_accel: float = 2.0
+    limit_fraction: tuple[float, float] = (0.82, 1.0)  # of the speed limit, drifting slowly
+    fraction_length_m: float = 250.0  # correlation length of that drift
+    stop_probability: float = 0.15  # per junction of degree >= 3 (urban)
+    stop_duration_s: tuple[float, float] = (2.0, 12.0)
+    stop_before_m: float = 6.0  # stop line before the junction's turn
+
+
+@dataclass(frozen=True)
+class LanePath:
+    """The lane centre sampled every ``ds`` metres: ``xy`` (M, 2), unwrapped heading
+    ``theta`` (M,) rad, signed ``curvature`` (M,) 1/m (positive turning left), the
+    ``speed_limit`` (M,) m/s, and the arc length (m) at which each junction's turn begins
+    (``junction_s``) with that junction's degree in the graph."""
+
+    ds: float
+    xy: np.ndarray
+    theta: np.ndarray
+    curvature: np.ndarray
+    speed_limit: np.ndarray
+    junction_s: np.ndarray
+    junction_degree: np.ndarray
+    closed: bool
+
+    @property
+    def length(self) -> float:
+        return float((len(self.theta) - 1) * self.ds)
+
+    def pose_at(self, s: np.ndarray) -> np.ndarray:
+        """Poses (..., 3) at arc lengths ``s`` (m, clipped to the path), theta wrapped."""
+        s = np.asarray(s, dtype=np.float64)
+        grid = np.arange(len(self.theta)) * self.ds
+        x = np.interp(s, grid, self.xy[:, 0])
+        y = np.interp(s, grid, self.xy[:, 1])
+        th = np.interp(s, grid, self.theta)
+        return np.stack([x, y, wrap_angle(th)], -1)
+
+    def section(self, start: float, stop: float) -> LanePath:
+        """The open stretch [start, stop] m of this path; a closed path is read cyclically,
+        so a section of full length rotates the loop to begin at ``start``."""
+        n = len(self.theta)
+        i0 = int(round(start / self.ds))
+        count = int(round((stop - start) / self.ds)) + 1
+        if self.closed:
+            period = n - 1  # the last sample repeats the first
+            idx = (i0 + np.arange(count)) % period
+            turns = (i0 + np.arange(count)) // period
+            lap = self.theta[-1] - self.theta[0]
+            theta = self.theta[idx] + turns * lap
+            js = np.mod(self.junction_s - i0 * self.ds, period * self.ds)
+            closed = count - 1 == period
+        else:
+            idx = np.clip(i0 + np.arange(count), 0, n - 1)
+            theta = self.theta[idx]
+            js = self.junction_s - i0 * self.ds
+            closed = False
+        keep = (js >= 0) & (js <= (count - 1) * self.ds)
+        return LanePath(self.ds, self.xy[idx], theta, self.curvature[idx],
+                        self.speed_limit[idx], js[keep], self.junction_degree[keep], closed)
+
+
+def _offset_vertices(p: np.ndarray, off: np.ndarray, closed: bool) -> np.ndarray:
+    """Vertices of the polyline ``p`` (M, 2) offset left by ``off`` per segment: the miter
+    intersection of neighbouring offset segments (their mean offset where nearly parallel)."""
+    seg = (np.roll(p, -1, 0) - p) if closed else np.diff(p, axis=0)
+    d = seg / np.hypot(*seg.T)[:, None]
+    n = np.stack([-d[:, 1], d[:, 0]], 1)
+    if closed:
+        da, db, na, nb, oa, ob = np.roll(d, 1, 0), d, np.roll(n, 1, 0), n, np.roll(off, 1), off
+        base = p
+    else:
+        da, db, na, nb, oa, ob = d[:-1], d[1:], n[:-1], n[1:], off[:-1], off[1:]
+        base = p[1:-1]
+    c = ob[:, None] * nb - oa[:, None] * na
+    cross = da[:, 0] * db[:, 1] - da[:, 1] * db[:, 0]
+    safe = np.abs(cross) > 1e-3
+    t = np.where(safe, (c[:, 0] * db[:, 1] - c[:, 1] * db[:, 0]) / np.where(safe, cross, 1.0), 0.0)
+    t = np.clip(t, -3 * np.maximum(oa, ob), 3 * np.maximum(oa, ob))
+    miter = base + oa[:, None] * na + t[:, None] * da
+    mean = base + 0.5 * (oa[:, None] * na + ob[:, None] * nb)
+    q = np.where(safe[:, None], miter, mean)
+    if closed:
+        return q
+    return np.concatenate([p[:1] + off[0] * n[:1], q, p[-1:] + off[-1] * n[-1:]], 0)
+
+
+def lane_path(graph: RoadGraph, route: Route, config: PathConfig = PathConfig(),
+              lane_offsets: np.ndarray | None = None) -> LanePath:
+    """The lane centre of ``route`` with rounded corners, sampled about every ``config.ds`` m.
+
+    ``lane_offsets`` (E,) m: per edge, the lane centre's offset left of the centreline in
+    the direction of travel; default ``config.lane_offset`` x the edge's width.
+    """
+    p, seg_edge, at_node = route.polyline(graph)
+    closed = route.closed
+    if closed:  # the last vertex repeats the first
+        p, at_node = p[:-1], at_node[:-1]
+    widths = np.asarray(graph.widths, dtype=np.float64)[seg_edge]
+    limits = np.asarray(graph.speed_limits, dtype=np.float64)[seg_edge]
+    if lane_offsets is None:
+        offsets = config.lane_offset * widths
+    else:
+        offsets = np.asarray(lane_offsets, dtype=np.float64)[seg_edge]
+    q = _offset_vertices(p, offsets, closed)
+    seg = (np.roll(q, -1, 0) - q) if closed else np.diff(q, axis=0)
+    seg_len = np.hypot(*seg.T)
+    heading = np.arctan2(seg[:, 1], seg[:, 0])
+    # turn at vertex j, between segment j-1 and segment j (vertex 0 only when closed).
+    turn = wrap_angle(heading - np.roll(heading, 1))
+    prev_len, prev_width = np.roll(seg_len, 1), np.roll(widths, 1)
+    width_at = np.maximum(widths, prev_width)  # the turning radius grows with the wider road
+    radius = np.where(turn > 0, config.left_turn_radius, config.right_turn_radius) * width_at
+    radius = np.clip(radius, config.min_turn_radius, config.max_turn_radius)
+    radius = np.where(at_node[: len(turn)], radius, config.bend_radius)
+    half = np.abs(turn) / 2
+    # keep the arc on the road: its deepest point lies o + r (1 - cos(half)) from the
+    # centrelines on the inside of a left turn, |o - r (1 - cos(half))| on a right turn.
+    offset_at = np.maximum(offsets, np.roll(offsets, 1))
+    narrow = np.minimum(widths, prev_width) / 2 - config.road_margin
+    slack = np.where(turn > 0, narrow - offset_at, narrow + offset_at)
+    radius = np.minimum(radius, np.maximum(slack, 0.05) / np.maximum(1 - np.cos(half), 1e-12))
+    tang = np.minimum(radius * np.tan(half), 0.5 * np.minimum(seg_len, prev_len))
+    tang = np.where(half > 1e-7, tang, 0.0)
+    if not closed:
+        tang[0] = 0.0
+    radius = np.where(half > 1e-7, tang / np.maximum(np.tan(half), 1e-12), np.inf)
+    unwrapped = heading[0] + np.concatenate([[0.0], np.cumsum(turn[1:])])
+    # pieces in order: straight j (after vertex j's arc), arc j+1, straight j+1, ...
+    n_seg = len(seg_len)
+    nxt_tang = np.roll(tang, -1) if closed else np.concatenate([tang[1:], [0.0]])
+    straight_len = np.maximum(seg_len - tang - nxt_tang, 0.0)
+    straight_start = q[:n_seg] + tang[:, None] * np.stack([np.cos(heading), np.sin(heading)], 1)
+    arc_idx = np.arange(1, n_seg + 1) % n_seg if closed else np.arange(1, n_seg)
+    # interleave: straight j at piece 2j, the arc after it (vertex arc_idx[j]) at 2j + 1.
+    n_arc = len(arc_idx)
+    n_piece = n_seg + n_arc
+    bent = np.isfinite(radius[arc_idx])
+    h_in = unwrapped[:n_arc]
+    piece_len, piece_h = np.zeros(n_piece), np.zeros(n_piece)
+    piece_k, piece_lim = np.zeros(n_piece), np.zeros(n_piece)
+    piece_xy = np.zeros((n_piece, 2))
+    piece_len[0::2], piece_h[0::2], piece_lim[0::2] = straight_len, unwrapped, limits
+    piece_xy[0::2] = straight_start
+    arc_r = np.where(bent, radius[arc_idx], 0.0)
+    piece_len[1::2] = arc_r * np.abs(turn[arc_idx])
+    piece_h[1::2] = h_in
+    piece_k[1::2] = np.where(bent, np.sign(turn[arc_idx]) / np.where(bent, arc_r, 1.0), 0.0)
+    piece_lim[1::2] = np.minimum(limits[:n_arc], limits[(np.arange(n_arc) + 1) % n_seg])
+    piece_xy[1::2] = q[arc_idx] - tang[arc_idx, None] * np.stack([np.cos(h_in), np.sin(h_in)], 1)
+    plen = np.asarray(piece_len)
+    pstart = np.concatenate([[0.0], np.cumsum(plen)])
+    total = float(pstart[-1])
+    # a whole number of steps, so that a closed path's last sample is exactly its first.
+    m = max(1, int(round(total / config.ds)))
+    ds = total / m
+    s = np.arange(m + 1) * ds
+    k = np.clip(np.searchsorted(pstart, s, side="right") - 1, 0, len(plen) - 1)
+    u = s - pstart[k]
+    h0, kap, xy0 = piece_h[k], piece_k[k], piece_xy[k]
+    h = h0 + kap * u
+    bent = np.abs(kap) > 1e-12
+    kk = np.where(bent, kap, 1.0)
+    dx = np.where(bent, (np.sin(h) - np.sin(h0)) / kk, u * np.cos(h0))
+    dy = np.where(bent, -(np.cos(h) - np.cos(h0)) / kk, u * np.sin(h0))
+    xy = xy0 + np.stack([dx, dy], 1)
+    # junction turns: where each node vertex's arc begins, along the path.
+    arc_start = pstart[1::2][:n_arc]
+    is_node = at_node[arc_idx]
+    degree = np.bincount(np.asarray(graph.edges, dtype=np.int64).ravel(), minlength=len(graph.nodes))
+    node_xy = np.asarray(graph.nodes, dtype=np.float64)
+    at = p[arc_idx[is_node]]
+    nearest = np.argmin(((node_xy[None] - at[:, None]) ** 2).sum(-1), axis=1) if at.size else []
+    junction_s = arc_start[is_node]
+    junction_deg = degree[nearest] if at.size else np.zeros(0, np.int64)
+    return LanePath(
+        ds=ds, xy=xy, theta=h, curvature=kap, speed_limit=piece_lim[k],
+        junction_s=np.asarray(junction_s, dtype=np.float64),
+        junction_degree=np.asarray(junction_deg, dtype=np.int64), closed=closed,
+    )
+
+
+def _smooth_noise(n: int, corr: float, rng: np.random.Generator) -> np.ndarray:
+    """(n,) smooth zero-mean noise of unit-ish std with correlation length ``corr`` samples."""
+    k = max(1, int(corr))
+    white = rng.standard_normal(n + 2 * k)
+    kernel = np.exp(-0.5 * (np.arange(-2 * k, 2 * k + 1) / k) ** 2)
+    out = np.convolve(white, kernel / np.sqrt((kernel**2).sum()), mode="same")[k : k + n]
+    return out
+
+
+def plan_speed(
+    path: LanePath, config: SpeedConfig, rng: np.random.Generator, stops: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
+    """Speed (M,) m/s at each path sample and dwell time (M,) s spent stopped there.
+
+    The vehicle starts and ends at rest; stops happen before junctions of degree >= 3 with
+    ``config.stop_probability`` when ``stops``.
+    """
+    n = len(path.theta)
+    lo, hi = config.limit_fraction
+    drift = _smooth_noise(n, config.fraction_length_m / path.ds, rng)
+    frac = lo + (hi - lo) * 0.5 * (1.0 + np.tanh(drift))
+    vmax = frac * path.speed_limit
+    vmax = np.minimum(vmax, np.sqrt(config.lateral_accel / np.maximum(np.abs(path.curvature), 1e-9)))
+    dwell = np.zeros(n)
+    if stops and config.stop_probability > 0:
+        for s_j, deg in zip(path.junction_s, path.junction_degree, strict=True):
+            if deg >= 3 and rng.random() < config.stop_probability:
+                i = int(round((s_j - config.stop_before_m) / path.ds))
+                if 0 < i < n - 1:
+                    vmax[i] = 0.0
+                    dwell[i] = rng.uniform(*config.stop_duration_s)
+    vmax[0] = vmax[-1] = 0.0
+    v = vmax.copy()
+    up = 2.0 * config.accel * path.ds
+    down = 2.0 * config.decel * path.ds
+    for i in range(1, n):
+        v[i] = min(v[i], np.sqrt(v[i - 1] ** 2 + up))
+    for i in range(n - 2, -1, -1):
+        v[i] = min(v[i], np.sqrt(v[i + 1] ** 2 + down))
+    return v, dwell
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Arc length along ``path`` as a piecewise-linear function of time: knots ``t_knots``
+    (K,) s since the start of the drive and ``s_knots`` (K,) m (a stop is two knots with the
+    same arc length)."""
+
+    path: LanePath
+    t_knots: np.ndarray
+    s_knots: np.ndarray
+
+    @staticmethod
+    def from_speed(path: LanePath, speed: np.ndarray, dwell: np.ndarray) -> Trajectory:
+        mean_v = np.maximum(0.5 * (speed[1:] + speed[:-1]), 1e-3)
+        arrive = np.concatenate([[0.0], np.cumsum(path.ds / mean_v)])
+        waited = np.concatenate([[0.0], np.cumsum(dwell)[:-1]])
+        t = arrive + waited
+        s = np.arange(len(speed)) * path.ds
+        stops = np.flatnonzero(dwell > 0)
+        t = np.insert(t, stops + 1, t[stops] + dwell[stops])
+        s = np.insert(s, stops + 1, s[stops])
+        return Trajectory(path, t, s)
+
+    @property
+    def duration(self) -> float:
+        """Seconds from the start to the end of the drive."""
+        return float(self.t_knots[-1])
+
+    def arc_length_at(self, t: np.ndarray) -> np.ndarray:
+        """Arc length (m) reached at times ``t`` (s), clamped to [0, duration]."""
+        return np.interp(np.asarray(t, dtype=np.float64), self.t_knots, self.s_knots)
+
+    def pose_at(self, t: np.ndarray) -> np.ndarray:
+        """World poses (..., 3) at times ``t`` (s since the start)."""
+        return self.path.pose_at(self.arc_length_at(t))
+
+    def speed_at(self, t: np.ndarray) -> np.ndarray:
+        """Speed (m/s) at times ``t`` (s), from the knot slopes."""
+        t = np.asarray(t, dtype=np.float64)
+        dt = np.diff(self.t_knots)
+        slope = np.where(dt > 0, np.diff(self.s_knots) / np.where(dt > 0, dt, 1.0), 0.0)
+        k = np.clip(np.searchsorted(self.t_knots, t, side="right") - 1, 0, len(slope) - 1)
+        return slope[k]
