@@ -1,0 +1,148 @@
+"""The on-disk cache: where it lives, how entries are keyed, and writes that are atomic.
+
+The cache lives in ``$RSLPF_CACHE``, else ``$XDG_CACHE_HOME/rslpf``, else ``~/.cache/rslpf``.
+Every write goes to a temporary file in the destination's folder and is renamed over the
+destination with ``os.replace`` only once complete, so an error or an interrupt never leaves
+a half-written file under the final name (at worst a stray ``.*.tmp`` file, ignored).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import io
+import json
+import logging
+import os
+import tempfile
+import zipfile
+import zlib
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO, Any
+
+import cv2
+import numpy as np
+
+from .errors import DataFormatError
+
+__all__ = [
+    "cache_root",
+    "digest",
+    "atomic_path",
+    "atomic_open",
+    "write_json",
+    "read_json",
+    "write_npz",
+    "read_npz",
+    "write_png",
+    "read_png",
+]
+
+log = logging.getLogger(__name__)
+
+
+def cache_root() -> Path:
+    """The cache folder: $RSLPF_CACHE, else $XDG_CACHE_HOME/rslpf, else ~/.cache/rslpf."""
+    explicit = os.environ.get("RSLPF_CACHE")
+    if explicit:
+        return Path(explicit).expanduser()
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
+    return base / "rslpf"
+
+
+def digest(obj: Any, length: int = 12) -> str:
+    """A short stable hex digest of a JSON-serialisable object (keys sorted)."""
+    text = json.dumps(obj, sort_keys=True, default=str, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:length]
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """Yield a temporary path beside ``path`` (same suffix, so writers that choose a format
+    by extension work); on success it replaces ``path``, on any error it is deleted."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}",
+                                    dir=path.parent)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        raise
+
+
+@contextlib.contextmanager
+def atomic_open(path: str | Path, mode: str = "wb") -> Iterator[IO[Any]]:
+    """Open a temporary file beside ``path`` for writing; it replaces ``path`` (flushed and
+    fsynced) only when the block finishes without an error."""
+    if "w" not in mode:
+        raise ValueError(f"atomic_open writes; mode {mode!r} has no 'w'")
+    with atomic_path(path) as tmp:
+        with open(tmp, mode) as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+
+
+def write_json(path: str | Path, obj: Any) -> None:
+    """Write ``obj`` as indented JSON, atomically."""
+    with atomic_open(path, "w") as f:
+        json.dump(obj, f, indent=1, sort_keys=True, default=str)
+
+
+def read_json(path: str | Path) -> Any:
+    """Read a JSON file; DataFormatError naming the file when it is not valid JSON."""
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise DataFormatError(f"{path}: not valid JSON ({exc})") from exc
+
+
+def write_npz(path: str | Path, **arrays: np.ndarray) -> None:
+    """Write arrays to an .npz file (compressed), atomically."""
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    with atomic_open(path) as f:
+        f.write(buf.getbuffer())
+
+
+def read_npz(path: str | Path) -> dict[str, np.ndarray]:
+    """All arrays of an .npz file; DataFormatError naming the file when it is unreadable."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+        raise DataFormatError(f"{path}: unreadable .npz ({exc})") from exc
+
+
+def write_png(path: str | Path, image: np.ndarray) -> None:
+    """Write a uint8 image (H, W) or (H, W, 3) RGB (stored as PNG's RGB), atomically."""
+    img = np.asarray(image)
+    if img.dtype != np.uint8:
+        raise DataFormatError(f"{path}: PNG cache images must be uint8, got {img.dtype}")
+    if img.ndim == 3 and img.shape[2] == 3:
+        img = img[..., ::-1]  # OpenCV writes BGR
+    ok, data = cv2.imencode(".png", np.ascontiguousarray(img))
+    if not ok:
+        raise DataFormatError(f"{path}: could not encode PNG of shape {image.shape}")
+    with atomic_open(path) as f:
+        f.write(data.tobytes())
+
+
+def read_png(path: str | Path) -> np.ndarray:
+    """A PNG written by ``write_png`` as uint8 (H, W) or (H, W, 3) RGB."""
+    path = Path(path)
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise DataFormatError(f"{path}: not a readable PNG (corrupt or truncated)")
+    if img.ndim == 3 and img.shape[2] == 3:
+        img = img[..., ::-1]
+    return np.ascontiguousarray(img)

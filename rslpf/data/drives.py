@@ -1,0 +1,340 @@
+"""Named drives and ``load_drive``: simulated drives (cached) and real dataset folders.
+
+Names:
+
+- ``robotcar_01``: a built-in urban loop of at least 2.5 km (like the Oxford RobotCar route);
+- ``highway_01``: a built-in one-way highway run of at least 5 km;
+- ``urban:SEED`` / ``highway:SEED``, optionally ``urban:SEED:LENGTH_M``: any simulated drive;
+- a folder: an Oxford Radar RobotCar drive (``gt/radar_odometry.csv`` or ``gps/``) or a
+  Boreas drive (``applanix/``).
+
+Seeds: ``TEST_SEEDS`` (0-999: the built-ins, tests and benchmarks), ``TRAIN_SEEDS``
+(1000-1999) and ``VAL_SEEDS`` (2000-2099, temperature calibration and model selection) never
+overlap; train on TRAIN_SEEDS only so that test worlds stay unseen.
+
+Simulated drives are cached (``rslpf.cache``): the arrays (npz), the satellite map (uint8
+PNG) and a meta.json written last, under a key of SIM_VERSION, the drive model's version,
+kind, seed, length, resolution and the configuration. Scans are simulated lazily per frame
+(optionally cached as Navtech PNGs, only for the frames simulated). The satellite image is
+always the uint8-quantised one, so a drive loaded from the cache equals a fresh one.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import cache as _cache
+from ..errors import ConfigError, DataFormatError, UnknownDriveError
+from ..geometry import RasterGeoref
+from ..maps import SatelliteMap
+from ..radar import RadarScan
+from .drive import Drive
+from .navtech import decode_navtech_png, encode_navtech_png
+
+__all__ = [
+    "Drive",
+    "DriveSpec",
+    "BUILTIN_DRIVES",
+    "TEST_SEEDS",
+    "TRAIN_SEEDS",
+    "VAL_SEEDS",
+    "SATELLITE_RESOLUTION",
+    "list_drives",
+    "parse_drive_name",
+    "load_drive",
+    "drive_cache_dir",
+    "SimulatedScans",
+]
+
+log = logging.getLogger(__name__)
+
+TEST_SEEDS = range(0, 1000)
+TRAIN_SEEDS = range(1000, 2000)
+VAL_SEEDS = range(2000, 2100)
+SATELLITE_RESOLUTION = 0.8665  # m/px, as the paper's imagery
+_ARRAYS = ("timestamps", "poses", "gnss", "gnss_sigma", "odometry")
+
+
+@dataclass(frozen=True)
+class DriveSpec:
+    """A simulated drive: world ``kind`` ("urban" | "highway"), ``seed``, length (m; None for
+    the kind's default) and its canonical ``name``."""
+
+    kind: str
+    seed: int
+    length_m: float | None
+    name: str
+
+
+BUILTIN_DRIVES: dict[str, DriveSpec] = {
+    "robotcar_01": DriveSpec("urban", 1, 2800.0, "robotcar_01"),
+    "highway_01": DriveSpec("highway", 1, 6000.0, "highway_01"),
+}
+_PATTERNS = "urban:SEED[:LENGTH_M], highway:SEED[:LENGTH_M]"
+_FOLDERS = "a folder with gt/radar_odometry.csv or gps/ (Oxford) or applanix/ (Boreas)"
+
+
+def list_drives() -> list[str]:
+    """The built-in drive names (any ``urban:SEED`` or ``highway:SEED`` works too)."""
+    return list(BUILTIN_DRIVES)
+
+
+def _unknown(name: str, why: str) -> UnknownDriveError:
+    return UnknownDriveError(
+        f"{name!r}: {why}; valid: {', '.join(BUILTIN_DRIVES)}, {_PATTERNS}, or {_FOLDERS}"
+    )
+
+
+def parse_drive_name(name: str, length_m: float | None = None) -> DriveSpec:
+    """The DriveSpec of a built-in name or ``kind:SEED[:LENGTH_M]``; UnknownDriveError if
+    neither. ``length_m`` sets the length where the name does not."""
+    if name in BUILTIN_DRIVES:
+        spec = BUILTIN_DRIVES[name]
+        if length_m is not None and float(length_m) != spec.length_m:
+            raise ConfigError(f"{name} has a fixed length of {spec.length_m:.0f} m; for another "
+                              f"length ask for {spec.kind}:{spec.seed}:{float(length_m):.0f}")
+        return spec
+    parts = name.split(":")
+    if parts[0] not in ("urban", "highway") or len(parts) not in (2, 3):
+        raise _unknown(name, "not a drive name")
+    try:
+        seed = int(parts[1])
+        named_length = float(parts[2]) if len(parts) == 3 else None
+    except ValueError:
+        raise _unknown(name, "SEED must be an integer and LENGTH_M a number") from None
+    if seed < 0 or (named_length is not None and not named_length > 0):
+        raise _unknown(name, "SEED must be >= 0 and LENGTH_M > 0")
+    if named_length is not None and length_m is not None and float(length_m) != named_length:
+        raise ConfigError(f"{name}: length {named_length:g} m in the name but length_m={length_m}")
+    length = named_length if named_length is not None else length_m
+    length = float(length) if length is not None else None
+    canonical = f"{parts[0]}:{seed}" + (f":{length:g}" if length is not None else "")
+    return DriveSpec(parts[0], seed, length, canonical)
+
+
+def _sim_config(kind: str, config: Any) -> Any:
+    from ..sim.drive import default_config
+
+    return config if config is not None else default_config(kind)
+
+
+def drive_cache_dir(spec: DriveSpec, resolution: float = SATELLITE_RESOLUTION,
+                    config: Any = None) -> Path:
+    """The cache folder of a simulated drive (it need not exist yet)."""
+    from ..sim import SIM_VERSION
+    from ..sim.drive import DEFAULT_LENGTH_M, DRIVE_MODEL_VERSION
+
+    length = spec.length_m if spec.length_m is not None else DEFAULT_LENGTH_M[spec.kind]
+    key = {"sim": SIM_VERSION, "drive_model": DRIVE_MODEL_VERSION, "kind": spec.kind,
+           "seed": spec.seed, "length_m": float(length), "resolution": float(resolution),
+           "config": asdict(_sim_config(spec.kind, config))}
+    folder = f"{spec.kind}_{spec.seed}_{length:.0f}m_{_cache.digest(key)}"
+    return _cache.cache_root() / "drives" / f"sim-{SIM_VERSION}" / folder
+
+
+def _quantised_satellite(sat: SatelliteMap) -> tuple[SatelliteMap, np.ndarray]:
+    img8 = np.clip(np.round(sat.image * 255.0), 0, 255).astype(np.uint8)
+    return _satellite_from_uint8(img8, sat.georef, sat.crs, sat.source), img8
+
+
+def _satellite_from_uint8(img8: np.ndarray, georef: RasterGeoref, crs: str,
+                          source: str) -> SatelliteMap:
+    img = img8.astype(np.float32) / 255.0
+    return SatelliteMap(img if img.ndim == 3 else img[..., None], georef, crs=crs, source=source)
+
+
+def _write_satellite(folder: Path, img8: np.ndarray, sat: SatelliteMap) -> None:
+    if img8.shape[2] in (1, 3):
+        _cache.write_png(folder / "satellite.png", img8[..., 0] if img8.shape[2] == 1 else img8)
+    else:
+        _cache.write_npz(folder / "satellite.npz", image=img8)
+    _cache.write_json(folder / "satellite.json",
+                      {"georef": asdict(sat.georef), "crs": sat.crs, "source": sat.source})
+
+
+def _read_satellite(folder: Path) -> SatelliteMap | None:
+    info_path = folder / "satellite.json"
+    if not info_path.is_file():
+        return None
+    info = _cache.read_json(info_path)
+    png, npz = folder / "satellite.png", folder / "satellite.npz"
+    if png.is_file():
+        img8 = _cache.read_png(png)
+    elif npz.is_file():
+        img8 = _cache.read_npz(npz)["image"]
+    else:
+        return None
+    return _satellite_from_uint8(img8, RasterGeoref(**info["georef"]), info["crs"], info["source"])
+
+
+def _render_satellite(world: Any, resolution: float, seed: int) -> SatelliteMap:
+    from ..sim.satellite import render_satellite
+
+    return render_satellite(world, resolution=resolution, seed=seed)
+
+
+class SimulatedScans:
+    """The lazy ScanSource of a simulated drive: frame i's scan, simulated on first use of
+    the drive model (re-simulated from the seed when the arrays came from the cache, and
+    checked against them), uint8-quantised as a Navtech sensor delivers it. With ``folder``,
+    each simulated frame is kept as a Navtech PNG there and read back next time."""
+
+    def __init__(self, name: str, kind: str, seed: int, length_m: float | None, config: Any,
+                 expected_poses: np.ndarray, drive: Any = None, folder: Path | None = None
+                 ) -> None:
+        self.name, self.kind, self.seed, self.length_m = name, kind, seed, length_m
+        self.config, self.expected_poses, self.folder = config, expected_poses, folder
+        self._drive, self._radar = drive, None
+
+    @property
+    def drive(self) -> Any:
+        """The rslpf.sim.drive.SimulatedDrive behind the scans."""
+        if self._drive is None:
+            from ..sim.drive import simulate_drive
+
+            sim = simulate_drive(self.kind, self.seed, self.length_m, config=self.config)
+            if sim.poses.shape != self.expected_poses.shape or not np.allclose(
+                    sim.poses, self.expected_poses, atol=1e-6):
+                raise DataFormatError(
+                    f"{self.name}: the re-simulated trajectory differs from the cached one; "
+                    "delete the drive's cache folder (see drive.meta['cache_dir'])")
+            self._drive = sim
+        return self._drive
+
+    @property
+    def radar(self) -> Any:
+        if self._radar is None:
+            from ..sim.radar import RadarSimulator
+
+            self._radar = RadarSimulator(self.drive.world)
+        return self._radar
+
+    def __call__(self, i: int) -> RadarScan:
+        path = self.folder / f"{i:06d}.png" if self.folder is not None else None
+        geometry = self.folder / "geometry.json" if self.folder is not None else None
+        if path is not None and path.is_file() and geometry.is_file():
+            g = _cache.read_json(geometry)
+            scan, _ = decode_navtech_png(path, g["range_resolution"], g["first_bin_range"])
+            return replace(scan, source=f"sim:{self.name}:{i}")
+        raw = self.drive.simulate_scan(i, self.radar)
+        scan = _as_sensor_output(raw, f"sim:{self.name}:{i}")
+        if path is not None and bool(np.all(scan.valid)):
+            if not geometry.is_file():
+                _cache.write_json(geometry, {"range_resolution": scan.range_resolution,
+                                             "first_bin_range": scan.first_bin_range})
+            with _cache.atomic_path(path) as tmp:
+                encode_navtech_png(scan, tmp)
+        return scan
+
+
+def _as_sensor_output(scan: RadarScan, source: str) -> RadarScan:
+    """Power quantised to uint8 levels and azimuths to encoder counts, as a Navtech PNG holds
+    them (so that a scan read back from the PNG cache equals the simulated one)."""
+    from .navtech import ENCODER_TICKS
+
+    power = (np.round(np.clip(scan.power, 0.0, 1.0) * 255.0).astype(np.float32) / 255.0)
+    counts = np.round(scan.azimuths / (2.0 * np.pi) * ENCODER_TICKS).astype(np.int64)
+    azimuths = (counts % ENCODER_TICKS).astype(np.float64) / ENCODER_TICKS * 2.0 * np.pi
+    return RadarScan(scan.timestamps.astype(np.int64), azimuths, scan.valid.astype(bool), power,
+                     scan.range_resolution, scan.first_bin_range, source=source)
+
+
+def _load_sim(spec: DriveSpec, satellite: SatelliteMap | bool | None, use_cache: bool,
+              resolution: float, config: Any, cache_scans: bool) -> Drive:
+    from ..sim.drive import simulate_drive
+
+    config = _sim_config(spec.kind, config)
+    folder = drive_cache_dir(spec, resolution, config)
+    want_render = satellite is None or satellite is True
+    arrays = meta = sat = None
+    if use_cache and (folder / "meta.json").is_file():
+        try:
+            meta = _cache.read_json(folder / "meta.json")
+            arrays = _cache.read_npz(folder / "arrays.npz")
+            sat = _read_satellite(folder) if want_render else None
+            log.debug("%s: loaded from %s", spec.name, folder)
+        except (DataFormatError, FileNotFoundError, KeyError) as exc:
+            log.warning("%s: cache entry %s is unreadable (%s); simulating again",
+                        spec.name, folder, exc)
+            arrays = meta = sat = None
+    sim = None
+    if arrays is None:
+        t0 = time.perf_counter()
+        sim = simulate_drive(spec.kind, spec.seed, spec.length_m, config=config)
+        arrays = {"timestamps": sim.timestamps, "poses": sim.poses, "gnss": sim.gnss.xy,
+                  "gnss_sigma": sim.gnss.sigma, "odometry": sim.odometry,
+                  "canyon": sim.gnss.canyon, "multipath": sim.gnss.multipath}
+        meta = sim.meta()
+        meta["simulate_s"] = time.perf_counter() - t0
+        if use_cache:
+            _cache.write_npz(folder / "arrays.npz", **arrays)
+    if want_render and sat is None:
+        t0 = time.perf_counter()
+        if sim is None:
+            sim = simulate_drive(spec.kind, spec.seed, spec.length_m, config=config)
+        rendered = _render_satellite(sim.world, resolution, spec.seed)
+        sat, img8 = _quantised_satellite(rendered)
+        meta["render_satellite_s"] = time.perf_counter() - t0
+        if use_cache:
+            _write_satellite(folder, img8, rendered)
+    if use_cache and sim is not None:
+        _cache.write_json(folder / "meta.json", meta)  # last: marks the entry complete
+    if isinstance(satellite, SatelliteMap):
+        sat = satellite
+    scans = SimulatedScans(spec.name, spec.kind, spec.seed, spec.length_m, config,
+                           expected_poses=arrays["poses"], drive=sim,
+                           folder=folder / "scans" if (use_cache and cache_scans) else None)
+    meta = dict(meta, name=spec.name, cache_dir=str(folder) if use_cache else None,
+                satellite_resolution=resolution)
+    return Drive(spec.name, *(arrays[k] for k in _ARRAYS), satellite=sat, scan_source=scans,
+                 meta=meta)
+
+
+def _load_folder(path: Path, satellite: Any, **kw: Any) -> Drive:
+    if (path / "gt" / "radar_odometry.csv").is_file() or (path / "gps").is_dir():
+        from .oxford import load_oxford_drive
+
+        return load_oxford_drive(path, satellite=satellite, **kw)
+    if (path / "applanix").is_dir():
+        from .boreas import load_boreas_drive
+
+        return load_boreas_drive(path, satellite=satellite, **kw)
+    raise _unknown(str(path), "the folder holds no gt/radar_odometry.csv, gps/ or applanix/")
+
+
+def load_drive(
+    name_or_path: str | Path,
+    satellite: SatelliteMap | bool | None = None,
+    length_m: float | None = None,
+    cache: bool = True,
+    **kw: Any,
+) -> Drive:
+    """Load a drive by name (see the module docstring) or from a dataset folder.
+
+    ``satellite``: None renders (simulated drives) or lets the loader decide (folders); a
+    SatelliteMap is used as the drive's map; False skips the imagery (faster). ``length_m``
+    sets a simulated drive's length. ``cache``: read and write the drive cache. Simulated
+    drives also take ``resolution`` (m/px of the rendered map), ``config`` (a
+    rslpf.sim.drive.DriveSimConfig) and ``cache_scans`` (store the simulated scans as PNGs);
+    other keywords go to the folder loaders. Raises UnknownDriveError for an unknown name.
+    """
+    text = str(name_or_path)
+    path = Path(text).expanduser()
+    is_name = text in BUILTIN_DRIVES or text.split(":")[0] in ("urban", "highway")
+    if not is_name and path.is_dir():
+        return _load_folder(path, satellite, **kw)
+    if not is_name and (path.exists() or "/" in text or "\\" in text):
+        raise _unknown(text, "no such folder" if not path.exists() else "not a folder")
+    spec = parse_drive_name(text, length_m)
+    resolution = float(kw.pop("resolution", SATELLITE_RESOLUTION))
+    config = kw.pop("config", None)
+    cache_scans = bool(kw.pop("cache_scans", False))
+    if kw:
+        raise ConfigError(f"{text}: unexpected arguments for a simulated drive: {sorted(kw)}")
+    return _load_sim(spec, satellite, cache, resolution, config, cache_scans)
