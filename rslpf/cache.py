@@ -31,6 +31,7 @@ __all__ = [
     "digest",
     "atomic_path",
     "atomic_open",
+    "json_text",
     "write_json",
     "read_json",
     "write_npz",
@@ -90,10 +91,25 @@ def atomic_open(path: str | Path, mode: str = "wb") -> Iterator[IO[Any]]:
             os.fsync(f.fileno())
 
 
+def json_text(obj: Any) -> str:
+    """``obj`` as the indented JSON text the cache writes (numpy scalars and arrays become
+    numbers and lists, other unknown objects their str)."""
+
+    def plain(o: Any) -> Any:
+        if isinstance(o, np.generic):
+            return o.item()
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+        return str(o)
+
+    return json.dumps(obj, indent=1, sort_keys=True, default=plain)
+
+
 def write_json(path: str | Path, obj: Any) -> None:
-    """Write ``obj`` as indented JSON, atomically."""
+    """Write ``obj`` as indented JSON (see ``json_text``), atomically."""
+    text = json_text(obj)
     with atomic_open(path, "w") as f:
-        json.dump(obj, f, indent=1, sort_keys=True, default=str)
+        f.write(text)
 
 
 def read_json(path: str | Path) -> Any:

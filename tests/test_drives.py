@@ -220,6 +220,13 @@ class TestLoadSimulated:
         pngs = list((Path(d.meta["cache_dir"]) / "scans").glob("*.png"))
         assert [p.name for p in pngs] == ["000005.png"]
 
+    def test_scan_cache_budget(self, fake: FakeSim) -> None:
+        d = load_drive("urban:4:600", cache_scans=True, scan_cache_mb=0.02)
+        for i in range(4):
+            d.scan(i)
+        pngs = sorted(p.name for p in (Path(d.meta["cache_dir"]) / "scans").glob("*.png"))
+        assert 1 <= len(pngs) < 4  # one PNG of this fake scan is ~26 kB
+
     def test_no_cache_writes_nothing(self, fake: FakeSim) -> None:
         d = load_drive("urban:4:600", cache=False, satellite=False)
         assert d.satellite is None and fake.renders == 0

@@ -21,6 +21,7 @@ always the uint8-quantised one, so a drive loaded from the cache equals a fresh 
 
 from __future__ import annotations
 
+import json
 import logging
 import time
 from dataclasses import asdict, dataclass, replace
@@ -45,6 +46,7 @@ __all__ = [
     "TRAIN_SEEDS",
     "VAL_SEEDS",
     "SATELLITE_RESOLUTION",
+    "SCAN_CACHE_MB",
     "list_drives",
     "parse_drive_name",
     "load_drive",
@@ -58,6 +60,7 @@ TEST_SEEDS = range(0, 1000)
 TRAIN_SEEDS = range(1000, 2000)
 VAL_SEEDS = range(2000, 2100)
 SATELLITE_RESOLUTION = 0.8665  # m/px, as the paper's imagery
+SCAN_CACHE_MB = 300.0  # at most this much PNG-cached scans per drive (cache_scans=True)
 _ARRAYS = ("timestamps", "poses", "gnss", "gnss_sigma", "odometry")
 
 
@@ -140,13 +143,15 @@ def drive_cache_dir(spec: DriveSpec, resolution: float = SATELLITE_RESOLUTION,
 
 def _quantised_satellite(sat: SatelliteMap) -> tuple[SatelliteMap, np.ndarray]:
     img8 = np.clip(np.round(sat.image * 255.0), 0, 255).astype(np.uint8)
-    return _satellite_from_uint8(img8, sat.georef, sat.crs, sat.source), img8
+    meta = json.loads(_cache.json_text(sat.meta))  # as the cache will return it
+    return _satellite_from_uint8(img8, sat.georef, sat.crs, sat.source, meta), img8
 
 
-def _satellite_from_uint8(img8: np.ndarray, georef: RasterGeoref, crs: str,
-                          source: str) -> SatelliteMap:
+def _satellite_from_uint8(img8: np.ndarray, georef: RasterGeoref, crs: str, source: str,
+                          meta: dict) -> SatelliteMap:
     img = img8.astype(np.float32) / 255.0
-    return SatelliteMap(img if img.ndim == 3 else img[..., None], georef, crs=crs, source=source)
+    return SatelliteMap(img if img.ndim == 3 else img[..., None], georef, crs=crs, source=source,
+                        meta=meta)
 
 
 def _write_satellite(folder: Path, img8: np.ndarray, sat: SatelliteMap) -> None:
@@ -154,8 +159,8 @@ def _write_satellite(folder: Path, img8: np.ndarray, sat: SatelliteMap) -> None:
         _cache.write_png(folder / "satellite.png", img8[..., 0] if img8.shape[2] == 1 else img8)
     else:
         _cache.write_npz(folder / "satellite.npz", image=img8)
-    _cache.write_json(folder / "satellite.json",
-                      {"georef": asdict(sat.georef), "crs": sat.crs, "source": sat.source})
+    _cache.write_json(folder / "satellite.json", {"georef": asdict(sat.georef), "crs": sat.crs,
+                                                  "source": sat.source, "meta": sat.meta})
 
 
 def _read_satellite(folder: Path) -> SatelliteMap | None:
@@ -170,7 +175,8 @@ def _read_satellite(folder: Path) -> SatelliteMap | None:
         img8 = _cache.read_npz(npz)["image"]
     else:
         return None
-    return _satellite_from_uint8(img8, RasterGeoref(**info["georef"]), info["crs"], info["source"])
+    return _satellite_from_uint8(img8, RasterGeoref(**info["georef"]), info["crs"], info["source"],
+                                 info.get("meta", {}))
 
 
 def _render_satellite(world: Any, resolution: float, seed: int) -> SatelliteMap:
@@ -186,11 +192,12 @@ class SimulatedScans:
     each simulated frame is kept as a Navtech PNG there and read back next time."""
 
     def __init__(self, name: str, kind: str, seed: int, length_m: float | None, config: Any,
-                 expected_poses: np.ndarray, drive: Any = None, folder: Path | None = None
-                 ) -> None:
+                 expected_poses: np.ndarray, drive: Any = None, folder: Path | None = None,
+                 budget_mb: float = SCAN_CACHE_MB) -> None:
         self.name, self.kind, self.seed, self.length_m = name, kind, seed, length_m
         self.config, self.expected_poses, self.folder = config, expected_poses, folder
         self._drive, self._radar = drive, None
+        self._budget, self._used = budget_mb * 1e6, None
 
     @property
     def drive(self) -> Any:
@@ -224,13 +231,25 @@ class SimulatedScans:
             return replace(scan, source=f"sim:{self.name}:{i}")
         raw = self.drive.simulate_scan(i, self.radar)
         scan = _as_sensor_output(raw, f"sim:{self.name}:{i}")
-        if path is not None and bool(np.all(scan.valid)):
+        if path is not None and bool(np.all(scan.valid)) and self._room():
             if not geometry.is_file():
                 _cache.write_json(geometry, {"range_resolution": scan.range_resolution,
                                              "first_bin_range": scan.first_bin_range})
             with _cache.atomic_path(path) as tmp:
                 encode_navtech_png(scan, tmp)
+            self._used += path.stat().st_size
         return scan
+
+    def _room(self) -> bool:
+        """Whether the scan folder is still under its budget (a PNG scan is ~0.4 MB)."""
+        if self._used is None:
+            self._used = sum(p.stat().st_size for p in self.folder.glob("*.png")) \
+                if self.folder.is_dir() else 0
+        if self._used < self._budget:
+            return True
+        log.debug("%s: scan cache full (%.0f MB); not caching more frames", self.name,
+                  self._used / 1e6)
+        return False
 
 
 def _as_sensor_output(scan: RadarScan, source: str) -> RadarScan:
@@ -246,7 +265,8 @@ def _as_sensor_output(scan: RadarScan, source: str) -> RadarScan:
 
 
 def _load_sim(spec: DriveSpec, satellite: SatelliteMap | bool | None, use_cache: bool,
-              resolution: float, config: Any, cache_scans: bool) -> Drive:
+              resolution: float, config: Any, cache_scans: bool, scan_cache_mb: float
+              ) -> Drive:
     from ..sim.drive import simulate_drive
 
     config = _sim_config(spec.kind, config)
@@ -270,7 +290,7 @@ def _load_sim(spec: DriveSpec, satellite: SatelliteMap | bool | None, use_cache:
         arrays = {"timestamps": sim.timestamps, "poses": sim.poses, "gnss": sim.gnss.xy,
                   "gnss_sigma": sim.gnss.sigma, "odometry": sim.odometry,
                   "canyon": sim.gnss.canyon, "multipath": sim.gnss.multipath}
-        meta = sim.meta()
+        meta = json.loads(_cache.json_text(sim.meta()))  # as the cache will return it
         meta["simulate_s"] = time.perf_counter() - t0
         if use_cache:
             _cache.write_npz(folder / "arrays.npz", **arrays)
@@ -289,7 +309,8 @@ def _load_sim(spec: DriveSpec, satellite: SatelliteMap | bool | None, use_cache:
         sat = satellite
     scans = SimulatedScans(spec.name, spec.kind, spec.seed, spec.length_m, config,
                            expected_poses=arrays["poses"], drive=sim,
-                           folder=folder / "scans" if (use_cache and cache_scans) else None)
+                           folder=folder / "scans" if (use_cache and cache_scans) else None,
+                           budget_mb=scan_cache_mb)
     meta = dict(meta, name=spec.name, cache_dir=str(folder) if use_cache else None,
                 satellite_resolution=resolution)
     return Drive(spec.name, *(arrays[k] for k in _ARRAYS), satellite=sat, scan_source=scans,
@@ -321,7 +342,8 @@ def load_drive(
     SatelliteMap is used as the drive's map; False skips the imagery (faster). ``length_m``
     sets a simulated drive's length. ``cache``: read and write the drive cache. Simulated
     drives also take ``resolution`` (m/px of the rendered map), ``config`` (a
-    rslpf.sim.drive.DriveSimConfig) and ``cache_scans`` (store the simulated scans as PNGs);
+    rslpf.sim.drive.DriveSimConfig), ``cache_scans`` (keep simulated scans as PNGs, ~0.4 MB
+    each) and ``scan_cache_mb`` (stop adding scans to that cache beyond this size);
     other keywords go to the folder loaders. Raises UnknownDriveError for an unknown name.
     """
     text = str(name_or_path)
@@ -335,6 +357,7 @@ def load_drive(
     resolution = float(kw.pop("resolution", SATELLITE_RESOLUTION))
     config = kw.pop("config", None)
     cache_scans = bool(kw.pop("cache_scans", False))
+    scan_cache_mb = float(kw.pop("scan_cache_mb", SCAN_CACHE_MB))
     if kw:
         raise ConfigError(f"{text}: unexpected arguments for a simulated drive: {sorted(kw)}")
-    return _load_sim(spec, satellite, cache, resolution, config, cache_scans)
+    return _load_sim(spec, satellite, cache, resolution, config, cache_scans, scan_cache_mb)

@@ -24,8 +24,8 @@ __all__ = ["GnssConfig", "GnssTrack", "canyon_index", "simulate_gnss"]
 class GnssConfig:
     """GNSS error model. Metres (per axis), seconds, events per second."""
 
-    white_sigma: float = 0.8
-    bias_sigma: float = 1.6
+    white_sigma: float = 1.0
+    bias_sigma: float = 1.5
     bias_tau_s: float = 40.0
     outage_rate_open: float = 1.0 / 1200.0
     outage_rate_canyon: float = 1.0 / 60.0  # at canyon index 1 (rate interpolates)
