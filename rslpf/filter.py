@@ -22,20 +22,20 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.special import logsumexp
 
 from .data.drive import Drive
 from .errors import ConfigError, ShapeError
 from .geometry import wrap_angle
 from .gnss import gnss_log_likelihood, valid_fix
 from .measurement import Measurement
-from .motion_model import MotionNoise, MotionResolver, sample_odometry
+from .motion_model import MotionNoise, MotionResolver, _wrap, sample_odometry
 
 __all__ = [
     "ParticleFilterConfig",
     "ParticleFilter",
     "FrameLog",
     "FilterRun",
+    "LikelihoodAverages",
     "resample_indices",
     "run_filter",
 ]
@@ -43,6 +43,12 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 RESAMPLERS = ("systematic", "stratified", "multinomial")
+
+
+def logsumexp(a: np.ndarray) -> float:
+    """log(sum(exp(a))) of a finite 1-D array (scipy's costs ~60 us of overhead here)."""
+    top = float(a.max())
+    return top + float(np.log(np.exp(a - top).sum()))
 
 
 @dataclass(frozen=True)
@@ -115,6 +121,36 @@ def resample_indices(
     return np.minimum(np.searchsorted(cdf, u, side="right"), weights.size - 1)
 
 
+class LikelihoodAverages:
+    """Augmented MCL's short- and long-term averages (w_fast, w_slow) of a likelihood,
+    kept as logarithms (the likelihoods span hundreds of orders of magnitude)."""
+
+    def __init__(self, alpha_slow: float, alpha_fast: float) -> None:
+        self.alpha_slow, self.alpha_fast = alpha_slow, alpha_fast
+        self.log_slow: float | None = None
+        self.log_fast: float | None = None
+
+    def add(self, log_value: float) -> None:
+        """Fold in one update's (log) mean likelihood."""
+        if self.log_slow is None or self.log_fast is None:
+            self.log_slow = self.log_fast = log_value
+            return
+        a_s, a_f = self.alpha_slow, self.alpha_fast
+        self.log_slow = float(np.logaddexp(np.log1p(-a_s) + self.log_slow, np.log(a_s) + log_value))
+        self.log_fast = float(np.logaddexp(np.log1p(-a_f) + self.log_fast, np.log(a_f) + log_value))
+
+    @property
+    def ratio(self) -> float:
+        """w_fast / w_slow (1 before any update)."""
+        if self.log_slow is None or self.log_fast is None:
+            return 1.0
+        return float(np.exp(self.log_fast - self.log_slow))
+
+    def restart_fast(self) -> None:
+        """Set w_fast to w_slow (after injecting particles: judge them afresh)."""
+        self.log_fast = self.log_slow
+
+
 class ParticleFilter:
     """Monte Carlo localisation; see the module docstring. ``counts`` records every update
     skipped and why (missing/spike odometry, None/NaN/low-quality measurement, GNSS outage)."""
@@ -125,11 +161,12 @@ class ParticleFilter:
         self.log_weights = np.zeros(0)
         self.counts: Counter[str] = Counter()
         self._resolver = MotionResolver(self.config.motion)
-        self._log_w_slow: float | None = None
-        self._log_w_fast: float | None = None
+        self._radar_average = LikelihoodAverages(self.config.alpha_slow, self.config.alpha_fast)
+        self._gnss_average = LikelihoodAverages(self.config.alpha_slow, self.config.alpha_fast)
         self._recovery_prior: tuple[np.ndarray, float, float, float] | None = None
         self._last_measurement: Measurement | None = None
         self._predicted: np.ndarray | None = None
+        self._peak: tuple[Measurement | None, float] = (None, 0.0)
 
     # -- set-up ---------------------------------------------------------------------------
     @property
@@ -153,7 +190,7 @@ class ParticleFilter:
             n, np.asarray(gnss_xy, np.float64), gnss_sigma, heading, heading_sigma, rng
         )
         self.log_weights = np.full(n, -np.log(n))
-        self._predicted = self.estimate()[0]
+        self._predicted = self._mean()
 
     @staticmethod
     def _draw(n: int, xy: np.ndarray, sigma: float, heading: float, heading_sigma: float,
@@ -179,7 +216,7 @@ class ParticleFilter:
         self.particles = sample_odometry(self.particles, motion, self.config.motion, rng)
         self._recovery_prior = None
         self._last_measurement = None
-        self._predicted = self.estimate()[0]
+        self._predicted = self._mean()
         return motion.status
 
     def predicted_pose(self) -> np.ndarray:
@@ -199,16 +236,15 @@ class ParticleFilter:
         if self.config.quality_threshold > 0 and measurement.quality() < self.config.quality_threshold:
             return self._skip("measurement_low_quality", "low_quality")
         ll = measurement.log_likelihood(self.particles)
-        peak = measurement.log_likelihood(measurement.pose[None, :])[0]
+        peak = self._peak_log_likelihood(measurement)
         if not (np.all(np.isfinite(ll)) and np.isfinite(peak)):
             return self._skip("measurement_nan", "nan")
-        ll = self.config.likelihood_exponent * ll
-        log_w = self.log_weights - logsumexp(self.log_weights)
-        # Mean likelihood of the particle set relative to the measurement's mode: in (0, ~1].
-        self._track_likelihood(
-            float(min(logsumexp(log_w + ll) - self.config.likelihood_exponent * peak, 0.0))
-        )
-        self._set_log_weights(self.log_weights + ll)
+        # Log-weights stay normalised, so their log-sum after the update is the log of the
+        # particle set's mean likelihood; relative to the mode's it lies in (0, ~1].
+        log_w = self.log_weights + self.config.likelihood_exponent * ll
+        total = logsumexp(log_w)
+        self._radar_average.add(min(total - self.config.likelihood_exponent * peak, 0.0))
+        self.log_weights = log_w - total
         self._last_measurement = measurement
         return "ok"
 
@@ -229,9 +265,22 @@ class ParticleFilter:
         self._recovery_prior = (fix, float(sigma), float(heading), float(heading_sigma))
         if not self.config.fuse_gnss or self.config.gnss_exponent == 0:
             return "stored"
-        ll = gnss_log_likelihood(self.particles[:, :2], fix, float(sigma) * self.config.gnss_sigma_scale)
-        self._set_log_weights(self.log_weights + self.config.gnss_exponent * ll)
+        sigma_used = float(sigma) * self.config.gnss_sigma_scale
+        ll = self.config.gnss_exponent * gnss_log_likelihood(self.particles[:, :2], fix, sigma_used)
+        log_w = self.log_weights + ll
+        total = logsumexp(log_w)
+        # A GNSS fix far from every particle also says "lost", even when the radar's search
+        # space no longer holds the truth (its surface then has no peak to disagree with).
+        peak = self.config.gnss_exponent * float(gnss_log_likelihood(fix[None, :], fix, sigma_used)[0])
+        self._gnss_average.add(min(total - peak, 0.0))
+        self.log_weights = log_w - total
         return "fused"
+
+    def _peak_log_likelihood(self, measurement: Measurement) -> float:
+        """The measurement's log-likelihood at its own mode (cached per measurement)."""
+        if self._peak[0] is not measurement:
+            self._peak = (measurement, float(measurement.log_likelihood(measurement.pose[None, :])[0]))
+        return self._peak[1]
 
     def _set_log_weights(self, log_weights: np.ndarray) -> None:
         self.log_weights = log_weights - logsumexp(log_weights)
@@ -241,20 +290,11 @@ class ParticleFilter:
         return status
 
     # -- lost-filter detection and resampling ---------------------------------------------
-    def _track_likelihood(self, log_mean: float) -> None:
-        if self._log_w_slow is None or self._log_w_fast is None:
-            self._log_w_slow = self._log_w_fast = log_mean
-            return
-        a_s, a_f = self.config.alpha_slow, self.config.alpha_fast
-        self._log_w_slow = float(np.logaddexp(np.log1p(-a_s) + self._log_w_slow, np.log(a_s) + log_mean))
-        self._log_w_fast = float(np.logaddexp(np.log1p(-a_f) + self._log_w_fast, np.log(a_f) + log_mean))
-
     @property
     def recovery_ratio(self) -> float:
-        """w_fast / w_slow (1 before any measurement); low means lost."""
-        if self._log_w_slow is None or self._log_w_fast is None:
-            return 1.0
-        return float(np.exp(self._log_w_fast - self._log_w_slow))
+        """w_fast / w_slow, the smaller of the measurements' and (when fused) GNSS's; 1 before
+        any update; low means lost."""
+        return min(self._radar_average.ratio, self._gnss_average.ratio)
 
     @property
     def effective_sample_size(self) -> float:
@@ -278,7 +318,8 @@ class ParticleFilter:
             self.counts["particles_injected"] += inject
             # Judge the injected particles afresh: without this reset, the broader cloud they
             # make keeps w_fast low and the filter keeps injecting after it has recovered.
-            self._log_w_fast = self._log_w_slow
+            self._radar_average.restart_fast()
+            self._gnss_average.restart_fast()
         return True, inject
 
     def _inject_count(self, n: int) -> int:
@@ -311,16 +352,24 @@ class ParticleFilter:
         return np.concatenate([self._draw(len(s), *src, rng) for s, src in zip(split, sources, strict=True)])
 
     # -- estimates ------------------------------------------------------------------------
+    def _normalised_weights(self) -> np.ndarray:
+        w = np.exp(self.log_weights - self.log_weights.max())
+        return w / w.sum()
+
+    def _mean(self, w: np.ndarray | None = None) -> np.ndarray:
+        w = self._normalised_weights() if w is None else w
+        p = self.particles
+        theta = float(np.arctan2(w @ np.sin(p[:, 2]), w @ np.cos(p[:, 2])))
+        return np.array([w @ p[:, 0], w @ p[:, 1], theta])
+
     def estimate(self) -> tuple[np.ndarray, np.ndarray]:
         """Weighted mean pose (3,) (circular mean heading) and its 3 x 3 covariance (world
         frame: east, north, theta; heading deviations wrapped about the mean)."""
         self._require_init("estimate")
-        w = np.exp(self.log_weights - self.log_weights.max())
-        w /= w.sum()
-        p = self.particles
-        theta = float(np.arctan2(w @ np.sin(p[:, 2]), w @ np.cos(p[:, 2])))
-        mean = np.array([w @ p[:, 0], w @ p[:, 1], theta])
-        d = np.stack([p[:, 0] - mean[0], p[:, 1] - mean[1], wrap_angle(p[:, 2] - theta)], 1)
+        w = self._normalised_weights()
+        mean = self._mean(w)
+        d = self.particles - mean[None, :]
+        d[:, 2] = _wrap(d[:, 2])
         cov = (d * w[:, None]).T @ d
         return mean, 0.5 * (cov + cov.T)
 

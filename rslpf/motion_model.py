@@ -28,6 +28,7 @@ from .geometry import rotation_matrix, wrap_angle
 __all__ = ["MotionNoise", "Motion", "MotionResolver", "decompose", "sample_odometry", "odometry_covariance"]
 
 _MIN_TRANS = 1e-3  # m: below this, rot1 is undefined and the whole turn goes to rot2
+_TWO_PI = 2.0 * np.pi
 
 
 @dataclass(frozen=True)
@@ -139,24 +140,33 @@ def _sigmas(rot1: float, trans: float, rot2: float, noise: MotionNoise) -> tuple
     return float(s_rot1), float(s_trans), float(s_rot2)
 
 
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    """wrap_angle for the hot path: into (-pi, pi], without np.mod."""
+    out = angle - _TWO_PI * np.rint(angle / _TWO_PI)
+    return np.where(out <= -np.pi, out + _TWO_PI, out)
+
+
 def sample_odometry(
     poses: np.ndarray, motion: Motion, noise: MotionNoise, rng: np.random.Generator
 ) -> np.ndarray:
-    """Move poses (N, 3) (world frame) by ``motion`` with sampled noise; returns (N, 3)."""
+    """Move poses (N, 3) (world frame) by ``motion`` with sampled noise; returns (N, 3).
+
+    The per-frame floors are folded into the model's terms (heading floor into rot2, the
+    along-track part of the position floor into trans): four normal draws per particle.
+    """
     rot1, trans, rot2 = decompose(motion.delta)
     s_rot1, s_trans, s_rot2 = _sigmas(rot1, trans, rot2, noise)
-    n = poses.shape[0]
-    z = rng.standard_normal((n, 6))
-    r1 = rot1 + s_rot1 * z[:, 0]
-    t = trans + s_trans * z[:, 1]
-    r2 = rot2 + s_rot2 * z[:, 2]
     s_xy = np.hypot(noise.min_sigma_xy, motion.extra_sigma_xy)
     s_th = np.hypot(noise.min_sigma_theta, motion.extra_sigma_theta)
-    heading = poses[:, 2] + r1
+    z = rng.standard_normal((4, poses.shape[0]))
+    heading = poses[:, 2] + (rot1 + s_rot1 * z[0])
+    t = trans + np.hypot(s_trans, s_xy) * z[1]
+    lateral = s_xy * z[3]
+    c, s = np.cos(heading), np.sin(heading)
     out = np.empty_like(poses)
-    out[:, 0] = poses[:, 0] + t * np.cos(heading) + s_xy * z[:, 3]
-    out[:, 1] = poses[:, 1] + t * np.sin(heading) + s_xy * z[:, 4]
-    out[:, 2] = wrap_angle(heading + r2 + s_th * z[:, 5])
+    out[:, 0] = poses[:, 0] + t * c - lateral * s
+    out[:, 1] = poses[:, 1] + t * s + lateral * c
+    out[:, 2] = _wrap(heading + rot2 + np.hypot(s_rot2, s_th) * z[2])
     return out
 
 

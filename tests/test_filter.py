@@ -11,6 +11,7 @@ from rslpf.filter import ParticleFilter, ParticleFilterConfig, resample_indices,
 from rslpf.geometry import compose, relative, wrap_angle
 from rslpf.measurement import Measurement
 from rslpf.motion_model import Motion, MotionNoise, MotionResolver, odometry_covariance, sample_odometry
+from rslpf.synthetic import SyntheticSensorConfig
 
 
 @pytest.fixture(scope="module")
@@ -121,6 +122,14 @@ class TestParticleFilter:
         np.testing.assert_array_equal(pf.log_weights, weights)
         assert pf.counts == {"measurement_nan": 1, "measurement_none": 1, "gnss_outage": 1}
 
+    def test_low_quality_measurement_is_skipped(self) -> None:
+        flat = SyntheticSensorConfig(flat_rate=1.0, outlier_rate=0.0)
+        drive, meas = scenario(seed=4, n_frames=30, sensor=flat)
+        pf = ParticleFilter(ParticleFilterConfig(quality_threshold=0.1))
+        pf.initialise(drive.gnss[0], 3.0, drive.poses[0, 2], 0.1, np.random.default_rng(0))
+        assert meas[0].quality() < 0.1 and pf.update(meas[0]) == "low_quality"
+        assert pf.counts["measurement_low_quality"] == 1
+
     def test_accuracy_beats_single_frames(self, drive_and_measurements) -> None:
         drive, meas = drive_and_measurements
         run = run_filter(drive, meas, ParticleFilterConfig(), seed=7)
@@ -173,3 +182,15 @@ class TestRecovery:
         assert after < 2.5
         lost = run_filter(drive, sensor, ParticleFilterConfig(fuse_gnss=False, recovery=False), seed=seed)
         assert xy_errors(lost.estimates, drive.poses)[k + 15 :].mean() > 40.0
+
+    def test_kidnapped_beyond_the_search_space_is_found_by_gnss(self) -> None:
+        # 162 m: the truth leaves the measurement's +-64 m search space, whose surface is then
+        # only background (nothing disagrees with the particles); the fused GNSS does.
+        k = 100
+        drive, sensor = kidnapped(2, frame=k, jump_xy=(150.0, -60.0))
+        run = run_filter(drive, sensor, ParticleFilterConfig(), seed=2)
+        err = xy_errors(run.estimates, drive.poses)
+        assert sensor(k + 1, run.predicted[k + 1]).extras["synthetic_kind"] == "outside"
+        found = int(np.flatnonzero(err[k:] < 5.0)[0])
+        print(f"\nkidnapped by 162 m: under 5 m after {found} frames, then {err[k + 15 :].mean():.2f} m")
+        assert found <= 6 and err[k + 15 :].mean() < 2.5
