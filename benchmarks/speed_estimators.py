@@ -84,12 +84,13 @@ def main(argv: list[str] | None = None) -> int:
     rows["estimate"] = time_us(pf.estimate, args.repeats)
     rows["reset + resample"] = time_us(resample, args.repeats)
     rows["reset only"] = time_us(reset, args.repeats)
-    ll = rows["measurement.log_likelihood"][1]
     print(f"particle filter, N = {args.particles} (microseconds per call)")
     print(f"{'':32s}{'min':>10s}{'median':>10s}")
     for name, (lo, med) in rows.items():
         print(f"{name:32s}{lo:10.1f}{med:10.1f}")
-    print(f"{'predict + update - likelihood':32s}{'':10s}{rows['predict + update'][1] - ll:10.1f}")
+    # The filter's own cost: minima (the least disturbed runs on a shared machine).
+    own = rows["predict + update"][0] - rows["measurement.log_likelihood"][0]
+    print(f"{'predict + update - likelihood':32s}{own:10.1f}")
 
     per_drive: dict[str, float] = {}
     for label, incremental in (
