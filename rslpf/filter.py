@@ -11,7 +11,9 @@ long-term averages w_fast, w_slow of the measurement likelihood; while w_fast / 
 the filter is lost and a share of the particles is re-drawn around the GNSS fix and heading
 prior. The likelihood averaged is the particles' mean likelihood relative to the
 likelihood at the measurement's own mode, a number in (0, 1]: unit-free, and a flat
-(uninformative) measurement scores near 1, not as a lost filter.
+(uninformative) measurement scores near 1, not as a lost filter. Fused GNSS fixes keep
+averages of their own (a fix far from every particle says "lost" even when the truth has left
+the radar's search space); the smaller ratio decides.
 """
 
 from __future__ import annotations
