@@ -1,0 +1,298 @@
+"""The whole pipeline on a drive: ``python -m rslpf.run --drive robotcar_01``.
+
+Per frame, RSL-Net localises the radar in the satellite map; a particle filter fuses its
+likelihood with odometry (and weak GNSS), measuring around its own prediction; a GTSAM
+pose-graph smoother optimises the whole drive. Printed and written to ``--out``: errors
+against ground truth for GNSS alone, odometry alone, per-frame RSL-Net (prior = GNSS fix and
+course over ground, no fusion), the particle filter and the smoother.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import logging
+import resource
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .data.drive import Drive
+from .errors import OutsideMapError, RslpfError
+from .geometry import compose
+from .measurement import Measurement
+from .metrics import pose_errors, summarise
+
+__all__ = ["RunConfig", "subsample_drive", "dead_reckoning", "main"]
+
+log = logging.getLogger(__name__)
+METHODS = ("gnss", "odometry", "per_frame", "particle_filter", "smoother")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """What a pipeline run used (written to ``config.json`` beside its outputs)."""
+
+    drive: str
+    out: str
+    frames: int = 0
+    every: int = 1
+    particles: int = 2000
+    device: str = "cpu"
+    weights: str | None = None
+    satellite: str | None = None
+    seed: int = 0
+    per_frame: bool = True
+    skip_first: int = 20  # frames excluded from the "after convergence" maximum
+
+
+def subsample_drive(drive: Drive, every: int = 1, frames: int = 0) -> tuple[Drive, np.ndarray]:
+    """Every ``every``-th frame (at most ``frames`` of them, 0 = all); odometry is composed
+    over the skipped frames. Returns the new drive and the original frame indices."""
+    idx = np.arange(0, len(drive), max(1, every))
+    if frames:
+        idx = idx[:frames]
+    if every <= 1:
+        odo = drive.odometry[idx]
+    else:
+        odo = np.zeros((idx.size, 3))
+        for k in range(1, idx.size):
+            acc = np.zeros(3)
+            for j in range(idx[k - 1] + 1, idx[k] + 1):
+                acc = compose(acc, drive.odometry[j])
+            odo[k] = acc
+    src = drive.scan_source
+    sub = Drive(
+        name=drive.name, timestamps=drive.timestamps[idx], poses=drive.poses[idx], gnss=drive.gnss[idx],
+        gnss_sigma=drive.gnss_sigma[idx], odometry=odo, satellite=drive.satellite,
+        scan_source=None if src is None else (lambda i: src(int(idx[i]))), meta=dict(drive.meta, every=every),
+    )  # fmt: skip
+    return sub, idx
+
+
+def dead_reckoning(drive: Drive) -> np.ndarray:
+    """Odometry alone from the first GNSS fix and its course over ground (F, 3); NaN before it."""
+    out = np.full((len(drive), 3), np.nan)
+    course = drive.gnss_course()
+    ok = np.flatnonzero(np.isfinite(drive.gnss).all(1) & np.isfinite(course))
+    if ok.size == 0:
+        return out
+    i0 = int(ok[0])
+    pose = np.array([*drive.gnss[i0], course[i0]])
+    out[i0] = pose
+    for i in range(i0 + 1, len(drive)):
+        step = drive.odometry[i]
+        pose = compose(pose, step if np.all(np.isfinite(step)) else np.zeros(3))
+        out[i] = pose
+    return out
+
+
+def _velocity(drive: Drive, i: int) -> np.ndarray | None:
+    from .evaluate import frame_velocity
+
+    return frame_velocity(drive, i)
+
+
+class FrameMeasurer:
+    """Measures frames with the sensor model, timing the network and the data separately."""
+
+    def __init__(self, drive: Drive, sensor) -> None:
+        self.drive, self.sensor = drive, sensor
+        self.seconds_data = 0.0
+        self.seconds_sensor = 0.0
+        self.calls = 0
+        self.skipped: list[tuple[int, str]] = []
+        self._scans: dict[int, object] = {}
+
+    def scan(self, i: int):
+        if i not in self._scans:
+            t0 = time.perf_counter()
+            self._scans = {i: self.drive.scan(i)}  # keep one: frames are visited in order
+            self.seconds_data += time.perf_counter() - t0
+        return self._scans[i]
+
+    def __call__(self, i: int, prior: np.ndarray) -> Measurement | None:
+        if not np.all(np.isfinite(prior)):
+            self.skipped.append((i, "no prior"))
+            return None
+        scan = self.scan(i)
+        t0 = time.perf_counter()
+        try:
+            m = self.sensor.measure(scan, self.drive.satellite, prior, _velocity(self.drive, i))
+        except OutsideMapError as exc:
+            self.skipped.append((i, f"crop off the map: {exc}"))
+            m = None
+        self.seconds_sensor += time.perf_counter() - t0
+        self.calls += 1
+        return m
+
+
+def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
+    """Run every method over ``drive``; returns trajectories, metrics and timings."""
+    from tqdm import tqdm
+
+    from .filter import ParticleFilterConfig, run_filter
+    from .smoother import smooth_drive
+
+    n = len(drive)
+    course = drive.gnss_course()
+    tracks = {
+        "gnss": np.column_stack([drive.gnss, course]),
+        "odometry": dead_reckoning(drive),
+    }
+    timings: dict[str, float] = {}
+    per_frame = np.full((n, 3), np.nan)
+    if cfg.per_frame:
+        pf_meas = FrameMeasurer(drive, sensor)
+        for i in tqdm(range(n), desc="per-frame RSL-Net", unit="frame"):
+            m = pf_meas(i, tracks["gnss"][i])
+            if m is not None:
+                per_frame[i] = m.pose
+        timings["per_frame_sensor_s"] = pf_meas.seconds_sensor
+    tracks["per_frame"] = per_frame
+
+    measurer = FrameMeasurer(drive, sensor)
+    bar = tqdm(total=n, desc="particle filter", unit="frame")
+    measurements: list[Measurement | None] = [None] * n
+
+    def closed_loop(i: int, predicted: np.ndarray) -> Measurement | None:
+        measurements[i] = measurer(i, predicted)
+        bar.update(1)
+        return measurements[i]
+
+    t0 = time.perf_counter()
+    run = run_filter(drive, closed_loop, ParticleFilterConfig(n_particles=cfg.particles), seed=cfg.seed)
+    bar.close()
+    timings["filter_total_s"] = time.perf_counter() - t0
+    timings["filter_sensor_s"] = measurer.seconds_sensor
+    timings["data_s"] = measurer.seconds_data
+    tracks["particle_filter"] = run.estimates
+
+    t0 = time.perf_counter()
+    smooth = smooth_drive(
+        drive,
+        measurements,
+        initial_poses=np.where(np.isfinite(run.estimates), run.estimates, tracks["odometry"]),
+        covariances=False,
+    )
+    timings["smoother_s"] = time.perf_counter() - t0
+    tracks["smoother"] = smooth.estimates
+    return dict(tracks=tracks, timings=timings, filter=run, smoother=smooth, measurer=measurer)
+
+
+def score_tracks(drive: Drive, tracks: dict[str, np.ndarray], skip_first: int) -> dict:
+    metrics = {}
+    for name in METHODS:
+        t = tracks[name]
+        m = summarise(t, drive.poses)
+        after = np.arange(len(drive)) >= skip_first
+        e = pose_errors(t, drive.poses)[:, 3]
+        finite = after & np.isfinite(e)
+        m[f"e_xy_max_after_{skip_first}"] = float(e[finite].max()) if finite.any() else None
+        metrics[name] = m
+    return metrics
+
+
+def write_trajectory_csv(path: Path, drive: Drive, tracks: dict[str, np.ndarray]) -> None:
+    cols = ["time_s", "gt_x", "gt_y", "gt_theta"]
+    for name in METHODS:
+        cols += [f"{name}_x", f"{name}_y", f"{name}_theta"]
+    t = (drive.timestamps - drive.timestamps[0]) * 1e-6
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        for i in range(len(drive)):
+            row = [f"{t[i]:.3f}", *(f"{v:.3f}" for v in drive.poses[i])]
+            for name in METHODS:
+                row += ["" if not np.isfinite(v) else f"{v:.3f}" for v in tracks[name][i]]
+            w.writerow(row)
+
+
+def parse_args(argv: list[str] | None) -> RunConfig:
+    p = argparse.ArgumentParser(prog="python -m rslpf.run", description=__doc__.split("\n\n")[0])
+    p.add_argument(
+        "--drive", default="robotcar_01", help="robotcar_01, highway_01, urban:SEED, highway:SEED or a folder"
+    )
+    p.add_argument("--frames", type=int, default=0, help="use at most N frames (0: all)")
+    p.add_argument("--every", type=int, default=1, help="use every K-th frame")
+    p.add_argument("--particles", type=int, default=2000)
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--weights", default=None, help="RSL-Net checkpoint (default: shipped)")
+    p.add_argument("--satellite", default=None, help="overhead imagery for a real drive folder")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-per-frame", action="store_true", help="skip the per-frame RSL-Net baseline")
+    p.add_argument("--out", default=None, help="output folder (default runs/<drive>-<time>)")
+    a = p.parse_args(argv)
+    out = a.out or f"runs/{a.drive.replace(':', '_').replace('/', '_')}-{time.strftime('%Y%m%d-%H%M%S')}"
+    return RunConfig(
+        drive=a.drive, out=out, frames=a.frames, every=a.every, particles=a.particles, device=a.device,
+        weights=a.weights, satellite=a.satellite, seed=a.seed, per_frame=not a.no_per_frame,
+    )  # fmt: skip
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        cfg = parse_args(argv)
+        from .data.drives import load_drive
+        from .evaluate import format_table
+        from .plots import error_figure, trajectory_figure
+        from .sensor import SensorModel
+
+        out = Path(cfg.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
+        t_load = time.perf_counter()
+        full = load_drive(cfg.drive, satellite=cfg.satellite)
+        if full.satellite is None:
+            raise RslpfError(f"{cfg.drive}: no overhead imagery; pass --satellite")
+        drive, _ = subsample_drive(full, cfg.every, cfg.frames)
+        t_load = time.perf_counter() - t_load
+        sensor = SensorModel.pretrained(cfg.weights, device=cfg.device)
+        print(f"{drive.name}: {len(drive)} frames, {drive.length_m:.0f} m, {drive.duration_s:.0f} s; weights "
+              f"{sensor.meta.get('name', cfg.weights or 'shipped')}", file=sys.stderr)  # fmt: skip
+        res = run_pipeline(drive, sensor, cfg)
+    except RslpfError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    tracks, tm = res["tracks"], res["timings"]
+    metrics = score_tracks(drive, tracks, cfg.skip_first)
+    n = len(drive)
+    metrics.update(
+        drive=drive.name, frames=n, every=cfg.every, seed=cfg.seed,
+        seconds_per_frame=(tm["filter_total_s"] - tm["data_s"] + tm["smoother_s"]) / n,
+        seconds_per_frame_network=tm["filter_sensor_s"] / n,
+        seconds_per_frame_data=tm["data_s"] / n,
+        seconds_load_drive=t_load,
+        peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        filter_skipped=res["filter"].skipped(),
+        measurement_skipped=len(res["measurer"].skipped),
+        smoother_counts=res["smoother"].counts,
+        smoother_outlier_frames=len(res["smoother"].outlier_frames),
+    )  # fmt: skip
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
+    write_trajectory_csv(out / "trajectory.csv", drive, tracks)
+    trajectory_figure(
+        drive.satellite,
+        {"ground truth": drive.poses, **{k: tracks[k] for k in METHODS}},
+        out / "trajectory.png",
+        drive.name,
+    )
+    t = (drive.timestamps - drive.timestamps[0]) * 1e-6
+    error_figure(
+        t, {k: pose_errors(tracks[k], drive.poses)[:, 3] for k in METHODS}, out / "errors.png", drive.name
+    )
+    print(format_table({k: metrics[k] for k in METHODS}))
+    spf, spd = metrics["seconds_per_frame"], metrics["seconds_per_frame_data"]
+    print(f"{n} frames; {spf * 1e3:.0f} ms per frame for network + estimators ({1.0 / max(spf, 1e-9):.1f} frames/s), "
+          f"{spd * 1e3:.0f} ms per frame to simulate/load data; peak memory {metrics['peak_rss_mb']:.0f} MB")  # fmt: skip
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
