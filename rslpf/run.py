@@ -288,8 +288,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(format_table({k: metrics[k] for k in METHODS}))
     spf, spd = metrics["seconds_per_frame"], metrics["seconds_per_frame_data"]
-    print(f"{n} frames; {spf * 1e3:.0f} ms per frame for network + estimators ({1.0 / max(spf, 1e-9):.1f} frames/s), "
-          f"{spd * 1e3:.0f} ms per frame to simulate/load data; peak memory {metrics['peak_rss_mb']:.0f} MB")  # fmt: skip
+    print(f"{n} frames; {spf * 1e3:.0f} ms per frame for network + estimators "
+          f"({1.0 / max(spf, 1e-9):.1f} frames/s), {spd * 1e3:.0f} ms per frame to simulate/load data; "
+          f"peak memory {metrics['peak_rss_mb']:.0f} MB")  # fmt: skip
     print(f"wrote {out}")
     return 0
 
