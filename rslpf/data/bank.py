@@ -1,0 +1,141 @@
+"""Build a cached bank of training pairs: ``python -m rslpf.data.bank --split train --out ...``.
+
+Training worlds come from ``TRAIN_SEEDS`` and validation worlds from ``VAL_SEEDS`` (see
+``rslpf.data.drives``); the built-in test drives' seeds are never among them. Worlds
+alternate between urban and highway (``--highway-share``). Each world gives a drive of
+``--length`` metres, of which ``--frames-per-drive`` evenly spaced frames are simulated; each
+simulated scan gives ``pairs_per_scan`` pairs with different priors. ``--workers`` builds
+drives in parallel processes; the bank records its seeds, sizes and samples per second.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import RslpfError
+from .pairs import PairBank, PairConfig
+
+__all__ = ["world_names", "build_bank", "main"]
+
+log = logging.getLogger(__name__)
+
+
+def world_names(split: str, worlds: int, length_m: float, highway_share: float, first: int = 0) -> list[str]:
+    """Drive names ``kind:SEED:LENGTH`` for ``worlds`` seeds of a split, kinds interleaved."""
+    from .drives import TRAIN_SEEDS, VAL_SEEDS
+
+    seeds = {"train": TRAIN_SEEDS, "val": VAL_SEEDS}[split]
+    if first + worlds > len(seeds):
+        raise RslpfError(f"{split}: only {len(seeds)} seeds, asked for {first + worlds}")
+    names = []
+    for k in range(worlds):
+        kind = "highway" if int((k + 1) * highway_share) > int(k * highway_share) else "urban"
+        names.append(f"{kind}:{seeds[first + k]}:{int(length_m)}")
+    return names
+
+
+def _build_part(args: tuple[str, int, PairConfig, int, str]) -> str:
+    name, frames, config, seed, path = args
+    from .drives import load_drive
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    drive = load_drive(name)
+    PairBank.build([drive], frames, path, config, seed, progress=False)
+    return path
+
+
+def build_bank(
+    names: list[str], frames_per_drive: int, out: str | Path, config: PairConfig, seed: int, workers: int = 1
+) -> PairBank:
+    """Build one bank from the named drives (in parallel parts, then merged atomically)."""
+    from tqdm import tqdm
+
+    out = Path(out)
+    parts_dir = out.with_name(out.stem + ".parts")
+    parts_dir.mkdir(parents=True, exist_ok=True)
+    jobs = []
+    for k, name in enumerate(names):
+        part = parts_dir / f"{k:04d}_{name.replace(':', '_')}.npz"
+        if not part.is_file():  # parts already built survive an interruption
+            jobs.append((name, frames_per_drive, config, seed * 100_003 + k, str(part)))
+    t0 = time.perf_counter()
+    if workers > 1 and len(jobs) > 1:
+        with ProcessPoolExecutor(workers) as pool:
+            for _ in tqdm(pool.map(_build_part, jobs), total=len(jobs), desc="drives", unit="drive"):
+                pass
+    else:
+        for job in tqdm(jobs, desc="drives", unit="drive"):
+            _build_part(job)
+    seconds = time.perf_counter() - t0
+    parts = [PairBank(parts_dir / f"{k:04d}_{n.replace(':', '_')}.npz") for k, n in enumerate(names)]
+    arrays = {key: np.concatenate([p.arrays[key] for p in parts]) for key in parts[0].arrays}
+    n = len(arrays["offset"])
+    rate = float(np.mean([p.meta["samples_per_second"] for p in parts]))
+    meta = dict(
+        config=asdict(config), seed=seed, drives=names, frames_per_drive=frames_per_drive, samples=n,
+        seconds_this_run=seconds, samples_per_second_generating_per_worker=rate,
+        sim_version=parts[0].meta.get("drive_meta", [{}])[0].get("sim_version"),
+    )  # fmt: skip
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp.npz")
+    try:
+        np.savez(tmp, meta=np.array(json.dumps(meta)), **arrays)
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return PairBank(out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m rslpf.data.bank", description=__doc__.split("\n\n")[0])
+    p.add_argument("--split", choices=("train", "val"), required=True)
+    p.add_argument("--out", required=True, help="bank file (.npz)")
+    p.add_argument("--worlds", type=int, default=12)
+    p.add_argument("--first-world", type=int, default=0, help="index of the first seed of the split")
+    p.add_argument("--length", type=float, default=1500.0, help="drive length per world (m)")
+    p.add_argument("--frames-per-drive", type=int, default=100)
+    p.add_argument("--highway-share", type=float, default=0.4)
+    p.add_argument("--pairs-per-scan", type=int, default=3)
+    p.add_argument("--net", default="cpu", help="net config whose image size and resolution the pairs use")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=1)
+    a = p.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        from ..train import resolve_net_config
+
+        net = resolve_net_config(a.net)
+        config = replace(
+            PairConfig(), size=net.image_size, resolution=net.resolution, pairs_per_scan=a.pairs_per_scan
+        )
+        names = world_names(a.split, a.worlds, a.length, a.highway_share, a.first_world)
+        t0 = time.perf_counter()
+        bank = build_bank(names, a.frames_per_drive, a.out, config, a.seed, a.workers)
+    except RslpfError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    dt = time.perf_counter() - t0
+    print(f"{a.out}: {len(bank)} pairs from {len(names)} worlds in {dt:.0f} s "
+          f"({len(bank) / max(dt, 1e-9):.2f} pairs/s with {a.workers} workers)")  # fmt: skip
+    t0 = time.perf_counter()
+    from .pairs import PairDataset
+
+    ds = PairDataset(PairBank(a.out))
+    for i in range(min(len(ds), 256)):
+        ds[i]
+    dt = time.perf_counter() - t0
+    print(f"reading: {min(len(ds), 256) / dt:.0f} samples/s (load + targets)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
