@@ -134,7 +134,7 @@ class Traffic:
                           closed=False, length=float(lengths[edges].sum()))
             pick = float(rng.random())  # the same relative lane on every edge of the walk
             offsets = np.array([c[min(int(pick * len(c)), len(c) - 1)] for c in lanes])
-            path = lane_path(graph, route, PathConfig(ds=ds), offsets)
+            path = lane_path(graph, route, PathConfig(ds=ds, merge_corners=False), offsets)
             behind = float(lengths[back[1:]].sum()) + rng.uniform(0, lengths[e])
             s0[i] = behind * path.length / max(route.length, 1e-9)
             speed[i] = frac * float(np.median(limits[edges]))

@@ -32,6 +32,7 @@ class PathConfig:
     max_turn_radius: float = 25.0
     bend_radius: float = 300.0  # wanted at road bends; limited by the polyline's segments
     road_margin: float = 0.3  # the lane centre stays this far inside the road's edge at turns
+    merge_corners: bool = True  # clean tight corners of the offset polyline (slower)
     ds: float = 0.25  # sampling step along the path (m)
 
 
@@ -103,8 +104,10 @@ class LanePath:
 
 
 def _offset_vertices(p: np.ndarray, off: np.ndarray, closed: bool) -> np.ndarray:
-    """Vertices of the polyline ``p`` (M, 2) offset left by ``off`` per segment: the miter
-    intersection of neighbouring offset segments (their mean offset where nearly parallel)."""
+    """Vertices of the polyline ``p`` (M, 2) moved left by the offsets ``off`` of its
+    segments. At a clear corner (over 20 degrees) the vertex is the intersection of the two
+    offset segments' lines; where the polyline runs nearly straight on it moves along the
+    miter by the mean of the two offsets, so a change of offset tapers instead of kinking."""
     seg = (np.roll(p, -1, 0) - p) if closed else np.diff(p, axis=0)
     d = seg / np.hypot(*seg.T)[:, None]
     n = np.stack([-d[:, 1], d[:, 0]], 1)
@@ -114,17 +117,128 @@ def _offset_vertices(p: np.ndarray, off: np.ndarray, closed: bool) -> np.ndarray
     else:
         da, db, na, nb, oa, ob = d[:-1], d[1:], n[:-1], n[1:], off[:-1], off[1:]
         base = p[1:-1]
-    c = ob[:, None] * nb - oa[:, None] * na
+    # mean offset along the miter (na + nb) / (1 + na . nb), of length 1 / cos(turn / 2).
+    denom = np.maximum(1.0 + (na * nb).sum(1), 2.0 / 9.0)
+    mean = base + (0.5 * (oa + ob))[:, None] * (na + nb) / denom[:, None]
+    # exact intersection of the offset lines base + oa na + t da and base + ob nb + u db.
     cross = da[:, 0] * db[:, 1] - da[:, 1] * db[:, 0]
-    safe = np.abs(cross) > 1e-3
-    t = np.where(safe, (c[:, 0] * db[:, 1] - c[:, 1] * db[:, 0]) / np.where(safe, cross, 1.0), 0.0)
-    t = np.clip(t, -3 * np.maximum(oa, ob), 3 * np.maximum(oa, ob))
-    miter = base + oa[:, None] * na + t[:, None] * da
-    mean = base + 0.5 * (oa[:, None] * na + ob[:, None] * nb)
-    q = np.where(safe[:, None], miter, mean)
+    corner = np.abs(cross) > np.sin(np.radians(20.0))
+    c = ob[:, None] * nb - oa[:, None] * na
+    t = (c[:, 0] * db[:, 1] - c[:, 1] * db[:, 0]) / np.where(corner, cross, 1.0)
+    exact = base + oa[:, None] * na + t[:, None] * da
+    q = np.where(corner[:, None], exact, mean)
     if closed:
         return q
     return np.concatenate([p[:1] + off[0] * n[:1], q, p[-1:] + off[-1] * n[-1:]], 0)
+
+
+def _corners(q: np.ndarray, widths: np.ndarray, offsets: np.ndarray, at_node: np.ndarray,
+             closed: bool, config: PathConfig) -> tuple[np.ndarray, ...]:
+    """Segment lengths and headings of the offset polyline ``q``, the turn at each vertex
+    (between segment j-1 and j; vertex 0 only counts when closed), the wanted arc radius
+    and its tangent length."""
+    seg = (np.roll(q, -1, 0) - q) if closed else np.diff(q, axis=0)
+    seg_len = np.hypot(*seg.T)
+    heading = np.arctan2(seg[:, 1], seg[:, 0])
+    turn = wrap_angle(heading - np.roll(heading, 1))
+    prev_width = np.roll(widths, 1)
+    width_at = np.maximum(widths, prev_width)  # the turning radius grows with the wider road
+    radius = np.where(turn > 0, config.left_turn_radius, config.right_turn_radius) * width_at
+    radius = np.clip(radius, config.min_turn_radius, config.max_turn_radius)
+    radius = np.where(at_node[: len(turn)], radius, config.bend_radius)
+    half = np.abs(turn) / 2
+    # keep the arc on the road: its midpoint lies o + r (1 - cos(half)) from each road's
+    # centreline on the inside of a left turn, |o - r (1 - cos(half))| on a right turn, and
+    # the halves of the arc are no further from their own road than that.
+    left = turn > 0
+    slack = np.inf
+    for w, o in ((widths, offsets), (prev_width, np.roll(offsets, 1))):
+        room = w / 2 - config.road_margin
+        slack = np.minimum(slack, np.where(left, room - o, room + o))
+    radius = np.minimum(radius, np.maximum(slack, 0.05) / np.maximum(1 - np.cos(half), 1e-12))
+    want = np.where(half > 1e-7, radius * np.tan(half), 0.0)
+    if not closed:
+        want[0] = 0.0
+    return seg_len, heading, turn, want
+
+
+def _line_meet(q: np.ndarray, a: int, b: int) -> np.ndarray | None:
+    """Where the line of the segment into vertex a meets the line of the segment out of
+    vertex b (closed indexing), if in front of both; else None."""
+    m = len(q)
+    p1, d1 = q[a - 1], q[a] - q[a - 1]
+    p2, d2 = q[b], q[(b + 1) % m] - q[b]
+    cross = d1[0] * d2[1] - d1[1] * d2[0]
+    if abs(cross) < 1e-9:
+        return None
+    t = ((p2 - p1)[0] * d2[1] - (p2 - p1)[1] * d2[0]) / cross
+    merged = p1 + t * d1
+    if t <= 0 or (q[(b + 1) % m] - merged) @ d2 <= 0:
+        return None
+    return merged
+
+
+def _merge_tight_corners(q: np.ndarray, p: np.ndarray, at_node: np.ndarray,
+                         seg_arrays: list[np.ndarray], closed: bool, config: PathConfig,
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[np.ndarray]]:
+    """Clean the offset polyline ``q``: a segment that the offsets turned backwards (a lane
+    offset larger than a short neighbouring segment) and a corner where no arc of
+    ``min_turn_radius`` fits beside a short neighbouring segment (a road meeting a
+    roundabout's short chords, say) are merged with the vertex across that segment: both
+    become the intersection of the outer segments' lines, so one wider arc spans them.
+    ``seg_arrays[3:5]`` hold each segment's original direction."""
+    tight_deg = np.radians(3.0)
+    stuck = np.zeros(len(q), bool)
+    for _ in range(4 * len(q)):
+        m = len(q)
+        if m < 4:
+            break
+        seg = (np.roll(q, -1, 0) - q) if closed else np.diff(q, axis=0)
+        backwards = seg[:, 0] * seg_arrays[3] + seg[:, 1] * seg_arrays[4] <= 1e-6
+        if not closed:
+            backwards[[0, -1]] = False
+        if backwards.any():
+            a = int(np.flatnonzero(backwards)[0])
+            merged = _line_meet(q, a, (a + 1) % m)
+            if merged is None:
+                merged = 0.5 * (q[a] + q[(a + 1) % m])
+        else:
+            seg_len, _, turn, want = _corners(q, seg_arrays[0], seg_arrays[2], at_node, closed,
+                                              config)
+            prev_len = np.roll(seg_len, 1)
+            room = 0.5 * np.minimum(seg_len, prev_len)
+            fits = room / np.maximum(np.tan(np.abs(turn) / 2), 1e-12)  # largest arc that fits
+            short = (want > room * 1.05) & (fits < config.min_turn_radius)
+            short &= (np.abs(turn) > tight_deg) & ~stuck[: len(turn)]
+            if not short.any():
+                break
+            j = int(np.argmax(np.where(short, want - room, -np.inf)))
+            a = j if seg_len[j] <= prev_len[j] else j - 1  # merge vertex a with a + 1
+            if not closed and (a < 1 or a + 1 > m - 2):
+                stuck[j] = True
+                continue
+            a %= m
+            ta, tb = turn[a], turn[(a + 1) % m] if (a + 1) % m < len(turn) else 0.0
+            opposite = np.sign(ta) != np.sign(tb) and min(abs(ta), abs(tb)) > tight_deg
+            merged = None if opposite or abs(ta + tb) > np.radians(165.0) else _line_meet(
+                q, a, (a + 1) % m)
+            if merged is None:
+                stuck[j] = True
+                continue
+        b = (a + 1) % m
+        q = q.copy()
+        q[a] = merged
+        if at_node[b] and not at_node[a]:
+            p = p.copy()
+            p[a] = p[b]
+        at_node = at_node.copy()
+        at_node[a] |= at_node[b]
+        q, p, at_node, stuck = (np.delete(x, b, 0) for x in (q, p, at_node, stuck))
+        seg_arrays = [np.delete(x, a, 0) for x in seg_arrays]  # segment a ran from a to b
+        if b == 0:  # keep the closed loop's first vertex first
+            q, p, at_node, stuck = (np.roll(x, 1, 0) for x in (q, p, at_node, stuck))
+            seg_arrays = [np.roll(x, 1, 0) for x in seg_arrays]
+    return q, p, at_node, seg_arrays
 
 
 def lane_path(graph: RoadGraph, route: Route, config: PathConfig = PathConfig(),
@@ -145,27 +259,15 @@ def lane_path(graph: RoadGraph, route: Route, config: PathConfig = PathConfig(),
     else:
         offsets = np.asarray(lane_offsets, dtype=np.float64)[seg_edge]
     q = _offset_vertices(p, offsets, closed)
-    seg = (np.roll(q, -1, 0) - q) if closed else np.diff(q, axis=0)
-    seg_len = np.hypot(*seg.T)
-    heading = np.arctan2(seg[:, 1], seg[:, 0])
-    # turn at vertex j, between segment j-1 and segment j (vertex 0 only when closed).
-    turn = wrap_angle(heading - np.roll(heading, 1))
-    prev_len, prev_width = np.roll(seg_len, 1), np.roll(widths, 1)
-    width_at = np.maximum(widths, prev_width)  # the turning radius grows with the wider road
-    radius = np.where(turn > 0, config.left_turn_radius, config.right_turn_radius) * width_at
-    radius = np.clip(radius, config.min_turn_radius, config.max_turn_radius)
-    radius = np.where(at_node[: len(turn)], radius, config.bend_radius)
+    seg = (np.roll(p, -1, 0) - p) if closed else np.diff(p, axis=0)
+    seg = seg / np.hypot(*seg.T)[:, None]
+    if config.merge_corners:
+        q, p, at_node, (widths, limits, offsets, _, _) = _merge_tight_corners(
+            q, p, at_node, [widths, limits, offsets, seg[:, 0], seg[:, 1]], closed, config)
+    seg_len, heading, turn, want = _corners(q, widths, offsets, at_node, closed, config)
+    prev_len = np.roll(seg_len, 1)
     half = np.abs(turn) / 2
-    # keep the arc on the road: its deepest point lies o + r (1 - cos(half)) from the
-    # centrelines on the inside of a left turn, |o - r (1 - cos(half))| on a right turn.
-    offset_at = np.maximum(offsets, np.roll(offsets, 1))
-    narrow = np.minimum(widths, prev_width) / 2 - config.road_margin
-    slack = np.where(turn > 0, narrow - offset_at, narrow + offset_at)
-    radius = np.minimum(radius, np.maximum(slack, 0.05) / np.maximum(1 - np.cos(half), 1e-12))
-    tang = np.minimum(radius * np.tan(half), 0.5 * np.minimum(seg_len, prev_len))
-    tang = np.where(half > 1e-7, tang, 0.0)
-    if not closed:
-        tang[0] = 0.0
+    tang = np.minimum(want, 0.5 * np.minimum(seg_len, prev_len))
     radius = np.where(half > 1e-7, tang / np.maximum(np.tan(half), 1e-12), np.inf)
     unwrapped = heading[0] + np.concatenate([[0.0], np.cumsum(turn[1:])])
     # pieces in order: straight j (after vertex j's arc), arc j+1, straight j+1, ...
