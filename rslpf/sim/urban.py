@@ -63,8 +63,9 @@ class UrbanParams:
     parking_share: float = 0.65
 
 
-def _grid_lines(lo: float, hi: float, margin: float, spacing: tuple[float, float],
-                rng: np.random.Generator) -> tuple[np.ndarray, int, int]:
+def _grid_lines(
+    lo: float, hi: float, margin: float, spacing: tuple[float, float], rng: np.random.Generator
+) -> tuple[np.ndarray, int, int]:
     """Street line coordinates across [lo, hi] and the indices of the two ring lines."""
     ring_lo, ring_hi = lo + margin, hi - margin
     span = ring_hi - ring_lo
@@ -105,12 +106,19 @@ def _circle(centre: np.ndarray, r: float, n: int = 40) -> np.ndarray:
     return centre + r * np.stack([np.cos(a), np.sin(a)], -1)
 
 
-def generate_urban(rng: np.random.Generator, seed: int, route_length_m: float | None,
-                   extent_m: float | None, params: UrbanParams | None = None) -> World:
+def generate_urban(
+    rng: np.random.Generator,
+    seed: int,
+    route_length_m: float | None,
+    extent_m: float | None,
+    params: UrbanParams | None = None,
+) -> World:
     """An urban World (see the module docstring); ``rng`` drives every random choice."""
     route = 2800.0 if route_length_m is None else float(route_length_m)
     p = params or UrbanParams()
-    extent = float(extent_m) if extent_m is not None else max(p.extent_m, route / 4 / 0.9 + 2 * p.ring_margin_m)
+    extent = (
+        float(extent_m) if extent_m is not None else max(p.extent_m, route / 4 / 0.9 + 2 * p.ring_margin_m)
+    )
     margin = min(p.ring_margin_m, 0.2 * extent)
     if 4 * (extent - 2 * margin) * 0.9 < route:
         raise ConfigError(
@@ -135,8 +143,12 @@ def generate_urban(rng: np.random.Generator, seed: int, route_length_m: float | 
         return i * ny + j
 
     on_ring: set[tuple[int, int]] = set()
-    ring_seq = ([(i, j_lo) for i in range(i_lo, i_hi + 1)] + [(i_hi, j) for j in range(j_lo + 1, j_hi + 1)]
-                + [(i, j_hi) for i in range(i_hi - 1, i_lo - 1, -1)] + [(i_lo, j) for j in range(j_hi - 1, j_lo, -1)])
+    ring_seq = (
+        [(i, j_lo) for i in range(i_lo, i_hi + 1)]
+        + [(i_hi, j) for j in range(j_lo + 1, j_hi + 1)]
+        + [(i, j_hi) for i in range(i_hi - 1, i_lo - 1, -1)]
+        + [(i_lo, j) for j in range(j_hi - 1, j_lo, -1)]
+    )
     for a, b in zip(ring_seq, ring_seq[1:] + ring_seq[:1], strict=True):
         on_ring.add((nid(*a), nid(*b)))
         on_ring.add((nid(*b), nid(*a)))
@@ -237,7 +249,9 @@ def generate_urban(rng: np.random.Generator, seed: int, route_length_m: float | 
             arcs.append(len(edges))
             edges.append((arm, nxt, "roundabout"))
             polys.append(c + r * np.stack([np.cos(t), np.sin(t)], -1))
-        roundabouts.append({"centre_node": centre, "xy": c.tolist(), "radius_m": r, "arms": arms, "order": order})
+        roundabouts.append(
+            {"centre_node": centre, "xy": c.tolist(), "radius_m": r, "arms": arms, "order": order}
+        )
 
     # Widths, speeds and lane offsets per edge; the graph.
     parking = np.zeros(len(edges), dtype=bool)
@@ -278,7 +292,9 @@ def generate_urban(rng: np.random.Generator, seed: int, route_length_m: float | 
     for a, b in zip(loop_new, loop_new[1:] + loop_new[:1], strict=True):
         k = edge_of.get((a, b), edge_of.get((b, a)))
         if k is None:
-            raise ConfigError(f"generate_world('urban', seed={seed}): internal error, loop edge {a}-{b} missing")
+            raise ConfigError(
+                f"generate_world('urban', seed={seed}): internal error, loop edge {a}-{b} missing"
+            )
         loop_len += polyline_length(graph.polylines[k])
     if loop_len < route:
         raise ConfigError(
@@ -303,7 +319,9 @@ def generate_urban(rng: np.random.Generator, seed: int, route_length_m: float | 
         for side in (1, -1):
             if verge:
                 areas.append(Area(strip_polygon(q, side * w / 2, side * (w / 2 + verge)), "grass"))
-            areas.append(Area(strip_polygon(q, side * (w / 2 + verge), side * (w / 2 + verge + pav)), "pavement"))
+            areas.append(
+                Area(strip_polygon(q, side * (w / 2 + verge), side * (w / 2 + verge + pav)), "pavement")
+            )
         occ.stamp_polyline(q, w / 2 + pav + verge + 0.3, Occupancy.ROAD)
     degree = np.bincount(graph.edges.ravel(), minlength=len(graph.nodes))
     for v in range(len(graph.nodes)):
@@ -354,7 +372,9 @@ def generate_urban(rng: np.random.Generator, seed: int, route_length_m: float | 
             continue
         side_lamp = 1
         for sl in np.arange(rng.uniform(8, 20), s[-1] - 8, rng.uniform(26, 36)):
-            ctx.add_pole(at(np.array([sl]), side_lamp * (w / 2 + 0.45))[0], "lamp", 10.0 if kind != "street" else 6.5)
+            ctx.add_pole(
+                at(np.array([sl]), side_lamp * (w / 2 + 0.45))[0], "lamp", 10.0 if kind != "street" else 6.5
+            )
             side_lamp = -side_lamp
         for end_s, side in ((9.0, -1), (s[-1] - 9.0, 1)):
             if rng.random() < 0.4:
@@ -366,14 +386,16 @@ def generate_urban(rng: np.random.Generator, seed: int, route_length_m: float | 
                 st = np.arange(rng.uniform(10, 16), s[-1] - 10, spacing)
                 for xy in at(st, side * lateral):
                     if rng.random() < 0.85:
-                        ctx.add_tree(xy, rng.uniform(2.5, 5.0), rng.uniform(7, 16), check=False, kind="street")
+                        ctx.add_tree(
+                            xy, rng.uniform(2.5, 5.0), rng.uniform(7, 16), check=False, kind="street"
+                        )
         if parking[k]:
             for side in (1, -1):
                 st = np.arange(rng.uniform(10, 14), s[-1] - 10, rng.uniform(5.7, 6.3))
                 st = st[rng.random(len(st)) > 0.15]
                 street_slots_xy.append(at(st, side * (w / 2 - p.parking_lane_m / 2)))
                 street_slots_yaw.append(np.interp(st, s, np.unwrap(yaw)))
-    ctx.add_backland_trees(extent * extent / 900.0)
+    ctx.add_backland_trees(extent * extent / 380.0)
 
     sxy = np.concatenate(street_slots_xy) if street_slots_xy else np.zeros((0, 2))
     syaw = np.concatenate(street_slots_yaw) if street_slots_yaw else np.zeros(0)
@@ -392,8 +414,11 @@ def generate_urban(rng: np.random.Generator, seed: int, route_length_m: float | 
 
     removed, new_buildings = ctx.changes(rng.integers(3, 8), rng.integers(3, 8))
     tree_growth = float(rng.uniform(1.05, 1.15))
-    areas = [Area(c, a.kind, a.colour) for a in areas + ctx.areas
-             if len(c := clip_polygon_to_box(a.polygon, bounds)) >= 3]
+    areas = [
+        Area(c, a.kind, a.colour)
+        for a in areas + ctx.areas
+        if len(c := clip_polygon_to_box(a.polygon, bounds)) >= 3
+    ]
     meta = {
         "params": asdict(p),
         "extent_m": extent,
@@ -402,8 +427,10 @@ def generate_urban(rng: np.random.Generator, seed: int, route_length_m: float | 
         "loop_nodes": loop_new,
         "loop_length_m": round(loop_len, 2),
         "town_centre_xy": centre.tolist(),
-        "roundabouts": [{"xy": rb["xy"], "radius_m": rb["radius_m"],
-                         "arm_nodes": [int(remap[a]) for a in rb["order"]]} for rb in roundabouts],
+        "roundabouts": [
+            {"xy": rb["xy"], "radius_m": rb["radius_m"], "arm_nodes": [int(remap[a]) for a in rb["order"]]}
+            for rb in roundabouts
+        ],
         "parking_lane_m": p.parking_lane_m,
         "edge_parking": [bool(v) for v in parking],
         "cars_imagery_traffic": len(traffic),
@@ -428,7 +455,15 @@ def generate_urban(rng: np.random.Generator, seed: int, route_length_m: float | 
         tree_growth=tree_growth,
         meta=meta,
     )
-    meta["counts"] = {"buildings": len(world.buildings), "lines": len(world.lines), "areas": len(world.areas),
-                      "trees": len(world.trees), "poles": len(world.poles), "cars_drive": len(cars_drive),
-                      "cars_imagery": len(cars_imagery), "nodes": len(graph.nodes), "edges": len(graph.edges)}
+    meta["counts"] = {
+        "buildings": len(world.buildings),
+        "lines": len(world.lines),
+        "areas": len(world.areas),
+        "trees": len(world.trees),
+        "poles": len(world.poles),
+        "cars_drive": len(cars_drive),
+        "cars_imagery": len(cars_imagery),
+        "nodes": len(graph.nodes),
+        "edges": len(graph.edges),
+    }
     return world

@@ -18,8 +18,8 @@ __all__ = ["PlotContext", "fill_frontage"]
 
 ROOFS = {
     "slate": (0.33, 0.35, 0.39),
-    "red_tile": (0.6, 0.33, 0.25),
-    "brown_tile": (0.46, 0.31, 0.24),
+    "red_tile": (0.54, 0.34, 0.27),
+    "brown_tile": (0.42, 0.31, 0.26),
     "dark": (0.24, 0.25, 0.27),
     "lead": (0.56, 0.57, 0.56),
     "stone_slate": (0.47, 0.45, 0.41),
@@ -36,8 +36,14 @@ _FLAT_ROOFS = (["concrete", "bitumen", "gravel", "light_metal"], [0.35, 0.3, 0.2
 class PlotContext:
     """What the plots build, and the shared random generator and occupancy raster."""
 
-    def __init__(self, rng: np.random.Generator, occ: Occupancy, bounds: tuple[float, float, float, float],
-                 town_centre: np.ndarray, centre_sigma: float):
+    def __init__(
+        self,
+        rng: np.random.Generator,
+        occ: Occupancy,
+        bounds: tuple[float, float, float, float],
+        town_centre: np.ndarray,
+        centre_sigma: float,
+    ):
         self.rng, self.occ, self.bounds = rng, occ, bounds
         self.centre, self.sigma = np.asarray(town_centre, float), float(centre_sigma)
         self.buildings: list[Building] = []
@@ -54,8 +60,16 @@ class PlotContext:
         c = np.clip(np.array(ROOFS[name]) * self.rng.uniform(0.9, 1.1) + self.rng.normal(0, 0.015, 3), 0, 1)
         return (float(c[0]), float(c[1]), float(c[2]))
 
-    def add_building(self, poly: np.ndarray, height: float, roof: tuple[float, float, float], style: str,
-                     material: str = "brick", tag: str = "house", check: bool = True) -> bool:
+    def add_building(
+        self,
+        poly: np.ndarray,
+        height: float,
+        roof: tuple[float, float, float],
+        style: str,
+        material: str = "brick",
+        tag: str = "house",
+        check: bool = True,
+    ) -> bool:
         if check and not self.occ.polygon_is_free(poly, Occupancy.ROAD | Occupancy.BUILDING):
             return False
         self.occ.stamp_polygon(poly, Occupancy.BUILDING | Occupancy.LOT)
@@ -67,10 +81,14 @@ class PlotContext:
         self.areas.append(Area(poly, kind, colour))
 
     def add_line(self, pts: np.ndarray, kind: str, height: float, thickness: float) -> None:
-        for part in self.occ.split_free(np.asarray(pts, float), Occupancy.ROAD | Occupancy.BUILDING, 0.5, 1.0):
+        for part in self.occ.split_free(
+            np.asarray(pts, float), Occupancy.ROAD | Occupancy.BUILDING, 0.5, 1.0
+        ):
             self.lines.append(LineFeature(part, kind, float(height), float(thickness)))
 
-    def add_tree(self, xy: np.ndarray, radius: float, height: float, check: bool = True, kind: str | None = None) -> None:
+    def add_tree(
+        self, xy: np.ndarray, radius: float, height: float, check: bool = True, kind: str | None = None
+    ) -> None:
         x0, y0, x1, y1 = self.bounds
         if not (x0 < xy[0] < x1 and y0 < xy[1] < y1):
             return
@@ -121,19 +139,23 @@ class PlotContext:
         in_lot = ~self.occ.points_free(xy, Occupancy.LOT)
         ok &= self.rng.random(k) < np.where(in_lot, 0.5, 0.85)
         for p in xy[ok]:
-            self.add_tree(p, self.rng.uniform(1.8, 5.0), self.rng.uniform(4, 14), check=False)
+            self.add_tree(p, self.rng.uniform(2.0, 6.0), self.rng.uniform(5, 16), check=False)
 
     def changes(self, n_removed: int, n_new: int) -> tuple[list[int], list[Building]]:
         """Buildings gone by the drive's day (indices) and buildings new since the imagery."""
         rng = self.rng
         pool = [i for i, t in enumerate(self.tags) if t in ("house", "shop", "flats")]
-        removed = sorted(int(v) for v in rng.choice(pool, min(n_removed, len(pool)), replace=False)) if pool else []
+        removed = (
+            sorted(int(v) for v in rng.choice(pool, min(n_removed, len(pool)), replace=False)) if pool else []
+        )
         new: list[Building] = []
         for i in removed[: (len(removed) + 1) // 2]:  # redevelopment on the same site
             old = self.buildings[i]
             c = old.footprint.mean(0)
             poly = c + (old.footprint - c) * rng.uniform(0.75, 0.95)
-            new.append(Building(poly, old.height * rng.uniform(0.8, 1.4), self.roof(_FLAT_ROOFS), "flat", "concrete"))
+            new.append(
+                Building(poly, old.height * rng.uniform(0.8, 1.4), self.roof(_FLAT_ROOFS), "flat", "concrete")
+            )
         x0, y0, x1, y1 = self.bounds
         for _ in range(400):
             if len(new) >= n_new + (len(removed) + 1) // 2:
@@ -194,7 +216,9 @@ class _Frontage:
 
     def probe(self, s: float, depth: float = 1.5) -> np.ndarray:
         """A point ``depth`` m behind the front line at ``s``."""
-        n = np.array([np.interp(s, self.s, self.normal_out[:, 0]), np.interp(s, self.s, self.normal_out[:, 1])])
+        n = np.array(
+            [np.interp(s, self.s, self.normal_out[:, 0]), np.interp(s, self.s, self.normal_out[:, 1])]
+        )
         return self.at(s) + depth * n
 
     def frame(self, s: float, w: float) -> _Frame | None:
@@ -212,9 +236,12 @@ class _Frontage:
 
 def _lot(ctx: PlotContext, f: _Frame, w: float, depths: list[float]) -> float | None:
     """The deepest of ``depths`` whose plot (width ``w``) is free; the plot is then taken."""
+
     def free(depth: float) -> bool:
         # Checked 0.35 m inset so that neighbouring plots may share a boundary.
-        return ctx.occ.polygon_is_free(f.rect(0.35, w - 0.35, 0.35, depth - 0.35), Occupancy.ROAD | Occupancy.LOT)
+        return ctx.occ.polygon_is_free(
+            f.rect(0.35, w - 0.35, 0.35, depth - 0.35), Occupancy.ROAD | Occupancy.LOT
+        )
 
     ordered = sorted(d for d in depths if d > 1)
     if not ordered or not free(ordered[0]):
@@ -236,8 +263,12 @@ def _garden_colour(rng: np.random.Generator) -> tuple[float, float, float]:
 def _boundary(ctx: PlotContext, a: np.ndarray, b: np.ndarray, weights: dict[str, float]) -> None:
     kinds, p = list(weights), np.array(list(weights.values()))
     kind = ctx.rng.choice(kinds, p=p / p.sum())
-    spec = {"wall": (ctx.rng.uniform(0.8, 2.0), 0.3), "fence": (ctx.rng.uniform(1.2, 1.9), 0.06),
-            "hedge": (ctx.rng.uniform(1.0, 2.5), ctx.rng.uniform(0.6, 1.2)), "none": None}[kind]
+    spec = {
+        "wall": (ctx.rng.uniform(0.8, 2.0), 0.3),
+        "fence": (ctx.rng.uniform(1.2, 1.9), 0.06),
+        "hedge": (ctx.rng.uniform(1.0, 2.5), ctx.rng.uniform(0.6, 1.2)),
+        "none": None,
+    }[kind]
     if spec:
         ctx.add_line(np.stack([a, b]), kind, *spec)
 
@@ -250,7 +281,11 @@ def _terrace(ctx: PlotContext, fr: _Frontage, s: float, s1: float) -> float | No
         return s1
     w, setback, d, g = n * wh, rng.uniform(0.8, 3.5), rng.uniform(8.0, 10.5), rng.uniform(14, 40)
     f = fr.frame(s, w)
-    depth = _lot(ctx, f, w, [setback + d + g * k for k in (1.0, 0.75, 0.5, 0.3)] + [setback + d + 4]) if f else None
+    depth = (
+        _lot(ctx, f, w, [setback + d + g * k for k in (1.0, 0.75, 0.5, 0.3)] + [setback + d + 4])
+        if f
+        else None
+    )
     if depth is None:
         return None
     roof = ctx.roof(_HOUSE_ROOFS)
@@ -260,67 +295,106 @@ def _terrace(ctx: PlotContext, fr: _Frontage, s: float, s1: float) -> float | No
         od, ow, h = rng.uniform(3, min(5.5, back - 3)), rng.uniform(2.4, 3.2), rng.uniform(4.5, 6.0)
         for k in range(n):
             u0 = k * wh + (0.3 if k % 2 == 0 else wh - ow - 0.3)
-            ctx.add_building(f.rect(u0, u0 + ow, setback + d, setback + d + od), h, roof, "gable", check=False,
-                             tag="outrigger")
+            ctx.add_building(
+                f.rect(u0, u0 + ow, setback + d, setback + d + od),
+                h,
+                roof,
+                "gable",
+                check=False,
+                tag="outrigger",
+            )
     if setback > 1.2:
         ctx.add_area(f.rect(0, w, 0, setback), "garden", _garden_colour(rng))
     ctx.add_area(f.rect(0, w, setback + d, depth), "garden", _garden_colour(rng))
     _boundary(ctx, f.pt(0, 0.3), f.pt(w, 0.3), {"wall": 0.65, "hedge": 0.2, "none": 0.15})
     for k in range(n + 1):
-        ctx.add_line(np.stack([f.pt(k * wh, setback + d + 0.2), f.pt(k * wh, depth - 0.2)]), "fence", 1.8, 0.06)
+        ctx.add_line(
+            np.stack([f.pt(k * wh, setback + d + 0.2), f.pt(k * wh, depth - 0.2)]), "fence", 1.8, 0.06
+        )
     _boundary(ctx, f.pt(0, depth - 0.2), f.pt(w, depth - 0.2), {"wall": 0.4, "fence": 0.35, "hedge": 0.25})
     if back > 6:
         for k in range(n):
-            if rng.random() < 0.3:
-                ctx.add_tree(f.pt(rng.uniform(k * wh + 1, (k + 1) * wh - 1), rng.uniform(setback + d + 4, depth - 1)),
-                             rng.uniform(1.5, 4.0), rng.uniform(4, 12))
+            if rng.random() < 0.45:
+                ctx.add_tree(
+                    f.pt(rng.uniform(k * wh + 1, (k + 1) * wh - 1), rng.uniform(setback + d + 4, depth - 1)),
+                    rng.uniform(1.5, 4.0),
+                    rng.uniform(4, 12),
+                )
     return s + w + (rng.uniform(1.5, 4.0) if rng.random() < 0.5 else 0.0)
 
 
 def _detached(ctx: PlotContext, fr: _Frontage, s: float, s1: float) -> float | None:
     rng = ctx.rng
     semi = rng.random() < 0.35
-    wh = rng.uniform(10, 14) if semi else rng.uniform(7.5, 12)
+    wh = rng.uniform(11, 15) if semi else rng.uniform(8, 15)
     gl, gr = rng.uniform(1.5, 5.0), rng.uniform(1.5, 5.0)
     w = gl + wh + gr
     if s + w > s1:
         return s1
-    setback, d, g = rng.uniform(4, 10), rng.uniform(7.5, 11), rng.uniform(18, 45)
+    setback, d, g = rng.uniform(4, 10), rng.uniform(8, 13), rng.uniform(18, 45)
     f = fr.frame(s, w)
-    depth = _lot(ctx, f, w, [setback + d + g * k for k in (1.0, 0.75, 0.5, 0.3)] + [setback + d + 6]) if f else None
+    depth = (
+        _lot(ctx, f, w, [setback + d + g * k for k in (1.0, 0.75, 0.5, 0.3)] + [setback + d + 6])
+        if f
+        else None
+    )
     if depth is None:
         return None
     style = "hip" if rng.random() < 0.45 else "gable"
-    ctx.add_building(f.rect(gl, gl + wh, setback, setback + d), rng.uniform(7, 10.5), ctx.roof(_HOUSE_ROOFS), style,
-                     check=False)
+    ctx.add_building(
+        f.rect(gl, gl + wh, setback, setback + d),
+        rng.uniform(7, 10.5),
+        ctx.roof(_HOUSE_ROOFS),
+        style,
+        check=False,
+    )
     ctx.add_area(f.rect(0, w, 0, setback), "garden", _garden_colour(rng))
     ctx.add_area(f.rect(0, w, setback + d, depth), "garden", _garden_colour(rng))
     drive_u = (0.2, gl - 0.2) if gl >= gr else (gl + wh + 0.2, w - 0.2)
     if drive_u[1] - drive_u[0] >= 2.6:
         drive = f.rect(drive_u[0], drive_u[1], 0, setback + d * 0.7)
-        ctx.add_area(drive, "pavement", tuple(float(v) for v in rng.uniform(0.5, 0.68) * np.array([1, 0.97, 0.92])))
+        ctx.add_area(
+            drive, "pavement", tuple(float(v) for v in rng.uniform(0.5, 0.68) * np.array([1, 0.97, 0.92]))
+        )
         ctx.occ.stamp_polygon(drive, Occupancy.BUILDING)  # keeps later buildings off the drive
         if rng.random() < 0.7:
             c = f.pt(0.5 * (drive_u[0] + drive_u[1]), max(2.6, setback * 0.55))
             ctx.add_slot("driveway", c, math.atan2(f.n[1], f.n[0]))
     if rng.random() < 0.7:
-        _boundary(ctx, f.pt(0, 0.3), f.pt(drive_u[0], 0.3) if drive_u[0] > 1 else f.pt(drive_u[1], 0.3),
-                  {"hedge": 0.5, "wall": 0.35, "fence": 0.15})
+        _boundary(
+            ctx,
+            f.pt(0, 0.3),
+            f.pt(drive_u[0], 0.3) if drive_u[0] > 1 else f.pt(drive_u[1], 0.3),
+            {"hedge": 0.5, "wall": 0.35, "fence": 0.15},
+        )
     for u in (0.1, w - 0.1):
-        _boundary(ctx, f.pt(u, setback + d * 0.5), f.pt(u, depth - 0.2), {"fence": 0.6, "hedge": 0.3, "wall": 0.1})
+        _boundary(
+            ctx, f.pt(u, setback + d * 0.5), f.pt(u, depth - 0.2), {"fence": 0.6, "hedge": 0.3, "wall": 0.1}
+        )
     _boundary(ctx, f.pt(0, depth - 0.2), f.pt(w, depth - 0.2), {"hedge": 0.45, "fence": 0.4, "wall": 0.15})
     back = depth - setback - d
     if back > 9 and rng.random() < 0.3:
         u0, v0 = rng.uniform(0.5, max(0.6, w - 4)), depth - rng.uniform(4.5, 6)
-        ctx.add_building(f.rect(u0, u0 + rng.uniform(2.2, 3.5), v0, v0 + rng.uniform(2.5, 3.5)), rng.uniform(2.2, 2.8),
-                         ctx.roof((["green_metal", "dark", "light_metal"], [0.4, 0.4, 0.2])), "flat", "metal",
-                         tag="shed")
-    for _ in range(rng.poisson(1.3) if back > 6 else 0):
-        ctx.add_tree(f.pt(rng.uniform(1, w - 1), rng.uniform(setback + d + 3, depth - 1)), rng.uniform(1.8, 5.0),
-                     rng.uniform(4, 15))
+        ctx.add_building(
+            f.rect(u0, u0 + rng.uniform(2.2, 3.5), v0, v0 + rng.uniform(2.5, 3.5)),
+            rng.uniform(2.2, 2.8),
+            ctx.roof((["green_metal", "dark", "light_metal"], [0.4, 0.4, 0.2])),
+            "flat",
+            "metal",
+            tag="shed",
+        )
+    for _ in range(rng.poisson(2.2) if back > 6 else 0):
+        ctx.add_tree(
+            f.pt(rng.uniform(1, w - 1), rng.uniform(setback + d + 3, depth - 1)),
+            rng.uniform(2.0, 6.0),
+            rng.uniform(5, 16),
+        )
     if setback > 5 and rng.random() < 0.35:
-        ctx.add_tree(f.pt(rng.uniform(1, w - 1), rng.uniform(1.5, setback - 1.5)), rng.uniform(1.5, 3.5),
-                     rng.uniform(3, 9))
+        ctx.add_tree(
+            f.pt(rng.uniform(1, w - 1), rng.uniform(1.5, setback - 1.5)),
+            rng.uniform(1.5, 3.5),
+            rng.uniform(3, 9),
+        )
     return s + w
 
 
@@ -337,13 +411,23 @@ def _college(ctx: PlotContext, fr: _Frontage, s: float, s1: float) -> float | No
     dq = depth - sb
     roof = ctx.roof((["lead", "stone_slate", "slate"], [0.35, 0.4, 0.25]))
     for u0, u1, v0, v1 in ((0, fw, 0, t), (0, fw, dq - t, dq), (0, t, t, dq - t), (fw - t, fw, t, dq - t)):
-        ctx.add_building(f.rect(u0, u1, sb + v0, sb + v1), h * rng.uniform(0.9, 1.1), roof, "gable", check=False,
-                         tag="college")
+        ctx.add_building(
+            f.rect(u0, u1, sb + v0, sb + v1),
+            h * rng.uniform(0.9, 1.1),
+            roof,
+            "gable",
+            check=False,
+            tag="college",
+        )
     lawn = np.array([0.3, 0.5, 0.22]) * rng.uniform(0.9, 1.1)
     ctx.add_area(f.rect(t, fw - t, sb + t, sb + dq - t), "courtyard", tuple(float(v) for v in lawn))
     if rng.random() < 0.5:
-        ctx.add_tree(f.pt(fw / 2 + rng.normal(0, 3), sb + dq / 2 + rng.normal(0, 3)), rng.uniform(3, 6),
-                     rng.uniform(8, 16), check=False)
+        ctx.add_tree(
+            f.pt(fw / 2 + rng.normal(0, 3), sb + dq / 2 + rng.normal(0, 3)),
+            rng.uniform(3, 6),
+            rng.uniform(8, 16),
+            check=False,
+        )
     return s + fw + rng.uniform(3, 10)
 
 
@@ -366,8 +450,15 @@ def _shops(ctx: PlotContext, fr: _Frontage, s: float, s1: float) -> float | None
     for u0, u1, d in units:
         style = "flat" if rng.random() < 0.6 else "gable"
         roof = ctx.roof(_FLAT_ROOFS if style == "flat" else _HOUSE_ROOFS)
-        ctx.add_building(f.rect(u0, u1, 0, d), rng.uniform(7, 13), roof, style,
-                         str(rng.choice(["brick", "concrete", "glass"], p=[0.6, 0.3, 0.1])), tag="shop", check=False)
+        ctx.add_building(
+            f.rect(u0, u1, 0, d),
+            rng.uniform(7, 13),
+            roof,
+            style,
+            str(rng.choice(["brick", "concrete", "glass"], p=[0.6, 0.3, 0.1])),
+            tag="shop",
+            check=False,
+        )
     if depth - dmax > 8:
         ctx.add_area(f.rect(0, total, dmax, depth), "car_park")
         for uu in np.arange(2.0, total - 2.0, 2.6):
@@ -387,8 +478,15 @@ def _flats(ctx: PlotContext, fr: _Frontage, s: float, s1: float) -> float | None
     depth = _lot(ctx, f, fw, [sb + d + back, sb + d + 4]) if f else None
     if depth is None:
         return None
-    ctx.add_building(f.rect(2, fw - 2, sb, sb + d), rng.uniform(11, 24), ctx.roof(_FLAT_ROOFS), "flat",
-                     str(rng.choice(["concrete", "glass", "brick"], p=[0.5, 0.2, 0.3])), tag="flats", check=False)
+    ctx.add_building(
+        f.rect(2, fw - 2, sb, sb + d),
+        rng.uniform(11, 24),
+        ctx.roof(_FLAT_ROOFS),
+        "flat",
+        str(rng.choice(["concrete", "glass", "brick"], p=[0.5, 0.2, 0.3])),
+        tag="flats",
+        check=False,
+    )
     ctx.add_area(f.rect(0, fw, 0, sb), "grass")
     if depth - sb - d > 9:
         ctx.add_area(f.rect(0, fw, sb + d, depth), "car_park")
@@ -396,7 +494,11 @@ def _flats(ctx: PlotContext, fr: _Frontage, s: float, s1: float) -> float | None
             ctx.add_slot("car_park", f.pt(uu, depth - 3.0), math.atan2(f.n[1], f.n[0]))
         ctx.add_pole(f.pt(fw / 2, sb + d + 5), "lamp", 6.0)
     for _ in range(rng.poisson(2)):
-        ctx.add_tree(f.pt(rng.uniform(1, fw - 1), rng.uniform(1.5, max(1.6, sb - 1.5))), rng.uniform(2, 4), rng.uniform(5, 12))
+        ctx.add_tree(
+            f.pt(rng.uniform(1, fw - 1), rng.uniform(1.5, max(1.6, sb - 1.5))),
+            rng.uniform(2, 4),
+            rng.uniform(5, 12),
+        )
     _boundary(ctx, f.pt(0, 0.3), f.pt(fw, 0.3), {"fence": 0.4, "hedge": 0.3, "none": 0.3})
     return s + fw + rng.uniform(4, 12)
 
@@ -426,28 +528,55 @@ def _open(ctx: PlotContext, fr: _Frontage, s: float, s1: float) -> float | None:
     if what == "church":
         ln, wd = min(fw - 6, rng.uniform(25, 40)), rng.uniform(10, 14)
         u0, v0 = (fw - ln) / 2, rng.uniform(5, max(5.5, depth - wd - 5))
-        ctx.add_building(f.rect(u0, u0 + ln, v0, v0 + wd), rng.uniform(12, 16), ctx.roof((["slate", "lead"], [0.6, 0.4])),
-                         "gable", "brick", tag="church", check=False)
+        ctx.add_building(
+            f.rect(u0, u0 + ln, v0, v0 + wd),
+            rng.uniform(12, 16),
+            ctx.roof((["slate", "lead"], [0.6, 0.4])),
+            "gable",
+            "brick",
+            tag="church",
+            check=False,
+        )
         ctx.add_line(np.stack([f.pt(0, 0.3), f.pt(fw, 0.3)]), "wall", 1.5, 0.4)
     else:
         ctx.add_line(np.stack([f.pt(0, 0.3), f.pt(fw, 0.3)]), "fence", 1.2, 0.05)
     for _ in range(rng.poisson(fw * depth / 220)):
-        ctx.add_tree(f.pt(rng.uniform(1, fw - 1), rng.uniform(2, depth - 1)), rng.uniform(2.5, 7), rng.uniform(6, 20))
+        ctx.add_tree(
+            f.pt(rng.uniform(1, fw - 1), rng.uniform(2, depth - 1)), rng.uniform(2.5, 7), rng.uniform(6, 20)
+        )
     return s + fw
 
 
-_PLACERS = {"terrace": _terrace, "detached": _detached, "college": _college, "shops": _shops,
-            "flats": _flats, "open": _open}
+_PLACERS = {
+    "terrace": _terrace,
+    "detached": _detached,
+    "college": _college,
+    "shops": _shops,
+    "flats": _flats,
+    "open": _open,
+}
 
 
 def _style(ctx: PlotContext, xy: np.ndarray, road_kind: str) -> str:
     u = ctx.urbanity(xy)
     if road_kind in ("main", "ring"):
-        w = {"shops": 0.15 + 0.5 * u, "terrace": 0.3, "detached": 0.25 * (1 - u), "flats": 0.1,
-             "college": 0.1 * u, "open": 0.05}
+        w = {
+            "shops": 0.15 + 0.5 * u,
+            "terrace": 0.3,
+            "detached": 0.25 * (1 - u),
+            "flats": 0.1,
+            "college": 0.1 * u,
+            "open": 0.05,
+        }
     else:
-        w = {"college": 0.22 * u, "terrace": 0.15 + 0.4 * u, "detached": 0.05 + 0.55 * (1 - u), "open": 0.08,
-             "shops": 0.06 * u, "flats": 0.06}
+        w = {
+            "college": 0.22 * u,
+            "terrace": 0.15 + 0.4 * u,
+            "detached": 0.05 + 0.55 * (1 - u),
+            "open": 0.08,
+            "shops": 0.06 * u,
+            "flats": 0.06,
+        }
     p = np.array(list(w.values()))
     return str(ctx.rng.choice(list(w), p=p / p.sum()))
 

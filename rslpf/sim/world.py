@@ -200,7 +200,8 @@ class Occupancy:
     ROAD, LOT, BUILDING = 1, 2, 4
 
     def __init__(self, bounds: tuple[float, float, float, float], resolution: float = 0.5):
-        self.x0, self.y0, x1, y1 = (float(v) for v in bounds)
+        self.x0, self.y0, self.x1, self.y1 = (float(v) for v in bounds)
+        x1, y1 = self.x1, self.y1
         self.res = float(resolution)
         self.width = int(math.ceil((x1 - self.x0) / self.res))
         self.height = int(math.ceil((y1 - self.y0) / self.res))
@@ -261,14 +262,20 @@ class Occupancy:
 
     def points_free(self, xy: np.ndarray, bits: int) -> np.ndarray:
         """Per point (N, 2): inside the raster and none of ``bits`` set in its cell."""
-        px = np.round(self._px(np.asarray(xy).reshape(-1, 2))).astype(int)
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        px = np.round(self._px(xy)).astype(int)
         inside = (px[:, 0] >= 0) & (px[:, 1] >= 0) & (px[:, 0] < self.width) & (px[:, 1] < self.height)
+        inside &= (
+            (xy[:, 0] >= self.x0) & (xy[:, 0] <= self.x1) & (xy[:, 1] >= self.y0) & (xy[:, 1] <= self.y1)
+        )
         free = np.zeros(len(px), dtype=bool)
         cells = self.grid[px[inside, 1], px[inside, 0]]
         free[inside] = (cells & bits) == 0
         return free
 
-    def split_free(self, p: np.ndarray, bits: int, step: float = 1.0, min_len: float = 3.0) -> list[np.ndarray]:
+    def split_free(
+        self, p: np.ndarray, bits: int, step: float = 1.0, min_len: float = 3.0
+    ) -> list[np.ndarray]:
         """The parts of a polyline whose samples (every ``step`` m) are free of ``bits``;
         each part keeps the polyline's own vertices between its two cut points."""
         q = resample_polyline(p, step)
@@ -310,8 +317,15 @@ class RoadGraphBuilder:
         return len(self.nodes) - 1
 
     def add_edge(
-        self, a: int, b: int, polyline: np.ndarray, width: float, speed: float, kind: str,
-        lane_offset: float, one_way: bool = False,
+        self,
+        a: int,
+        b: int,
+        polyline: np.ndarray,
+        width: float,
+        speed: float,
+        kind: str,
+        lane_offset: float,
+        one_way: bool = False,
     ) -> int:
         """Edge a -> b; the polyline's ends are snapped onto the two nodes."""
         p = np.array(polyline, dtype=np.float64)
@@ -353,21 +367,35 @@ class RoadGraphBuilder:
 
 # Car paint as seen from above (UK fleet: many white, black, grey, silver).
 _CAR_COLOURS = np.array(
-    [[0.92, 0.92, 0.92], [0.08, 0.08, 0.09], [0.55, 0.56, 0.58], [0.75, 0.76, 0.78],
-     [0.12, 0.2, 0.45], [0.6, 0.08, 0.07], [0.25, 0.27, 0.3], [0.2, 0.35, 0.25],
-     [0.75, 0.6, 0.25]]
+    [
+        [0.92, 0.92, 0.92],
+        [0.08, 0.08, 0.09],
+        [0.55, 0.56, 0.58],
+        [0.75, 0.76, 0.78],
+        [0.12, 0.2, 0.45],
+        [0.6, 0.08, 0.07],
+        [0.25, 0.27, 0.3],
+        [0.2, 0.35, 0.25],
+        [0.75, 0.6, 0.25],
+    ]
 )
 _CAR_COLOUR_P = np.array([0.22, 0.18, 0.16, 0.14, 0.1, 0.08, 0.06, 0.03, 0.03])
 
 
-def random_cars(rng: np.random.Generator, xy: np.ndarray, yaw: np.ndarray, lorry_share: float = 0.0) -> CarSet:
+def random_cars(
+    rng: np.random.Generator, xy: np.ndarray, yaw: np.ndarray, lorry_share: float = 0.0
+) -> CarSet:
     """Cars (and a share of vans/lorries) at the given centres (N, 2) and yaws (N,)."""
     n = len(xy)
     lorry = rng.random(n) < lorry_share
     van = ~lorry & (rng.random(n) < 0.1)
-    length = np.where(lorry, rng.uniform(10.0, 16.5, n), np.where(van, rng.uniform(5.0, 6.5, n), rng.uniform(3.9, 4.9, n)))
+    length = np.where(
+        lorry, rng.uniform(10.0, 16.5, n), np.where(van, rng.uniform(5.0, 6.5, n), rng.uniform(3.9, 4.9, n))
+    )
     width = np.where(lorry, 2.5, np.where(van, rng.uniform(1.95, 2.1, n), rng.uniform(1.72, 1.9, n)))
-    height = np.where(lorry, rng.uniform(3.2, 4.0, n), np.where(van, rng.uniform(2.0, 2.6, n), rng.uniform(1.4, 1.65, n)))
+    height = np.where(
+        lorry, rng.uniform(3.2, 4.0, n), np.where(van, rng.uniform(2.0, 2.6, n), rng.uniform(1.4, 1.65, n))
+    )
     colour = _CAR_COLOURS[rng.choice(len(_CAR_COLOURS), n, p=_CAR_COLOUR_P)]
     colour = np.clip(colour * rng.uniform(0.9, 1.1, (n, 1)), 0.0, 1.0)
     colour[lorry] = np.clip(rng.uniform(0.55, 0.95, (int(lorry.sum()), 1)) * [1.0, 1.0, 1.0], 0, 1)
@@ -378,13 +406,21 @@ def _concat_cars(parts: list[CarSet]) -> CarSet:
     parts = [p for p in parts if len(p)]
     if not parts:
         return CarSet.empty()
-    return CarSet(*(np.concatenate([getattr(p, f) for p in parts]) for f in
-                    ("xy", "yaw", "length", "width", "height", "colour")))
+    return CarSet(
+        *(
+            np.concatenate([getattr(p, f) for p in parts])
+            for f in ("xy", "yaw", "length", "width", "height", "colour")
+        )
+    )
 
 
 def parked_car_sets(
-    rng: np.random.Generator, slot_xy: np.ndarray, slot_yaw: np.ndarray, occupancy: float = 0.55,
-    same_car: float = 0.33, lorry_share: float = 0.0,
+    rng: np.random.Generator,
+    slot_xy: np.ndarray,
+    slot_yaw: np.ndarray,
+    occupancy: float = 0.55,
+    same_car: float = 0.33,
+    lorry_share: float = 0.0,
 ) -> tuple[CarSet, CarSet]:
     """(cars on the drive's day, parked cars on the imagery's day) over parking slots.
 
@@ -404,8 +440,12 @@ def parked_car_sets(
     # Slots not kept from the drive's day fill so that the imagery holds ~as many cars.
     p_other = max(0.0, occupancy - occupancy * same_car) / max(1e-9, 1.0 - occupancy * same_car)
     other = ~kept & (rng.random(n) < p_other)
-    redrawn = random_cars(rng, np.asarray(slot_xy) + rng.normal(0.0, 0.25, (n, 2)),
-                          np.asarray(slot_yaw) + np.where(rng.random(n) < 0.5, 0.0, np.pi), lorry_share)
+    redrawn = random_cars(
+        rng,
+        np.asarray(slot_xy) + rng.normal(0.0, 0.25, (n, 2)),
+        np.asarray(slot_yaw) + np.where(rng.random(n) < 0.5, 0.0, np.pi),
+        lorry_share,
+    )
 
     def pick(cs: CarSet, m: np.ndarray) -> CarSet:
         return CarSet(cs.xy[m], cs.yaw[m], cs.length[m], cs.width[m], cs.height[m], cs.colour[m])
@@ -416,8 +456,11 @@ def parked_car_sets(
 
 
 def traffic_cars(
-    rng: np.random.Generator, lanes: list[tuple[np.ndarray, float]], per_metre: float,
-    lorry_share: float = 0.05, clear_ends_m: float = 12.0,
+    rng: np.random.Generator,
+    lanes: list[tuple[np.ndarray, float]],
+    per_metre: float,
+    lorry_share: float = 0.05,
+    clear_ends_m: float = 12.0,
 ) -> CarSet:
     """Moving vehicles frozen in time: Poisson along each lane, given as (polyline, signed
     left offset); a negative offset drives against the polyline's direction."""
@@ -431,8 +474,13 @@ def traffic_cars(
             continue
         q = np.sort(rng.uniform(clear_ends_m, s[-1] - clear_ends_m, k))
         pts = np.stack([np.interp(q, s, p[:, 0]), np.interp(q, s, p[:, 1])], -1)
-        t = np.stack([np.interp(q + 0.5, s, p[:, 0]) - np.interp(q - 0.5, s, p[:, 0]),
-                      np.interp(q + 0.5, s, p[:, 1]) - np.interp(q - 0.5, s, p[:, 1])], -1)
+        t = np.stack(
+            [
+                np.interp(q + 0.5, s, p[:, 0]) - np.interp(q - 0.5, s, p[:, 0]),
+                np.interp(q + 0.5, s, p[:, 1]) - np.interp(q - 0.5, s, p[:, 1]),
+            ],
+            -1,
+        )
         heading = np.arctan2(t[:, 1], t[:, 0])
         normal = np.stack([-np.sin(heading), np.cos(heading)], -1)
         xy.append(pts + abs(offset) * np.sign(offset) * normal)
