@@ -83,18 +83,20 @@ def dual_carriageway(length: float = 3000.0, gap: float = 16.0, width: float = 1
                  meta=meta)
 
 
-def distance_to_roads(xy: np.ndarray, graph: RoadGraph) -> np.ndarray:
-    """(N,) distance (m) of points to the nearest edge centreline, and (N,) that edge's width."""
+def distance_to_roads(xy: np.ndarray, graph: RoadGraph) -> tuple[np.ndarray, np.ndarray]:
+    """For points (N, 2): the distance (m) to the centreline of the road they lie deepest in
+    (smallest distance / half width) and that road's width. A point is on the road network
+    when the distance is at most half the width."""
     best = np.full(len(xy), np.inf)
-    width = np.zeros(len(xy))
+    dist, width = np.full(len(xy), np.inf), np.zeros(len(xy))
     for poly, w in zip(graph.polylines, graph.widths, strict=True):
         a, b = poly[:-1], poly[1:]
         ab = b - a
         t = np.clip(((xy[:, None] - a[None]) * ab[None]).sum(-1) / (ab**2).sum(-1)[None], 0, 1)
         d = np.hypot(*(a[None] + t[..., None] * ab[None] - xy[:, None]).transpose(2, 0, 1)).min(1)
-        closer = d < best
-        best[closer], width[closer] = d[closer], w
-    return best, width
+        deeper = d / (w / 2) < best
+        best[deeper], dist[deeper], width[deeper] = d[deeper] / (w / 2), d[deeper], w
+    return dist, width
 
 
 @pytest.fixture(scope="module")

@@ -72,7 +72,8 @@ def default_config(kind: str) -> DriveSimConfig:
         return DriveSimConfig()
     if kind == "highway":
         return DriveSimConfig(
-            speed=SpeedConfig(stop_probability=0.0, accel=1.2, limit_fraction=(0.9, 1.0)),
+            speed=SpeedConfig(stop_probability=0.0, accel=1.2, limit_fraction=(0.9, 1.0),
+                              from_rest=False),
             traffic=TrafficConfig(density_per_km=8.0, speed_fraction=(0.75, 1.0),
                                   heavy_share_scale=2.5),
         )
@@ -176,7 +177,7 @@ def _drive_path(world: World, route: Route, length: float, config: DriveSimConfi
                                         axis=0).T).sum())
         start = rng.uniform(0.2, 0.6) * first
         return full.section(start, start + full.length)
-    spare = full.length - length
+    spare = full.length - length - 2 * full.ds
     if spare < 0:
         raise ConfigError(f"world {world.seed}: route of {full.length:.0f} m is shorter than "
                           f"the {length:.0f} m asked")

@@ -30,9 +30,11 @@ class PathConfig:
     right_turn_radius: float = 1.6  # x road width (across the oncoming lane)
     min_turn_radius: float = 4.0
     max_turn_radius: float = 25.0
-    bend_radius: float = 300.0  # wanted at road bends; limited by the polyline's segments
+    bend_radius: float = 5000.0  # wanted at road bends; limited by the polyline's segments
     road_margin: float = 0.3  # the lane centre stays this far inside the road's edge at turns
     merge_corners: bool = True  # clean tight corners of the offset polyline (slower)
+    junction_turn_deg: float = 25.0  # a junction turning more than this takes a turn radius
+    min_segment: float = 1.0  # shorter centreline segments are merged into their neighbours
     ds: float = 0.25  # sampling step along the path (m)
 
 
@@ -48,6 +50,7 @@ class SpeedConfig:
     stop_probability: float = 0.15  # per junction of degree >= 3 (urban)
     stop_duration_s: tuple[float, float] = (2.0, 12.0)
     stop_before_m: float = 6.0  # stop line before the junction's turn
+    from_rest: bool = True  # start (and end) standing; else already at speed
 
 
 @dataclass(frozen=True)
@@ -84,7 +87,7 @@ class LanePath:
         so a section of full length rotates the loop to begin at ``start``."""
         n = len(self.theta)
         i0 = int(round(start / self.ds))
-        count = int(round((stop - start) / self.ds)) + 1
+        count = int(np.ceil((stop - start) / self.ds - 1e-6)) + 1  # at least stop - start
         if self.closed:
             period = n - 1  # the last sample repeats the first
             idx = (i0 + np.arange(count)) % period
@@ -145,7 +148,9 @@ def _corners(q: np.ndarray, widths: np.ndarray, offsets: np.ndarray, at_node: np
     width_at = np.maximum(widths, prev_width)  # the turning radius grows with the wider road
     radius = np.where(turn > 0, config.left_turn_radius, config.right_turn_radius) * width_at
     radius = np.clip(radius, config.min_turn_radius, config.max_turn_radius)
-    radius = np.where(at_node[: len(turn)], radius, config.bend_radius)
+    # a kerb-like radius only where a junction turns; straight on through one is a bend.
+    sharp = at_node[: len(turn)] & (np.abs(turn) > np.radians(config.junction_turn_deg))
+    radius = np.where(sharp, radius, config.bend_radius)
     half = np.abs(turn) / 2
     # keep the arc on the road: its midpoint lies o + r (1 - cos(half)) from each road's
     # centreline on the inside of a left turn, |o - r (1 - cos(half))| on a right turn, and
@@ -241,6 +246,28 @@ def _merge_tight_corners(q: np.ndarray, p: np.ndarray, at_node: np.ndarray,
     return q, p, at_node, seg_arrays
 
 
+def _drop_short_segments(p: np.ndarray, seg_edge: np.ndarray, at_node: np.ndarray,
+                         min_len: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Drop the end vertex of every segment shorter than ``min_len`` (a snapped junction
+    stub; the start vertex for the final segment), handing a dropped junction flag on."""
+    step = np.hypot(*np.diff(p, axis=0).T)
+    short = step < min_len
+    if len(p) < 4 or not short.any():
+        return p, seg_edge, at_node
+    keep = np.ones(len(p), bool)
+    node = at_node.copy()
+    ends = np.flatnonzero(short[:-1]) + 1  # end vertex of a short segment, not the last
+    keep[ends] = False
+    node[ends - 1] |= at_node[ends]
+    if short[-1] and keep[-2] and len(p) - 2 > 0:
+        keep[-2] = False
+        node[-1] |= at_node[-2]
+    if keep.sum() < 2:
+        return p, seg_edge, at_node
+    # the segment starting at each kept vertex survives (it now reaches the next kept one).
+    return p[keep], seg_edge[keep[:-1]], node[keep]
+
+
 def lane_path(graph: RoadGraph, route: Route, config: PathConfig = PathConfig(),
               lane_offsets: np.ndarray | None = None) -> LanePath:
     """The lane centre of ``route`` with rounded corners, sampled about every ``config.ds`` m.
@@ -248,7 +275,7 @@ def lane_path(graph: RoadGraph, route: Route, config: PathConfig = PathConfig(),
     ``lane_offsets`` (E,) m: per edge, the lane centre's offset left of the centreline in
     the direction of travel; default ``config.lane_offset`` x the edge's width.
     """
-    p, seg_edge, at_node = route.polyline(graph)
+    p, seg_edge, at_node = _drop_short_segments(*route.polyline(graph), config.min_segment)
     closed = route.closed
     if closed:  # the last vertex repeats the first
         p, at_node = p[:-1], at_node[:-1]
@@ -338,8 +365,8 @@ def plan_speed(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Speed (M,) m/s at each path sample and dwell time (M,) s spent stopped there.
 
-    The vehicle starts and ends at rest; stops happen before junctions of degree >= 3 with
-    ``config.stop_probability`` when ``stops``.
+    The vehicle starts and ends at rest when ``config.from_rest`` (else at speed); stops
+    happen before junctions of degree >= 3 with ``config.stop_probability`` when ``stops``.
     """
     n = len(path.theta)
     lo, hi = config.limit_fraction
@@ -355,7 +382,8 @@ def plan_speed(
                 if 0 < i < n - 1:
                     vmax[i] = 0.0
                     dwell[i] = rng.uniform(*config.stop_duration_s)
-    vmax[0] = vmax[-1] = 0.0
+    if config.from_rest:
+        vmax[0] = vmax[-1] = 0.0
     v = vmax.copy()
     up = 2.0 * config.accel * path.ds
     down = 2.0 * config.decel * path.ds
