@@ -266,6 +266,11 @@ def test_from_rslnet_copies_and_freezes() -> None:
     assert model.active_stages() == ("regression",)
     for a, b in zip(model.generator.parameters(), rsl.generator.parameters(), strict=True):
         assert torch.equal(a, b)
+    go = from_rslnet(build_baseline(tiny("generator_only")), rsl)
+    assert go.active_stages() == ("generator", "end_to_end")
+    trained = {id(p) for p in go.stage_parameters("end_to_end")}
+    assert not any(id(p) in trained for p in go.net.rotation.parameters())
+    assert any(id(p) in trained for p in go.net.embed_b.parameters())
     with pytest.raises(ConfigError, match="no modules"):
         from_rslnet(build_baseline(tiny("pix2pix")), rsl)
     with pytest.raises(ConfigError, match="differs"):
