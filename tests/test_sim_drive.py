@@ -303,6 +303,16 @@ class TestGnss:
         assert np.nanmedian(z[ok & canyon.multipath]) > 1.5 * np.nanmedian(z[ok & ~canyon.multipath])
         assert np.all(np.isnan(canyon.sigma[~ok]))
 
+    def test_no_fix_under_a_bridge_until_reacquired(self) -> None:
+        n = 400
+        xy = np.stack([np.arange(n) * 7.5, np.zeros(n)], 1)
+        overhead = np.zeros(n, bool)
+        overhead[[100, 101]] = True
+        g = simulate_gnss(xy, 0.25, np.zeros(n), np.random.default_rng(3), overhead=overhead)
+        lost = np.flatnonzero(~np.isfinite(g.xy[:, 0]))
+        assert {100, 101, 102, 103, 104, 105} <= set(lost.tolist())
+        assert not set(range(120, 130)) & set(lost.tolist())
+
     def test_canyon_index(self) -> None:
         wall = lambda y0, y1: Building(np.array([[-50, y0], [50, y0], [50, y1], [-50, y1]], float),  # noqa: E731
                                        20.0, (0.5, 0.5, 0.5))

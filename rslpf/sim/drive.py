@@ -186,6 +186,20 @@ def _drive_path(world: World, route: Route, length: float, config: DriveSimConfi
     return full.section(start, start + length)
 
 
+def _under_bridges(world: World, xy: np.ndarray, half_deck_m: float = 6.0) -> np.ndarray:
+    """(F,) whether each position is under one of the world's bridges
+    (``world.meta["bridges"]``: centre ``xy`` and the crossing road's direction)."""
+    under = np.zeros(len(xy), bool)
+    for bridge in world.meta.get("bridges", ()) or ():
+        centre = np.asarray(bridge.get("xy", (np.nan, np.nan)), dtype=np.float64)
+        along = np.asarray(bridge.get("side_road_dir", (0.0, 1.0)), dtype=np.float64)
+        along = along / max(np.hypot(*along), 1e-9)
+        rel = xy - centre
+        across = np.abs(rel[:, 0] * along[1] - rel[:, 1] * along[0])  # distance from deck axis
+        under |= (across < half_deck_m) & (np.abs(rel @ along) < 40.0)
+    return under
+
+
 def simulate_drive(
     kind: str,
     seed: int,
@@ -231,7 +245,8 @@ def simulate_drive(
     poses = trajectory.pose_at((timestamps - epoch_us) * 1e-6)
     dt = period * 1e-6
     canyon = canyon_index(poses[:, :2], world.buildings_at_drive())
-    gnss = simulate_gnss(poses[:, :2], dt, canyon, _rng(seed, "gnss"), config.gnss)
+    gnss = simulate_gnss(poses[:, :2], dt, canyon, _rng(seed, "gnss"), config.gnss,
+                         overhead=_under_bridges(world, poses[:, :2]))
     odometry = simulate_odometry(poses, dt, _rng(seed, "odometry"), config.odometry)
     one_way, offsets = edge_metadata(world)
     traffic = Traffic(world.road_graph, trajectory.duration, _rng(seed, "traffic"),

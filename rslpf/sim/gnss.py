@@ -106,8 +106,12 @@ def simulate_gnss(
     canyon: np.ndarray,
     rng: np.random.Generator,
     config: GnssConfig = GnssConfig(),
+    overhead: np.ndarray | None = None,
 ) -> GnssTrack:
-    """Fixes at every frame of a track ``true_xy`` (F, 2) m sampled every ``dt`` seconds."""
+    """Fixes at every frame of a track ``true_xy`` (F, 2) m sampled every ``dt`` seconds.
+
+    ``overhead`` (F,) bool marks frames under a bridge: no fix there, nor for the 1-4 s the
+    receiver takes to reacquire after it."""
     true_xy = np.asarray(true_xy, dtype=np.float64)
     n = len(true_xy)
     canyon = np.asarray(canyon, dtype=np.float64)
@@ -139,7 +143,15 @@ def simulate_gnss(
     out_rate = config.outage_rate_open + (config.outage_rate_canyon
                                           - config.outage_rate_open) * canyon
     out_len = np.minimum(rng.exponential(config.outage_mean_s, size=n), config.outage_max_s)
+    lost = np.zeros(n, bool)
     for start, stop in _events(n, dt, out_rate, out_len, rng):
-        fixes[start:stop] = np.nan
-        sigma[start:stop] = np.nan
+        lost[start:stop] = True
+    if overhead is not None and np.any(overhead):
+        under = np.flatnonzero(np.asarray(overhead, bool))
+        ends = under[np.append(np.diff(under) > 1, True)]
+        for i, reacquire in zip(ends, rng.uniform(1.0, 4.0, size=len(ends)), strict=True):
+            lost[i : i + 1 + int(round(reacquire / dt))] = True
+        lost[under] = True
+    fixes[lost] = np.nan
+    sigma[lost] = np.nan
     return GnssTrack(fixes, sigma, error, mp_flag, canyon)
