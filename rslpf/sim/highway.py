@@ -332,11 +332,20 @@ def generate_highway(
     for side in (1, -1):
         n_verge = hw + verge[side]
         ctx.add_line(
-            ml.at(ml.s, side * (n_verge - 0.4)),
+            ml.at(ml.s, side * (n_verge + 0.4)),
             "hedge" if rng.random() < 0.6 else "fence",
             rng.uniform(1.5, 3.0),
             rng.uniform(1.0, 2.0),
         )
+        s_belt = rng.uniform(0, 300)
+        while s_belt < length:  # belts of trees planted along the road
+            run = rng.uniform(80, 400)
+            if rng.random() < 0.35:
+                for sv in np.arange(s_belt, min(s_belt + run, length), rng.uniform(5, 8)):
+                    for _ in range(int(rng.integers(1, 3))):
+                        q = ml.at(sv + rng.normal(0, 1.5), side * (n_verge + rng.uniform(1.5, 9)))
+                        ctx.add_tree(q, rng.uniform(2.5, 5), rng.uniform(7, 16), kind="broad")
+            s_belt += run
         lo = n_verge
         lo_wobble = (0.0, 1.0, 0.0)
         while lo < n_max:
@@ -506,7 +515,7 @@ def _hedgerow(ctx: PlotContext, edge: np.ndarray, rng: np.random.Generator) -> N
             else:
                 ctx.lines.append(_line(piece, "fence", 1.2, 0.05))
             if kind == "hedge":
-                spacing = rng.uniform(7, 10) if rng.random() < 0.15 else rng.uniform(25, 80)
+                spacing = rng.uniform(7, 10) if rng.random() < 0.15 else rng.uniform(15, 45)
                 s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(piece, axis=0), axis=1))])
                 for sv in np.arange(rng.uniform(0, spacing), s[-1], spacing):
                     if rng.random() < 0.7:

@@ -186,7 +186,7 @@ def _field_stripes(pt: Painter, poly: np.ndarray, rng: np.random.Generator) -> N
     mid = np.array([(c1 - c0) / 2, (r1 - r0) / 2])
     stripes = np.zeros((r1 - r0, c1 - c0), np.uint8)
     period = rng.uniform(2.5, 9.0) * pt.px_per_m
-    amp = rng.uniform(0.03, 0.1) * 127
+    amp = rng.uniform(0.02, 0.08) * 127
 
     def lines(img: np.ndarray, spacing: float, width: float, value: int) -> None:
         for o in np.arange(-size / 2, size / 2, spacing) + rng.uniform(0, spacing):
@@ -227,7 +227,7 @@ def _draw_ground(pt: Painter, world: World, view, rng: np.random.Generator, var:
             if kind in _GREEN_KINDS:
                 c = _seasonal(c, view.season)
             pt.fill(a.polygon, c, _AREA_TEXTURE.get(kind, 0.3))
-            if kind == "field":
+            if kind == "field" and rng.random() < 0.7:  # crops show rows; pasture does not
                 _field_stripes(pt, a.polygon, rng)
 
 

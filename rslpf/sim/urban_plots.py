@@ -228,7 +228,7 @@ class _Frontage:
             return None
         t = d / np.linalg.norm(d)
         f = _Frame(a, t) if self.side > 0 else _Frame(b, -t)
-        mid = self.front[(self.s > s) & (self.s < s + w)]
+        mid = self.front[np.searchsorted(self.s, s, "right") : np.searchsorted(self.s, s + w, "left")]
         if len(mid):  # on a convex bend the chord cuts into the pavement: step back
             f.o = f.o + f.n * max(0.0, float(np.max((mid - f.o) @ f.n))) + f.n * 0.3
         return f
@@ -594,7 +594,8 @@ def fill_frontage(ctx: PlotContext, q: np.ndarray, offset: float, side: int, roa
         fallback = _PLACERS["terrace" if ctx.urbanity(fr.at(0.5 * (s0 + s1))) > 0.5 else "detached"]
         s = s0 + ctx.rng.uniform(0, 3)
         while s < s1 - 4:
-            if not ctx.occ.points_free(fr.probe(s + 1.0)[None], Occupancy.ROAD | Occupancy.LOT)[0]:
+            probes = np.stack([fr.probe(s + 1.0), fr.probe(s + 6.0), fr.probe(s + 1.0, 7.0)])
+            if not ctx.occ.points_free(probes, Occupancy.ROAD | Occupancy.LOT).all():
                 s += 1.5  # cheap skip along frontage already taken
                 continue
             placed = _PLACERS[style](ctx, fr, s, s1)

@@ -6,7 +6,8 @@ A world is vector geometry in metres (x east, y north; see ``rslpf.sim.types``).
 ``np.random.Generator`` made from the seed, so a seed gives the same world on any machine.
 
 Per-edge road-graph metadata that ``RoadGraph`` has no field for is kept in ``world.meta``:
-``edge_kind`` (road class), ``lane_offset_m`` (left offset of the driving lane's centre from
+``edge_kind`` (road class: "street", "main", "ring", "roundabout", "carriageway", "slip"),
+``lane_offset_m`` (left offset of the driving lane's centre from
 the edge's polyline, in the direction of travel), ``one_way`` (if true, legal only from
 ``edges[e, 0]`` to ``edges[e, 1]``).
 """
