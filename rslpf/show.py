@@ -1,0 +1,113 @@
+"""Look at a drive by eye: ``python -m rslpf.show --drive robotcar_01 --frame 100 --out frame.png``.
+
+The frame figure shows the north-up satellite crop at the ground-truth pose, the radar scan
+in polar and in Cartesian form, and the radar rotated north-up and overlaid (red) on the
+crop, so that the alignment can be checked by eye. ``--map`` also writes the whole drive's
+ground-truth and GNSS tracks over the satellite map.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .errors import RslpfError
+
+__all__ = ["frame_figure", "main"]
+
+log = logging.getLogger(__name__)
+
+
+def overlay(crop: np.ndarray, radar_north_up: np.ndarray, gain: float = 3.0) -> np.ndarray:
+    """(N, N, 3) RGB: the crop in grey with the radar's returns in red on top."""
+    grey = crop.mean(0) if crop.ndim == 3 else crop
+    r = np.clip(radar_north_up * gain, 0, 1)
+    out = np.stack([grey * 0.6, grey * 0.6, grey * 0.6], -1)
+    out[..., 0] = np.maximum(out[..., 0], r)
+    out[..., 1] *= 1 - r
+    out[..., 2] *= 1 - r
+    return out
+
+
+def frame_figure(drive, frame: int, out: str | Path, size: int = 256, resolution: float = 0.8665) -> Path:
+    """The four-panel check of one frame (see the module docstring); returns the PNG path."""
+    import matplotlib.pyplot as plt
+
+    from .evaluate import frame_velocity
+    from .motion import motion_compensate
+    from .radar import polar_to_cartesian, rotate_north_up
+
+    if drive.satellite is None:
+        raise RslpfError(f"{drive.name}: no satellite map to show the radar against")
+    if not 0 <= frame < len(drive):
+        raise RslpfError(f"{drive.name}: frame {frame} out of range (0..{len(drive) - 1})")
+    pose = drive.poses[frame]
+    scan = drive.scan(frame)
+    vel = frame_velocity(drive, frame)
+    if vel is not None and np.all(np.isfinite(vel)):
+        scan = motion_compensate(scan, vel)
+    cart = polar_to_cartesian(scan, size, resolution).image
+    crop = drive.satellite.crop(pose[:2], size, resolution, allow_partial=True).image
+    north_up = rotate_north_up(cart, float(pose[2]))
+    fig, axes = plt.subplots(1, 4, figsize=(17, 4.6))
+    axes[0].imshow(np.clip(crop.transpose(1, 2, 0), 0, 1))
+    axes[0].set_title("satellite crop (north up)")
+    axes[1].imshow(
+        np.clip(scan.power * 3, 0, 1), aspect="auto", cmap="gray", extent=(0, scan.max_range, 360, 0)
+    )
+    axes[1].set_title("radar, polar (azimuth vs range)")
+    axes[1].set_xlabel("range (m)")
+    axes[1].set_ylabel("azimuth (deg, clockwise)")
+    axes[2].imshow(np.clip(cart * 3, 0, 1), cmap="gray")
+    axes[2].set_title("radar, Cartesian (forward up)")
+    axes[3].imshow(overlay(crop, north_up))
+    axes[3].set_title("radar (red) on the crop at the true pose")
+    for ax in (axes[0], axes[2], axes[3]):
+        ax.set_axis_off()
+    fig.suptitle(
+        f"{drive.name} frame {frame}: pose ({pose[0]:.1f}, {pose[1]:.1f}) m, heading "
+        f"{np.degrees(pose[2]):.1f} deg; {size} px at {resolution:g} m/px",
+        fontsize=10,
+    )
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m rslpf.show", description=__doc__.split("\n\n")[0])
+    p.add_argument("--drive", default="robotcar_01")
+    p.add_argument("--frame", type=int, default=100)
+    p.add_argument("--out", default="frame.png")
+    p.add_argument("--map", default=None, help="also write the drive's tracks over the map here")
+    p.add_argument("--size", type=int, default=256, help="crop and radar image size (px)")
+    p.add_argument("--resolution", type=float, default=0.8665, help="m/px")
+    p.add_argument("--satellite", default=None, help="overhead imagery for a real drive folder")
+    a = p.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        from .data.drives import load_drive
+        from .plots import trajectory_figure
+
+        drive = load_drive(a.drive, satellite=a.satellite)
+        path = frame_figure(drive, a.frame, a.out, a.size, a.resolution)
+        print(f"wrote {path}")
+        if a.map:
+            tracks = {"ground truth": drive.poses, "GNSS": drive.gnss}
+            title = f"{drive.name}: {drive.length_m:.0f} m, {len(drive)} frames"
+            print(f"wrote {trajectory_figure(drive.satellite, tracks, a.map, title)}")
+    except RslpfError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
