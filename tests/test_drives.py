@@ -99,6 +99,8 @@ class TestNames:
         assert (spec.kind, spec.seed, spec.length_m, spec.name) == ("urban", 17, 600.0, "urban:17:600")
         assert parse_drive_name("highway:3", length_m=900).name == "highway:3:900"
         assert parse_drive_name("urban:5").length_m is None
+        assert parse_drive_name("urban:5:12000").name == "urban:5:12000"
+        assert parse_drive_name("urban:5:650.5").name == "urban:5:650.5"
 
     @pytest.mark.parametrize("name", ["nonsense", "urban", "urban:x", "urban:1:2:3", "forest:3",
                                       "urban:-1", "highway:2:-5", "robotcar_99"])
@@ -258,7 +260,7 @@ class TestLoadSimulated:
 
     def test_highway_drive(self, fake: FakeSim) -> None:
         d = load_drive("highway:2:1500", satellite=False)
-        assert d.meta["kind"] == "highway" and d.length_m >= 1490
+        assert d.meta["kind"] == "highway" and d.length_m >= 1500
         assert not d.meta["closed_loop"]
 
     def test_unexpected_keyword(self, fake: FakeSim) -> None:

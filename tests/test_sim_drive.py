@@ -241,7 +241,7 @@ class TestDrive:
     def test_highway_drive_is_one_way_on_its_carriageway(self) -> None:
         world = dual_carriageway(length=4000.0)
         d = simulate_drive("highway", 3, 2000.0, world=world)
-        assert d.length_m == pytest.approx(2000.0, abs=1.0)
+        assert 2000.0 <= d.length_m <= 2030.0  # frames span the length asked
         assert np.all(d.poses[:, 1] > 0) and np.all(np.abs(d.poses[:, 2]) < 0.05)  # east, north lane
         assert np.all(np.abs(d.poses[:, 1] - (8.0 + 1.8)) < 0.05)  # lane_offset_m from meta
         v = np.hypot(*np.diff(d.poses[:, :2], axis=0).T) / 0.25

@@ -117,7 +117,10 @@ def parse_drive_name(name: str, length_m: float | None = None) -> DriveSpec:
         raise ConfigError(f"{name}: length {named_length:g} m in the name but length_m={length_m}")
     length = named_length if named_length is not None else length_m
     length = float(length) if length is not None else None
-    canonical = f"{parts[0]}:{seed}" + (f":{length:g}" if length is not None else "")
+    if length is None:
+        canonical = f"{parts[0]}:{seed}"
+    else:
+        canonical = f"{parts[0]}:{seed}:" + (str(int(length)) if length.is_integer() else repr(length))
     return DriveSpec(parts[0], seed, length, canonical)
 
 

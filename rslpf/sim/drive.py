@@ -177,6 +177,10 @@ def _drive_path(world: World, route: Route, length: float, config: DriveSimConfi
                                         axis=0).T).sum())
         start = rng.uniform(0.2, 0.6) * first
         return full.section(start, start + full.length)
+    # a little extra, so that the frames (mid-sweep, whole sweeps only) still span ``length``
+    # although the vehicle is at speed when the first and last sweeps begin and end.
+    if full.length - length - 2 * full.ds > 40.0:
+        length += 25.0
     spare = full.length - length - 2 * full.ds
     if spare < 0:
         raise ConfigError(f"world {world.seed}: route of {full.length:.0f} m is shorter than "
