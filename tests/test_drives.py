@@ -240,6 +240,12 @@ class TestLoadSimulated:
         d = load_drive("urban:4:600", satellite=sat, cache=False)
         assert d.satellite is sat and fake.renders == 0
 
+    def test_satellite_from_a_file(self, fake: FakeSim, shared_data: Path) -> None:
+        tif = shared_data / "aerial" / "rotterdam_pan1.tif"
+        d = load_drive("urban:4:600", satellite=str(tif), cache=False)
+        assert fake.renders == 0 and d.satellite is not None
+        assert "rotterdam" in d.satellite.source
+
     def test_corrupt_cache_is_regenerated(self, fake: FakeSim) -> None:
         first = load_drive("urban:4:600")
         arrays = Path(first.meta["cache_dir"]) / "arrays.npz"

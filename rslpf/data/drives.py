@@ -334,7 +334,7 @@ def _load_folder(path: Path, satellite: Any, **kw: Any) -> Drive:
 
 def load_drive(
     name_or_path: str | Path,
-    satellite: SatelliteMap | bool | None = None,
+    satellite: SatelliteMap | str | Path | bool | None = None,
     length_m: float | None = None,
     cache: bool = True,
     **kw: Any,
@@ -342,7 +342,8 @@ def load_drive(
     """Load a drive by name (see the module docstring) or from a dataset folder.
 
     ``satellite``: None renders (simulated drives) or lets the loader decide (folders); a
-    SatelliteMap is used as the drive's map; False skips the imagery (faster). ``length_m``
+    SatelliteMap, or a path that rslpf.data.imagery.load_imagery reads, is used as the
+    drive's map; False skips the imagery (faster). ``length_m``
     sets a simulated drive's length. ``cache``: read and write the drive cache. Simulated
     drives also take ``resolution`` (m/px of the rendered map), ``config`` (a
     rslpf.sim.drive.DriveSimConfig), ``cache_scans`` (keep simulated scans as PNGs, ~0.4 MB
@@ -357,6 +358,10 @@ def load_drive(
     if not is_name and (path.exists() or "/" in text or "\\" in text):
         raise _unknown(text, "no such folder" if not path.exists() else "not a folder")
     spec = parse_drive_name(text, length_m)
+    if isinstance(satellite, (str, Path)):  # the user's own map of the simulated world
+        from .imagery import load_imagery
+
+        satellite = load_imagery(satellite)
     resolution = float(kw.pop("resolution", SATELLITE_RESOLUTION))
     config = kw.pop("config", None)
     cache_scans = bool(kw.pop("cache_scans", False))
