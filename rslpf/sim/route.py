@@ -232,14 +232,14 @@ class _LoopGrower:
         edges = [e0] + [e for _, e in back]
         length = float(lengths[edges].sum())
         while length < min_length:
-            found = self._step(nodes, edges, length, allowed)
+            found = self._step(nodes, edges, length, allowed, min_length)
             if found is None:
                 return None
             nodes, edges, length = found
         return nodes, edges
 
-    def _step(self, nodes: list[int], edges: list[int], length: float, allowed: np.ndarray
-              ) -> tuple[list[int], list[int], float] | None:
+    def _step(self, nodes: list[int], edges: list[int], length: float, allowed: np.ndarray,
+              target: float) -> tuple[list[int], list[int], float] | None:
         rng, lengths = self.rng, self.lengths
         k = len(edges)
         on_cycle = np.zeros(len(self.graph.nodes), bool)
@@ -268,8 +268,10 @@ class _LoopGrower:
             return None
         want = 4 + self.turns_per_km * np.array([o[2] for o in options]) / 1000.0
         miss = np.abs(np.array([o[3] for o in options]) - want)
-        over = np.array([o[2] for o in options]) > 1.5 * max(length, 1.0) + 400.0
-        score = np.exp(-miss / 1.5) * np.where(over, 0.05, 1.0)
+        new_len = np.array([o[2] for o in options])
+        over = new_len > 1.5 * max(length, 1.0) + 400.0
+        overshoot = np.maximum(new_len - target, 0.0)  # past the length asked: keep it small
+        score = np.exp(-miss / 1.5 - overshoot / 150.0) * np.where(over, 0.05, 1.0)
         pick = options[int(rng.choice(len(options), p=score / score.sum()))]
         return pick[0], pick[1], pick[2]
 
