@@ -154,7 +154,7 @@ class World:
     """A simulated world. ``kind`` is "urban" or "highway"; ``bounds`` = (x_min, y_min,
     x_max, y_max) m. ``cars_drive`` are the vehicles parked on the drive's day (the radar sees
     them, the imagery does not); ``cars_imagery`` those on the day the image was taken.
-    ``changed_buildings`` are indices of buildings present in the imagery but gone by the
+    ``removed_building_ids`` are indices of buildings present in the imagery but gone by the
     drive; ``new_buildings`` were built after the imagery (radar only)."""
 
     kind: str
