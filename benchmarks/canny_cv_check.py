@@ -80,7 +80,8 @@ def main() -> None:
     print(f"\n{drive.name}: {frames.size} frames (every {a.every}th), {SIZE} px at {RES} m/px")
     for name, m in (("prior alone", prior_m), ("Canny + CV", canny_m)):
         print(f"  {name:<12} e_xy mean {m['e_xy_mean']:6.2f} m, median {m['e_xy_median']:6.2f} m, "
-              f"e_x {m['e_x_mean']:5.2f} m, e_y {m['e_y_mean']:5.2f} m, e_theta {m['e_theta_mean_deg']:5.2f} deg")  # fmt: skip
+              f"e_x {m['e_x_mean']:5.2f} m, e_y {m['e_y_mean']:5.2f} m, "
+              f"e_theta {m['e_theta_mean_deg']:5.2f} deg")  # fmt: skip
     verdict = (
         "too easy: make the radar more realistic" if canny_m["e_xy_mean"] < 8.0 else "hard enough (>= 8 m)"
     )

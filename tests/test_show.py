@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import pytest
+from test_pairs import landmark_drive
 
 from rslpf.errors import RslpfError
 from rslpf.show import frame_figure, main
-from test_pairs import landmark_drive
 
 
 def test_frame_figure(tmp_path) -> None:
