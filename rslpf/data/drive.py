@@ -22,26 +22,31 @@ __all__ = ["Drive", "ScanSource", "course_over_ground"]
 ScanSource = Callable[[int], RadarScan]
 
 
-def course_over_ground(xy: np.ndarray, min_step: float = 0.5) -> np.ndarray:
-    """Heading (rad) of a track (F, 2) from its displacement between neighbouring fixes.
+def course_over_ground(xy: np.ndarray, min_distance: float = 10.0, max_half_window: int = 24) -> np.ndarray:
+    """Heading (rad) of a track (F, 2) from the displacement between fixes around each frame.
 
-    Central differences; where the vehicle moved less than ``min_step`` metres (standing
-    still, or a NaN fix) the previous valid course is held. NaN where none is known yet.
+    For frame i the pair (i - k, i + k) with the smallest k whose fixes lie at least
+    ``min_distance`` metres apart gives the course (noise of a metre in the fixes then moves
+    it by about 10 degrees at most); within ``max_half_window`` frames. Where none qualifies
+    (standing still, an outage) the previous course is held; frames before the first known
+    course take it. NaN where the whole track never moves.
     """
     xy = np.asarray(xy, dtype=np.float64)
     n = xy.shape[0]
+    raw = np.full(n, np.nan)
+    for k in range(1, max_half_window + 1):
+        todo = np.flatnonzero(np.isnan(raw))
+        if todo.size == 0:
+            break
+        a, b = np.clip(todo - k, 0, n - 1), np.clip(todo + k, 0, n - 1)
+        d = xy[b] - xy[a]
+        ok = np.isfinite(d).all(1) & (np.hypot(d[:, 0], d[:, 1]) >= min_distance)
+        raw[todo[ok]] = np.arctan2(d[ok, 1], d[ok, 0])
     out = np.full(n, np.nan)
-    if n < 2:
-        return out
-    nxt = np.concatenate([xy[1:], xy[-1:]], 0)
-    prv = np.concatenate([xy[:1], xy[:-1]], 0)
-    d = nxt - prv
-    ok = np.isfinite(d).all(1) & (np.hypot(d[:, 0], d[:, 1]) >= min_step)
-    course = np.arctan2(d[:, 1], d[:, 0])
     last = np.nan
     for i in range(n):
-        if ok[i]:
-            last = course[i]
+        if np.isfinite(raw[i]):
+            last = raw[i]
         out[i] = last
     first = np.flatnonzero(np.isfinite(out))
     if first.size:

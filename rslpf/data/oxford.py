@@ -278,7 +278,7 @@ def load_oxford_drive(
         meta.update(window_s=window_s, alignment_rms_m=float(np.median(finite)) if finite.size else None,
                     note="truth = radar odometry aligned to gps.csv: odometry matches it by construction")
     elif pose_source == "gps":
-        cog = np.unwrap(course_over_ground(gps.xy, min_step=0.5))
+        cog = np.unwrap(course_over_ground(gps.xy, min_distance=3.0))
         T_world_ins = np.concatenate([_interp(gps.timestamps, times, gps.xy),
                                       _interp(gps.timestamps, times, cog[:, None])], 1)
         poses = compose(T_world_ins, T_ins_radar)
