@@ -69,14 +69,14 @@ def _rect(cx: float, cy: float, along: float, across: float, yaw: float) -> np.n
     return np.stack([cx + c * local[:, 0] - s * local[:, 1], cy + s * local[:, 0] + c * local[:, 1]], 1)
 
 
-def street_world(seed: int, blocks: int = 3, block: float = 110.0) -> World:
+def street_world(seed: int, blocks: int = 5, block: float = 110.0) -> World:
     """A dense residential grid: streets lined with houses behind front hedges, walls and
     fences, street trees, lamp posts and parked cars on both kerbs (world m, origin at the
     centre). Deterministic in ``seed``."""
     rng = np.random.default_rng(seed)
     half = blocks * block / 2.0
     coords = np.arange(blocks + 1) * block - half
-    road_w, pave = 10.0, 3.0
+    road_w, pave = 14.0, 3.0
     buildings, lines, roads, areas = [], [], [], []
     trees, poles, cars = [], [], []
     nodes = np.array([(x, y) for y in coords for x in coords])
@@ -112,17 +112,18 @@ def street_world(seed: int, blocks: int = 3, block: float = 110.0) -> World:
                               "garden"))
             s = front + 2.0
             while s < length - front - 8.0:
-                plot = rng.uniform(12.0, 24.0)
-                width = plot * rng.uniform(0.45, 0.8)
-                depth = rng.uniform(8.0, 14.0)
-                setback = rng.uniform(3.0, 14.0)
-                x0 = s + rng.uniform(1.0, plot - width - 0.5)
-                centre = at(x0 + width / 2, front + setback + depth / 2)
-                buildings.append(Building(_rect(*centre, width, depth, yaw), rng.uniform(6, 12),
-                                          (0.5, 0.4, 0.4), material=str(rng.choice(
-                                              ["brick", "brick", "brick", "concrete", "glass"]))))
+                plot = rng.uniform(14.0, 32.0)
+                if rng.uniform() < 0.85:
+                    width = min(plot - 3.0, rng.uniform(7.0, 16.0))
+                    depth = rng.uniform(8.0, 15.0)
+                    setback = rng.uniform(4.0, 18.0)
+                    x0 = s + rng.uniform(1.0, plot - width - 1.0)
+                    centre = at(x0 + width / 2, front + setback + depth / 2)
+                    buildings.append(Building(_rect(*centre, width, depth, yaw), rng.uniform(6, 12),
+                                              (0.5, 0.4, 0.4), material=str(rng.choice(
+                                                  ["brick", "brick", "brick", "concrete", "glass"]))))
                 if rng.uniform() < 0.4:  # a shed or garage in the back garden
-                    c = at(s + rng.uniform(2, plot - 2), min(back - 3, front + setback + depth + rng.uniform(4, 15)))
+                    c = at(s + rng.uniform(2, plot - 2), rng.uniform(front + 25.0, back - 3.0))
                     buildings.append(Building(_rect(*c, rng.uniform(2.5, 5), rng.uniform(2, 4), yaw),
                                               rng.uniform(2.2, 3.0), (0.4, 0.4, 0.4), material="metal"))
                 kind = str(rng.choice(["hedge", "wall", "fence", "none"], p=[0.4, 0.3, 0.15, 0.15]))
@@ -132,11 +133,12 @@ def street_world(seed: int, blocks: int = 3, block: float = 110.0) -> World:
                               "fence": rng.uniform(0.9, 1.8)}[kind]
                     lines.append(LineFeature(np.stack([at(s + gate, front + 0.5), at(s + plot, front + 0.5)]),
                                              kind, height, 0.9 if kind == "hedge" else 0.25))
-                lines.append(LineFeature(np.stack([at(s + plot, front + 1.0), at(s + plot, back)]),
-                                         "fence", rng.uniform(1.2, 2.0), 0.1))
-                for _ in range(rng.integers(0, 4)):
+                if rng.uniform() < 0.4:
+                    lines.append(LineFeature(np.stack([at(s + plot, front + 1.0), at(s + plot, back)]),
+                                             "fence", rng.uniform(1.2, 2.0), 0.1))
+                for _ in range(rng.integers(0, 5)):
                     t = at(s + rng.uniform(1, plot - 1), rng.uniform(front + 1.5, back - 2))
-                    trees.append((*t, rng.uniform(1.5, 4.0), rng.uniform(5, 15), rng.uniform(0.1, 0.3)))
+                    trees.append((*t, rng.uniform(1.5, 4.5), rng.uniform(5, 15), rng.uniform(0.1, 0.35)))
                 s += plot
             for s in np.arange(rng.uniform(5, 15), length - 5, rng.uniform(10, 20)):
                 if rng.uniform() < 0.7:
@@ -171,9 +173,10 @@ def street_world(seed: int, blocks: int = 3, block: float = 110.0) -> World:
 
 
 # ---------------------------------------------------------------------------- poses
-def road_poses(world: World, n: int, rng: np.random.Generator) -> np.ndarray:
+def road_poses(world: World, n: int, rng: np.random.Generator, inset: float = 120.0) -> np.ndarray:
     """(n, 3) poses on the road graph's edges (lane centre, left-hand traffic), away from the
-    ends of an edge, heading along it."""
+    ends of an edge, heading along it, at least ``inset`` m inside the world's bounds (where
+    the world is large enough)."""
     g = world.road_graph
     out = []
     lengths = np.array([np.hypot(*np.diff(p, axis=0).T).sum() for p in g.polylines])
@@ -191,8 +194,13 @@ def road_poses(world: World, n: int, rng: np.random.Generator) -> np.ndarray:
         d = (pl[i + 1] - pl[i]) / seg[i]
         if rng.uniform() < 0.5:
             d = -d
-        lane = g.widths[e] / 4.0
+        offsets = world.meta.get("lane_offset_m")
+        lane = float(offsets[e]) if offsets is not None else min(g.widths[e] / 4.0, 1.75)
         p = p + lane * np.array([-d[1], d[0]])
+        x0, y0, x1, y1 = world.bounds
+        margin = min(inset, 0.3 * (x1 - x0), 0.3 * (y1 - y0))
+        if not (x0 + margin <= p[0] <= x1 - margin and y0 + margin <= p[1] <= y1 - margin):
+            continue
         out.append((p[0], p[1], float(np.arctan2(d[1], d[0]))))
     return np.array(out)
 

@@ -13,8 +13,9 @@ by itself. Per scan (all vectorised in numpy / OpenCV):
 4. poles and tree trunks are point scatterers split between their two nearest sub-rays and
    range samples, attenuated by what lies in front of them;
 5. range-dependent gain, the beam (Gaussian main lobe plus a sidelobe pedestal) along
-   azimuth, multipath ghosts (a weaker, delayed copy), saturation streaks across whole
-   azimuths next to strong reflectors, range sidelobes;
+   azimuth, a range tail behind returns (depth structure, internal bounces), multipath
+   ghosts (a weak copy at twice the range), saturation streaks across whole azimuths next
+   to strong reflectors, range sidelobes;
 6. to range bins with the range point-spread function, near-range leakage, receiver noise
    and range/azimuth-correlated complex speckle; quantised like the sensor (uint8 of
    ~0.99 x 20 log10 of an integer amplitude count).
@@ -63,32 +64,39 @@ class RadarConfig:
     range_step_bins: int = 2  # ray samples every this many bins
     beam_height: float = 2.0  # m: objects lower than this block/reflect a share of the beam
     # antenna and range response
-    beamwidth_deg: float = 1.8  # two-way main lobe FWHM
-    sidelobe_db: float = -33.0  # azimuth sidelobe pedestal (total energy relative to the main lobe)
+    beamwidth_deg: float = 1.8  # one-way main lobe FWHM (the two-way pattern is its square)
+    sidelobe_db: float = -40.0  # azimuth sidelobe pedestal (total energy relative to the main lobe)
     sidelobe_halfwidth_deg: float = 12.0
     range_psf_bins: float = 2.2  # Gaussian sigma of the range point-spread (power), bins
     range_sidelobe_db: float = -30.0  # range sidelobe pedestal energy
     range_sidelobe_halfwidth_m: float = 1.5
     # scene gains
-    gain_db: float = 60.0  # power of a unit return at the reference range
+    gain_db: float = 67.0  # power of a unit return at the reference range
     reference_range: float = 10.0  # m
-    range_exponent: float = 2.5  # returns fall as (reference / r) ** exponent (power)
+    range_exponent: float = 0.4  # returns fall as (reference / r) ** exponent (power)
     min_range: float = 2.0  # m: the range gain is flat below this
-    specular_exponent: float = 6.0  # specular lobe cos^m(incidence)
+    stc_range: float = 5.0  # m: sensitivity time control halves the gain (and the noise) here
+    specular_exponent: float = 30.0  # specular lobe cos^m(incidence)
     ground_db: float = -30.0  # ground backscatter per metre of ray, relative to a unit return
     ground_range_exponent: float = 1.0  # extra fall of the ground term (grazing angle)
-    car_transmission: float = 0.15
-    car_diffuse: float = 0.6
-    car_specular: float = 4.0
+    opaque_leak_db: float = -40.0  # two-way share seen through/around opaque structure
+    ground_clutter_height: float = 0.3  # m: ground clutter hides behind anything taller
+    car_diffuse: float = 0.8
+    car_specular: float = 2.0
     # artefacts
-    ghost_db: float = -12.0  # multipath copy relative to the direct return
-    ghost_delay_m: tuple[float, float] = (3.0, 16.0)
-    streak_threshold_db: float = 63.0  # a return above this saturates its azimuth
-    streak_db: float = -45.0  # streak level relative to the saturating return
+    ghost_db: float = -20.0  # multipath copy (vehicle <-> target twice) relative to the direct return
+    ghost_range_factor: float = 2.0
+    range_tail_m: float = 0.3  # decay length of the tail behind returns (depth structure)
+    range_tail_db: float = -6.0  # share of a return's energy in its tail
+    streak_threshold_db: float = 65.5  # a return above this saturates its azimuth
+    streak_db: float = -32.0  # streak level near the sensor relative to the saturating return
+    streak_range: float = 5.0  # m: the streak falls as (streak_range / r) ** streak_exponent beyond
+    streak_exponent: float = 1.8
     saturation_db: float = 71.0  # receiver compression point
     # receiver
-    noise_db: float = 3.2  # mean receiver noise power
-    noise_row_jitter_db: float = 0.8  # per-azimuth noise level spread (std)
+    noise_db: float = 3.2  # mean receiver noise power (far from the sensor)
+    noise_row_jitter_db: float = 0.8  # spread (std) of the noise level over azimuth
+    noise_row_smooth: float = 4.0  # azimuths: the correlation length of that spread
     speckle_range_bins: float = 3.6  # Gaussian sigma of the complex field along range, bins
     speckle_azimuth: float = 0.7  # ... and along azimuth, azimuths
     leakage_db: tuple[tuple[float, float], ...] = (
@@ -96,6 +104,7 @@ class RadarConfig:
         (2.2, 10.5), (2.6, 6.0), (3.2, 0.0),
     )  # (range m, dB) of the near-range self return
     quantisation_units_per_decade: float = 19.8
+    stochastic: bool = True  # False: the mean power (no speckle or noise drift)
 
     @property
     def max_range(self) -> float:
@@ -133,7 +142,7 @@ class RadarSimulator:
         self.config = config
         self._raster = ScatterRaster(world, config.raster_resolution, config.raster_margin,
                                      config.beam_height)
-        self._points: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._points: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
     # ------------------------------------------------------------------ public
     def azimuth_angles(self) -> np.ndarray:
@@ -168,17 +177,18 @@ class RadarSimulator:
         n_samples = int(np.ceil(c.bins / c.range_step_bins))
         ranges = (np.arange(n_samples) + 0.5) * dr
 
-        tau, weight, ground, heading = self._sample_world(ray_pose, ray_phi, ranges)
+        world = self._sample_world(ray_pose, ray_phi, ranges)
         cars = self._vehicles(traffic, poses)
         if len(cars):
-            self._add_vehicles(cars, ray_pose, heading, ranges, tau, weight)
-        depth = np.cumsum(tau, axis=1) - tau  # optical depth in front of each sample
-        trans2 = np.exp(-2.0 * depth)
+            self._add_vehicles(cars, ray_pose, world, ranges)
+        visible = self._visibility(world, ranges)
         ground_gain = _db(c.ground_db) * dr * (c.reference_range / np.maximum(ranges, c.min_range)) ** (
             c.ground_range_exponent)
-        returns = trans2 * (weight + ground * ground_gain[None, :].astype(np.float32))
-        self._add_points(returns, trans2, ray_pose, ray_phi, ranges)
-        gain = _db(c.gain_db) * (c.reference_range / np.maximum(ranges, c.min_range)) ** c.range_exponent
+        returns = self._seen(visible, np.maximum(world["height"], np.float32(0.1))) * world["weight"]
+        returns += self._seen(visible, np.float32(c.ground_clutter_height)) * world["ground"] * (
+            ground_gain[None, :].astype(np.float32))
+        self._add_points(returns, visible, ray_pose, ray_phi, ranges)
+        gain = self.range_gain(ranges)
         returns *= gain[None, :].astype(np.float32)
 
         profile = self._beam(returns)  # (A, K)
@@ -194,13 +204,23 @@ class RadarSimulator:
             source="sim",
         )
 
+    def range_gain(self, ranges: np.ndarray) -> np.ndarray:
+        """Power gain of a unit return at ``ranges`` (m): propagation and the sensor's
+        range compensation, (reference / r) ** exponent, with a sensitivity-time-control
+        dip at short range, 1 / (1 + (stc_range / r) ** 2)."""
+        c = self.config
+        r = np.maximum(ranges, c.min_range)
+        return _db(c.gain_db) * (c.reference_range / r) ** c.range_exponent / (1.0 + (c.stc_range / r) ** 2)
+
     # ------------------------------------------------------------------ world sampling
     def _sample_world(
         self, ray_pose: np.ndarray, ray_phi: np.ndarray, ranges: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Per (ray, sample): optical depth of the step, intercepted-and-returned weight,
-        relative ground backscatter; and each ray's world heading (rad)."""
-        from .scatter import EXTINCTION_SCALE, REFLECTIVITY_SCALE
+    ) -> dict[str, np.ndarray]:
+        """Per (ray, sample) from the raster: ``tau`` optical depth of partial occluders in the
+        step, ``weight`` intercepted-and-returned fraction, ``ground`` relative ground
+        backscatter, ``slope`` (h - beam height) / r of opaque structure (-inf elsewhere),
+        ``height`` of the structure (m); and ``heading``, each ray's world angle (rad)."""
+        from .scatter import EXTINCTION_SCALE, GROUND_SCALE, HEIGHT_SCALE, REFLECTIVITY_SCALE
 
         c = self.config
         reach = ranges[-1] + 1.0
@@ -213,21 +233,29 @@ class RadarSimulator:
         y = ray_pose[:, 1, None].astype(np.float32) + sin_h[:, None].astype(np.float32) * r32
         col, row = window.pixel_maps(x, y)
         layers = cv2.remap(window.layers, col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
-        normals = cv2.remap(window.normals, col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
-                            borderValue=(128, 128))
-        dr = float(ranges[1] - ranges[0]) if ranges.size > 1 else float(ranges[0] * 2)
-        tau = layers[..., 0].astype(np.float32) * np.float32(dr / EXTINCTION_SCALE)
+        shape = cv2.remap(window.shape, col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                          borderValue=(128, 128, 0, 0))
+        dr = float(ranges[1] - ranges[0])
+        opaque = shape[..., 3] >= 128
+        alpha_dr = layers[..., 0].astype(np.float32) * np.float32(dr / EXTINCTION_SCALE)
         # cos^2(incidence) from doubled angles: (1 + cos 2(h - n)) / 2
-        c2n = normals[..., 0].astype(np.float32) * np.float32(1 / 127.5) - 1.0
-        s2n = normals[..., 1].astype(np.float32) * np.float32(1 / 127.5) - 1.0
+        c2n = shape[..., 0].astype(np.float32) * np.float32(1 / 127.5) - 1.0
+        s2n = shape[..., 1].astype(np.float32) * np.float32(1 / 127.5) - 1.0
         cos2 = 0.5 * (1.0 + np.cos(2 * heading)[:, None].astype(np.float32) * c2n
                       + np.sin(2 * heading)[:, None].astype(np.float32) * s2n)
         lobe = np.power(np.clip(cos2, 0.0, 1.0), np.float32(c.specular_exponent / 2.0))
         refl = (layers[..., 1].astype(np.float32) + layers[..., 2].astype(np.float32) * lobe) * np.float32(
             1.0 / REFLECTIVITY_SCALE)
-        weight = -np.expm1(-tau) * refl
-        ground = layers[..., 3].astype(np.float32) * np.float32(1.0 / 255.0)
-        return tau, weight, ground, heading
+        height = shape[..., 2].astype(np.float32) * np.float32(1.0 / HEIGHT_SCALE)
+        slope = np.where(opaque, (height - np.float32(c.beam_height)) / r32, np.float32(-np.inf))
+        return {
+            "tau": np.where(opaque, np.float32(0.0), alpha_dr),
+            "weight": -np.expm1(-alpha_dr) * refl,
+            "ground": layers[..., 3].astype(np.float32) * np.float32(1.0 / GROUND_SCALE),
+            "slope": slope.astype(np.float32),
+            "height": height,
+            "heading": heading,
+        }
 
     def _vehicles(self, traffic: CarSet | None, poses: np.ndarray) -> CarSet:
         """Parked and moving vehicles within reach of the scan."""
@@ -243,12 +271,13 @@ class RadarSimulator:
                       cat.colour[keep])
 
     def _add_vehicles(
-        self, cars: CarSet, ray_pose: np.ndarray, heading: np.ndarray, ranges: np.ndarray,
-        tau: np.ndarray, weight: np.ndarray,
+        self, cars: CarSet, ray_pose: np.ndarray, world: dict[str, np.ndarray], ranges: np.ndarray
     ) -> None:
-        """Ray-box intersections (slab method, in each car's frame) into tau and weight."""
+        """Ray-box intersections (slab method, in each car's frame): each car's near face
+        reflects with its incidence and occludes like opaque structure of the car's height."""
         c = self.config
         dr = float(ranges[1] - ranges[0])
+        heading = world["heading"]
         cy, sy = np.cos(cars.yaw)[None, :], np.sin(cars.yaw)[None, :]
         ox = ray_pose[:, 0, None] - cars.xy[None, :, 0]
         oy = ray_pose[:, 1, None] - cars.xy[None, :, 1]
@@ -269,16 +298,54 @@ class RadarSimulator:
             return
         tn = t_near[ray, car]
         cos_inc = np.where(tx_near[ray, car] >= ty_near[ray, car], np.abs(dx[ray, car]), np.abs(dy[ray, car]))
-        share = np.clip(cars.height[car] / c.beam_height, 0.3, 1.0)
-        transmission = 1.0 - share * (1.0 - c.car_transmission)
-        refl = share * (c.car_diffuse + c.car_specular * cos_inc ** c.specular_exponent)
-        k = np.minimum((tn / dr).astype(np.int64), tau.shape[1] - 1)
-        flat = ray * tau.shape[1] + k
-        np.add.at(tau.reshape(-1), flat, (-np.log(transmission)).astype(np.float32))
-        np.add.at(weight.reshape(-1), flat, ((1.0 - transmission) * refl).astype(np.float32))
+        refl = c.car_diffuse + c.car_specular * cos_inc ** c.specular_exponent
+        k = np.minimum((tn / dr - 0.5).round().astype(np.int64), ranges.size - 1)
+        flat = ray * ranges.size + k
+        h = cars.height[car]
+        np.add.at(world["weight"].reshape(-1), flat, refl.astype(np.float32))
+        np.maximum.at(world["height"].reshape(-1), flat, h.astype(np.float32))
+        np.maximum.at(world["slope"].reshape(-1), flat, ((h - c.beam_height) / ranges[k]).astype(np.float32))
 
-    def _point_targets(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(N, 2) positions, (N,) diameters m and (N,) reflectivities of poles and trunks."""
+    def _visibility(self, world: dict[str, np.ndarray], ranges: np.ndarray) -> dict[str, np.ndarray]:
+        """Line-of-sight terms per (ray, sample): ``shadow_opaque`` / ``shadow_partial``, the
+        height (m) below which a target is hidden by opaque structure / by partial occluders
+        in front of it (the running maximum of their elevation slopes, so a low wall or fence
+        hides little of a house well behind it), and ``partial``, the two-way transmission
+        exp(-2 x optical depth) of the partial occluders in front."""
+        c = self.config
+        r = ranges[None, :].astype(np.float32)
+        first = np.full((world["slope"].shape[0], 1), -np.inf, np.float32)
+
+        def shadow(slope: np.ndarray) -> np.ndarray:
+            horizon = np.maximum.accumulate(slope, axis=1)
+            return np.float32(c.beam_height) + np.concatenate([first, horizon[:, :-1]], 1) * r
+
+        tau = world["tau"]
+        above = (world["height"] - np.float32(c.beam_height)) / r
+        slope_partial = np.where(tau > 0, above, np.float32(-np.inf))
+        return {
+            "shadow_opaque": shadow(world["slope"]),
+            "shadow_partial": shadow(slope_partial.astype(np.float32)),
+            "partial": np.exp(-2.0 * (np.cumsum(tau, axis=1) - tau)),
+        }
+
+    def _seen(self, visible: dict[str, np.ndarray], height: np.ndarray | float,
+              at: np.ndarray | None = None) -> np.ndarray:
+        """Two-way visible share of targets of ``height`` (m): the part above every shadow,
+        plus the part only partial occluders hide times their transmission, plus a small leak
+        for the part opaque structure hides. ``at``: flat (ray, sample) indices, else all."""
+        def get(name: str) -> np.ndarray:
+            v = visible[name]
+            return v if at is None else v.reshape(-1)[at]
+
+        leak = np.float32(_db(self.config.opaque_leak_db))
+        hidden_opaque = np.clip(get("shadow_opaque") / height, 0.0, 1.0)
+        hidden_partial = np.clip(get("shadow_partial") / height, 0.0, 1.0)
+        hidden = np.maximum(hidden_opaque, hidden_partial)
+        return (1.0 - hidden) + (hidden - hidden_opaque) * get("partial") + leak * hidden_opaque
+
+    def _point_targets(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(N, 2) positions, (N,) diameters m, reflectivities and heights m of poles and trunks."""
         if self._points is None:
             w, h = self.world, self.config.beam_height
             poles, trees = w.poles, w.trees
@@ -287,21 +354,24 @@ class RadarSimulator:
             refl_t = np.full(len(trees), POINT_REFLECTIVITY["trunk"])
             xy = np.concatenate([poles.xy, trees.xy]).reshape(-1, 2)
             diam = 2.0 * np.concatenate([poles.radius, trees.trunk])
-            self._points = (xy, np.maximum(diam, 0.05), np.concatenate([refl_p, refl_t]))
+            height = np.maximum(np.concatenate([poles.height, trees.height]), 0.3)
+            self._points = (xy, np.maximum(diam, 0.05), np.concatenate([refl_p, refl_t]), height)
         return self._points
 
     def _add_points(
-        self, returns: np.ndarray, trans2: np.ndarray, ray_pose: np.ndarray, ray_phi: np.ndarray,
-        ranges: np.ndarray,
+        self, returns: np.ndarray, visible: dict[str, np.ndarray], ray_pose: np.ndarray,
+        ray_phi: np.ndarray, ranges: np.ndarray,
     ) -> None:
-        xy, diam, refl = self._point_targets()
+        """Poles and trunks: split between the two nearest sub-rays and range samples, with
+        the visibility (line of sight and partial occluders) at their place."""
+        xy, diam, refl, height = self._point_targets()
         if xy.shape[0] == 0:
             return
         n_rays, n_samples = returns.shape
         dr = float(ranges[1] - ranges[0])
         mid = ray_pose[n_rays // 2]
         near = np.hypot(*(xy - mid[:2]).T) < ranges[-1] + 10.0
-        xy, diam, refl = xy[near], diam[near], refl[near]
+        xy, diam, refl, height = xy[near], diam[near], refl[near], height[near]
         step = 2.0 * np.pi / n_rays
         offset = ray_phi[0] - 0.5 * step  # ray j is centred at offset + (j + 0.5) * step
 
@@ -313,17 +383,18 @@ class RadarSimulator:
         u, _ = ray_index(mid)
         u, r = ray_index(ray_pose[np.round(u).astype(np.int64) % n_rays])  # its own azimuth's pose
         keep = (r > 0.5) & (r < ranges[-1])
-        u, r, diam, refl = u[keep], r[keep], diam[keep], refl[keep]
+        u, r, diam, refl, height = u[keep], r[keep], diam[keep], refl[keep], height[keep]
         strength = refl * np.minimum(diam / (r * step), 1.0)
         j0 = np.floor(u).astype(np.int64)
         fj = u - j0
         kf = np.clip(r / dr - 0.5, 0.0, n_samples - 1.001)
         k0 = np.floor(kf).astype(np.int64)
         fk = kf - k0
-        flat_r, flat_t = returns.reshape(-1), trans2.reshape(-1)
+        flat_r = returns.reshape(-1)
         for dj, wj in ((0, 1.0 - fj), (1, fj)):
             j = (j0 + dj) % n_rays
-            occl = flat_t[j * n_samples + k0]
+            at = j * n_samples + k0
+            occl = self._seen(visible, height, at)
             for dk, wk in ((0, 1.0 - fk), (1, fk)):
                 np.add.at(flat_r, j * n_samples + k0 + dk, (strength * occl * wj * wk).astype(np.float32))
 
@@ -334,54 +405,74 @@ class RadarSimulator:
         s = c.rays_per_azimuth
         ray_deg = 360.0 / returns.shape[0]
         # the sensor's own rotation over one azimuth (the box of the sub-ray mean) widens the lobe
-        sigma = c.beamwidth_deg / 2.3548 / ray_deg
+        sigma = c.beamwidth_deg / 2.3548 / np.sqrt(2.0) / ray_deg  # two-way: one-way squared
         main = _circular_blur_rows(returns, sigma=sigma)
         profile = main.reshape(c.azimuths, s, -1).mean(axis=1)
         box = 2 * int(round(c.sidelobe_halfwidth_deg / (360.0 / c.azimuths))) + 1
         return profile + np.float32(_db(c.sidelobe_db)) * _circular_blur_rows(profile, box=box)
 
     def _artefacts(self, profile: np.ndarray, ranges: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Multipath ghosts, range sidelobes and saturation streaks on the (A, K) profile."""
+        """Range tails, multipath ghosts, range sidelobes and saturation streaks on (A, K)."""
         c = self.config
         a, k = profile.shape
         dr = float(ranges[1] - ranges[0])
-        # ghost delay: smooth over azimuth (the same pair of reflectors over a sector)
-        knots = rng.uniform(*c.ghost_delay_m, size=max(4, a // 25))
-        delay = np.interp(np.arange(a), np.linspace(0, a, knots.size, endpoint=False), knots, period=a)
-        shift = np.round(delay / dr).astype(np.int64)
-        src = np.arange(k)[None, :] - shift[:, None]
-        ghost = np.where(src >= 0, np.take_along_axis(profile, np.clip(src, 0, k - 1), axis=1), 0.0)
-        out = profile + np.float32(_db(c.ghost_db)) * ghost.astype(np.float32)
+        # depth structure and internal bounces: a one-sided exponential tail behind returns
+        n_tail = max(2, int(round(4.0 * c.range_tail_m / dr)))
+        w = np.exp(-np.arange(n_tail) * dr / c.range_tail_m)
+        w = np.concatenate([[1.0 - _db(c.range_tail_db)], _db(c.range_tail_db) * w[1:] / w[1:].sum()])
+        kernel = w[::-1].astype(np.float32)[None, :]
+        out = cv2.filter2D(profile, -1, kernel, anchor=(n_tail - 1, 0), borderType=cv2.BORDER_CONSTANT)
+        # multipath between the vehicle and a target: a weak copy at a multiple of its range
+        src = np.arange(k) / c.ghost_range_factor
+        i0 = np.floor(src).astype(np.int64)
+        ghost = (profile[:, i0] * (1.0 - (src - i0)) + profile[:, np.minimum(i0 + 1, k - 1)] * (src - i0))
+        out += np.float32(_db(c.ghost_db) / c.ghost_range_factor) * ghost.astype(np.float32)
         half = int(round(c.range_sidelobe_halfwidth_m / dr))
         if half > 0:
             side = cv2.blur(profile, (2 * half + 1, 1), borderType=cv2.BORDER_CONSTANT)
             out += np.float32(_db(c.range_sidelobe_db)) * side
+        # saturation streaks: an azimuth whose peak nears compression lights up along its
+        # whole length, strongest near the sensor
         peak = profile.max(axis=1)
-        excess = peak / _db(c.streak_threshold_db)
-        streak = np.where(excess > 1.0, peak * _db(c.streak_db), 0.0).astype(np.float32)
-        return out + streak[:, None]
+        excess_db = 10.0 * np.log10(np.maximum(peak, 1e-30)) - c.streak_threshold_db
+        level = peak * _db(c.streak_db) * np.clip(excess_db / 6.0, 0.0, 1.0)
+        fall = np.minimum(1.0, c.streak_range / np.maximum(ranges, 1e-3)) ** c.streak_exponent
+        streak = (level[:, None] * fall[None, :]).astype(np.float32)
+        return out + streak
 
     def _receiver(self, profile: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Range bins, leakage, noise, speckle, compression and uint8 quantisation -> [0, 1]."""
         c = self.config
-        signal = np.repeat(profile, c.range_step_bins, axis=1)[:, : c.bins] * np.float32(1.0 / c.range_step_bins)
+        signal = np.repeat(profile, c.range_step_bins, axis=1)[:, : c.bins]
+        signal *= np.float32(1.0 / c.range_step_bins)
         signal = cv2.GaussianBlur(signal, (2 * int(np.ceil(3 * c.range_psf_bins)) + 1, 1),
                                   sigmaX=c.range_psf_bins, sigmaY=0.1, borderType=cv2.BORDER_REPLICATE)
         r = (np.arange(c.bins) + 0.5) * c.range_resolution
         pts = np.array(c.leakage_db)
-        leak = 10.0 ** (np.interp(r, pts[:, 0], pts[:, 1], right=pts[-1, 1]) / 10.0)
+        leak = 10.0 ** (np.interp(r, pts[:, 0], pts[:, 1]) / 10.0)
         leak[r > pts[-1, 0]] = 0.0
-        row_noise = _db(c.noise_db) * 10.0 ** (rng.normal(0.0, c.noise_row_jitter_db, c.azimuths) / 10.0)
-        mean_power = signal + leak[None, :].astype(np.float32) + row_noise[:, None].astype(np.float32)
-        z = rng.standard_normal((c.azimuths, c.bins, 2), dtype=np.float32)
-        ks = 2 * int(np.ceil(2.5 * c.speckle_range_bins)) + 1
-        z = cv2.GaussianBlur(z, (ks, 3), sigmaX=c.speckle_range_bins, sigmaY=c.speckle_azimuth,
-                             borderType=cv2.BORDER_REFLECT)
-        speckle = z[..., 0] ** 2 + z[..., 1] ** 2
-        speckle *= np.float32(1.0 / speckle.mean())
-        measured = mean_power * speckle
+        noise = np.full(c.azimuths, _db(c.noise_db))
+        if c.stochastic:  # the noise level drifts slowly with azimuth
+            jitter = _circular_blur_rows(rng.standard_normal((c.azimuths, 1)), sigma=c.noise_row_smooth)[:, 0]
+            noise *= 10.0 ** (c.noise_row_jitter_db * jitter / max(float(jitter.std()), 1e-9) / 10.0)
+        # receiver noise enters before the sensitivity time control, so it dips near the sensor too
+        stc = 1.0 / (1.0 + (c.stc_range / np.maximum(r, c.min_range)) ** 2)
+        measured = signal + leak[None, :].astype(np.float32) + (noise[:, None] * stc[None, :]).astype(np.float32)
+        if c.stochastic:
+            measured *= self._speckle(rng)
         p_sat = _db(c.saturation_db)
         measured = measured / (1.0 + measured / p_sat)
         counts = np.rint(measured)
         level = np.rint(c.quantisation_units_per_decade * np.log10(np.maximum(counts, 1.0)))
         return (np.clip(level, 0, 255) / 255.0).astype(np.float32)
+
+    def _speckle(self, rng: np.random.Generator) -> np.ndarray:
+        """(A, B) unit-mean exponential speckle, correlated along range and azimuth: |z|^2 of
+        a complex Gaussian field smoothed by the range response and the beam overlap."""
+        c = self.config
+        kr = cv2.getGaussianKernel(2 * int(np.ceil(2.5 * c.speckle_range_bins)) + 1, c.speckle_range_bins)
+        ka = cv2.getGaussianKernel(3, c.speckle_azimuth)
+        z = rng.standard_normal((c.azimuths, c.bins, 2), dtype=np.float32)
+        z = cv2.sepFilter2D(z, -1, kr, ka, borderType=cv2.BORDER_REFLECT)
+        norm = 2.0 * float((kr**2).sum() * (ka**2).sum())  # E|z|^2 of the smoothed field
+        return (z[..., 0] ** 2 + z[..., 1] ** 2) * np.float32(1.0 / norm)

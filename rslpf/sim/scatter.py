@@ -6,10 +6,19 @@ world, stored as uint8 to keep memory small (a 470 m window at 0.25 m/px is ~24 
 - ``layers[..., 0]``: extinction alpha (1/m of power along a ray), ``EXTINCTION_SCALE`` per unit;
 - ``layers[..., 1]``: diffuse backscatter of the intercepted power, ``REFLECTIVITY_SCALE`` per unit;
 - ``layers[..., 2]``: specular backscatter (at normal incidence, falls with incidence angle);
-- ``layers[..., 3]``: relative ground backscatter of flat cover in [0, 1] (x 255);
-- ``normals[..., 0:2]``: (cos 2n, sin 2n) of the surface normal angle n of hard surfaces
+- ``layers[..., 3]``: relative backscatter of the ground and low clutter (``GROUND_SCALE`` per
+  unit): the cover's value times a log-normal texture fixed to the world (a hash of a 1 m
+  lattice and the world's seed), so clutter is patchy and the same in every frame;
+- ``shape[..., 0:2]``: (cos 2n, sin 2n) of the surface normal angle n of hard surfaces
   (walls, fences, facades) mapped from [-1, 1] to [0, 255]; the doubled angle makes the
-  normal's sign irrelevant and interpolates safely (undefined normals shrink towards 0).
+  normal's sign irrelevant and interpolates safely (undefined normals shrink towards 0);
+- ``shape[..., 2]``: height of the structure (m, ``HEIGHT_SCALE`` per m; 0 on open ground);
+- ``shape[..., 3]``: 255 where the structure is opaque (buildings, walls, barriers): those
+  occlude by line of sight over their top (a horizon), not by extinction, so a low wall hides
+  little of a house well behind it; partial occluders (hedges, fences, canopies) attenuate.
+
+Facades reflect only within ``FACADE_BAND`` of a footprint's outline, so nothing seen
+through a building (the weak leak the simulator allows) lights up its interior.
 
 Vehicles, poles and tree trunks are not rasterised: the simulator treats them analytically
 (ray-box intersection, point scatterers), so thin or moving objects are never missed.
@@ -24,7 +33,7 @@ import cv2
 import numpy as np
 
 from ..geometry import RasterGeoref
-from .types import Building, LineFeature, World
+from .types import LineFeature, World
 
 __all__ = [
     "Material",
@@ -33,13 +42,23 @@ __all__ = [
     "GROUND_BACKSCATTER",
     "EXTINCTION_SCALE",
     "REFLECTIVITY_SCALE",
+    "HEIGHT_SCALE",
+    "GROUND_SCALE",
+    "clutter_texture",
     "ScatterWindow",
     "ScatterRaster",
 ]
 
 log = logging.getLogger(__name__)
 
-EXTINCTION_SCALE = 10.0  # uint8 units per 1/m: alpha up to 25.5 /m
+EXTINCTION_SCALE = 20.0  # uint8 units per 1/m: alpha up to 12.75 /m
+HEIGHT_SCALE = 5.0  # uint8 units per m: heights up to 51 m
+FACADE_BAND = 0.6  # m inside a footprint's outline that reflects
+GROUND_SCALE = 60.0  # uint8 units per unit ground backscatter: up to 4.25
+CLUTTER_LATTICE = 1.0  # m between the texture's random values
+CLUTTER_SIGMA = 1.6  # std of the texture's log
+STRUCTURE_LATTICE = 0.6  # m: the same for the reflectivity of structure
+STRUCTURE_SIGMA = 1.1
 REFLECTIVITY_SCALE = 50.0  # uint8 units per unit reflectivity: up to 5.1
 _SHIFT = 4  # cv2 sub-pixel bits for drawing
 _SUB = float(1 << _SHIFT)
@@ -69,36 +88,37 @@ BUILDING_MATERIALS: dict[str, Material] = {
 BUILDING_EXTINCTION = 8.0  # 1/m inside a footprint: opaque after ~0.5 m
 LINE_MATERIALS: dict[str, Material] = {
     "wall": Material(0.05, 0.45, 1.2),
-    "fence": Material(0.45, 0.9, 0.6),
-    "hedge": Material(0.30, 0.45, 0.0),
+    "fence": Material(0.6, 0.9, 0.6),
+    "hedge": Material(0.5, 0.45, 0.0),
     "barrier": Material(0.25, 0.5, 3.0),
     "kerb": Material(0.95, 0.15, 0.3),
 }
-CANOPY = Material(0.0, 0.03, 0.0)
-CANOPY_EXTINCTION = 0.35  # 1/m of foliage within the beam
+CANOPY = Material(0.0, 0.015, 0.0)
+CANOPY_EXTINCTION = 0.06  # 1/m of (winter, leafless) crown within the beam
 CANOPY_BEAM_FRACTION = 0.6  # share of the fan beam a canopy blocks (the rest passes under it)
 # Relative backscatter of flat ground (x the simulator's ground gain); smooth surfaces at
 # grazing incidence return almost nothing.
 GROUND_BACKSCATTER: dict[str, float] = {
-    "road": 0.08,
-    "pavement": 0.15,
-    "car_park": 0.12,
-    "courtyard": 0.15,
-    "grass": 0.45,
-    "field": 0.5,
-    "garden": 0.8,
-    "water": 0.02,
-    "default": 0.35,
+    "road": 0.002,
+    "pavement": 0.02,
+    "car_park": 0.02,
+    "courtyard": 0.1,
+    "grass": 0.3,
+    "field": 0.35,
+    "garden": 1.0,  # shrubs, bins, bicycles: low clutter
+    "water": 0.01,
+    "default": 0.3,
 }
 _HARD_KINDS = ("wall", "fence", "barrier")
+_OPAQUE_KINDS = ("wall", "barrier")
 
 
 @dataclass(frozen=True)
 class ScatterWindow:
-    """uint8 scatter layers (H, W, 4) and normals (H, W, 2) over ``georef``'s extent."""
+    """uint8 scatter layers (H, W, 4) and shape layers (H, W, 4) over ``georef``'s extent."""
 
     layers: np.ndarray
-    normals: np.ndarray
+    shape: np.ndarray
     georef: RasterGeoref
 
     def contains(self, x_min: float, y_min: float, x_max: float, y_max: float) -> bool:
@@ -114,11 +134,41 @@ class ScatterWindow:
 
 
 def _line_material(line: LineFeature, beam_height: float) -> tuple[float, float, float]:
-    """(tau at normal incidence, diffuse, specular) of a line, accounting for its height."""
+    """(tau at normal incidence, diffuse, specular) of a partial line; its shadow follows
+    from its height (line of sight), its reflection from the share of the beam it fills."""
     m = LINE_MATERIALS.get(line.kind, LINE_MATERIALS["wall"])
     share = float(np.clip(line.height / beam_height, 0.05, 1.0))
-    transmission = 1.0 - share * (1.0 - m.transmission)
-    return -np.log(max(transmission, 1e-3)), share * m.diffuse, share * m.specular
+    return -np.log(max(m.transmission, 1e-3)), share * m.diffuse, share * m.specular
+
+
+def clutter_texture(georef: RasterGeoref, seed: int, sigma: float = CLUTTER_SIGMA,
+                    lattice: float = CLUTTER_LATTICE) -> np.ndarray:
+    """(H, W) float32 log-normal texture of mean ~1 over the raster, bilinear between random
+    values on a world-fixed lattice (hash of the lattice indices and ``seed``): the same
+    world point gets the same value whatever window it is rasterised in."""
+    from scipy.special import ndtri
+
+    lat = lattice
+    x0, y0, x1, y1 = georef.bounds
+    i0, i1 = int(np.floor(x0 / lat)) - 1, int(np.ceil(x1 / lat)) + 1
+    j0, j1 = int(np.floor(y0 / lat)) - 1, int(np.ceil(y1 / lat)) + 1
+    jj, ii = np.meshgrid(np.arange(j1, j0 - 1, -1, dtype=np.int64), np.arange(i0, i1 + 1, dtype=np.int64),
+                         indexing="ij")  # rows run south, as the raster
+    key = ((ii & 0xFFFFFFFF).astype(np.uint64) * np.uint64(0x9E3779B97F4A7C15)
+           ^ (jj & 0xFFFFFFFF).astype(np.uint64) * np.uint64(0xC2B2AE3D27D4EB4F)
+           ^ np.uint64(((seed & 0xFFFFFFFF) * 0x165667B19E3779F9) & 0xFFFFFFFFFFFFFFFF))
+    for shift, mult in ((33, 0xFF51AFD7ED558CCD), (33, 0xC4CEB9FE1A85EC53)):
+        key ^= key >> np.uint64(shift)
+        key *= np.uint64(mult)
+    key ^= key >> np.uint64(33)
+    u = ((key >> np.uint64(11)).astype(np.float64) + 0.5) / float(1 << 53)
+    values = np.exp(sigma * ndtri(u) - 0.5 * sigma**2).astype(np.float32)
+    res = georef.resolution
+    cols = (x0 + (np.arange(georef.width) + 0.5) * res) / lat - i0
+    rows = j1 - (y1 - (np.arange(georef.height) + 0.5) * res) / lat
+    map_x = np.broadcast_to(cols[None, :], (georef.height, georef.width)).astype(np.float32)
+    map_y = np.broadcast_to(rows[:, None], (georef.height, georef.width)).astype(np.float32)
+    return cv2.remap(values, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
 
 class ScatterRaster:
@@ -190,40 +240,64 @@ class ScatterRaster:
     def _rasterise(self, georef: RasterGeoref) -> ScatterWindow:
         res, h, w = georef.resolution, georef.height, georef.width
         bbox = georef.bounds
-        ground = np.full((h, w), int(round(255 * GROUND_BACKSCATTER["default"])), np.uint8)
+        cover = np.full((h, w), GROUND_BACKSCATTER["default"], np.float32)
         for area in self._select("areas", bbox):
             value = GROUND_BACKSCATTER.get(area.kind, GROUND_BACKSCATTER["default"])
-            cv2.fillPoly(ground, [self._pts(georef, area.polygon)], int(round(255 * value)),
-                         cv2.LINE_8, _SHIFT)
-        road_value = int(round(255 * GROUND_BACKSCATTER["road"]))
+            cv2.fillPoly(cover, [self._pts(georef, area.polygon)], value, cv2.LINE_8, _SHIFT)
         for road in self._select("roads", bbox):
-            cv2.polylines(ground, [self._pts(georef, road.centreline)], False, road_value,
+            cv2.polylines(cover, [self._pts(georef, road.centreline)], False, GROUND_BACKSCATTER["road"],
                           max(1, int(round(road.width / res))), cv2.LINE_8, _SHIFT)
+        cover *= clutter_texture(georef, self.world.seed)
+        ground = np.clip(np.rint(cover * GROUND_SCALE), 0, 255).astype(np.uint8)
 
         struct = np.zeros((h, w, 3), np.uint8)  # extinction, diffuse, specular
+        height = np.zeros((h, w), np.uint8)
         hard = np.zeros((h, w), np.uint8)
-        self._draw_canopies(struct, georef)
+        opaque = np.zeros((h, w), np.uint8)
+        self._draw_canopies(struct, height, georef)
         for line in self._select("lines", bbox):
             thick_px = max(1, int(round(line.thickness / res)))
-            tau, diffuse, specular = _line_material(line, self.beam_height)
-            colour = self._colour(tau / (thick_px * res), diffuse, specular)
             pts = [self._pts(georef, line.points)]
+            if line.kind in _OPAQUE_KINDS:
+                m = LINE_MATERIALS[line.kind]
+                colour = self._colour(BUILDING_EXTINCTION, m.diffuse, m.specular)
+                cv2.polylines(opaque, pts, False, 255, thick_px, cv2.LINE_8, _SHIFT)
+            else:
+                tau, diffuse, specular = _line_material(line, self.beam_height)
+                colour = self._colour(tau / (thick_px * res), diffuse, specular)
             cv2.polylines(struct, pts, False, colour, thick_px, cv2.LINE_8, _SHIFT)
+            cv2.polylines(height, pts, False, self._height(line.height), thick_px, cv2.LINE_8, _SHIFT)
             if line.kind in _HARD_KINDS:
                 cv2.polylines(hard, pts, False, 255, thick_px, cv2.LINE_8, _SHIFT)
-        by_material: dict[str, list[Building]] = {}
+        footprints = np.zeros((h, w), np.uint8)
+        facade = np.zeros((h, w, 3), np.uint8)
         for b in self._select("buildings", bbox):
-            by_material.setdefault(b.material, []).append(b)
-        for material, group in by_material.items():
-            m = BUILDING_MATERIALS.get(material, BUILDING_MATERIALS["brick"])
-            polys = [self._pts(georef, b.footprint) for b in group]
-            cv2.fillPoly(struct, polys, self._colour(BUILDING_EXTINCTION, m.diffuse, m.specular),
+            m = BUILDING_MATERIALS.get(b.material, BUILDING_MATERIALS["brick"])
+            poly = [self._pts(georef, b.footprint)]
+            cv2.fillPoly(facade, poly, self._colour(BUILDING_EXTINCTION, m.diffuse, m.specular),
                          cv2.LINE_8, _SHIFT)
-            cv2.fillPoly(hard, polys, 255, cv2.LINE_8, _SHIFT)
+            cv2.fillPoly(height, poly, self._height(b.height), cv2.LINE_8, _SHIFT)
+            cv2.fillPoly(footprints, poly, 255, cv2.LINE_8, _SHIFT)
+        band = max(1, int(round(FACADE_BAND / res)))
+        inner = cv2.erode(footprints, np.ones((2 * band + 1, 2 * band + 1), np.uint8))
+        facade[..., 1:][inner > 0] = 0
+        inside = footprints > 0
+        struct[inside] = facade[inside]
+        hard |= footprints
+        opaque |= footprints
+        # structure is not uniform: windows, doors, pipes, corners, gaps in hedges
+        texture = clutter_texture(georef, self.world.seed + 7919, STRUCTURE_SIGMA, STRUCTURE_LATTICE)
+        for ch in (1, 2):
+            struct[..., ch] = np.clip(np.rint(struct[..., ch] * texture), 0, 255).astype(np.uint8)
         layers = np.concatenate([struct, ground[..., None]], axis=2)
-        return ScatterWindow(layers, self._normals(hard), georef)
+        shape = np.concatenate([self._normals(hard), height[..., None], opaque[..., None]], axis=2)
+        return ScatterWindow(layers, shape, georef)
 
-    def _draw_canopies(self, struct: np.ndarray, georef: RasterGeoref) -> None:
+    @staticmethod
+    def _height(h: float) -> int:
+        return int(np.clip(round(h * HEIGHT_SCALE), 1, 255))
+
+    def _draw_canopies(self, struct: np.ndarray, height: np.ndarray, georef: RasterGeoref) -> None:
         trees = self.world.trees
         if len(trees) == 0:
             return
@@ -235,8 +309,9 @@ class ScatterRaster:
                               CANOPY.diffuse * CANOPY_BEAM_FRACTION, 0.0)
         centres = self._pts(georef, trees.xy[keep])
         radii = np.maximum(np.round(radius[keep] / georef.resolution * _SUB), _SUB).astype(int)
-        for (cx, cy), r in zip(centres, radii, strict=True):
+        for (cx, cy), r, h in zip(centres, radii, trees.height[keep], strict=True):
             cv2.circle(struct, (int(cx), int(cy)), int(r), colour, -1, cv2.LINE_8, _SHIFT)
+            cv2.circle(height, (int(cx), int(cy)), int(r), self._height(h), -1, cv2.LINE_8, _SHIFT)
 
     @staticmethod
     def _colour(extinction: float, diffuse: float, specular: float) -> tuple[int, int, int]:
