@@ -92,7 +92,12 @@ class CartesianImage:
 
 
 def polar_to_cartesian(
-    scan: RadarScan, size: int, resolution: float, antialias: bool = True
+    scan: RadarScan,
+    size: int,
+    resolution: float,
+    antialias: bool = True,
+    velocity: np.ndarray | None = None,
+    reference_time_us: int | None = None,
 ) -> CartesianImage:
     """Resample a polar scan into a ``size`` x ``size`` image at ``resolution`` m/px.
 
@@ -101,17 +106,23 @@ def polar_to_cartesian(
     SDK's geometry). With ``antialias``, range bins much finer than a pixel are first
     averaged in blocks (a box filter), which the SDK does not do but coarse images need.
     Pixels beyond the scan's last bin are 0.
+
+    With a body ``velocity`` (vx, vy, omega; m/s, m/s, rad/s, constant over the sweep) the
+    image is motion-compensated in the same resampling: each pixel is a point q in the
+    vehicle frame at ``reference_time_us`` (default the middle azimuth's time), seen at the
+    time t_a of the azimuth it lies at from the pose exp(xi (t_a - t_ref)); it is sampled at
+    exp(-xi (t_a - t_ref)) q. (``rslpf.motion.motion_compensate`` does the same in polar form.)
     """
     if size <= 0 or resolution <= 0:
-        raise ShapeError(
-            f"polar_to_cartesian: size and resolution must be positive, got {size}, {resolution}"
-        )
+        raise ShapeError(f"polar_to_cartesian: size and resolution must be positive, got {size}, {resolution}")
     c = image_centre(size)
     offsets = (np.arange(size, dtype=np.float64) - c) * resolution
     right = offsets[None, :]  # column axis: the vehicle's right (-y)
     forward = -offsets[:, None]  # row axis: +x at row 0
     rng = np.hypot(forward, right)
     ang = np.mod(np.arctan2(right, forward), 2.0 * np.pi)  # clockwise from forward
+    if velocity is not None and np.any(np.asarray(velocity) != 0):
+        rng, ang = _deskewed_polar(scan, forward, right, ang, np.asarray(velocity, np.float64), reference_time_us)
     power, first, bin_res = scan.power, scan.first_bin_range, scan.range_resolution
     k = int(resolution / (2.0 * bin_res)) if antialias else 1
     if k > 1:
@@ -133,6 +144,30 @@ def polar_to_cartesian(
     )
     img[rng > scan.max_range + 0.5 * scan.range_resolution] = 0.0
     return CartesianImage(np.clip(img, 0.0, 1.0), float(resolution))
+
+
+def _deskewed_polar(
+    scan: RadarScan,
+    forward: np.ndarray,
+    right: np.ndarray,
+    ang: np.ndarray,
+    velocity: np.ndarray,
+    reference_time_us: int | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Range and clockwise azimuth at which each reference-frame point was observed."""
+    from .motion import se2_exp
+
+    az = np.mod(scan.azimuths - scan.azimuths[0], 2.0 * np.pi)
+    t_ref = scan.mid_time_us if reference_time_us is None else reference_time_us
+    dt = (scan.timestamps - t_ref).astype(np.float64) * 1e-6
+    # Time at which the beam pointed at each pixel's (reference-frame) azimuth.
+    t = np.interp(np.mod(ang - scan.azimuths[0], 2.0 * np.pi), az, dt, period=2.0 * np.pi)
+    pose = se2_exp(-velocity[None, None, :] * t[..., None])  # reference -> observing pose, inverted
+    x, y = np.broadcast_to(forward, ang.shape), -np.broadcast_to(right, ang.shape)  # y left
+    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+    xs = pose[..., 0] + c * x - s * y
+    ys = pose[..., 1] + s * x + c * y
+    return np.hypot(xs, ys), np.mod(np.arctan2(-ys, xs), 2.0 * np.pi)
 
 
 def rotate_north_up(image: np.ndarray, heading: float, fill: float = 0.0) -> np.ndarray:

@@ -45,9 +45,7 @@ class Calibration:
 class SensorModel:
     """RSL-Net as a likelihood. Construct with a loaded model, or ``SensorModel.pretrained()``."""
 
-    def __init__(
-        self, model: RSLNet, calibration: Calibration = Calibration(), meta: dict | None = None
-    ) -> None:
+    def __init__(self, model: RSLNet, calibration: Calibration = Calibration(), meta: dict | None = None) -> None:
         self.model = model.eval()
         self.config = model.config
         self.calibration = calibration
@@ -64,25 +62,18 @@ class SensorModel:
         model, data = load_model(path or DEFAULT_WEIGHTS, device=device)
         meta = data.get("meta") or {}
         cal = meta.get("calibration") or {}
-        calibration = Calibration(
-            **{k: float(v) for k, v in cal.items() if k in Calibration.__dataclass_fields__}
-        )
+        calibration = Calibration(**{k: float(v) for k, v in cal.items() if k in Calibration.__dataclass_fields__})
         return SensorModel(model, calibration, meta)
 
     # -- inputs -----------------------------------------------------------------------------
-    def radar_image(
-        self, radar: RadarScan | CartesianImage, velocity: np.ndarray | None = None
-    ) -> np.ndarray:
+    def radar_image(self, radar: RadarScan | CartesianImage, velocity: np.ndarray | None = None) -> np.ndarray:
         """The network's radar input (N, N): a polar scan is motion-compensated (when the body
         velocity (vx, vy, omega) is given) and converted; a Cartesian image must already have
         the network's size and resolution (no silent resizing)."""
         n, res = self.config.image_size, self.config.resolution
         if isinstance(radar, RadarScan):
-            if velocity is not None and np.all(np.isfinite(velocity)):
-                from .motion import motion_compensate
-
-                radar = motion_compensate(radar, np.asarray(velocity, np.float64))
-            return polar_to_cartesian(radar, n, res).image
+            ok = velocity is not None and np.all(np.isfinite(velocity))
+            return polar_to_cartesian(radar, n, res, velocity=velocity if ok else None).image
         if isinstance(radar, CartesianImage):
             if radar.size != n or abs(radar.resolution - res) > 1e-6 * res:
                 raise ShapeError(
@@ -93,9 +84,7 @@ class SensorModel:
             if not np.all(np.isfinite(img)):
                 raise ShapeError("SensorModel: radar image contains NaN or inf")
             return img
-        raise ShapeError(
-            f"SensorModel: radar must be a RadarScan or CartesianImage, got {type(radar).__name__}"
-        )
+        raise ShapeError(f"SensorModel: radar must be a RadarScan or CartesianImage, got {type(radar).__name__}")
 
     def satellite_crop(self, satellite_map: SatelliteMap, prior_xy: np.ndarray) -> np.ndarray:
         """The north-up crop (C, N, N) at the prior position; single-band maps are replicated
@@ -110,9 +99,7 @@ class SensorModel:
 
     # -- measuring --------------------------------------------------------------------------
     @torch.inference_mode()
-    def forward(
-        self, radar_images: np.ndarray, crops: np.ndarray, prior_headings: np.ndarray
-    ) -> RSLNetOutput:
+    def forward(self, radar_images: np.ndarray, crops: np.ndarray, prior_headings: np.ndarray) -> RSLNetOutput:
         """Run the network on stacked inputs (B, N, N), (B, C, N, N), (B,) (radians)."""
         dev = self.device
         r = torch.from_numpy(np.ascontiguousarray(radar_images, np.float32))[:, None].to(dev)
@@ -120,9 +107,7 @@ class SensorModel:
         h = torch.as_tensor(np.asarray(prior_headings, np.float32), device=dev)
         return self.model(r, s, h)
 
-    def measurements_from_output(
-        self, out: RSLNetOutput, prior_poses: np.ndarray, extras: dict
-    ) -> list[Measurement]:
+    def measurements_from_output(self, out: RSLNetOutput, prior_poses: np.ndarray, extras: dict) -> list[Measurement]:
         """Convert a batched network output into Measurements (rows flipped to run north)."""
         cal = self.calibration
         grid_x = out.offsets_east.detach().cpu().double().numpy()

@@ -38,7 +38,6 @@ def frame_figure(drive, frame: int, out: str | Path, size: int = 256, resolution
     import matplotlib.pyplot as plt
 
     from .evaluate import frame_velocity
-    from .motion import motion_compensate
     from .radar import polar_to_cartesian, rotate_north_up
 
     if drive.satellite is None:
@@ -48,17 +47,15 @@ def frame_figure(drive, frame: int, out: str | Path, size: int = 256, resolution
     pose = drive.poses[frame]
     scan = drive.scan(frame)
     vel = frame_velocity(drive, frame)
-    if vel is not None and np.all(np.isfinite(vel)):
-        scan = motion_compensate(scan, vel)
-    cart = polar_to_cartesian(scan, size, resolution).image
+    if vel is not None and not np.all(np.isfinite(vel)):
+        vel = None
+    cart = polar_to_cartesian(scan, size, resolution, velocity=vel).image
     crop = drive.satellite.crop(pose[:2], size, resolution, allow_partial=True).image
     north_up = rotate_north_up(cart, float(pose[2]))
     fig, axes = plt.subplots(1, 4, figsize=(17, 4.6))
     axes[0].imshow(np.clip(crop.transpose(1, 2, 0), 0, 1))
     axes[0].set_title("satellite crop (north up)")
-    axes[1].imshow(
-        np.clip(scan.power * 3, 0, 1), aspect="auto", cmap="gray", extent=(0, scan.max_range, 360, 0)
-    )
+    axes[1].imshow(np.clip(scan.power * 3, 0, 1), aspect="auto", cmap="gray", extent=(0, scan.max_range, 360, 0))
     axes[1].set_title("radar, polar (azimuth vs range)")
     axes[1].set_xlabel("range (m)")
     axes[1].set_ylabel("azimuth (deg, clockwise)")

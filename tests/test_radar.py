@@ -50,3 +50,27 @@ class TestPolarToCartesian:
         bad[0, 0] = np.nan
         with pytest.raises(ShapeError, match="NaN"):
             RadarScan(s.timestamps, s.azimuths, s.valid, bad, 0.1, 0.05, source="x.png")
+
+
+class TestFusedMotionCompensation:
+    def test_matches_polar_compensation(self) -> None:
+        from rslpf.motion import motion_compensate
+
+        rng = np.random.default_rng(4)
+        power = np.zeros((400, 1500), np.float32)
+        for _ in range(60):  # bright blobs at random places
+            a, b = rng.integers(0, 400), rng.integers(100, 1400)
+            power[np.arange(a - 2, a + 3) % 400, b - 20 : b + 20] = rng.uniform(0.3, 1.0)
+        t = 1_000_000 + np.arange(400, dtype=np.int64) * 625  # a 250 ms sweep
+        scan = RadarScan(t, np.arange(400) * 2 * np.pi / 400, np.ones(400, bool), power, 0.0432 * 2, 0.0432)
+        v = np.array([25.0, 0.5, 0.3])
+        ref = polar_to_cartesian(motion_compensate(scan, v), 128, 1.0).image
+        fused = polar_to_cartesian(scan, 128, 1.0, velocity=v).image
+        raw = polar_to_cartesian(scan, 128, 1.0).image
+
+        def corr(x: np.ndarray, y: np.ndarray) -> float:
+            x, y = x - x.mean(), y - y.mean()
+            return float((x * y).sum() / np.sqrt((x * x).sum() * (y * y).sum()))
+
+        assert corr(fused, ref) > 0.95
+        assert corr(fused, ref) > corr(raw, ref) + 0.1

@@ -49,19 +49,20 @@ class PairConfig:
     motion_compensation: bool = True
 
 
-def cartesian_radar(
-    drive: Drive, frame: int, size: int, resolution: float, motion: bool = True
-) -> np.ndarray:
+def cartesian_radar(drive: Drive, frame: int, size: int, resolution: float, motion: bool = True) -> np.ndarray:
     """Frame ``frame``'s radar as an (N, N) forward-up Cartesian image, motion-compensated with
     the drive's odometry when ``motion`` and odometry are available."""
     scan = drive.scan(frame)
+    velocity = None
     if motion and len(drive) > 1:
-        from ..motion import motion_compensate, velocity_from_odometry
+        from ..motion import velocity_from_odometry
 
         j = frame if frame > 0 else 1
         dt = (drive.timestamps[j] - drive.timestamps[j - 1]) * 1e-6
-        scan = motion_compensate(scan, velocity_from_odometry(drive.odometry[j], dt))
-    return polar_to_cartesian(scan, size, resolution).image
+        velocity = velocity_from_odometry(drive.odometry[j], dt)
+        if not np.all(np.isfinite(velocity)):
+            velocity = None
+    return polar_to_cartesian(scan, size, resolution, velocity=velocity).image
 
 
 def shift_image(image: np.ndarray, offset_m: np.ndarray, resolution: float) -> np.ndarray:
@@ -141,9 +142,7 @@ class PairBank:
         from tqdm import tqdm
 
         rng = np.random.default_rng(seed)
-        cols: dict[str, list] = {
-            k: [] for k in ("radar", "satellite", "prior_heading", "true_heading", "offset")
-        }
+        cols: dict[str, list] = {k: [] for k in ("radar", "satellite", "prior_heading", "true_heading", "offset")}
         jobs = []
         for drive in drives:
             step = max(1, len(drive) // frames_per_drive)
@@ -162,9 +161,7 @@ class PairBank:
             config=asdict(config),
             seed=seed,
             drives=[d.name for d in drives],
-            drive_meta=[
-                {k: v for k, v in d.meta.items() if isinstance(v, (int, float, str))} for d in drives
-            ],
+            drive_meta=[{k: v for k, v in d.meta.items() if isinstance(v, (int, float, str))} for d in drives],
             frames_per_drive=frames_per_drive,
             samples=n,
             seconds=seconds,
