@@ -1,7 +1,8 @@
 """Realism check: statistics of simulated Navtech scans beside the real Oxford ones.
 
     python -m rslpf.sim.compare_real [--data ../shared/data/oxford_radar_tiny]
-                                     [--world urban:SEED | street:SEED] [--scans N]
+                                     [--world urban:SEED | highway:SEED | street:SEED]
+                                     [--scans N] [--image radar_compare.png]
 
 prints, for both, the uint8 power quantiles, the share of bins above 20/40/60/80, the mean
 power per tenth of the range and the lag-1 correlations along range and azimuth (mean
@@ -13,6 +14,7 @@ parked cars, lamps) for use without the world generator.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import sys
@@ -28,7 +30,7 @@ from ..radar import RadarScan, polar_to_cartesian
 from .radar import RadarConfig, RadarSimulator
 from .types import Area, Building, CarSet, LineFeature, PointSet, Road, RoadGraph, World
 
-__all__ = ["scan_statistics", "street_world", "street_poses", "road_poses", "sweep_poses", "main"]
+__all__ = ["scan_statistics", "street_world", "road_poses", "sweep_poses", "main"]
 
 log = logging.getLogger(__name__)
 
@@ -205,10 +207,6 @@ def road_poses(world: World, n: int, rng: np.random.Generator, inset: float = 12
     return np.array(out)
 
 
-def street_poses(world: World, n: int, rng: np.random.Generator) -> np.ndarray:
-    return road_poses(world, n, rng)
-
-
 def sweep_poses(mid_pose: np.ndarray, speed: float, yaw_rate: float, config: RadarConfig,
                 t0_us: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """Per-azimuth poses (A, 3) and timestamps (A,) us of a sweep at constant speed (m/s,
@@ -253,26 +251,34 @@ def _table(real: dict, sim: dict) -> str:
     return "\n".join([f"{'':<14}{'real':>8}{'sim':>8}"] + rows)
 
 
-def _side_by_side(real: RadarScan | None, sim: RadarScan, path: Path, size: int, res: float) -> None:
-    def img(scan: RadarScan) -> np.ndarray:
+def _side_by_side(real: list[RadarScan], sim: list[RadarScan], path: Path, size: int, res: float) -> None:
+    """Rows of (real | simulated) Cartesian images, forward up, power x 3 for display."""
+    def img(scan: RadarScan | None) -> np.ndarray:
+        if scan is None:
+            return np.zeros((size, size), np.uint8)
         return (np.clip(polar_to_cartesian(scan, size, res).image * 3.0, 0, 1) * 255).astype(np.uint8)
 
-    tiles = [img(s) for s in (real, sim) if s is not None]
     gap = np.full((size, 8), 128, np.uint8)
-    out = tiles[0] if len(tiles) == 1 else np.concatenate([tiles[0], gap, tiles[1]], axis=1)
+    rows = []
+    for i in range(max(1, min(2, len(sim)))):
+        r = real[i * (len(real) // 2)] if real else None
+        rows.append(np.concatenate([img(r), gap, img(sim[i])], axis=1))
+    out = np.concatenate([np.concatenate([row, np.full((8, row.shape[1]), 128, np.uint8)]) for row in rows])
     path.parent.mkdir(parents=True, exist_ok=True)
-    cv2.imwrite(str(path), out)
+    cv2.imwrite(str(path), out[:-8])
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", type=Path, default=Path("../shared/data/oxford_radar_tiny"))
-    ap.add_argument("--world", default="urban:0", help="KIND:SEED (urban, highway, street)")
+    ap.add_argument("--world", default="urban:0", help="KIND:SEED (urban, highway: generate_world; "
+                    "street: the small hand-made scene)")
     ap.add_argument("--scans", type=int, default=6)
     ap.add_argument("--seed", type=int, default=0, help="seed of the poses and the sensor noise")
     ap.add_argument("--speed", type=float, default=9.0, help="m/s during the simulated sweeps")
-    ap.add_argument("--image", type=Path, default=None, help="side-by-side PNG (real | sim)")
+    ap.add_argument("--image", type=Path, default=None,
+                    help="side-by-side PNG (real | sim), with the statistics and config as JSON beside it")
     ap.add_argument("--image-size", type=int, default=512)
     ap.add_argument("--image-res", type=float, default=0.3)
     ap.add_argument("--json", type=Path, default=None, help="write both tables as JSON here")
@@ -305,13 +311,15 @@ def main(argv: list[str] | None = None) -> int:
     print(_table(real, simulated))
     print(f"simulation: {1e3 * np.median(times):.0f} ms per scan (median; first {1e3 * times[0]:.0f} ms "
           f"with rasterisation)")
+    record = {"real": real, "sim": simulated, "world": args.world, "seed": args.seed, "scans": args.scans,
+              "speed": args.speed, "ms_per_scan_median": 1e3 * float(np.median(times)),
+              "radar_config": dataclasses.asdict(config), "sim_poses": mids.tolist()}
     if args.image is not None:
-        _side_by_side(real_scans[0] if real_scans else None, sim_scans[0], args.image, args.image_size,
-                      args.image_res)
-        print(f"image: {args.image}")
+        _side_by_side(real_scans, sim_scans, args.image, args.image_size, args.image_res)
+        args.image.with_suffix(".json").write_text(json.dumps(record, indent=1))
+        print(f"image: {args.image} (top: real scan 0 | sim; bottom: real scan {len(real_scans) // 2} | sim)")
     if args.json is not None:
-        args.json.write_text(json.dumps({"real": real, "sim": simulated, "world": args.world,
-                                         "seed": args.seed, "scans": args.scans}, indent=1))
+        args.json.write_text(json.dumps(record, indent=1))
     return 0
 
 

@@ -7,18 +7,24 @@ by itself. Per scan (all vectorised in numpy / OpenCV):
    (``rslpf.sim.scatter``) every ``range_step_bins`` bins with bilinear ``cv2.remap``;
 2. vehicles (parked ``cars_drive`` and per-frame ``traffic``) are intersected analytically
    (ray-box), so they occlude and reflect with their face's incidence angle;
-3. two-way transmission exp(-2 * optical depth) gives occlusion with partial penetration
-   (hedges, canopies and fences transmit a fraction, walls a little); returns are the
-   intercepted power x (diffuse + specular cos^m(incidence)) plus a weak ground term;
+3. occlusion by line of sight: opaque structure (buildings, walls, vehicles) hides the part
+   of a target below the running maximum of its elevation slope (h - beam height) / r, so
+   a low wall hides little of a house well behind it and nothing is seen behind a house
+   but a small leak; partial occluders (hedges, fences, canopies) cast the same kind of
+   shadow, inside which they pass exp(-2 x optical depth). Returns are the intercepted
+   power x (diffuse + specular cos^m(incidence)) plus weak, patchy ground clutter;
 4. poles and tree trunks are point scatterers split between their two nearest sub-rays and
-   range samples, attenuated by what lies in front of them;
+   range samples, with the visibility at their place;
 5. range-dependent gain, the beam (Gaussian main lobe plus a sidelobe pedestal) along
    azimuth, a range tail behind returns (depth structure, internal bounces), multipath
    ghosts (a weak copy at twice the range), saturation streaks across whole azimuths next
    to strong reflectors, range sidelobes;
 6. to range bins with the range point-spread function, near-range leakage, receiver noise
-   and range/azimuth-correlated complex speckle; quantised like the sensor (uint8 of
-   ~0.99 x 20 log10 of an integer amplitude count).
+   (also reduced near the sensor by the sensitivity time control) and range/azimuth-
+   correlated exponential speckle; quantised like the sensor: uint8 = round(19.8 log10 k)
+   of an integer power count k.
+
+Tuned against the 11 real Oxford scans with ``python -m rslpf.sim.compare_real``.
 """
 
 from __future__ import annotations
@@ -39,7 +45,7 @@ __all__ = ["RadarConfig", "RadarSimulator", "POINT_REFLECTIVITY"]
 
 log = logging.getLogger(__name__)
 
-# Point scatterers: (reflectivity of a beam-filling cylinder, minimum radius m).
+# Point scatterers: reflectivity of each kind when it fills a sub-ray (scaled by its width).
 POINT_REFLECTIVITY: dict[str, float] = {"lamp": 2.5, "sign": 3.0, "pole": 2.0, "bollard": 1.0, "trunk": 1.2}
 
 
@@ -62,7 +68,7 @@ class RadarConfig:
     raster_margin: float = 60.0  # m beyond the scan's reach rasterised (window reuse)
     rays_per_azimuth: int = 2
     range_step_bins: int = 2  # ray samples every this many bins
-    beam_height: float = 2.0  # m: objects lower than this block/reflect a share of the beam
+    beam_height: float = 2.0  # m: the antenna's height (line of sight; low objects fill part of the beam)
     # antenna and range response
     beamwidth_deg: float = 1.8  # one-way main lobe FWHM (the two-way pattern is its square)
     sidelobe_db: float = -40.0  # azimuth sidelobe pedestal (total energy relative to the main lobe)
@@ -84,7 +90,7 @@ class RadarConfig:
     car_diffuse: float = 0.8
     car_specular: float = 2.0
     # artefacts
-    ghost_db: float = -20.0  # multipath copy (vehicle <-> target twice) relative to the direct return
+    ghost_db: float = -28.0  # multipath copy (vehicle <-> target twice) relative to the direct return
     ghost_range_factor: float = 2.0
     range_tail_m: float = 0.3  # decay length of the tail behind returns (depth structure)
     range_tail_db: float = -6.0  # share of a return's energy in its tail

@@ -58,7 +58,7 @@ GROUND_SCALE = 60.0  # uint8 units per unit ground backscatter: up to 4.25
 CLUTTER_LATTICE = 1.0  # m between the texture's random values
 CLUTTER_SIGMA = 1.6  # std of the texture's log
 STRUCTURE_LATTICE = 0.6  # m: the same for the reflectivity of structure
-STRUCTURE_SIGMA = 1.1
+STRUCTURE_SIGMA = 1.6
 REFLECTIVITY_SCALE = 50.0  # uint8 units per unit reflectivity: up to 5.1
 _SHIFT = 4  # cv2 sub-pixel bits for drawing
 _SUB = float(1 << _SHIFT)
@@ -68,9 +68,10 @@ _SUB = float(1 << _SHIFT)
 class Material:
     """Radar behaviour of a vertical structure.
 
-    ``transmission``: one-way power transmission through the object at normal incidence
-    (objects as tall as the beam); ``diffuse``/``specular``: backscattered fraction of the
-    intercepted power, isotropic and at normal incidence (falls as cos^m of the incidence).
+    ``transmission``: one-way power transmission through the object at normal incidence,
+    within its shadow (ignored for opaque kinds: buildings, walls, barriers);
+    ``diffuse``/``specular``: backscattered fraction of the intercepted power, isotropic and
+    at normal incidence (falls as cos^m of the incidence).
     """
 
     transmission: float
@@ -88,7 +89,7 @@ BUILDING_MATERIALS: dict[str, Material] = {
 BUILDING_EXTINCTION = 8.0  # 1/m inside a footprint: opaque after ~0.5 m
 LINE_MATERIALS: dict[str, Material] = {
     "wall": Material(0.05, 0.45, 1.2),
-    "fence": Material(0.6, 0.9, 0.6),
+    "fence": Material(0.65, 0.45, 0.4),
     "hedge": Material(0.5, 0.45, 0.0),
     "barrier": Material(0.25, 0.5, 3.0),
     "kerb": Material(0.95, 0.15, 0.3),
