@@ -2,4 +2,4 @@
 
 #: Version of everything the simulator renders. Bump it on any change to what it renders:
 #: drive caches are keyed by it, and weights record the version they were trained on.
-SIM_VERSION = "0.1.0"
+SIM_VERSION = "1.0.0"
