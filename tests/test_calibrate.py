@@ -1,0 +1,26 @@
+"""rslpf.calibrate: temperatures recover a known over-confidence; HPD coverage is honest."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rslpf.calibrate import coverage, fit_temperature
+
+
+def test_recovers_overconfidence() -> None:
+    rng = np.random.default_rng(0)
+    grid = np.arange(-30, 31, 1.0)
+    gx, gy = np.meshgrid(grid, grid)
+    sigma, m = 4.0, 600
+    centres = rng.uniform(-5, 5, (m, 2))
+    truth = centres + rng.normal(0, sigma, (m, 2))  # the truth scatters with sigma about the peak
+    d2 = (gx[None] - centres[:, 0, None, None]) ** 2 + (gy[None] - centres[:, 1, None, None]) ** 2
+    scores = -3.0 * d2 / (2 * sigma**2)  # a network three times too confident (T = 3)
+    j = np.clip(np.round(truth[:, 0] - grid[0]).astype(int), 0, grid.size - 1)
+    i = np.clip(np.round(truth[:, 1] - grid[0]).astype(int), 0, grid.size - 1)
+    t = fit_temperature(scores, (i, j), (1, 2))
+    assert t == pytest.approx(3.0, rel=0.15)
+    before, after = coverage(scores, (i, j), (1, 2), 1.0), coverage(scores, (i, j), (1, 2), t)
+    assert before["in_95"] < 0.8
+    assert after["in_68"] == pytest.approx(0.68, abs=0.06) and after["in_95"] == pytest.approx(0.95, abs=0.04)
