@@ -1,0 +1,120 @@
+"""Ship a trained RSL-Net: ``python -m rslpf.export --run RUN_DIR --val-bank BANK``.
+
+Loads ``RUN_DIR/checkpoint.pt`` (a finished training run), calibrates its temperatures on the
+validation bank, and writes half-precision inference weights with their provenance (command,
+data seeds, simulator version, steps, time, validation figures, calibration) plus a model
+card (``README.md`` beside them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import asdict
+from pathlib import Path
+
+from .calibrate import calibrate
+from .data.pairs import PairBank
+from .errors import RslpfError
+from .net.checkpoint import export_weights, load_model
+from .sensor import DEFAULT_WEIGHTS, SensorModel
+from .sim import SIM_VERSION
+
+__all__ = ["main", "model_card"]
+
+
+def model_card(meta: dict) -> str:
+    """Markdown model card from the weights' metadata."""
+    hist = meta["history"]
+    last = {h["stage"]: h for h in hist}
+    cal = meta["calibration_report"]
+    lines = [
+        f"# {meta['name']}",
+        "",
+        "RSL-Net (rotation selector h, generator g, U-Net embeddings e_A/e_B, FFT correlation p) in the",
+        f"`{meta['net_config']['name']}` configuration: {meta['net_config']['image_size']} px at "
+        f"{meta['net_config']['resolution']} m/px, heading search +-22.5 deg at 1 deg, (x, y) search "
+        f"+-{meta['net_config']['correlation']['search_radius_m']:.1f} m. {meta['parameters']:,} parameters, "
+        "stored in half precision.",
+        "",
+        "**Trained on simulated data only** (rslpf's simulated worlds rendered as satellite imagery and",
+        f"as Navtech radar, simulator version {meta['sim_version']}). It has never seen a real radar scan or",
+        "real imagery; expect a domain gap on real data.",
+        "",
+        "## How it was made",
+        "",
+        "```",
+        *meta["commands"],
+        "```",
+        "",
+        f"- training worlds: {', '.join(meta['train_bank']['drives'])} ({meta['train_bank']['samples']} pairs)",
+        f"- validation worlds: {', '.join(meta['val_bank']['drives'])} ({meta['val_bank']['samples']} pairs)",
+        "- stages (steps, minutes): "
+        + ", ".join(f"{s}: {last[s]['step']} steps, {last[s]['time_s'] / 60:.1f} min" for s in last),
+        f"- machine: {meta['machine']}",
+        "",
+        "## Validation (held-out worlds, full heading grid, argmax)",
+        "",
+        "| after stage | e_theta mean (deg) | e_xy mean (m) | e_xy median (m) |",
+        "|---|---|---|---|",
+        *(
+            f"| {s} | {h['val_e_theta_mean_deg']:.2f} | {h['val_e_xy_mean']:.2f} | {h['val_e_xy_median']:.2f} |"
+            for s, h in last.items()
+        ),
+        "",
+        "## Calibration (validation worlds)",
+        "",
+        f"Temperatures T_xy = {cal['temperature_xy']:.3f}, T_theta = {cal['temperature_theta']:.3f} "
+        f"(NLL-optimal on {cal['samples']} pairs). Share of pairs whose truth lies in the region:",
+        "",
+        "| | 68% region | 95% region |",
+        "|---|---|---|",
+        f"| x, y before | {cal['xy_before']['in_68']:.2f} | {cal['xy_before']['in_95']:.2f} |",
+        f"| x, y after | {cal['xy_after']['in_68']:.2f} | {cal['xy_after']['in_95']:.2f} |",
+        f"| heading before | {cal['theta_before']['in_68']:.2f} | {cal['theta_before']['in_95']:.2f} |",
+        f"| heading after | {cal['theta_after']['in_68']:.2f} | {cal['theta_after']['in_95']:.2f} |",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m rslpf.export", description=__doc__.split("\n\n")[0])
+    p.add_argument("--run", required=True, help="training run folder (with checkpoint.pt)")
+    p.add_argument("--val-bank", required=True)
+    p.add_argument("--out", default=str(DEFAULT_WEIGHTS))
+    p.add_argument("--name", default="rslnet_cpu")
+    p.add_argument("--machine", default="2-core x86-64 CPU, no GPU")
+    p.add_argument("--command", action="append", default=[], help="command that made the data/weights (repeat)")
+    a = p.parse_args(argv)
+    try:
+        run = Path(a.run)
+        model, data = load_model(run / "checkpoint.pt")
+        if data["state"]["stage"] < 3:
+            raise RslpfError(f"{run}: training has not finished all three stages (stage {data['state']['stage']})")
+        train_cfg = data["train_config"]
+        banks = {k: PairBank(train_cfg[k]) for k in ("train_bank", "val_bank")}
+        val = PairBank(a.val_bank)
+        cal, report = calibrate(SensorModel(model), val)
+        meta = dict(
+            name=a.name, sim_version=SIM_VERSION, net_config=model.config.to_dict(), train_config=train_cfg,
+            history=data["state"]["history"], calibration=asdict(cal), calibration_report=report,
+            parameters=model.parameter_counts()["total"], machine=a.machine, commands=a.command,
+            train_bank={k: banks["train_bank"].meta[k] for k in ("drives", "samples", "seed")},
+            val_bank={k: banks["val_bank"].meta[k] for k in ("drives", "samples", "seed")},
+        )  # fmt: skip
+        out = Path(a.out)
+        export_weights(model, out, meta)
+        (out.parent / "README.md").write_text(model_card(meta))
+        (out.with_suffix(".json")).write_text(json.dumps(meta, indent=2, default=str))
+    except RslpfError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB) and its model card")
+    print(json.dumps(report, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
