@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..cache import atomic_path
 from ..errors import RslpfError
 from .pairs import PairBank, PairConfig
 
@@ -86,12 +87,8 @@ def build_bank(
         seconds_this_run=seconds, samples_per_second_generating_per_worker=rate,
         sim_version=parts[0].meta.get("drive_meta", [{}])[0].get("sim_version"),
     )  # fmt: skip
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp.npz")
-    try:
+    with atomic_path(out) as tmp:
         np.savez(tmp, meta=np.array(json.dumps(meta)), **arrays)
-        os.replace(tmp, out)
-    finally:
-        tmp.unlink(missing_ok=True)
     return PairBank(out)
 
 

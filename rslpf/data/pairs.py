@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -28,6 +27,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from ..cache import atomic_path
 from ..errors import DataFormatError
 from ..radar import polar_to_cartesian, rotate_north_up
 from .drive import Drive
@@ -168,13 +168,8 @@ class PairBank:
             samples_per_second=n / max(seconds, 1e-9),
         )
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.npz")
-        try:
+        with atomic_path(path) as tmp:
             np.savez(tmp, meta=np.array(json.dumps(meta)), **arrays)
-            os.replace(tmp, path)
-        finally:
-            tmp.unlink(missing_ok=True)
         log.info("pair bank %s: %d samples, %.2f samples/s generating", path, n, meta["samples_per_second"])
         return PairBank(path)
 
