@@ -24,6 +24,14 @@ __all__ = [
 ]
 
 
+def _save(fig, path: str | Path) -> Path:
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _rgb(image: np.ndarray) -> np.ndarray:
     """(C, N, N) or (N, N) in [0, 1] to something imshow shows as the image looks."""
     img = np.asarray(image)
@@ -55,11 +63,7 @@ def stage_figure(panels: Mapping[str, np.ndarray], path: str | Path, title: str 
         show_image(ax, img, name, robust=name.startswith("e_"))
     if title:
         fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def trajectory_figure(
@@ -92,11 +96,7 @@ def trajectory_figure(
     ax.set_ylabel("north (m)")
     ax.legend(loc="best", fontsize=8)
     ax.set_title(title)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def error_figure(
@@ -112,11 +112,7 @@ def error_figure(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(title)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def ratio_figure(
@@ -132,11 +128,7 @@ def ratio_figure(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     ax.set_title(title)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def histogram_figure(
@@ -156,8 +148,4 @@ def histogram_figure(
         ax.set_xlabel(label)
     if title:
         fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
