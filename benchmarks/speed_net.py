@@ -63,6 +63,28 @@ def time_ms(fn: Callable[[], object], warmup: int, repeats: int, sync: Callable[
     return out
 
 
+def stage_calls(
+    net: RSLNet, radar: torch.Tensor, sat: torch.Tensor, theta0: torch.Tensor
+) -> list[tuple[str, str, Callable[[], object]]]:
+    """(key, label, call) per stage of one localisation: the rotation selector over all
+    headings, g, e_A + e_B, p and the full forward pass, each on the previous stage's output
+    (computed here once). Call under torch.inference_mode."""
+    config = net.config
+    rot = net.rotation(radar, sat, theta0)
+    synth = net.generator(rot.rotated, sat)
+    ea, eb = net.embed_a(synth), net.embed_b(rot.rotated)
+    return [
+        ("rotation_selector",
+         f"rotation selector h ({config.num_headings} headings @ {config.rotation_input_size} px)",
+         lambda: net.rotation(radar, sat, theta0)),
+        ("generator", "generator g", lambda: net.generator(rot.rotated, sat)),
+        ("embeddings", "embeddings e_A + e_B", lambda: (net.embed_a(synth), net.embed_b(rot.rotated))),
+        ("correlation", f"correlation p ({2 * config.search_radius_px + 1}^2 cells)",
+         lambda: net.correlation(ea, eb)),
+        ("full_forward", "full forward", lambda: net(radar, sat, theta0)),
+    ]
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", default="cpu", choices=CONFIG_NAMES)
@@ -97,19 +119,7 @@ def main(argv: list[str] | None = None) -> int:
 
     rows: list[tuple[str, list[float]]] = []
     with torch.inference_mode():
-        rot = net.rotation(radar, sat, theta0)
-        synth = net.generator(rot.rotated, sat)
-        ea, eb = net.embed_a(synth), net.embed_b(rot.rotated)
-        stages = [
-            (f"rotation selector h ({config.num_headings} headings @ {config.rotation_input_size} px)",
-             lambda: net.rotation(radar, sat, theta0)),
-            ("generator g", lambda: net.generator(rot.rotated, sat)),
-            ("embeddings e_A + e_B", lambda: (net.embed_a(synth), net.embed_b(rot.rotated))),
-            (f"correlation p ({2 * config.search_radius_px + 1}^2 cells)",
-             lambda: net.correlation(ea, eb)),
-            ("full forward", lambda: net(radar, sat, theta0)),
-        ]
-        for name, fn in stages:
+        for _, name, fn in stage_calls(net, radar, sat, theta0):
             rows.append((name, time_ms(fn, args.warmup, args.repeats, sync)))
 
     print(json.dumps(dataclasses.asdict(config)))

@@ -1,0 +1,261 @@
+"""Helpers of the benchmark scripts: running per-frame localisers over a drive, prediction
+files that know what produced them, and Markdown tables.
+
+A prediction file (``.npz``) holds arrays plus a ``key`` (a JSON string): everything its
+numbers depend on (drive, frames, priors, weights file, method settings). A cached file is
+reused only when its key equals the one asked for, so a changed seed, frame set or weights
+file silently invalidates nothing: it is recomputed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rslpf.baselines.canny_cv import CannyCVConfig
+from rslpf.data.drive import Drive
+from rslpf.errors import DataFormatError, OutsideMapError, ShapeError
+from rslpf.evaluate import frame_velocity
+from rslpf.radar import RadarScan, polar_to_cartesian
+
+__all__ = [
+    "array_digest",
+    "file_identity",
+    "save_predictions",
+    "load_predictions",
+    "network_inputs",
+    "predict_frames",
+    "predict_canny",
+    "predict_learned",
+    "cached",
+    "markdown_table",
+    "json_ready",
+]
+
+log = logging.getLogger(__name__)
+
+
+def array_digest(*arrays: np.ndarray) -> str:
+    """A short SHA-1 of the arrays' shapes and float64 bytes (identifies frames and priors)."""
+    h = hashlib.sha1()
+    for a in arrays:
+        a = np.ascontiguousarray(np.asarray(a, dtype=np.float64))
+        h.update(str(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()[:16]
+
+
+def file_identity(path: str | Path | None) -> dict[str, Any] | None:
+    """What identifies a weights file for a cache key: resolved path, size, modification time."""
+    if path is None:
+        return None
+    p = Path(path).resolve()
+    st = p.stat()
+    return {"path": str(p), "bytes": int(st.st_size), "mtime_ns": int(st.st_mtime_ns)}
+
+
+def json_ready(value: Any) -> Any:
+    """``value`` with numpy scalars and arrays turned into plain Python (for json.dumps)."""
+    if isinstance(value, dict):
+        return {str(k): json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return json_ready(value.tolist())
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
+
+
+def _key_text(key: dict[str, Any]) -> str:
+    return json.dumps(json_ready(key), sort_keys=True)
+
+
+def save_predictions(path: str | Path, arrays: dict[str, np.ndarray], key: dict[str, Any]) -> Path:
+    """Write ``arrays`` and ``key`` to ``path`` (.npz) atomically (a crash leaves no half file)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
+    try:
+        np.savez(tmp, key=np.array(_key_text(key)), **{k: np.asarray(v) for k, v in arrays.items()})
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def load_predictions(path: str | Path, key: dict[str, Any] | None = None) -> dict[str, np.ndarray] | None:
+    """The arrays of a prediction file, or None when it is absent or was made for another
+    ``key`` (then it must be recomputed). ``key=None`` accepts any key. A file that is not a
+    readable npz raises DataFormatError naming it."""
+    path = Path(path)
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except (OSError, ValueError) as exc:
+        raise DataFormatError(
+            f"{path}: not a readable prediction file ({exc}); delete it or use --overwrite"
+        ) from exc
+    stored = str(arrays.pop("key", ""))
+    if key is not None and stored != _key_text(key):
+        log.info("%s: made for other settings; recomputing", path)
+        return None
+    return arrays
+
+
+def network_inputs(
+    drive: Drive,
+    frame: int,
+    scan: RadarScan,
+    prior_xy: np.ndarray,
+    size: int,
+    resolution: float,
+    channels: int = 3,
+    allow_partial: bool = False,
+) -> tuple[np.ndarray, np.ndarray]:
+    """A localiser's inputs for one frame: the forward-up radar image (N, N) of ``scan``,
+    motion-compensated with the drive's odometry as ``SensorModel`` does, and the north-up
+    satellite crop (C, N, N) at ``prior_xy`` (metres), single-band maps replicated to
+    ``channels``. N = ``size`` px at ``resolution`` m/px. Raises OutsideMapError when the crop
+    leaves the map, unless ``allow_partial`` (then zero-filled outside)."""
+    if drive.satellite is None:
+        raise DataFormatError(f"{drive.name}: no satellite map to crop")
+    velocity = frame_velocity(drive, frame)
+    ok = velocity is not None and bool(np.all(np.isfinite(velocity)))
+    radar = polar_to_cartesian(scan, size, resolution, velocity=velocity if ok else None).image
+    crop = drive.satellite.crop(prior_xy, size, resolution, allow_partial=allow_partial).image
+    if crop.shape[0] == 1 and channels > 1:
+        crop = np.repeat(crop, channels, axis=0)
+    if crop.shape[0] != channels:
+        raise ShapeError(f"{drive.satellite.source}: {crop.shape[0]} bands, the method needs {channels}")
+    return radar, crop
+
+
+def predict_frames(
+    drive: Drive,
+    frames: np.ndarray,
+    priors: np.ndarray,
+    inputs: Callable[[RadarScan, int, np.ndarray], tuple[np.ndarray, np.ndarray]],
+    localise: Callable[[list, np.ndarray], np.ndarray],
+    batch_size: int,
+    desc: str,
+) -> dict[str, np.ndarray]:
+    """Run a per-frame localiser over ``frames`` with ``priors`` (F, 3): ``inputs(scan, frame,
+    prior)`` builds one frame's inputs (OutsideMapError: that frame's estimate stays NaN),
+    ``localise(list of inputs, priors (B, 3))`` returns poses (B, 3). Returns the arrays of
+    rslpf.evaluate.predict: ``ms`` per frame for inputs + localisation, ``ms_data`` for
+    loading (simulating) the scan; ``soft`` is the estimate (no soft-argmax here)."""
+    from tqdm import tqdm
+
+    est = np.full((frames.size, 3), np.nan)
+    ms, ms_data = np.full(frames.size, np.nan), np.full(frames.size, np.nan)
+    for start in tqdm(range(0, frames.size, batch_size), desc=desc, leave=False):
+        idx = np.arange(start, min(start + batch_size, frames.size))
+        t0 = time.perf_counter()
+        scans = [drive.scan(int(frames[k])) for k in idx]
+        t1 = time.perf_counter()
+        ok, batch = [], []
+        for k, scan in zip(idx, scans, strict=True):
+            try:
+                batch.append(inputs(scan, int(frames[k]), priors[k]))
+                ok.append(k)
+            except OutsideMapError as exc:
+                log.warning("%s frame %d: %s", drive.name, frames[k], exc)
+        if ok:
+            est[ok] = localise(batch, priors[ok])
+        t2 = time.perf_counter()
+        ms[ok] = 1e3 * (t2 - t1) / max(len(ok), 1)
+        ms_data[idx] = 1e3 * (t1 - t0) / idx.size
+    return dict(frames=frames, priors=priors, estimate=est, soft=est.copy(), ms=ms, ms_data=ms_data)
+
+
+def predict_canny(
+    drive: Drive, frames: np.ndarray, priors: np.ndarray, size: int, resolution: float, config: CannyCVConfig
+) -> dict[str, np.ndarray]:
+    """Canny edges + cost volume (rslpf.baselines.canny_cv) at ``size`` px and ``resolution``
+    m/px; crops reaching off the map are zero-filled, as benchmarks/canny_cv_check.py does."""
+    from rslpf.baselines.canny_cv import localise
+
+    def inputs(scan: RadarScan, frame: int, prior: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        channels = drive.satellite.channels
+        return network_inputs(drive, frame, scan, prior[:2], size, resolution, channels, allow_partial=True)
+
+    def run(batch: list, pri: np.ndarray) -> np.ndarray:
+        out = []
+        for (radar, crop), p in zip(batch, pri, strict=True):
+            r = localise(radar, crop, float(p[2]), resolution, config)
+            out.append([p[0] + r.offset[0], p[1] + r.offset[1], r.heading])
+        return np.array(out)
+
+    return predict_frames(drive, frames, priors, inputs, run, 1, f"Canny + CV {drive.name}")
+
+
+def predict_learned(
+    drive: Drive, frames: np.ndarray, priors: np.ndarray, weights: str | Path, batch_size: int = 4,
+    device: str = "cpu",
+) -> dict[str, np.ndarray]:  # fmt: skip
+    """A learned comparison method (rslpf.baselines.registry weights): pose = prior + its offset
+    d (east, north), and its heading; inputs at the method's own net geometry."""
+    import torch
+
+    from rslpf.baselines.registry import load_baseline
+
+    model, _ = load_baseline(weights, device=device)
+    net = model.config.net
+
+    def inputs(scan: RadarScan, frame: int, prior: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return network_inputs(drive, frame, scan, prior[:2], net.image_size, net.resolution, net.satellite_channels)
+
+    @torch.inference_mode()
+    def run(batch: list, pri: np.ndarray) -> np.ndarray:
+        radar = torch.from_numpy(np.stack([b[0] for b in batch]).astype(np.float32))[:, None].to(device)
+        sat = torch.from_numpy(np.stack([b[1] for b in batch]).astype(np.float32)).to(device)
+        theta0 = torch.as_tensor(pri[:, 2], dtype=torch.float32, device=device)
+        pred = model.predict(radar, sat, theta0)
+        off, head = pred.offset.double().cpu().numpy(), pred.heading.double().cpu().numpy()
+        return np.column_stack([pri[:, 0] + off[:, 0], pri[:, 1] + off[:, 1], head])
+
+    return predict_frames(drive, frames, priors, inputs, run, batch_size, f"{model.method} {drive.name}")
+
+
+def cached(
+    path: Path, key: dict[str, Any], overwrite: bool, compute: Callable[[], dict[str, np.ndarray]]
+) -> tuple[dict[str, np.ndarray], bool]:
+    """The predictions at ``path`` if they were made for ``key`` (and not ``overwrite``), else
+    computed and saved. Returns them as read back from disk and whether the file was reused."""
+    if not overwrite:
+        pred = load_predictions(path, key)
+        if pred is not None:
+            print(f"  reusing {path}", file=sys.stderr)
+            return pred, True
+    save_predictions(path, compute(), key)
+    return load_predictions(path, key), False
+
+
+
+def markdown_table(header: Sequence[str], rows: Sequence[Sequence[Any]], digits: int = 2) -> str:
+    """A GitHub Markdown table; floats to ``digits`` places, None as a dash, text as is."""
+
+    def cell(v: Any) -> str:
+        if v is None:
+            return "-"
+        if isinstance(v, (float, np.floating)):
+            return "-" if not np.isfinite(v) else f"{float(v):.{digits}f}"
+        return str(v)
+
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in rows]
+    return "\n".join(lines)

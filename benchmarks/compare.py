@@ -1,0 +1,568 @@
+"""Table I of the paper on rslpf's drives: ``python benchmarks/compare.py --help``.
+
+    python benchmarks/compare.py [--drives robotcar_01 highway_01] [--every 5] [--quick]
+        [--overwrite] [--train-missing --train-bank B.npz --val-bank V.npz] [--out DIR]
+
+Methods: RSL-Net (the shipped weights or --weights); Canny edges + cost volume (its tuning
+read from benchmarks/results/canny_cv_check.json, written by benchmarks/canny_cv_check.py);
+each learned comparison method of rslpf.baselines.registry whose weights exist
+(--baseline-dir/<method>.pt, or OUT/train/<method>/weights.pt from --train-missing), listed
+as "not trained" otherwise; and, from rslpf.run.run_pipeline on the same drive, GNSS alone,
+odometry alone, the particle filter and the smoother.
+
+Pass 1 exports each method's predictions once per drive to OUT/predictions/<drive>/<method>.npz,
+reused while their key (drive, frames, priors, weights file, settings) is unchanged
+(--overwrite redoes them). Pass 2 scores the files against ground truth at every --every-th
+frame, where every per-frame method got the same seeded prior (truth + U(+-21.66 m) in x and
+y, U(+-pi/8) in heading: rslpf.evaluate.draw_priors); the fused tracks are scored at the same
+frames. Written to OUT: results.md (Table I: mean e_theta, e_x, e_y per method and drive, then
+medians, e_xy and ms per frame), results.json, config.json and figures (ratio under threshold,
+RSL-Net error histograms, trajectories over the map, example frames like the paper's Fig. 7).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from common import (  # noqa: E402
+    array_digest,
+    cached,
+    file_identity,
+    json_ready,
+    markdown_table,
+    predict_canny,
+    predict_learned,
+)
+
+from rslpf.data.drive import Drive  # noqa: E402
+from rslpf.errors import ConfigError, OutsideMapError, RslpfError  # noqa: E402
+from rslpf.evaluate import THRESHOLDS_M, draw_priors, score  # noqa: E402
+from rslpf.metrics import pose_errors, ratio_under_threshold, summarise  # noqa: E402
+
+log = logging.getLogger("compare")
+
+RESULTS = Path(__file__).resolve().parent / "results"
+BASELINE_DIR = Path(__file__).resolve().parents[1] / "rslpf" / "weights" / "baselines"
+LABELS = {
+    "rslnet": "RSL-Net",
+    "pix2pix": "Pix2Pix",
+    "hnets": "H-Nets",
+    "generator_only": "RSL-Net with g(I_S)",
+    "rs_regression": "RS + regression",
+    "rs_stn": "RS + STN",
+    "direct_regression": "direct regression",
+    "canny_cv": "Canny edges + CV",
+    "gnss": "GNSS alone",
+    "odometry": "odometry alone",
+    "particle_filter": "particle filter",
+    "smoother": "smoother",
+}
+PIPELINE_TRACKS = ("gnss", "odometry", "particle_filter", "smoother")
+
+
+@dataclass(frozen=True)
+class CompareConfig:
+    """What a comparison ran with (written to OUT/config.json). Metres, radians."""
+
+    drives: tuple[str, ...] = ("robotcar_01", "highway_01")
+    out: str = str(RESULTS)
+    every: int = 5
+    frames: int = 0  # at most this many evaluated frames per drive (0: all)
+    quick: bool = False
+    quick_frames: int = 20
+    seed: int = 0
+    max_offset_m: float = 21.66
+    max_heading_offset_rad: float = float(np.pi / 8)
+    weights: str | None = None
+    baseline_dir: str = str(BASELINE_DIR)
+    methods: tuple[str, ...] = ()  # subset of per-frame methods (empty: all)
+    overwrite: bool = False
+    train_missing: bool = False
+    train_bank: str | None = None
+    val_bank: str | None = None
+    train_steps: int = 3000
+    train_minutes: float = 30.0
+    canny_config: str = str(RESULTS / "canny_cv_check.json")
+    canny_size: int = 256  # canny_cv_check's geometry (the paper's)
+    canny_resolution: float = 0.8665
+    pipeline: bool = True
+    pipeline_every: int = 1
+    particles: int = 2000
+    figures: int = 4
+    batch_size: int = 4
+    device: str = "cpu"
+    threads: int = 0
+    scan_cache_mb: float = 300.0
+
+
+@dataclass(frozen=True)
+class Method:
+    """One per-frame row: ``kind`` "rslnet" | "canny_cv" | "learned"; ``weights`` None when
+    a learned method has no weights (its row reads "not trained")."""
+
+    name: str
+    kind: str
+    weights: str | None = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def label(self) -> str:
+        return LABELS.get(self.name, self.name)
+
+    @property
+    def trained(self) -> bool:
+        return self.kind != "learned" or self.weights is not None
+
+
+def nth(k: int) -> str:
+    """1 -> "frame", 5 -> "5th frame" (for sentences about every k-th frame)."""
+    if k == 1:
+        return "frame"
+    suffix = "th" if 10 <= k % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(k % 10, "th")
+    return f"{k}{suffix} frame"
+
+
+def slug(name: str) -> str:
+    """A drive name as a file name (``urban:5:300`` -> ``urban_5_300``)."""
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name).strip("_") or "drive"
+
+
+# -- methods ----------------------------------------------------------------------------------
+def canny_settings(cfg: CompareConfig) -> tuple[object, str]:
+    """The tuned CannyCVConfig from canny_cv_check's JSON, or the defaults (and where from)."""
+    from rslpf.baselines.canny_cv import CannyCVConfig
+
+    path = Path(cfg.canny_config)
+    if not path.is_file():
+        log.warning("%s absent (run benchmarks/canny_cv_check.py): Canny + CV uses its defaults", path)
+        return CannyCVConfig(), "defaults"
+    try:
+        data = json.loads(path.read_text())
+        return CannyCVConfig(**data["config"]), f"{path} (tuned on {data.get('tuned_on')})"
+    except (json.JSONDecodeError, KeyError, TypeError) as exc:
+        raise ConfigError(f"{path}: not a canny_cv_check result ({exc})") from exc
+
+
+def train_baseline(method: str, cfg: CompareConfig, rslnet_weights: str, net_config: dict) -> str:
+    """Train ``method`` with rslpf.baselines.train into OUT/train/<method>; its weights path.
+    Methods built on RSL-Net's modules start from (and freeze) the given RSL-Net's."""
+    from rslpf.baselines.registry import METHODS
+    from rslpf.baselines.train import BaselineTrainConfig, BaselineTrainer
+
+    if not (cfg.train_bank and cfg.val_bank):
+        raise ConfigError("--train-missing needs --train-bank and --val-bank (python -m rslpf.data.bank)")
+    folder = Path(cfg.out) / "train"
+    folder.mkdir(parents=True, exist_ok=True)
+    net_json = folder / "net_config.json"
+    net_json.write_text(json.dumps(net_config, indent=2))
+    uses_rslnet = bool(METHODS[method].rslnet_modules)
+    tcfg = BaselineTrainConfig(
+        method=method, train_bank=cfg.train_bank, val_bank=cfg.val_bank, out=str(folder / method),
+        net=None if uses_rslnet else str(net_json), init_from=rslnet_weights if uses_rslnet else None,
+        device=cfg.device, seed=cfg.seed, steps=(cfg.train_steps,), minutes=(cfg.train_minutes,),
+        threads=cfg.threads,
+    )  # fmt: skip
+    print(f"training {method} into {tcfg.out} ({cfg.train_steps} steps, {cfg.train_minutes:g} min)", file=sys.stderr)
+    return str(BaselineTrainer(tcfg).run()["weights"])
+
+
+def resolve_methods(cfg: CompareConfig, rslnet_weights: str, net_config: dict) -> list[Method]:
+    """RSL-Net, Canny + CV and every learned method (with its weights, trained if asked)."""
+    from rslpf.baselines.registry import METHODS
+
+    known = ("rslnet", *METHODS, "canny_cv")  # the paper's row order
+    bad = sorted(set(cfg.methods) - set(known))
+    if bad:
+        raise ConfigError(f"--methods: unknown {bad}; known: {list(known)}")
+    wanted = [m for m in known if not cfg.methods or m in cfg.methods]
+    out = []
+    for name in wanted:
+        if name in ("rslnet", "canny_cv"):
+            out.append(Method(name, name, rslnet_weights if name == "rslnet" else None))
+            continue
+        candidates = [Path(cfg.baseline_dir) / f"{name}.pt", Path(cfg.out) / "train" / name / "weights.pt"]
+        weights = next((str(p) for p in candidates if p.is_file()), None)
+        if weights is None and cfg.train_missing:
+            weights = train_baseline(name, cfg, rslnet_weights, net_config)
+        if weights is None:
+            log.warning("%s: no weights at %s; listed as not trained", name, candidates[0])
+        out.append(Method(name, "learned", weights))
+    return out
+
+
+# -- pass 1: predictions ----------------------------------------------------------------------
+def method_key(method: Method, drive: Drive, frames: np.ndarray, priors: np.ndarray, extra: dict) -> dict:
+    """Everything a method's predictions on a drive depend on."""
+    return dict(method=method.name, drive=drive.name, frames=len(drive), sim_version=drive.meta.get("sim_version"),
+                truth=array_digest(drive.poses), eval_frames=array_digest(frames), priors=array_digest(priors),
+                weights=file_identity(method.weights), **extra)  # fmt: skip
+
+
+def pipeline_predictions(drive: Drive, sensor, cfg: CompareConfig) -> dict[str, np.ndarray]:
+    """GNSS, odometry, particle filter and smoother tracks (F, 3) from rslpf.run.run_pipeline
+    (on every ``pipeline_every``-th frame; NaN on the others) and their ms per frame."""
+    from rslpf.run import RunConfig, run_pipeline, subsample_drive
+
+    sub, idx = subsample_drive(drive, cfg.pipeline_every)
+    rcfg = RunConfig(drive=drive.name, out=cfg.out, every=cfg.pipeline_every, particles=cfg.particles,
+                     device=cfg.device, weights=cfg.weights, seed=cfg.seed, per_frame=False)  # fmt: skip
+    res = run_pipeline(sub, sensor, rcfg)
+    out: dict[str, np.ndarray] = {}
+    for name in PIPELINE_TRACKS:
+        full = np.full((len(drive), 3), np.nan)
+        full[idx] = res["tracks"][name]
+        out[name] = full
+    tm, n = res["timings"], len(sub)
+    out["ms_particle_filter"] = np.array(1e3 * (tm["filter_total_s"] - tm["data_s"]) / n)
+    out["ms_smoother"] = np.array(1e3 * tm["smoother_s"] / n)
+    return out
+
+
+# -- pass 2: scores ---------------------------------------------------------------------------
+def score_track(estimate: np.ndarray, truth: np.ndarray, ms: float | None) -> dict:
+    """The per-frame scores (as rslpf.evaluate.score) of a track sampled at the eval frames."""
+    out = summarise(estimate, truth)
+    out["ratio_thresholds_m"] = THRESHOLDS_M.tolist()
+    out["ratio_under_threshold"] = ratio_under_threshold(estimate, truth, THRESHOLDS_M).tolist()
+    out["ms_per_localisation"] = ms
+    return out
+
+
+def example_frames(drive: Drive, sensor, pred: dict, out: Path, count: int) -> list[Path]:
+    """Figure-7-like rows: satellite crop, rotated radar, the ground truth (radar north-up at the
+    true heading, shifted into the crop's pose), synthetic radar and both embeddings."""
+    from rslpf.data.pairs import shift_image
+    from rslpf.evaluate import frame_velocity
+    from rslpf.plots import stage_figure
+    from rslpf.radar import rotate_north_up
+
+    paths = []
+    picks = np.unique(np.linspace(0, pred["frames"].size - 1, count).round().astype(int)) if count else []
+    for k in picks:
+        f, prior, truth = int(pred["frames"][k]), pred["priors"][k], drive.poses[int(pred["frames"][k])]
+        try:
+            radar = sensor.radar_image(drive.scan(f), frame_velocity(drive, f))
+            crop = sensor.satellite_crop(drive.satellite, prior[:2])
+        except OutsideMapError:
+            continue
+        res = sensor.forward(radar[None], crop[None], prior[2:3])
+        res_m = sensor.config.resolution
+        truth_img = shift_image(rotate_north_up(radar, float(truth[2])), truth[:2] - prior[:2], res_m)
+        panels = {
+            "satellite I_S": crop,
+            "rotated radar": res.rotated[0, 0].cpu().numpy(),
+            "ground truth": truth_img,
+            "synthetic radar": res.synthetic[0, 0].cpu().numpy(),
+            "e_A(synthetic)": res.emb_a[0].cpu().numpy(),
+            "e_B(rotated)": res.emb_b[0].cpu().numpy(),
+        }
+        e = pose_errors(pred["estimate"][k : k + 1], truth[None])[0]
+        title = f"{drive.name} frame {f}: e_x {e[0]:.1f} m, e_y {e[1]:.1f} m, e_theta {np.degrees(e[2]):.1f} deg"
+        paths.append(stage_figure(panels, out / f"frame_{slug(drive.name)}_{f:05d}.png", title))
+    return paths
+
+
+def drive_figures(drive: Drive, frames: np.ndarray, rows: dict, preds: dict, out: Path) -> list[Path]:
+    from rslpf.plots import histogram_figure, ratio_figure, trajectory_figure
+
+    s, paths = slug(drive.name), []
+    ratios = {r["label"]: np.array(r["ratio_under_threshold"]) for r in rows.values() if r.get("ratio_under_threshold")}
+    paths.append(ratio_figure(THRESHOLDS_M, ratios, out / f"ratio_{s}.png",
+                              f"{drive.name}: |e_x|, |e_y| < t and |e_theta| < 5 deg"))  # fmt: skip
+    if "rslnet" in preds:
+        e = pose_errors(preds["rslnet"]["estimate"], drive.poses[frames])[:, :3].copy()
+        e[:, 2] = np.degrees(e[:, 2])
+        paths.append(histogram_figure(e, out / f"histogram_rslnet_{s}.png", f"RSL-Net on {drive.name}"))
+    tracks = {"ground truth": drive.poses}
+    if "pipeline" in preds:
+        tracks.update({LABELS[t]: preds["pipeline"][t] for t in PIPELINE_TRACKS})
+    if "rslnet" in preds:
+        tracks[f"RSL-Net per frame (every {int(np.median(np.diff(frames))) if frames.size > 1 else 1})"] = preds[
+            "rslnet"]["estimate"]  # fmt: skip
+    paths.append(trajectory_figure(drive.satellite, tracks, out / f"trajectory_{s}.png", drive.name))
+    return paths
+
+
+# -- the two passes over one drive --------------------------------------------------------------
+def evaluate_drive(
+    drive: Drive, frames: np.ndarray, priors: np.ndarray, methods: list[Method], sensor, canny_config,
+    cfg: CompareConfig, out: Path,
+) -> dict:  # fmt: skip
+    """Pass 1 (predictions, cached) and pass 2 (scores, figures) for one drive."""
+    from rslpf.evaluate import predict
+
+    pred_dir = out / "predictions" / slug(drive.name)
+    print(f"{drive.name}: {frames.size} of {len(drive)} frames (every {nth(cfg.every)}), prior seed {cfg.seed}",
+          file=sys.stderr)  # fmt: skip
+    preds: dict[str, dict] = {}
+    reused: dict[str, bool] = {}
+    for m in methods:
+        if not m.trained:
+            continue
+        if m.kind == "rslnet":
+            extra = dict(calibration=asdict(sensor.calibration))
+
+            def compute(m=m):
+                return predict(drive, sensor, frames, priors, cfg.batch_size)
+        elif m.kind == "canny_cv":
+            extra = dict(canny=asdict(canny_config), size=cfg.canny_size, resolution=cfg.canny_resolution)
+
+            def compute(m=m):
+                return predict_canny(drive, frames, priors, cfg.canny_size, cfg.canny_resolution, canny_config)
+        else:
+            extra = {}
+
+            def compute(m=m):
+                return predict_learned(drive, frames, priors, m.weights, cfg.batch_size, cfg.device)
+        key = method_key(m, drive, frames, priors, extra)
+        preds[m.name], reused[m.name] = cached(pred_dir / f"{m.name}.npz", key, cfg.overwrite, compute)
+    if cfg.pipeline:
+        key = dict(method="pipeline", drive=drive.name, frames=len(drive), truth=array_digest(drive.poses),
+                   sim_version=drive.meta.get("sim_version"), weights=file_identity(rslnet_weights(cfg)),
+                   calibration=asdict(sensor.calibration), particles=cfg.particles, seed=cfg.seed,
+                   pipeline_every=cfg.pipeline_every)  # fmt: skip
+        preds["pipeline"], reused["pipeline"] = cached(
+            pred_dir / "pipeline.npz", key, cfg.overwrite, lambda: pipeline_predictions(drive, sensor, cfg)
+        )
+
+    rows: dict[str, dict] = {}
+    for m in methods:
+        if not m.trained:
+            rows[m.name] = dict(label=m.label, status="not trained", kind=m.kind, weights=None)
+            continue
+        s = score(preds[m.name], drive.poses)
+        rows[m.name] = dict(label=m.label, status="ok", kind=m.kind, weights=m.weights, cached=reused[m.name], **s)
+    if cfg.pipeline:
+        p = preds["pipeline"]
+        ms = {"particle_filter": float(p["ms_particle_filter"]), "smoother": float(p["ms_smoother"])}
+        for t in PIPELINE_TRACKS:
+            s = score_track(p[t][frames], drive.poses[frames], ms.get(t))
+            rows[t] = dict(label=LABELS[t], status="ok", kind="pipeline", cached=reused["pipeline"], **s)
+    figures = drive_figures(drive, frames, rows, preds, out)
+    if "rslnet" in preds:
+        figures += example_frames(drive, sensor, preds["rslnet"], out, cfg.figures)
+    return dict(
+        frames=int(frames.size), every=cfg.every, drive_frames=len(drive), length_m=drive.length_m,
+        prior_seed=cfg.seed, rows=rows, figures=[p.name for p in figures],
+    )  # fmt: skip
+
+
+# -- tables -----------------------------------------------------------------------------------
+#: The paper's Table I (real data; mean e_theta deg, e_x m, e_y m on RobotCar, then Highway).
+PAPER_TABLE_I = {
+    "RSL-Net": (3.12, 2.74, 4.26, 2.66, 8.13, 5.40),
+    "Pix2Pix": (6.15, 4.07, 6.25, 5.98, 8.70, 5.82),
+    "H-Nets": (4.42, 11.65, 8.74, 6.64, 11.77, 9.14),
+    "RSL-Net with g(I_S)": (3.12, 10.25, 10.67, 2.66, 10.33, 6.84),
+    "RS + regression": (3.12, 4.10, 5.51, 2.66, 9.28, 6.67),
+    "RS + STN": (3.12, 4.35, 4.87, 2.66, 8.66, 5.87),
+    "direct regression": (23.56, 9.70, 10.87, 24.26, 10.85, 9.43),
+    "Canny edges + CV": (12.53, 17.75, 35.53, 10.60, 36.73, 42.67),
+}
+
+
+def table_one(results: dict) -> str:
+    """Mean e_theta, e_x, e_y per method (rows) and drive (column groups), as Table I."""
+    drives = list(results["drives"])
+    header = ["method"] + [f"{d} {c}" for d in drives for c in ("e_θ (°)", "e_x (m)", "e_y (m)")]
+    names = list(dict.fromkeys(n for d in drives for n in results["drives"][d]["rows"]))
+    rows = []
+    for name in names:
+        cells: list = []
+        for d in drives:
+            r = results["drives"][d]["rows"].get(name)
+            if r is None or r["status"] != "ok":
+                cells += ["not trained" if r is not None else "-", "-", "-"]
+            else:
+                cells += [r["e_theta_mean_deg"], r["e_x_mean"], r["e_y_mean"]]
+        rows.append([LABELS.get(name, name), *cells])
+    return markdown_table(header, rows)
+
+
+def drive_table(drive_result: dict) -> str:
+    """Means, medians, e_xy figures and ms per frame of every method on one drive."""
+    header = ["method", "e_θ mean (°)", "e_x mean (m)", "e_y mean (m)", "e_θ median", "e_x median",
+              "e_y median", "e_xy mean (m)", "e_xy median", "e_xy max", "≤ 5 m", "ms / frame", "frames",
+              "missing"]  # fmt: skip
+    rows = []
+    for r in drive_result["rows"].values():
+        if r["status"] != "ok":
+            rows.append([r["label"], "not trained"] + ["-"] * (len(header) - 2))
+            continue
+        rows.append([r["label"], r["e_theta_mean_deg"], r["e_x_mean"], r["e_y_mean"], r["e_theta_median_deg"],
+                     r["e_x_median"], r["e_y_median"], r["e_xy_mean"], r["e_xy_median"], r["e_xy_max"],
+                     r["within_5m"], r.get("ms_per_localisation"), r["frames"], r["frames_missing"]])  # fmt: skip
+    return markdown_table(header, rows)
+
+
+def results_markdown(results: dict) -> str:
+    c = results["config"]
+    cfg = c["config"]
+    lines = [
+        "# Comparison (Table I)", "",
+        f"Every {nth(cfg['every'])}; each per-frame method got the same prior: truth + U(±{cfg['max_offset_m']} m) "
+        f"in x and y, U(±{np.degrees(cfg['max_heading_offset_rad']):.1f}°) in heading, seed {cfg['seed']} "
+        f"(rslpf.evaluate.draw_priors). Errors in the true vehicle frame (e_x longitudinal, e_y lateral), means "
+        f"of absolute values. GNSS alone, odometry alone, the particle filter and the smoother (rslpf.run."
+        f"run_pipeline, prior = GNSS, {cfg['particles']} particles) are scored at the same frames."
+        + (" **Quick run** (a few frames per drive): not for quoting." if cfg["quick"] else ""), "",
+        f"RSL-Net weights: `{(c['rslnet_weights'] or {}).get('path')}` (net config {c['rslnet_net']}); "
+        f"Canny + CV settings: {c['canny_cv_source']}.", "",
+        "## Mean errors", "", table_one(results), "",
+    ]  # fmt: skip
+    for name, d in results["drives"].items():
+        lines += [f"## {name}", "", f"{d['frames']} of {d['drive_frames']} frames (every {nth(d['every'])}, "
+                  f"{d['length_m']:.0f} m).", "", drive_table(d), ""]  # fmt: skip
+    lines += [
+        "ms / frame: per-frame methods, input preparation and localisation (not simulating or loading the scan); "
+        "particle filter, the whole filter step including RSL-Net; smoother, its optimisation alone (its "
+        f"measurements come from the filter's run). Threads: {c['torch_threads']}.", "",
+        "## The paper's Table I (real data, for reference)", "",
+        markdown_table(["method", "RobotCar e_θ", "e_x", "e_y", "Highway e_θ", "e_x", "e_y"],
+                       [[k, *v] for k, v in PAPER_TABLE_I.items()]), "",
+    ]  # fmt: skip
+    return "\n".join(lines)
+
+
+# -- the whole run ----------------------------------------------------------------------------
+def rslnet_weights(cfg: CompareConfig) -> str:
+    from rslpf.sensor import DEFAULT_WEIGHTS
+
+    return str(cfg.weights or DEFAULT_WEIGHTS)
+
+
+def load_named_drive(name: str, cfg: CompareConfig) -> Drive:
+    """``load_drive``; simulated drives keep their scans as PNGs so that methods share them."""
+    from rslpf.data.drives import BUILTIN_DRIVES, load_drive
+
+    simulated = name in BUILTIN_DRIVES or name.split(":")[0] in ("urban", "highway")
+    return load_drive(name, **(dict(cache_scans=True, scan_cache_mb=cfg.scan_cache_mb) if simulated else {}))
+
+
+def run_compare(cfg: CompareConfig, loader: Callable[[str], Drive] | None = None) -> dict:
+    """Both passes over ``cfg.drives`` (loaded by ``loader``, default load_drive); writes every
+    output into ``cfg.out`` and returns what results.json holds."""
+    import torch
+
+    if cfg.every < 1 or cfg.pipeline_every < 1 or cfg.every % cfg.pipeline_every:
+        raise ConfigError(f"--every {cfg.every} must be a multiple of --pipeline-every {cfg.pipeline_every}")
+    threads = torch.get_num_threads()
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    try:
+        return _run_compare(cfg, loader)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _run_compare(cfg: CompareConfig, loader: Callable[[str], Drive] | None) -> dict:
+    import torch
+
+    from rslpf.run import subsample_drive
+    from rslpf.sensor import SensorModel
+
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    weights = rslnet_weights(cfg)
+    sensor = SensorModel.pretrained(weights, device=cfg.device)
+    methods = resolve_methods(cfg, weights, sensor.config.to_dict())
+    canny_config, canny_source = canny_settings(cfg)
+    resolved = dict(
+        config=asdict(cfg), rslnet_weights=file_identity(weights), rslnet_net=sensor.config.name,
+        rslnet_meta={k: v for k, v in sensor.meta.items() if k != "history"}, canny_cv=asdict(canny_config),
+        canny_cv_source=canny_source, methods={m.name: m.weights for m in methods if m.kind == "learned"},
+        torch_threads=torch.get_num_threads(), prior_seed=cfg.seed,
+    )  # fmt: skip
+    (out / "config.json").write_text(json.dumps(json_ready(resolved), indent=2))
+    results: dict = {"config": resolved, "drives": {}}
+    for name in cfg.drives:
+        drive = loader(name) if loader is not None else load_named_drive(name, cfg)
+        if drive.satellite is None:
+            raise RslpfError(f"{name}: no overhead imagery to localise in")
+        if cfg.quick:
+            drive, _ = subsample_drive(drive, 1, cfg.quick_frames * cfg.every)
+        frames = np.arange(0, len(drive), cfg.every)
+        limit = cfg.quick_frames if cfg.quick else cfg.frames
+        frames = frames[:limit] if limit else frames
+        priors = draw_priors(drive.poses[frames], np.random.default_rng(cfg.seed), cfg.max_offset_m,
+                             cfg.max_heading_offset_rad)  # fmt: skip
+        results["drives"][drive.name] = evaluate_drive(drive, frames, priors, methods, sensor, canny_config, cfg, out)
+    (out / "results.json").write_text(json.dumps(json_ready(results), indent=2))
+    (out / "results.md").write_text(results_markdown(results))
+    return results
+
+
+def parse_args(argv: list[str] | None = None) -> CompareConfig:
+    p = argparse.ArgumentParser(prog="python benchmarks/compare.py", description=__doc__.split("\n\n")[0],
+                                epilog="Outputs and caching: see the module docstring.")  # fmt: skip
+    p.add_argument("--drives", nargs="+", default=["robotcar_01", "highway_01"],
+                   help="built-in names, urban:SEED[:LENGTH_M], highway:SEED[:LENGTH_M] or folders")
+    p.add_argument("--every", type=int, default=5, help="evaluate every K-th frame (the paper: 5)")
+    p.add_argument("--frames", type=int, default=0, help="at most N evaluated frames per drive (0: all)")
+    p.add_argument("--quick", action="store_true",
+                   help="first look / CI: the first --quick-frames evaluated frames of each drive (and the "
+                        "pipeline on that stretch only); output into benchmarks/results/quick by default")
+    p.add_argument("--quick-frames", type=int, default=20)
+    p.add_argument("--seed", type=int, default=0, help="seed of the priors (the same for every method)")
+    p.add_argument("--max-offset", type=float, default=21.66, help="prior position offset bound (m)")
+    p.add_argument("--weights", default=None, help="RSL-Net checkpoint (default: the shipped weights)")
+    p.add_argument("--baseline-dir", default=str(BASELINE_DIR), help="folder of <method>.pt baseline weights")
+    p.add_argument("--methods", nargs="+", default=[], help="only these per-frame methods (default: all)")
+    p.add_argument("--overwrite", action="store_true", help="recompute predictions even when cached")
+    p.add_argument("--train-missing", action="store_true", help="train learned methods without weights")
+    p.add_argument("--train-bank", default=None, help="training pair bank for --train-missing")
+    p.add_argument("--val-bank", default=None, help="validation pair bank for --train-missing")
+    p.add_argument("--train-steps", type=int, default=3000)
+    p.add_argument("--train-minutes", type=float, default=30.0)
+    p.add_argument("--canny-config", default=str(RESULTS / "canny_cv_check.json"),
+                   help="canny_cv_check.py's JSON with the tuned matcher settings")
+    p.add_argument("--no-pipeline", action="store_true", help="skip GNSS/odometry/filter/smoother rows")
+    p.add_argument("--pipeline-every", type=int, default=1, help="run the filter on every K-th frame")
+    p.add_argument("--particles", type=int, default=2000)
+    p.add_argument("--figures", type=int, default=4, help="example frames per drive")
+    p.add_argument("--batch-size", type=int, default=4)
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
+    p.add_argument("--scan-cache-mb", type=float, default=300.0, help="PNG scan cache per simulated drive")
+    p.add_argument("--out", default=None, help="output folder (default benchmarks/results[/quick])")
+    a = p.parse_args(argv)
+    out = a.out or str(RESULTS / "quick" if a.quick else RESULTS)
+    return CompareConfig(
+        drives=tuple(a.drives), out=out, every=a.every, frames=a.frames, quick=a.quick, quick_frames=a.quick_frames,
+        seed=a.seed, max_offset_m=a.max_offset, weights=a.weights, baseline_dir=a.baseline_dir,
+        methods=tuple(a.methods), overwrite=a.overwrite, train_missing=a.train_missing, train_bank=a.train_bank,
+        val_bank=a.val_bank, train_steps=a.train_steps, train_minutes=a.train_minutes, canny_config=a.canny_config,
+        pipeline=not a.no_pipeline, pipeline_every=a.pipeline_every, particles=a.particles, figures=a.figures,
+        batch_size=a.batch_size, device=a.device, threads=a.threads, scan_cache_mb=a.scan_cache_mb,
+    )  # fmt: skip
+
+
+def main(argv: list[str] | None = None, loader: Callable[[str], Drive] | None = None) -> int:
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        cfg = parse_args(argv)
+        results = run_compare(cfg, loader)
+    except RslpfError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(table_one(results))
+    for name, d in results["drives"].items():
+        print(f"\n{name}: {d['frames']} frames, every {nth(d['every'])}, prior seed {d['prior_seed']}")
+        print(drive_table(d))
+    n_fig = sum(len(d["figures"]) for d in results["drives"].values())
+    print(f"\nwrote {cfg.out}/results.md, results.json, config.json and {n_fig} figures")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

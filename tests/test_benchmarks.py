@@ -1,0 +1,166 @@
+"""benchmarks/compare.py and benchmarks/speed.py on a tiny case: a random-init tiny RSL-Net
+exported to tmp_path, the landmark world of test_pairs (3 frames), outputs in tmp_path."""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from test_pairs import landmark_map, landmark_scan
+from tiny_net import TINY
+
+from rslpf.baselines.common import BaselineConfig
+from rslpf.baselines.registry import METHODS, build_baseline, export_baseline
+from rslpf.data.drive import Drive
+from rslpf.geometry import relative
+from rslpf.net.checkpoint import export_weights
+from rslpf.net.rslnet import RSLNet
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+sys.path.insert(0, str(BENCHMARKS))
+
+import compare  # noqa: E402
+import speed  # noqa: E402
+
+
+def three_frame_drive() -> Drive:
+    """The landmark world driven for three frames (0.25 s apart), GNSS = truth."""
+    poses = np.array([[500.0, 500.0, 0.7], [502.0, 501.0, 0.75], [504.0, 502.2, 0.8]])
+    odometry = np.vstack([np.zeros(3), relative(poses[:-1], poses[1:])])
+    return Drive(
+        name="landmarks", timestamps=np.array([0, 250_000, 500_000]), poses=poses, gnss=poses[:, :2],
+        gnss_sigma=np.ones(3), odometry=odometry, satellite=landmark_map(),
+        scan_source=lambda i: landmark_scan(poses[i]),
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def weights(tmp_path_factory) -> dict[str, Path]:
+    """A tiny RSL-Net and a tiny direct-regression baseline, random init, exported."""
+    folder = tmp_path_factory.mktemp("weights")
+    torch.manual_seed(0)
+    export_weights(RSLNet(TINY), folder / "rslnet.pt", {"name": "tiny-random"})
+    base = folder / "baselines"
+    cfg = BaselineConfig(method="direct_regression", net=TINY, head_base_channels=4, head_max_channels=8,
+                         head_num_down=3, head_fc_width=8)  # fmt: skip
+    export_baseline(build_baseline(cfg), base / "direct_regression.pt", {"method": "direct_regression"})
+    return {"rslnet": folder / "rslnet.pt", "baselines": base}
+
+
+def tiny_config(weights: dict[str, Path], out: Path, **kw) -> compare.CompareConfig:
+    return compare.CompareConfig(
+        drives=("landmarks",), out=str(out), every=1, weights=str(weights["rslnet"]),
+        baseline_dir=str(weights["baselines"]), methods=("rslnet", "canny_cv", "direct_regression", "pix2pix"),
+        canny_config=str(out / "no_such_canny.json"), canny_size=64, canny_resolution=1.0, particles=50,
+        figures=1, batch_size=2, threads=1, **kw,
+    )  # fmt: skip
+
+
+def run(cfg: compare.CompareConfig) -> dict:
+    drive = three_frame_drive()
+    return compare.run_compare(cfg, loader=lambda name: drive)
+
+
+class TestCompare:
+    def test_outputs_rows_and_cache(self, weights, tmp_path) -> None:
+        cfg = tiny_config(weights, tmp_path)
+        res = run(cfg)
+        rows = res["drives"]["landmarks"]["rows"]
+        assert list(rows) == ["rslnet", "pix2pix", "direct_regression", "canny_cv",  # the paper's order
+                              "gnss", "odometry", "particle_filter", "smoother"]  # fmt: skip
+        assert rows["pix2pix"]["status"] == "not trained"
+        for name in ("rslnet", "canny_cv", "direct_regression", "particle_filter", "smoother"):
+            r = rows[name]
+            assert r["status"] == "ok" and r["frames"] == 3 and r["e_xy_mean"] >= 0, name
+            assert len(r["ratio_under_threshold"]) == len(r["ratio_thresholds_m"])
+            assert r["cached"] is False
+        # GNSS equals the truth here: zero position error.
+        assert rows["gnss"]["e_xy_max"] == pytest.approx(0.0, abs=1e-9)
+        # every per-frame method saw the same priors
+        pred_dir = tmp_path / "predictions" / "landmarks"
+        priors = [np.load(pred_dir / f"{m}.npz")["priors"] for m in ("rslnet", "canny_cv", "direct_regression")]
+        np.testing.assert_array_equal(priors[0], priors[1])
+        np.testing.assert_array_equal(priors[0], priors[2])
+        assert not (pred_dir / "pix2pix.npz").exists() and (pred_dir / "pipeline.npz").is_file()
+        for name in ("results.md", "results.json", "config.json", "ratio_landmarks.png",
+                     "histogram_rslnet_landmarks.png", "trajectory_landmarks.png"):  # fmt: skip
+            assert (tmp_path / name).stat().st_size > 0, name
+        assert list(tmp_path.glob("frame_landmarks_*.png"))
+        md = (tmp_path / "results.md").read_text()
+        for label in ("RSL-Net", "Canny edges + CV", "direct regression", "particle filter", "smoother",
+                      "GNSS alone", "odometry alone"):  # fmt: skip
+            assert f"| {label} |" in md, label
+        assert "| Pix2Pix | not trained |" in md
+        saved = json.loads((tmp_path / "results.json").read_text())
+        assert saved["config"]["prior_seed"] == 0
+        assert json.loads((tmp_path / "config.json").read_text())["canny_cv_source"] == "defaults"
+
+        # Second run: every prediction file is reused, scores identical.
+        stamps = {p.name: p.stat().st_mtime_ns for p in pred_dir.iterdir()}
+        again = run(cfg)["drives"]["landmarks"]["rows"]
+        assert all(r.get("cached", True) for r in again.values())
+        assert {p.name: p.stat().st_mtime_ns for p in pred_dir.iterdir()} == stamps
+        assert again["rslnet"]["e_xy_mean"] == pytest.approx(rows["rslnet"]["e_xy_mean"])
+        # --overwrite recomputes; another seed (other priors) does too.
+        fresh = run(replace(cfg, overwrite=True))["drives"]["landmarks"]["rows"]
+        assert not any(r.get("cached", False) for r in fresh.values())
+        other = run(replace(cfg, seed=1, pipeline=False))["drives"]["landmarks"]["rows"]
+        assert other["rslnet"]["cached"] is False and "smoother" not in other
+
+    def test_cli_errors_and_quick_default_out(self, tmp_path, capsys) -> None:
+        assert compare.parse_args(["--quick"]).out.endswith("results/quick")
+        code = compare.main(["--weights", str(tmp_path / "missing.pt"), "--out", str(tmp_path)])
+        assert code == 2 and "missing.pt" in capsys.readouterr().err
+
+    def test_unknown_method_is_refused(self, weights, tmp_path) -> None:
+        with pytest.raises(compare.ConfigError, match="nonsense"):
+            run(replace(tiny_config(weights, tmp_path), methods=("nonsense",)))
+
+    def test_every_learned_method_has_a_label(self) -> None:
+        assert set(METHODS) <= set(compare.LABELS)
+
+
+class TestSpeed:
+    def test_quick_json_keys(self, tmp_path) -> None:
+        net_json = tmp_path / "tiny.json"
+        net_json.write_text(json.dumps(TINY.to_dict()))
+        before = torch.get_num_threads()
+        try:
+            assert speed.main(["--quick", "--configs", str(net_json), "--threads", "1", "--out", str(tmp_path)]) == 0
+        finally:
+            torch.set_num_threads(before)
+        res = json.loads((tmp_path / "speed.json").read_text())
+        assert {"config", "machine", "hardware", "nets", "smoother", "scaling", "optimisations"} <= set(res)
+        assert res["config"]["quick"] is True and res["config"]["compile"] is False
+        for peak in ("matmul", "conv3x3"):
+            assert res["hardware"][peak]["gflops"] > 0
+        stages = res["nets"][str(net_json)]["stages"]
+        assert set(stages) == set(speed.STAGES)
+        for s in stages.values():
+            assert s["min_ms"] > 0 and s["min_ms"] <= s["median_ms"] and s["gflop"] >= 0
+        assert stages["generator"]["gflop"] > 0 and stages["correlation"]["gflop"] > 0  # FFT estimate
+        assert {"predict", "update"} <= set(res["nets"][str(net_json)]["estimators"]["filter"]["500"])
+        sc = res["scaling"]
+        assert [r["headings"] for r in sc["heading_range"]] == [23, 45]
+        assert [r["particles"] for r in sc["particles"]] == [500, 2000]
+        assert [r["image_size"] for r in sc["image_size"]] == [48, 64]
+        assert {"inference_mode", "no_grad", "channels_last", "bfloat16_autocast", "batch_4",
+                "headings_one_by_one"} <= set(res["optimisations"])  # fmt: skip
+        assert res["optimisations"]["inference_mode"]["speedup"] == pytest.approx(1.0)
+        assert {"isam2_add_frame", "batch_lm_per_frame_ms"} <= set(res["smoother"])
+        assert "# Speed" in (tmp_path / "speed.md").read_text()
+
+    def test_scaled_config_keeps_geometry_consistent(self) -> None:
+        from rslpf.net.config import get_config
+
+        cpu = get_config("cpu")
+        big = speed.scaled_config(cpu, size_factor=1.5)
+        assert big.image_size == 192 and big.rotation.input_size == 144
+        assert big.search_radius_px == 96 and big.resolution == cpu.resolution
+        wide = speed.scaled_config(cpu, range_factor=4.0)
+        assert wide.num_headings == 181 and wide.image_size == cpu.image_size
