@@ -286,10 +286,8 @@ def drive_figures(drive: Drive, frames: np.ndarray, rows: dict, preds: dict, out
     tracks = {"ground truth": drive.poses}
     if "pipeline" in preds:
         tracks.update({LABELS[t]: preds["pipeline"][t] for t in PIPELINE_TRACKS})
-    if "rslnet" in preds:
-        tracks[f"RSL-Net per frame (every {int(np.median(np.diff(frames))) if frames.size > 1 else 1})"] = preds[
-            "rslnet"]["estimate"]  # fmt: skip
-    paths.append(trajectory_figure(drive.satellite, tracks, out / f"trajectory_{s}.png", drive.name))
+    points = {"RSL-Net per frame": preds["rslnet"]["estimate"]} if "rslnet" in preds else None
+    paths.append(trajectory_figure(drive.satellite, tracks, out / f"trajectory_{s}.png", drive.name, points=points))
     return paths
 
 

@@ -72,9 +72,11 @@ def trajectory_figure(
     path: str | Path,
     title: str = "",
     max_pixels: int = 2500,
+    points: Mapping[str, np.ndarray] | None = None,
 ) -> Path:
     """Tracks (name -> (F, 2 or 3) world poses) over the satellite map (downsampled to at most
-    ``max_pixels`` per side); the first track is drawn thickest (ground truth)."""
+    ``max_pixels`` per side); the first track is drawn thickest (ground truth). ``points``
+    (name -> (F, 2 or 3)) are drawn as unconnected dots (e.g. independent per-frame fixes)."""
     fig, ax = plt.subplots(figsize=(8, 8))
     if satellite is not None:
         step = max(1, int(np.ceil(max(satellite.image.shape[:2]) / max_pixels)))
@@ -85,6 +87,9 @@ def trajectory_figure(
     for k, (name, t) in enumerate(tracks.items()):
         t = np.asarray(t)
         ax.plot(t[:, 0], t[:, 1], styles[k % len(styles)], lw=2.5 if k == 0 else 1.2, label=name)
+    for name, p in (points or {}).items():
+        p = np.asarray(p)
+        ax.plot(p[:, 0], p[:, 1], ".", ms=3, alpha=0.7, label=name)
     allxy = np.concatenate([np.asarray(t)[:, :2] for t in tracks.values()])
     allxy = allxy[np.isfinite(allxy).all(1)]
     if allxy.size:

@@ -112,6 +112,27 @@ class TestCompare:
         other = run(replace(cfg, seed=1, pipeline=False))["drives"]["landmarks"]["rows"]
         assert other["rslnet"]["cached"] is False and "smoother" not in other
 
+    def test_train_missing_and_tuned_canny(self, weights, tmp_path) -> None:
+        from rslpf.data.pairs import PairBank, PairConfig
+
+        pc = PairConfig(size=TINY.image_size, resolution=TINY.resolution, pairs_per_scan=2, motion_compensation=False)
+        bank = PairBank.build([three_frame_drive()], 2, tmp_path / "bank.npz", pc, seed=5, progress=False)
+        canny = tmp_path / "canny_cv_check.json"
+        tuned = {"config": {"blur_sigma_px": 0.8, "spread_sigma_px": 2.5}, "tuned_on": "urban:2000"}
+        canny.write_text(json.dumps(tuned))
+        cfg = replace(tiny_config(weights, tmp_path / "out"), methods=("canny_cv", "rs_regression"), pipeline=False,
+                      baseline_dir=str(tmp_path / "none"), train_missing=True, train_bank=str(bank.path),
+                      val_bank=str(bank.path), train_steps=2, train_minutes=1.0, canny_config=str(canny))  # fmt: skip
+        rows = run(cfg)["drives"]["landmarks"]["rows"]
+        assert list(rows) == ["rs_regression", "canny_cv"]
+        trained = tmp_path / "out" / "train" / "rs_regression" / "weights.pt"
+        assert rows["rs_regression"]["status"] == "ok" and rows["rs_regression"]["weights"] == str(trained)
+        config = json.loads((tmp_path / "out" / "config.json").read_text())
+        assert config["canny_cv"]["blur_sigma_px"] == 0.8 and "urban:2000" in config["canny_cv_source"]
+        # without --train-missing the trained weights are found again
+        again = run(replace(cfg, train_missing=False))["drives"]["landmarks"]["rows"]
+        assert again["rs_regression"]["cached"] is True
+
     def test_cli_errors_and_quick_default_out(self, tmp_path, capsys) -> None:
         assert compare.parse_args(["--quick"]).out.endswith("results/quick")
         code = compare.main(["--weights", str(tmp_path / "missing.pt"), "--out", str(tmp_path)])
