@@ -35,13 +35,17 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import (  # noqa: E402
+    LABELS,
     array_digest,
     cached,
+    drive_table,
     file_identity,
     json_ready,
-    markdown_table,
+    nth,
     predict_canny,
     predict_learned,
+    results_markdown,
+    table_one,
 )
 
 from rslpf.data.drive import Drive  # noqa: E402
@@ -53,20 +57,6 @@ log = logging.getLogger("compare")
 
 RESULTS = Path(__file__).resolve().parent / "results"
 BASELINE_DIR = Path(__file__).resolve().parents[1] / "rslpf" / "weights" / "baselines"
-LABELS = {
-    "rslnet": "RSL-Net",
-    "pix2pix": "Pix2Pix",
-    "hnets": "H-Nets",
-    "generator_only": "RSL-Net with g(I_S)",
-    "rs_regression": "RS + regression",
-    "rs_stn": "RS + STN",
-    "direct_regression": "direct regression",
-    "canny_cv": "Canny edges + CV",
-    "gnss": "GNSS alone",
-    "odometry": "odometry alone",
-    "particle_filter": "particle filter",
-    "smoother": "smoother",
-}
 PIPELINE_TRACKS = ("gnss", "odometry", "particle_filter", "smoother")
 
 
@@ -122,14 +112,6 @@ class Method:
     @property
     def trained(self) -> bool:
         return self.kind != "learned" or self.weights is not None
-
-
-def nth(k: int) -> str:
-    """1 -> "frame", 5 -> "5th frame" (for sentences about every k-th frame)."""
-    if k == 1:
-        return "frame"
-    suffix = "th" if 10 <= k % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(k % 10, "th")
-    return f"{k}{suffix} frame"
 
 
 def slug(name: str) -> str:
@@ -340,11 +322,13 @@ def evaluate_drive(
             continue
         s = score(preds[m.name], drive.poses)
         rows[m.name] = dict(label=m.label, status="ok", kind=m.kind, weights=m.weights, cached=reused[m.name], **s)
+    gt = drive.poses[frames]
+    rows["prior"] = dict(label=LABELS["prior"], status="ok", kind="prior", **score_track(priors, gt, None))
     if cfg.pipeline:
         p = preds["pipeline"]
         ms = {"particle_filter": float(p["ms_particle_filter"]), "smoother": float(p["ms_smoother"])}
         for t in PIPELINE_TRACKS:
-            s = score_track(p[t][frames], drive.poses[frames], ms.get(t))
+            s = score_track(p[t][frames], gt, ms.get(t))
             rows[t] = dict(label=LABELS[t], status="ok", kind="pipeline", cached=reused["pipeline"], **s)
     figures = drive_figures(drive, frames, rows, preds, out)
     if "rslnet" in preds:
@@ -353,83 +337,6 @@ def evaluate_drive(
         frames=int(frames.size), every=cfg.every, drive_frames=len(drive), length_m=drive.length_m,
         prior_seed=cfg.seed, rows=rows, figures=[p.name for p in figures],
     )  # fmt: skip
-
-
-# -- tables -----------------------------------------------------------------------------------
-#: The paper's Table I (real data; mean e_theta deg, e_x m, e_y m on RobotCar, then Highway).
-PAPER_TABLE_I = {
-    "RSL-Net": (3.12, 2.74, 4.26, 2.66, 8.13, 5.40),
-    "Pix2Pix": (6.15, 4.07, 6.25, 5.98, 8.70, 5.82),
-    "H-Nets": (4.42, 11.65, 8.74, 6.64, 11.77, 9.14),
-    "RSL-Net with g(I_S)": (3.12, 10.25, 10.67, 2.66, 10.33, 6.84),
-    "RS + regression": (3.12, 4.10, 5.51, 2.66, 9.28, 6.67),
-    "RS + STN": (3.12, 4.35, 4.87, 2.66, 8.66, 5.87),
-    "direct regression": (23.56, 9.70, 10.87, 24.26, 10.85, 9.43),
-    "Canny edges + CV": (12.53, 17.75, 35.53, 10.60, 36.73, 42.67),
-}
-
-
-def table_one(results: dict) -> str:
-    """Mean e_theta, e_x, e_y per method (rows) and drive (column groups), as Table I."""
-    drives = list(results["drives"])
-    header = ["method"] + [f"{d} {c}" for d in drives for c in ("e_θ (°)", "e_x (m)", "e_y (m)")]
-    names = list(dict.fromkeys(n for d in drives for n in results["drives"][d]["rows"]))
-    rows = []
-    for name in names:
-        cells: list = []
-        for d in drives:
-            r = results["drives"][d]["rows"].get(name)
-            if r is None or r["status"] != "ok":
-                cells += ["not trained" if r is not None else "-", "-", "-"]
-            else:
-                cells += [r["e_theta_mean_deg"], r["e_x_mean"], r["e_y_mean"]]
-        rows.append([LABELS.get(name, name), *cells])
-    return markdown_table(header, rows)
-
-
-def drive_table(drive_result: dict) -> str:
-    """Means, medians, e_xy figures and ms per frame of every method on one drive."""
-    header = ["method", "e_θ mean (°)", "e_x mean (m)", "e_y mean (m)", "e_θ median", "e_x median",
-              "e_y median", "e_xy mean (m)", "e_xy median", "e_xy max", "≤ 5 m", "ms / frame", "frames",
-              "missing"]  # fmt: skip
-    rows = []
-    for r in drive_result["rows"].values():
-        if r["status"] != "ok":
-            rows.append([r["label"], "not trained"] + ["-"] * (len(header) - 2))
-            continue
-        rows.append([r["label"], r["e_theta_mean_deg"], r["e_x_mean"], r["e_y_mean"], r["e_theta_median_deg"],
-                     r["e_x_median"], r["e_y_median"], r["e_xy_mean"], r["e_xy_median"], r["e_xy_max"],
-                     r["within_5m"], r.get("ms_per_localisation"), r["frames"], r["frames_missing"]])  # fmt: skip
-    return markdown_table(header, rows)
-
-
-def results_markdown(results: dict) -> str:
-    c = results["config"]
-    cfg = c["config"]
-    lines = [
-        "# Comparison (Table I)", "",
-        f"Every {nth(cfg['every'])}; each per-frame method got the same prior: truth + U(±{cfg['max_offset_m']} m) "
-        f"in x and y, U(±{np.degrees(cfg['max_heading_offset_rad']):.1f}°) in heading, seed {cfg['seed']} "
-        f"(rslpf.evaluate.draw_priors). Errors in the true vehicle frame (e_x longitudinal, e_y lateral), means "
-        f"of absolute values. GNSS alone, odometry alone, the particle filter and the smoother (rslpf.run."
-        f"run_pipeline, prior = GNSS, {cfg['particles']} particles) are scored at the same frames."
-        + (" **Quick run** (a few frames per drive): not for quoting." if cfg["quick"] else ""), "",
-        f"RSL-Net weights: `{(c['rslnet_weights'] or {}).get('path')}` (net config {c['rslnet_net']}); "
-        f"Canny + CV settings: {c['canny_cv_source']}.", "",
-        "## Mean errors", "", table_one(results), "",
-    ]  # fmt: skip
-    for name, d in results["drives"].items():
-        lines += [f"## {name}", "", f"{d['frames']} of {d['drive_frames']} frames (every {nth(d['every'])}, "
-                  f"{d['length_m']:.0f} m).", "", drive_table(d), ""]  # fmt: skip
-    lines += [
-        "ms / frame: per-frame methods, input preparation and localisation (not simulating or loading the scan); "
-        "particle filter, the whole filter step including RSL-Net; smoother, its optimisation alone (its "
-        f"measurements come from the filter's run). Threads: {c['torch_threads']}.", "",
-        "## The paper's Table I (real data, for reference)", "",
-        markdown_table(["method", "RobotCar e_θ", "e_x", "e_y", "Highway e_θ", "e_x", "e_y"],
-                       [[k, *v] for k, v in PAPER_TABLE_I.items()]), "",
-    ]  # fmt: skip
-    return "\n".join(lines)
 
 
 # -- the whole run ----------------------------------------------------------------------------
@@ -487,11 +394,10 @@ def _run_compare(cfg: CompareConfig, loader: Callable[[str], Drive] | None) -> d
         drive = loader(name) if loader is not None else load_named_drive(name, cfg)
         if drive.satellite is None:
             raise RslpfError(f"{name}: no overhead imagery to localise in")
-        if cfg.quick:
-            drive, _ = subsample_drive(drive, 1, cfg.quick_frames * cfg.every)
-        frames = np.arange(0, len(drive), cfg.every)
         limit = cfg.quick_frames if cfg.quick else cfg.frames
-        frames = frames[:limit] if limit else frames
+        if limit:  # the stretch of the drive the evaluated frames span (the pipeline runs on it too)
+            drive, _ = subsample_drive(drive, 1, limit * cfg.every)
+        frames = np.arange(0, len(drive), cfg.every)
         priors = draw_priors(drive.poses[frames], np.random.default_rng(cfg.seed), cfg.max_offset_m,
                              cfg.max_heading_offset_rad)  # fmt: skip
         results["drives"][drive.name] = evaluate_drive(drive, frames, priors, methods, sensor, canny_config, cfg, out)

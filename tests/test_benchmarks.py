@@ -72,7 +72,7 @@ class TestCompare:
         res = run(cfg)
         rows = res["drives"]["landmarks"]["rows"]
         assert list(rows) == ["rslnet", "pix2pix", "direct_regression", "canny_cv",  # the paper's order
-                              "gnss", "odometry", "particle_filter", "smoother"]  # fmt: skip
+                              "prior", "gnss", "odometry", "particle_filter", "smoother"]  # fmt: skip
         assert rows["pix2pix"]["status"] == "not trained"
         for name in ("rslnet", "canny_cv", "direct_regression", "particle_filter", "smoother"):
             r = rows[name]
@@ -103,12 +103,14 @@ class TestCompare:
         # Second run: every prediction file is reused, scores identical.
         stamps = {p.name: p.stat().st_mtime_ns for p in pred_dir.iterdir()}
         again = run(cfg)["drives"]["landmarks"]["rows"]
-        assert all(r.get("cached", True) for r in again.values())
+        assert all(r.get("cached", True) for r in again.values())  # (not-trained and prior rows have none)
         assert {p.name: p.stat().st_mtime_ns for p in pred_dir.iterdir()} == stamps
         assert again["rslnet"]["e_xy_mean"] == pytest.approx(rows["rslnet"]["e_xy_mean"])
         # --overwrite recomputes; another seed (other priors) does too.
         fresh = run(replace(cfg, overwrite=True))["drives"]["landmarks"]["rows"]
         assert not any(r.get("cached", False) for r in fresh.values())
+        # the prior row scores the priors themselves: its errors bound the offsets drawn
+        assert rows["prior"]["e_x_mean"] > 0 and rows["prior"]["e_xy_max"] <= np.hypot(21.66, 21.66)
         other = run(replace(cfg, seed=1, pipeline=False))["drives"]["landmarks"]["rows"]
         assert other["rslnet"]["cached"] is False and "smoother" not in other
 
@@ -124,7 +126,7 @@ class TestCompare:
                       baseline_dir=str(tmp_path / "none"), train_missing=True, train_bank=str(bank.path),
                       val_bank=str(bank.path), train_steps=2, train_minutes=1.0, canny_config=str(canny))  # fmt: skip
         rows = run(cfg)["drives"]["landmarks"]["rows"]
-        assert list(rows) == ["rs_regression", "canny_cv"]
+        assert list(rows) == ["rs_regression", "canny_cv", "prior"]
         trained = tmp_path / "out" / "train" / "rs_regression" / "weights.pt"
         assert rows["rs_regression"]["status"] == "ok" and rows["rs_regression"]["weights"] == str(trained)
         config = json.loads((tmp_path / "out" / "config.json").read_text())
