@@ -27,7 +27,8 @@ import json
 import logging
 import sys
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +49,7 @@ from common import (  # noqa: E402
     table_one,
 )
 
+from rslpf.baselines.canny_cv import CannyCVConfig  # noqa: E402
 from rslpf.data.drive import Drive  # noqa: E402
 from rslpf.errors import ConfigError, OutsideMapError, RslpfError  # noqa: E402
 from rslpf.evaluate import THRESHOLDS_M, draw_priors, score  # noqa: E402
@@ -103,7 +105,6 @@ class Method:
     name: str
     kind: str
     weights: str | None = None
-    extra: dict = field(default_factory=dict)
 
     @property
     def label(self) -> str:
@@ -120,10 +121,8 @@ def slug(name: str) -> str:
 
 
 # -- methods ----------------------------------------------------------------------------------
-def canny_settings(cfg: CompareConfig) -> tuple[object, str]:
+def canny_settings(cfg: CompareConfig) -> tuple[CannyCVConfig, str]:
     """The tuned CannyCVConfig from canny_cv_check's JSON, or the defaults (and where from)."""
-    from rslpf.baselines.canny_cv import CannyCVConfig
-
     path = Path(cfg.canny_config)
     if not path.is_file():
         log.warning("%s absent (run benchmarks/canny_cv_check.py): Canny + CV uses its defaults", path)
@@ -291,19 +290,13 @@ def evaluate_drive(
             continue
         if m.kind == "rslnet":
             extra = dict(calibration=asdict(sensor.calibration))
-
-            def compute(m=m):
-                return predict(drive, sensor, frames, priors, cfg.batch_size)
+            compute = partial(predict, drive, sensor, frames, priors, cfg.batch_size)
         elif m.kind == "canny_cv":
             extra = dict(canny=asdict(canny_config), size=cfg.canny_size, resolution=cfg.canny_resolution)
-
-            def compute(m=m):
-                return predict_canny(drive, frames, priors, cfg.canny_size, cfg.canny_resolution, canny_config)
+            compute = partial(predict_canny, drive, frames, priors, cfg.canny_size, cfg.canny_resolution, canny_config)
         else:
             extra = {}
-
-            def compute(m=m):
-                return predict_learned(drive, frames, priors, m.weights, cfg.batch_size, cfg.device)
+            compute = partial(predict_learned, drive, frames, priors, m.weights, cfg.batch_size, cfg.device)
         key = method_key(m, drive, frames, priors, extra)
         preds[m.name], reused[m.name] = cached(pred_dir / f"{m.name}.npz", key, cfg.overwrite, compute)
     if cfg.pipeline:
@@ -312,7 +305,7 @@ def evaluate_drive(
                    calibration=asdict(sensor.calibration), particles=cfg.particles, seed=cfg.seed,
                    pipeline_every=cfg.pipeline_every)  # fmt: skip
         preds["pipeline"], reused["pipeline"] = cached(
-            pred_dir / "pipeline.npz", key, cfg.overwrite, lambda: pipeline_predictions(drive, sensor, cfg)
+            pred_dir / "pipeline.npz", key, cfg.overwrite, partial(pipeline_predictions, drive, sensor, cfg)
         )
 
     rows: dict[str, dict] = {}
