@@ -64,6 +64,7 @@ class SpeedConfig:
     image_size_factors: tuple[float, ...] = (0.5, 0.75, 1.0, 1.25, 1.5)  # times the config's size
     particles: tuple[int, ...] = (500, 2000, 8000, 32000)
     smoother_frames: int = 200
+    seconds_per_measurement: float = 5.0
     seed: int = 0
     device: str = "cpu"
 
@@ -96,7 +97,16 @@ def _sync(device: torch.device) -> Callable[[], None]:
 
 
 def measure(fn: Callable[[], object], cfg: SpeedConfig, device: torch.device) -> dict[str, float]:
-    return timing(time_ms(fn, cfg.warmup, cfg.repeats, _sync(device)))
+    """min and median ms of ``fn`` over ``cfg.repeats`` runs after ``cfg.warmup``; slow calls
+    (the paper config on a CPU) get fewer repeats, about ``cfg.seconds_per_measurement`` in all."""
+    sync = _sync(device)
+    t0 = time.perf_counter()
+    fn()  # the first warm-up run, timed to size the rest
+    sync()
+    first = time.perf_counter() - t0
+    repeats = max(2, min(cfg.repeats, int(cfg.seconds_per_measurement / max(first, 1e-6))))
+    warmup = max(0, min(cfg.warmup - 1, repeats))
+    return {**timing(time_ms(fn, warmup, repeats, sync)), "repeats": repeats}
 
 
 def hardware_peaks(cfg: SpeedConfig, device: torch.device) -> dict:
@@ -344,8 +354,10 @@ def speed_markdown(res: dict) -> str:
     m, hw = res["machine"], res["hardware"]
     conv, mm = hw["conv3x3"]["gflops"], hw["matmul"]["gflops"]
     lines = ["# Speed", "",
-             f"{m['cpu']} ({m['cores']} cores), torch {m['torch']}, {m['threads']} threads, device {m['device']}. "
-             f"Min over {res['config']['repeats']} runs after {res['config']['warmup']} warm-up runs"
+             f"{m['cpu']} ({m['cores']} cores, load average {m['load_average_1min']:.1f} at the start), torch "
+             f"{m['torch']}, {m['threads']} threads, device {m['device']}. "
+             f"Min over {res['config']['repeats']} runs after {res['config']['warmup']} warm-up runs (fewer for "
+             f"calls slower than {res['config']['seconds_per_measurement'] / res['config']['repeats']:.2g} s)"
              + (" (**quick run**: few repeats, not for quoting)" if res["config"]["quick"] else "") + ".", "",
              f"What the hardware reaches, measured in this run: matrix product {mm:.1f} GFLOP/s "
              f"({hw['matmul']['shape']}), 3 x 3 convolution {conv:.1f} GFLOP/s "
@@ -415,7 +427,8 @@ def run_speed(cfg: SpeedConfig) -> dict:
         else platform.processor()  # fmt: skip
     res = {"config": asdict(cfg),
            "machine": {"cpu": cpu, "cores": os.cpu_count(), "threads": torch.get_num_threads(),
-                       "torch": torch.__version__, "device": str(device)},
+                       "torch": torch.__version__, "device": str(device),
+                       "load_average_1min": os.getloadavg()[0]},
            "hardware": hw, "nets": {}}  # fmt: skip
     for name, config in configs.items():
         print(f"stages of {name} ...", file=sys.stderr)
