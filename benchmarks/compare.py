@@ -95,6 +95,7 @@ class CompareConfig:
     device: str = "cpu"
     threads: int = 0
     scan_cache_mb: float = 300.0
+    satellites: tuple[tuple[str, str], ...] = ()  # (drive, imagery path) for real drive folders
 
 
 @dataclass(frozen=True)
@@ -344,7 +345,9 @@ def load_named_drive(name: str, cfg: CompareConfig) -> Drive:
     from rslpf.data.drives import BUILTIN_DRIVES, load_drive
 
     simulated = name in BUILTIN_DRIVES or name.split(":")[0] in ("urban", "highway")
-    return load_drive(name, **(dict(cache_scans=True, scan_cache_mb=cfg.scan_cache_mb) if simulated else {}))
+    kw: dict = dict(cache_scans=True, scan_cache_mb=cfg.scan_cache_mb) if simulated else {}
+    satellite = dict(cfg.satellites).get(name)
+    return load_drive(name, satellite=satellite, **kw)
 
 
 def run_compare(cfg: CompareConfig, loader: Callable[[str], Drive] | None = None) -> dict:
@@ -431,8 +434,16 @@ def parse_args(argv: list[str] | None = None) -> CompareConfig:
     p.add_argument("--device", default="cpu")
     p.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
     p.add_argument("--scan-cache-mb", type=float, default=300.0, help="PNG scan cache per simulated drive")
+    p.add_argument("--satellite", action="append", default=[], metavar="DRIVE=IMAGERY",
+                   help="overhead imagery of a real drive folder (repeatable)")
     p.add_argument("--out", default=None, help="output folder (default benchmarks/results[/quick])")
     a = p.parse_args(argv)
+    satellites = []
+    for item in a.satellite:
+        name, sep, path = item.partition("=")
+        if not sep or not name or not path:
+            raise ConfigError(f"--satellite {item!r}: expected DRIVE=IMAGERY")
+        satellites.append((name, path))
     out = a.out or str(RESULTS / "quick" if a.quick else RESULTS)
     return CompareConfig(
         drives=tuple(a.drives), out=out, every=a.every, frames=a.frames, quick=a.quick, quick_frames=a.quick_frames,
@@ -441,6 +452,7 @@ def parse_args(argv: list[str] | None = None) -> CompareConfig:
         val_bank=a.val_bank, train_steps=a.train_steps, train_minutes=a.train_minutes, canny_config=a.canny_config,
         pipeline=not a.no_pipeline, pipeline_every=a.pipeline_every, particles=a.particles, figures=a.figures,
         batch_size=a.batch_size, device=a.device, threads=a.threads, scan_cache_mb=a.scan_cache_mb,
+        satellites=tuple(satellites),
     )  # fmt: skip
 
 
