@@ -111,16 +111,18 @@ def measure(fn: Callable[[], object], cfg: SpeedConfig, device: torch.device) ->
 
 def hardware_peaks(cfg: SpeedConfig, device: torch.device) -> dict:
     """GFLOP/s of a plain float32 3 x 3 convolution (64 -> 64 channels at 128 px) and of a
-    square matrix product, timed like the stages (min over repeats)."""
+    square matrix product (float32 and bfloat16), timed like the stages (min over repeats)."""
     gen = torch.Generator().manual_seed(cfg.seed)
     n = 512 if cfg.quick else 1024
     a, b = (torch.rand(n, n, generator=gen).to(device) for _ in range(2))
+    a16, b16 = a.bfloat16(), b.bfloat16()
     x = torch.rand(1, 64, 128, 128, generator=gen).to(device)
     w = torch.rand(64, 64, 3, 3, generator=gen).to(device)
     out = {}
     with torch.inference_mode():
         for name, fn, label in (
             ("matmul", lambda: a @ b, f"{n} x {n} @ {n} x {n}"),
+            ("matmul_bf16", lambda: a16 @ b16, f"{n} x {n} @ {n} x {n}, bfloat16"),
             ("conv3x3", lambda: torch.nn.functional.conv2d(x, w, padding=1), "64 -> 64 ch, 128 x 128 px"),
         ):
             flops = count_flops(fn)
@@ -360,8 +362,8 @@ def speed_markdown(res: dict) -> str:
              f"calls slower than {res['config']['seconds_per_measurement'] / res['config']['repeats']:.2g} s)"
              + (" (**quick run**: few repeats, not for quoting)" if res["config"]["quick"] else "") + ".", "",
              f"What the hardware reaches, measured in this run: matrix product {mm:.1f} GFLOP/s "
-             f"({hw['matmul']['shape']}), 3 x 3 convolution {conv:.1f} GFLOP/s "
-             f"({hw['conv3x3']['shape']}).", ""]  # fmt: skip
+             f"({hw['matmul']['shape']}; in bfloat16 {hw['matmul_bf16']['gflops']:.1f}), 3 x 3 convolution "
+             f"{conv:.1f} GFLOP/s ({hw['conv3x3']['shape']}).", ""]  # fmt: skip
     for name, r in res["nets"].items():
         rows = [[s["label"], s["min_ms"], s["median_ms"], s["gflop"], s["gflops"], 100 * s["fraction_of_conv_peak"]]
                 for s in r["stages"].values()]  # fmt: skip

@@ -163,7 +163,7 @@ class TestSpeed:
         res = json.loads((tmp_path / "speed.json").read_text())
         assert {"config", "machine", "hardware", "nets", "smoother", "scaling", "optimisations"} <= set(res)
         assert res["config"]["quick"] is True and res["config"]["compile"] is False
-        for peak in ("matmul", "conv3x3"):
+        for peak in ("matmul", "matmul_bf16", "conv3x3"):
             assert res["hardware"][peak]["gflops"] > 0
         stages = res["nets"][str(net_json)]["stages"]
         assert set(stages) == set(speed.STAGES)
