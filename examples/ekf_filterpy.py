@@ -6,10 +6,10 @@ measurement's mode ``Measurement.pose`` with ``Measurement.covariance()`` (world
 north, theta; H = I, heading innovation wrapped), gated by its Mahalanobis distance because
 a Kalman filter cannot survive a wrong-place peak the way a particle filter does.
 
-Run ``python examples/ekf_filterpy.py`` for a synthetic drive with synthetic measurements.
-To use real ones, build ``measurements`` (one ``Measurement`` or None per frame, e.g. from
-``rslpf.SensorModel`` cropped around the EKF's prediction) and call ``run_ekf(drive,
-measurements)``.
+Run ``python examples/ekf_filterpy.py`` for a synthetic drive with synthetic measurements, or
+``python examples/ekf_filterpy.py --drive robotcar_01 --frames 200`` to feed it RSL-Net
+(``rslpf.SensorModel.pretrained()``) measured around each frame's GNSS fix and course over
+ground. ``run_ekf(drive, measurements)`` takes one ``Measurement`` or None per frame.
 """
 
 from __future__ import annotations
@@ -148,15 +148,43 @@ def synthetic_inputs(frames: int, seed: int, outlier_rate: float) -> tuple[Drive
     return drive, list(synthetic_measurements(drive.poses, sensor, rng))
 
 
+def sensor_inputs(name: str, frames: int, weights: str | None) -> tuple[Drive, list[Measurement | None]]:
+    """A drive's first ``frames`` frames and RSL-Net measurements at the GNSS priors."""
+    import rslpf
+    from rslpf.errors import OutsideMapError
+    from rslpf.run import subsample_drive
+
+    full = rslpf.load_drive(name)
+    drive, idx = subsample_drive(full, 1, frames)
+    sensor = rslpf.SensorModel.pretrained(weights)
+    course = full.gnss_course()[idx]  # from the whole track: the start may be standing still
+    out: list[Measurement | None] = []
+    for i in range(len(drive)):
+        prior = np.array([*drive.gnss[i], course[i]])
+        if not np.all(np.isfinite(prior)):
+            out.append(None)
+            continue
+        try:
+            out.append(sensor.measure(drive.scan(i), drive.satellite, prior))
+        except OutsideMapError:
+            out.append(None)
+    return drive, out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--frames", type=int, default=200, help="frames of the synthetic drive (4 Hz)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the synthetic drive and measurements")
     parser.add_argument("--outlier-rate", type=float, default=0.1, help="share of wrong-place measurements")
     parser.add_argument("--out", type=Path, default=None, help="write results and config as JSON here")
+    parser.add_argument("--drive", default=None, help="use this rslpf drive and RSL-Net instead of synthetic data")
+    parser.add_argument("--weights", default=None, help="RSL-Net checkpoint for --drive (default: shipped)")
     args = parser.parse_args(argv)
     try:
-        drive, measurements = synthetic_inputs(args.frames, args.seed, args.outlier_rate)
+        if args.drive:
+            drive, measurements = sensor_inputs(args.drive, args.frames, args.weights)
+        else:
+            drive, measurements = synthetic_inputs(args.frames, args.seed, args.outlier_rate)
         config = EkfConfig()
         run = run_ekf(drive, measurements, config)
     except RslpfError as exc:

@@ -55,3 +55,21 @@ def test_run_ekf_survives_faults(example) -> None:
     assert run.counts["odometry_missing"] == len(where["nan_odometry"])
     assert run.counts["odometry_spike"] == 1 and run.counts["measurement_none"] == len(FAULTS.no_measurement)
     assert xy_errors(run.estimates, drive.poses).mean() < 2.0
+
+
+def test_real_sensor_path(example, tmp_path, monkeypatch) -> None:
+    """--drive mode: RSL-Net (a tiny random model here) measured at GNSS priors feeds the EKF."""
+    import torch
+    from tiny_net import TINY
+
+    from rslpf.net.checkpoint import export_weights
+    from rslpf.net.rslnet import RSLNet
+
+    monkeypatch.setenv("RSLPF_CACHE", str(tmp_path / "cache"))
+    torch.manual_seed(0)
+    export_weights(RSLNet(TINY), tmp_path / "w.pt", {})
+    drive, meas = example.sensor_inputs("urban:3:300", 4, str(tmp_path / "w.pt"))
+    assert len(drive) == 4 and len(meas) == 4
+    assert any(m is not None for m in meas)
+    run = example.run_ekf(drive, meas)
+    assert np.isfinite(run.estimates).all()
