@@ -1,0 +1,63 @@
+"""rslpf.run: the pipeline's outputs on a short drive with a tiny model; helpers on hand-made data."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import torch
+from test_pairs import landmark_drive
+from tiny_net import TINY
+
+from rslpf.net.checkpoint import export_weights
+from rslpf.net.rslnet import RSLNet
+from rslpf.run import METHODS, dead_reckoning, main, subsample_drive
+
+
+def test_subsample_composes_odometry() -> None:
+    from rslpf.data.drive import Drive
+    from rslpf.geometry import relative
+
+    t = np.arange(7)
+    poses = np.column_stack([3.0 * t, 0.5 * t**2, 0.1 * t])
+    odo = np.vstack([np.zeros(3), relative(poses[:-1], poses[1:])])
+    d = Drive("seven", t * 250_000, poses, poses[:, :2], np.ones(7), odo, None)
+    sub, idx = subsample_drive(d, every=3)
+    assert idx.tolist() == [0, 3, 6]
+    np.testing.assert_allclose(sub.odometry[1:], relative(poses[[0, 3]], poses[[3, 6]]), atol=1e-9)
+    assert len(subsample_drive(d, every=2, frames=2)[0]) == 2
+
+
+def test_dead_reckoning_starts_at_the_first_fix() -> None:
+    d = landmark_drive()
+    d.gnss[:] = [[0.0, 0.0], [20.0, 0.0]]  # course east
+    d.odometry[1] = [20.0, 0.0, 0.0]
+    dr = dead_reckoning(d)
+    np.testing.assert_allclose(dr[1], [20.0, 0.0, 0.0], atol=1e-9)
+
+
+@pytest.fixture()
+def tiny_weights(tmp_path):
+    torch.manual_seed(0)
+    path = tmp_path / "w.pt"
+    export_weights(RSLNet(TINY), path, {"name": "tiny-random"})
+    return path
+
+
+def test_pipeline_outputs(tmp_path, monkeypatch, tiny_weights, capsys) -> None:
+    monkeypatch.setenv("RSLPF_CACHE", str(tmp_path / "cache"))
+    out = tmp_path / "run"
+    args = ["--drive", "urban:3:300", "--frames", "10", "--particles", "300", "--weights", str(tiny_weights)]
+    assert main([*args, "--out", str(out)]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    for name in METHODS:
+        for key in ("e_x_mean", "e_y_mean", "e_theta_mean_deg", "e_xy_mean", "e_xy_max", "within_2m", "within_5m"):
+            assert key in metrics[name]
+    assert metrics["frames"] == 10 and metrics["seconds_per_frame"] > 0
+    with (out / "trajectory.csv").open() as fh:
+        rows = list(csv.reader(fh))
+    assert len(rows) == 11 and rows[0][:4] == ["time_s", "gt_x", "gt_y", "gt_theta"]
+    assert (out / "trajectory.png").is_file() and (out / "errors.png").is_file() and (out / "config.json").is_file()
+    assert "particle_filter" in capsys.readouterr().out
