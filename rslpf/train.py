@@ -276,6 +276,7 @@ class Trainer:
             last_save = time.monotonic()
             t_start = time.monotonic() - self.state["elapsed_s"]
             self.model.train()
+            loss = None  # a resumed stage whose budget is already spent runs no step
             while self.state["step"] < budget_steps and time.monotonic() - t_start < budget_s:
                 try:
                     batch = next(loader)
@@ -308,7 +309,7 @@ class Trainer:
                     bar.close()
                     return {"stopped": True, **self.state}
             bar.close()
-            self._record(stage, loss.item() if self.state["step"] else float("nan"))
+            self._record(stage, float(loss.item()) if loss is not None else float("nan"))
             self.state.update(stage=self.state["stage"] + 1, step=0, elapsed_s=0.0)
             if self.state["stage"] < len(STAGES):
                 self.optimizer = self._optimizer_for(STAGES[self.state["stage"]])

@@ -92,3 +92,11 @@ def test_torchrun_gloo_smoke(banks, tmp_path: Path) -> None:
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env=env)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert load_checkpoint(out / "checkpoint.pt")["state"]["stage"] == 3
+
+
+def test_resume_with_spent_budget_finishes(banks, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    Trainer(config(banks, out, stop_after_steps=5)).run()  # stops in the generator stage at step 2
+    spent = {"rotation": 3, "generator": 2, "end_to_end": 1}
+    final = Trainer(config(banks, out, steps=spent)).run()
+    assert final["stage"] == 3 and [h["stage"] for h in final["history"]][-2:] == ["generator", "end_to_end"]
