@@ -48,6 +48,8 @@ class RunConfig:
     seed: int = 0
     per_frame: bool = True
     skip_first: int = 20  # frames excluded from the "after convergence" maximum
+    gnss_exponent: float = 0.5  # GNSS likelihood weight in the filter (chosen on validation world urban:2001)
+    likelihood_exponent: float = 0.5  # tempering of the RSL-Net likelihood (correlated errors)
 
 
 def subsample_drive(drive: Drive, every: int = 1, frames: int = 0) -> tuple[Drive, np.ndarray]:
@@ -165,7 +167,10 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
         return measurements[i]
 
     t0 = time.perf_counter()
-    run = run_filter(drive, closed_loop, ParticleFilterConfig(n_particles=cfg.particles), seed=cfg.seed)
+    pf_config = ParticleFilterConfig(
+        n_particles=cfg.particles, gnss_exponent=cfg.gnss_exponent, likelihood_exponent=cfg.likelihood_exponent
+    )
+    run = run_filter(drive, closed_loop, pf_config, seed=cfg.seed)
     bar.close()
     timings["filter_total_s"] = time.perf_counter() - t0
     timings["filter_sensor_s"] = measurer.seconds_sensor
@@ -225,12 +230,15 @@ def parse_args(argv: list[str] | None) -> RunConfig:
     p.add_argument("--satellite", default=None, help="overhead imagery for a real drive folder")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-per-frame", action="store_true", help="skip the per-frame RSL-Net baseline")
+    p.add_argument("--gnss-exponent", type=float, default=0.5, help="GNSS likelihood weight in the filter")
+    p.add_argument("--likelihood-exponent", type=float, default=0.5, help="RSL-Net likelihood tempering")
     p.add_argument("--out", default=None, help="output folder (default runs/<drive>-<time>)")
     a = p.parse_args(argv)
     out = a.out or f"runs/{a.drive.replace(':', '_').replace('/', '_')}-{time.strftime('%Y%m%d-%H%M%S')}"
     return RunConfig(
         drive=a.drive, out=out, frames=a.frames, every=a.every, particles=a.particles, device=a.device,
         weights=a.weights, satellite=a.satellite, seed=a.seed, per_frame=not a.no_per_frame,
+        gnss_exponent=a.gnss_exponent, likelihood_exponent=a.likelihood_exponent,
     )  # fmt: skip
 
 
