@@ -355,7 +355,10 @@ def compiled(net: RSLNet, radar, sat, theta0, ref, cfg: SpeedConfig, device: tor
 def speed_markdown(res: dict) -> str:
     m, hw = res["machine"], res["hardware"]
     conv, mm = hw["conv3x3"]["gflops"], hw["matmul"]["gflops"]
-    lines = ["# Speed", "",
+    busy = m["load_average_1min"] > 0.5 * (m["cores"] or 1)
+    lines = ["# Speed", ""] + ([f"**Warning: the machine was busy (load average {m['load_average_1min']:.1f} on "
+                                f"{m['cores']} cores): other processes share the cores, so these timings "
+                                "(multi-threaded ones above all) are not the hardware's.**", ""] if busy else []) + [
              f"{m['cpu']} ({m['cores']} cores, load average {m['load_average_1min']:.1f} at the start), torch "
              f"{m['torch']}, {m['threads']} threads, device {m['device']}. "
              f"Min over {res['config']['repeats']} runs after {res['config']['warmup']} warm-up runs (fewer for "
