@@ -190,15 +190,22 @@ def method_key(method: Method, drive: Drive, frames: np.ndarray, priors: np.ndar
                 weights=file_identity(method.weights), **extra)  # fmt: skip
 
 
+def pipeline_config(drive: Drive, cfg: CompareConfig):
+    """The rslpf.run.RunConfig of the fused rows (its defaults, e.g. the filter's weights, are
+    part of the pipeline's cache key)."""
+    from rslpf.run import RunConfig
+
+    return RunConfig(drive=drive.name, out=cfg.out, every=cfg.pipeline_every, particles=cfg.particles,
+                     device=cfg.device, weights=cfg.weights, seed=cfg.seed, per_frame=False)  # fmt: skip
+
+
 def pipeline_predictions(drive: Drive, sensor, cfg: CompareConfig) -> dict[str, np.ndarray]:
     """GNSS, odometry, particle filter and smoother tracks (F, 3) from rslpf.run.run_pipeline
     (on every ``pipeline_every``-th frame; NaN on the others) and their ms per frame."""
-    from rslpf.run import RunConfig, run_pipeline, subsample_drive
+    from rslpf.run import run_pipeline, subsample_drive
 
     sub, idx = subsample_drive(drive, cfg.pipeline_every)
-    rcfg = RunConfig(drive=drive.name, out=cfg.out, every=cfg.pipeline_every, particles=cfg.particles,
-                     device=cfg.device, weights=cfg.weights, seed=cfg.seed, per_frame=False)  # fmt: skip
-    res = run_pipeline(sub, sensor, rcfg)
+    res = run_pipeline(sub, sensor, pipeline_config(drive, cfg))
     out: dict[str, np.ndarray] = {}
     for name in PIPELINE_TRACKS:
         full = np.full((len(drive), 3), np.nan)
@@ -303,8 +310,8 @@ def evaluate_drive(
     if cfg.pipeline:
         key = dict(method="pipeline", drive=drive.name, frames=len(drive), truth=array_digest(drive.poses),
                    sim_version=drive.meta.get("sim_version"), weights=file_identity(rslnet_weights(cfg)),
-                   calibration=asdict(sensor.calibration), particles=cfg.particles, seed=cfg.seed,
-                   pipeline_every=cfg.pipeline_every)  # fmt: skip
+                   calibration=asdict(sensor.calibration),
+                   run={k: v for k, v in asdict(pipeline_config(drive, cfg)).items() if k != "out"})  # fmt: skip
         preds["pipeline"], reused["pipeline"] = cached(
             pred_dir / "pipeline.npz", key, cfg.overwrite, partial(pipeline_predictions, drive, sensor, cfg)
         )
