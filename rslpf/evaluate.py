@@ -84,15 +84,21 @@ def predict(
         t0 = time.perf_counter()
         scans = [drive.scan(int(frames[k])) for k in idx]
         t1 = time.perf_counter()
+        vels = [frame_velocity(drive, int(frames[k])) for k in idx]
         try:
-            meas = sensor.measure_batch(
-                scans, drive.satellite, priors[idx], [frame_velocity(drive, int(frames[k])) for k in idx]
-            )
-        except OutsideMapError as exc:
-            log.warning("skipping frames %s: %s", frames[idx].tolist(), exc)
-            continue
+            meas = sensor.measure_batch(scans, drive.satellite, priors[idx], vels)
+        except OutsideMapError:  # measure frame by frame so that only the off-map ones are lost
+            meas = []
+            for k, scan, v in zip(idx, scans, vels, strict=True):
+                try:
+                    meas.append(sensor.measure(scan, drive.satellite, priors[k], v))
+                except OutsideMapError as exc:
+                    log.warning("skipping frame %d: %s", frames[k], exc)
+                    meas.append(None)
         t2 = time.perf_counter()
         for k, m in zip(idx, meas, strict=True):
+            if m is None:
+                continue
             est[k] = m.pose
             d = m.offset_expectation
             soft[k] = [m.prior_pose[0] + d[0], m.prior_pose[1] + d[1], m.heading]
