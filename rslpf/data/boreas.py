@@ -17,7 +17,6 @@ theta = heading; computing it from the whole rotation keeps that true for any ro
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +27,7 @@ from ..maps import SatelliteMap
 from ..radar import RadarScan
 from .csv_table import read_csv
 from .drive import Drive
-from .navtech import decode_navtech_png
+from .navtech import ScanFiles, decode_navtech_png
 from .oxford import _satellite_in
 
 __all__ = [
@@ -166,20 +165,7 @@ def load_boreas_drive(
         name=folder.name, timestamps=times, poses=poses, gnss=np.stack([nan, nan], 1),
         gnss_sigma=nan.copy(), odometry=odometry,
         satellite=_satellite_in(satellite, crs),
-        scan_source=_BoreasScans(tuple(pngs)),
+        scan_source=ScanFiles(tuple(pngs), load_scan),
         meta={"kind": "boreas", "folder": str(folder), "crs": crs, "frames": len(pngs),
               "pose_source": str(pose_path), "gnss": None, "odometry_source": "ground truth"},
     )
-
-
-@dataclass(frozen=True)
-class _BoreasScans:
-    """Decodes frame i's PNG on demand (picklable, unlike a closure)."""
-
-    paths: tuple[Path, ...]
-
-    def __call__(self, i: int) -> RadarScan:
-        try:
-            return load_scan(self.paths[i])
-        except DataFormatError as exc:
-            raise DataFormatError(f"frame {i}: {exc}") from exc

@@ -7,6 +7,8 @@ bytes 8-9 the uint16 encoder count (azimuth = count / 5600 * 2 pi), byte 10 a fl
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -15,7 +17,7 @@ import numpy as np
 from ..errors import DataFormatError
 from ..radar import RadarScan
 
-__all__ = ["ENCODER_TICKS", "HEADER_BYTES", "decode_navtech_png", "encode_navtech_png"]
+__all__ = ["ENCODER_TICKS", "HEADER_BYTES", "ScanFiles", "decode_navtech_png", "encode_navtech_png"]
 
 ENCODER_TICKS = 5600
 HEADER_BYTES = 11
@@ -83,3 +85,18 @@ def encode_navtech_png(scan: RadarScan, path: str | Path, flag: int = 255) -> No
     raw[:, HEADER_BYTES:] = np.clip(np.round(scan.power * 255.0), 0, 255).astype(np.uint8)
     if not cv2.imwrite(str(path), raw):
         raise DataFormatError(f"{path}: could not write PNG")
+
+
+@dataclass(frozen=True)
+class ScanFiles:
+    """A drive's scan source: decodes frame i's PNG on demand with ``decode`` (a module-level
+    function, so this stays picklable, unlike a closure); errors name the frame."""
+
+    paths: tuple[Path, ...]
+    decode: Callable[[Path], RadarScan]
+
+    def __call__(self, i: int) -> RadarScan:
+        try:
+            return self.decode(self.paths[i])
+        except DataFormatError as exc:
+            raise DataFormatError(f"frame {i}: {exc}") from exc

@@ -27,7 +27,7 @@ from ..maps import SatelliteMap
 from ..radar import RadarScan
 from .csv_table import read_csv
 from .drive import Drive, course_over_ground
-from .navtech import decode_navtech_png
+from .navtech import ScanFiles, decode_navtech_png
 from .oxford_files import (
     GpsTrack,
     InsTrack,
@@ -304,7 +304,7 @@ def load_oxford_drive(
     return Drive(
         name=folder.name, timestamps=times, poses=poses, gnss=gnss, gnss_sigma=sigma,
         odometry=odometry, satellite=_satellite_in(satellite, crs),
-        scan_source=_ScanReader(tuple(pngs)), meta=meta,
+        scan_source=ScanFiles(tuple(pngs), load_scan), meta=meta,
     )
 
 
@@ -341,16 +341,3 @@ def _satellite_in(satellite: SatelliteMap | str | Path | None, crs: str) -> Sate
     if satellite.crs == "local":
         raise ConfigError(f"{satellite.source}: a 'local' map cannot be placed in the drive's {crs}")
     return reproject_map(satellite, crs)
-
-
-@dataclass(frozen=True)
-class _ScanReader:
-    """Decodes frame i's PNG on demand (picklable, unlike a closure)."""
-
-    paths: tuple[Path, ...]
-
-    def __call__(self, i: int) -> RadarScan:
-        try:
-            return load_scan(self.paths[i])
-        except DataFormatError as exc:
-            raise DataFormatError(f"frame {i}: {exc}") from exc

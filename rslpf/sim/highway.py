@@ -19,6 +19,7 @@ import numpy as np
 from .types import Area, LineFeature, Road, World
 from .urban_plots import ROOFS, PlotContext
 from .world import (
+    MPH,
     Occupancy,
     RoadGraphBuilder,
     clip_polygon_to_box,
@@ -31,7 +32,6 @@ from .world import (
 
 __all__ = ["HighwayParams", "generate_highway"]
 
-MPH = 0.44704
 
 
 @dataclass(frozen=True)

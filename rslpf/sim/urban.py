@@ -22,6 +22,7 @@ from ..errors import ConfigError
 from .types import Area, Road, World
 from .urban_plots import PlotContext, fill_frontage
 from .world import (
+    MPH,
     Occupancy,
     RoadGraphBuilder,
     clip_polygon_to_box,
@@ -37,7 +38,6 @@ from .world import (
 
 __all__ = ["UrbanParams", "generate_urban"]
 
-MPH = 0.44704
 
 
 @dataclass(frozen=True)

@@ -47,6 +47,8 @@ __all__ = [
     "traffic_cars",
 ]
 
+MPH = 0.44704  # metres per second in one mile per hour (UK speed limits)
+
 log = logging.getLogger(__name__)
 
 WORLD_KINDS = ("urban", "highway")
