@@ -53,6 +53,7 @@ def model_card(meta: dict) -> str:
         "- stages (steps, minutes): "
         + ", ".join(f"{s}: {last[s]['step']} steps, {last[s]['time_s'] / 60:.1f} min" for s in last),
         f"- machine: {meta['machine']}",
+        *_training_choices(meta["train_config"]),
         "",
         "## Validation (held-out worlds, full heading grid, argmax)",
         "",
@@ -77,6 +78,22 @@ def model_card(meta: dict) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _training_choices(train: dict) -> list[str]:
+    """Where the run departs from the paper's plain recipe, in words."""
+    lines = [f"- headings per training sample: {train.get('train_headings', 11)} of the grid (the true one, "
+             "its near neighbours and random others)"]
+    nll = train.get("rotation_nll_weight", 0.0)
+    if nll:
+        lines.append(f"- rotation stage: the paper's L1 loss plus {nll} x -log alpha at the true heading")
+    scale = train.get("pretrained_lr_scale", 1.0)
+    if scale == 0:
+        lines.append("- end to end: h and g frozen after their pre-training; e_A, e_B and the temperature "
+                     "learn from the translation L1 loss alone")
+    elif scale != 1:
+        lines.append(f"- end to end: h and g at {scale} x the learning rate of e_A and e_B")
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:

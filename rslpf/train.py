@@ -58,6 +58,8 @@ class TrainConfig:
     steps: dict = field(default_factory=lambda: {"rotation": 1500, "generator": 1500, "end_to_end": 3000})
     minutes: dict = field(default_factory=lambda: {"rotation": 12.0, "generator": 12.0, "end_to_end": 30.0})
     train_headings: int = 11  # headings per sample in training (the true one among them)
+    rotation_nll_weight: float = 0.0  # rotation stage: weight of -log alpha(true heading) beside the L1
+    pretrained_lr_scale: float = 0.1  # end-to-end: lr of the pre-trained h and g, relative to lr
     val_every: int = 250
     val_samples: int = 96
     checkpoint_every_s: float = 90.0
@@ -82,16 +84,20 @@ def resolve_net_config(spec: str) -> NetConfig:
 
 
 def subsample_deltas(
-    true_delta: torch.Tensor, grid: torch.Tensor, k: int, gen: torch.Generator
+    true_delta: torch.Tensor, grid: torch.Tensor, k: int, gen: torch.Generator, neighbours: int = 2
 ) -> torch.Tensor:
-    """(B, k) heading offsets from ``grid`` for training: the bin nearest each sample's true
-    offset plus k - 1 others drawn at random, sorted. The softmax over a subset still teaches
-    h to score the true heading highest, at a fraction of the cost."""
+    """(B, k) heading offsets from ``grid`` for training, sorted: the bin nearest each
+    sample's true offset, up to ``neighbours`` bins on each side of it (the near misses h must
+    learn to reject: with random bins alone it rarely sees them) and random others. The
+    softmax over a subset still teaches h to score the true heading highest, at a fraction of
+    the cost."""
     b, n = true_delta.shape[0], grid.numel()
     k = min(k, n)
     nearest = torch.argmin((grid[None, :] - true_delta[:, None]).abs(), dim=1)
     scores = torch.rand(b, n, generator=gen)
-    scores[torch.arange(b), nearest] = -1.0  # always chosen
+    near = (torch.arange(n)[None, :] - nearest[:, None]).abs()
+    scores[near <= neighbours] = -0.5 - scores[near <= neighbours]  # neighbours next
+    scores[torch.arange(b), nearest] = -2.0  # always chosen
     idx = torch.sort(torch.argsort(scores, dim=1)[:, :k], dim=1).values
     return grid[idx]
 
@@ -100,11 +106,14 @@ class StageLoss(nn.Module):
     """The loss of one training stage as a module, so that DDP can wrap it (its gradient
     hooks fire on what ``forward`` touches)."""
 
-    def __init__(self, model: RSLNet, train_headings: int, gen: torch.Generator) -> None:
+    def __init__(
+        self, model: RSLNet, train_headings: int, gen: torch.Generator, rotation_nll_weight: float = 0.0
+    ) -> None:
         super().__init__()
         self.model = model
         self.train_headings = train_headings
         self.gen = gen
+        self.rotation_nll_weight = rotation_nll_weight
 
     def forward(self, stage: str, b: dict) -> torch.Tensor:
         m = self.model
@@ -115,7 +124,11 @@ class StageLoss(nn.Module):
         deltas = subsample_deltas(true_delta.cpu(), grid, self.train_headings, self.gen).to(b["radar"].device)
         if stage == "rotation":
             rot = m.rotation(b["radar"], b["satellite"], b["prior_heading"], deltas)
-            return F.l1_loss(rot.rotated, b["target_rotated"])
+            loss = F.l1_loss(rot.rotated, b["target_rotated"])
+            if self.rotation_nll_weight > 0:
+                true_bin = torch.argmin((deltas - true_delta.to(deltas.device)[:, None]).abs(), dim=1)
+                loss = loss + self.rotation_nll_weight * F.cross_entropy(rot.logits, true_bin)
+            return loss
         out = m(b["radar"], b["satellite"], b["prior_heading"], deltas)
         return F.l1_loss(out.offset_soft, b["offset"])
 
@@ -158,14 +171,29 @@ class Trainer:
         self._resume()
 
     def _optimizer_for(self, stage: str) -> torch.optim.Optimizer:
-        m = self.model
-        modules = {"rotation": [m.rotation], "generator": [m.generator], "end_to_end": [m]}[stage]
+        """AdamW over the stage's modules. End to end, the pre-trained h and g move at
+        ``pretrained_lr_scale`` x lr (0 freezes them): the translation loss alone would
+        otherwise pull g away from radar-like images while the new embeddings are random."""
+        m, lr = self.model, self.config.lr
+        pretrained = self.config.pretrained_lr_scale * lr
+        groups = {
+            "rotation": [(m.rotation, lr)],
+            "generator": [(m.generator, lr)],
+            "end_to_end": [(m.rotation, pretrained), (m.generator, pretrained),
+                           (m.embed_a, lr), (m.embed_b, lr), (m.correlation, lr)],
+        }[stage]
         for p in m.parameters():
             p.requires_grad_(False)
-        params = [p for mod in modules for p in mod.parameters()]
-        for p in params:
-            p.requires_grad_(True)
-        return torch.optim.AdamW(params, lr=self.config.lr, weight_decay=self.config.weight_decay)
+        param_groups = []
+        for module, group_lr in groups:
+            if group_lr <= 0:
+                continue
+            params = list(module.parameters())
+            for p in params:
+                p.requires_grad_(True)
+            if params:
+                param_groups.append({"params": params, "lr": group_lr})
+        return torch.optim.AdamW(param_groups, lr=lr, weight_decay=self.config.weight_decay)
 
     def _resume(self) -> None:
         path = self.out / "checkpoint.pt"
@@ -255,7 +283,9 @@ class Trainer:
             stage = STAGES[self.state["stage"]]
             budget_steps = int(self.config.steps[stage])
             budget_s = float(self.config.minutes[stage]) * 60.0
-            stage_model: nn.Module = StageLoss(self.model, self.config.train_headings, self.gen)
+            stage_model: nn.Module = StageLoss(
+                self.model, self.config.train_headings, self.gen, self.config.rotation_nll_weight
+            )
             if self.world > 1:
                 stage_model = nn.parallel.DistributedDataParallel(stage_model, find_unused_parameters=True)
             sampler = (
@@ -347,13 +377,22 @@ def parse_args(argv: list[str] | None = None) -> TrainConfig:
         "--minutes", type=float, nargs=3, metavar=("ROT", "GEN", "E2E"), help="time budget per stage"
     )
     p.add_argument("--train-headings", type=int, default=11)
+    p.add_argument(
+        "--rotation-nll-weight", type=float, default=0.0,
+        help="rotation stage: add this weight x -log alpha at the true heading to the paper's L1 loss",
+    )
+    p.add_argument(
+        "--pretrained-lr-scale", type=float, default=0.1,
+        help="end-to-end stage: learning rate of the pre-trained h and g relative to --lr (0 freezes them)",
+    )
     p.add_argument("--val-every", type=int, default=250)
     p.add_argument("--threads", type=int, default=0)
     p.add_argument("--stop-after-steps", type=int, default=0, help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     cfg = TrainConfig(
         train_bank=a.train_bank, val_bank=a.val_bank, out=a.out, net=a.net, device=a.device, seed=a.seed,
-        batch_size=a.batch_size, lr=a.lr, train_headings=a.train_headings, val_every=a.val_every,
+        batch_size=a.batch_size, lr=a.lr, train_headings=a.train_headings,
+        rotation_nll_weight=a.rotation_nll_weight, pretrained_lr_scale=a.pretrained_lr_scale, val_every=a.val_every,
         threads=a.threads, stop_after_steps=a.stop_after_steps,
     )  # fmt: skip
     if a.steps:

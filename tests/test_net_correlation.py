@@ -121,3 +121,20 @@ def test_fast_fft_size() -> None:
     assert fast_fft_size(191) == 192
     assert fast_fft_size(384) == 384
     assert fast_fft_size(385) == 400
+
+
+def test_zero_mean_ignores_a_constant_offset_in_the_embeddings() -> None:
+    """A constant added to both embeddings adds the overlap area, a tent peaked at d = 0, to
+    a plain correlation; with ``zero_mean`` the true shift wins again."""
+    n, res, s_row, s_col = 32, 0.5, 6, -8
+    a, b = _pair(n, s_row, s_col, seed=3)
+    a, b = a + 2.0, b + 2.0
+    plain = _correlation(n, radius_px=12, res=res)(a, b)
+    cfg = NetConfig(
+        image_size=n, resolution=res,
+        correlation=CorrelationConfig(search_radius_m=12 * res, temperature=1e-3, zero_mean=True),
+    )
+    zero_mean = Correlation(cfg)(a, b)
+    expect = torch.tensor([[s_col * res, -s_row * res]])
+    assert not torch.allclose(plain.offset_argmax, expect)
+    torch.testing.assert_close(zero_mean.offset_argmax, expect)

@@ -120,3 +120,37 @@ def test_unet_skip_connections_carry_detail() -> None:
         diff = (e(y) - e(x)).abs()[0, 0]
     r, c = divmod(int(diff.argmax()), 64)
     assert abs(r - 10) <= 4 and abs(c - 50) <= 4  # the finest skip spans 4 x 4 kernels
+
+
+@pytest.mark.parametrize("mode", ["transpose", "resize"])
+def test_upsampling_modes_keep_shapes(mode: str) -> None:
+    cfg = tiny(33, upsample=mode)
+    with torch.no_grad():
+        assert Generator(cfg)(torch.rand(2, 1, 33, 33), torch.rand(2, 3, 33, 33)).shape == (2, 1, 33, 33)
+        assert UNet(cfg, in_channels=1)(torch.rand(1, 1, 33, 33)).shape == (1, 1, 33, 33)
+
+
+def test_resize_upsampling_prints_no_checkerboard() -> None:
+    """On a constant image, a U-Net with transposed up-convolutions prints a pattern that
+    changes from pixel to pixel (their checkerboard); bilinear + conv stays smooth away from
+    the borders."""
+    roughness = {}
+    for mode in ("transpose", "resize"):
+        torch.manual_seed(0)
+        e = UNet(tiny(64, upsample=mode), in_channels=1).eval()
+        with torch.no_grad():
+            y = e(torch.full((1, 1, 64, 64), 0.5))[0, 0, 16:-16, 16:-16]
+        roughness[mode] = float((y[:, 1:] - y[:, :-1]).abs().mean() / y.std().clamp_min(1e-9))
+    assert roughness["transpose"] > 0.8
+    assert roughness["resize"] < 0.3
+
+
+def test_standardised_inputs_make_modules_gain_invariant() -> None:
+    """``standardise_inputs``: scaling the radar's gain barely changes g or e_B."""
+    torch.manual_seed(0)
+    cfg = tiny(32, upsample="resize", standardise_inputs=True)
+    g, e = Generator(cfg).eval(), UNet(cfg, in_channels=1).eval()
+    radar, sat = torch.rand(1, 1, 32, 32) * 0.5, torch.rand(1, 3, 32, 32)
+    with torch.no_grad():
+        torch.testing.assert_close(e(radar), e(3.0 * radar), atol=2e-2, rtol=0)
+        torch.testing.assert_close(g(radar, sat), g(3.0 * radar, sat), atol=2e-2, rtol=0)

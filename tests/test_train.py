@@ -65,6 +65,19 @@ def test_subsample_keeps_the_true_heading() -> None:
         assert torch.all(row[1:] > row[:-1])
 
 
+def test_subsample_includes_the_near_misses() -> None:
+    grid = torch.linspace(-0.4, 0.4, 45)
+    step = float(grid[1] - grid[0])
+    true = torch.tensor([0.11, -0.4, 0.0])
+    d = subsample_deltas(true, grid, 11, torch.Generator().manual_seed(0), neighbours=2)
+    for row, t in zip(d, true, strict=True):
+        nearest = grid[(grid - t).abs().argmin()]
+        for j in (-2, -1, 1, 2):
+            want = nearest + j * step
+            if abs(want) <= 0.4 + 1e-6:
+                assert (row - want).abs().min() < 1e-6
+
+
 def test_interrupted_run_resumes(banks, tmp_path: Path) -> None:
     out = tmp_path / "run"
     first = Trainer(config(banks, out, stop_after_steps=5)).run()

@@ -40,6 +40,7 @@ __all__ = [
 ]
 
 NORMS = ("group", "instance", "batch", "none")
+UPSAMPLERS = ("transpose", "resize")
 OUTPUT_ACTIVATIONS = ("sigmoid", "clamp")
 EMBEDDING_ACTIVATIONS = ("identity", "tanh", "sigmoid")
 
@@ -135,11 +136,16 @@ class EmbeddingConfig:
 class CorrelationConfig:
     """The correlation p: search over offsets |dx|, |dy| <= ``search_radius_m`` (metres,
     rounded to whole pixels) and a softmax at ``temperature`` (on correlations normalised
-    to [-1, 1]); the temperature is a learned parameter when ``learn_temperature``."""
+    to [-1, 1]); the temperature is a learned parameter when ``learn_temperature``.
+
+    ``zero_mean`` removes each embedding's spatial mean (per sample and channel) before
+    correlating: without it a constant offset in the embeddings adds the overlap area, a
+    tent peaked at the prior, to every surface."""
 
     search_radius_m: float = 128 * 0.8665
     temperature: float = 0.05
     learn_temperature: bool = True
+    zero_mean: bool = False
 
     def validate(self, where: str = "CorrelationConfig") -> None:
         _require(math.isfinite(self.search_radius_m) and self.search_radius_m > 0, where,
@@ -147,6 +153,7 @@ class CorrelationConfig:
         _require(math.isfinite(self.temperature) and self.temperature > 0, where,
                  f"temperature must be positive, got {self.temperature!r}")
         _require(isinstance(self.learn_temperature, bool), where, "learn_temperature must be a bool")
+        _require(isinstance(self.zero_mean, bool), where, "zero_mean must be a bool")
 
 
 @dataclass(frozen=True)
@@ -156,6 +163,13 @@ class NetConfig:
     ``image_size`` (px) and ``resolution`` (m/px) are shared by the radar image (forward up)
     and the satellite crop (north-up). The heading grid is delta = k * heading_step_rad for
     |delta| <= heading_range_rad, centred on the prior (default 45 headings at 1 degree).
+
+    ``upsample`` is how g and the U-Nets double their maps: "transpose" (4 x 4 stride-2
+    transposed convolutions, pix2pix) or "resize" (bilinear x2 then a 3 x 3 convolution, which
+    cannot print the transposed convolution's checkerboard into images and embeddings).
+    ``standardise_inputs`` scales each module's input image to zero mean and unit variance
+    per sample and channel: a radar image is mostly near-black (median ~0.02 on [0, 1]), and
+    its gain varies. The dataclass defaults reproduce the first shipped checkpoints.
     """
 
     name: str = "custom"
@@ -166,6 +180,8 @@ class NetConfig:
     heading_step_rad: float = math.pi / 180
     norm: str = "group"
     norm_groups: int = 8
+    upsample: str = "transpose"
+    standardise_inputs: bool = False
     rotation: RotationSelectorConfig = field(default_factory=RotationSelectorConfig)
     generator: GeneratorConfig = field(default_factory=GeneratorConfig)
     embedding: EmbeddingConfig = field(default_factory=EmbeddingConfig)
@@ -186,6 +202,8 @@ class NetConfig:
                  f"heading_step_rad must be positive, got {self.heading_step_rad!r}")
         _require(self.norm in NORMS, where, f"norm must be one of {NORMS}, got {self.norm!r}")
         _positive_int(self.norm_groups, where, "norm_groups")
+        _require(self.upsample in UPSAMPLERS, where, f"upsample must be one of {UPSAMPLERS}, got {self.upsample!r}")
+        _require(isinstance(self.standardise_inputs, bool), where, "standardise_inputs must be a bool")
         self.rotation.validate(f"{where}.rotation")
         self.generator.validate(f"{where}.generator")
         self.embedding.validate(f"{where}.embedding")
@@ -255,7 +273,10 @@ class NetConfig:
 
 
 def _paper() -> NetConfig:
-    return NetConfig(name="paper")
+    return NetConfig(
+        name="paper", upsample="resize", standardise_inputs=True,
+        correlation=CorrelationConfig(zero_mean=True),
+    )
 
 
 def _cpu() -> NetConfig:
@@ -270,10 +291,12 @@ def _cpu() -> NetConfig:
         name="cpu",
         image_size=128,
         resolution=resolution,
+        upsample="resize",
+        standardise_inputs=True,
         rotation=RotationSelectorConfig(input_size=96, base_channels=16, max_channels=64),
         generator=GeneratorConfig(base_channels=32, max_channels=128, stem_kernel=7),
         embedding=EmbeddingConfig(base_channels=16, max_channels=64),
-        correlation=CorrelationConfig(search_radius_m=64 * resolution),
+        correlation=CorrelationConfig(search_radius_m=64 * resolution, zero_mean=True),
     )
 
 

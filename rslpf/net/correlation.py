@@ -18,7 +18,8 @@ The surface is therefore laid out like the crop itself: row i runs south, column
 east, and its centre cell (m, m) is d = 0 (the prior). It is computed by FFT on a grid of
 side L >= N + m (zero padding), so no shift with |s_row|, |s_col| <= m wraps around: a
 circular lag s aliases only with s +- L, which lies outside the support |lag| <= N - 1 of
-the linear correlation. Correlations are divided by |e_A| |e_B| (per sample, over C, H, W)
+the linear correlation. With ``zero_mean`` each embedding first loses its spatial mean.
+Correlations are divided by |e_A| |e_B| (per sample, over C, H, W)
 so they lie in [-1, 1], then by the temperature before a log-softmax over the S x S cells.
 """
 
@@ -80,6 +81,7 @@ class Correlation(nn.Module):
         super().__init__()
         self.radius_px = config.search_radius_px
         self.resolution = float(config.resolution)
+        self.zero_mean = config.correlation.zero_mean
         log_t = torch.tensor(math.log(config.correlation.temperature))
         if config.correlation.learn_temperature:
             self.log_temperature = nn.Parameter(log_t)
@@ -100,6 +102,9 @@ class Correlation(nn.Module):
         if m > n - 1:
             raise ShapeError(f"Correlation: search radius {m} px exceeds image size {n} - 1")
         a, b = emb_a.float(), emb_b.float()
+        if self.zero_mean:
+            a = a - a.mean(dim=(-2, -1), keepdim=True)
+            b = b - b.mean(dim=(-2, -1), keepdim=True)
         size = fast_fft_size(n + m)
         fa = torch.fft.rfft2(a, s=(size, size))
         fb = torch.fft.rfft2(b, s=(size, size))

@@ -18,7 +18,7 @@ from torch import nn
 
 from ..errors import ShapeError
 from .config import NetConfig
-from .layers import ResidualBlock, conv_norm_act, pad_to_multiple, up_conv_norm_act
+from .layers import ResidualBlock, conv_norm_act, pad_to_multiple, standardise, up_conv_norm_act
 
 __all__ = ["Generator"]
 
@@ -36,6 +36,7 @@ class Generator(nn.Module):
         chans = [min(cfg.base_channels * 2**i, cfg.max_channels) for i in range(cfg.num_down + 1)]
         in_ch = 1 + config.satellite_channels
         self.satellite_channels = config.satellite_channels
+        self.standardise_inputs = config.standardise_inputs
         self.stem = conv_norm_act(in_ch, chans[0], cfg.stem_kernel, 1, norm, groups,
                                   padding_mode="reflect")
         self.down = nn.Sequential(*[
@@ -45,7 +46,7 @@ class Generator(nn.Module):
             *[ResidualBlock(chans[-1], norm, groups) for _ in range(cfg.num_res_blocks)]
         )
         self.up = nn.Sequential(*[
-            up_conv_norm_act(chans[i + 1], chans[i], norm, groups)
+            up_conv_norm_act(chans[i + 1], chans[i], norm, groups, mode=config.upsample)
             for i in reversed(range(cfg.num_down))
         ])
         self.out = nn.Conv2d(chans[0], 1, cfg.stem_kernel, padding=cfg.stem_kernel // 2,
@@ -62,7 +63,10 @@ class Generator(nn.Module):
                 f"{self.satellite_channels}, N, N), got {tuple(rotated.shape)} and "
                 f"{tuple(satellite.shape)}"
             )
-        x, (h, w) = pad_to_multiple(torch.cat([rotated, satellite], 1), 2**self.num_down)
+        x = torch.cat([rotated, satellite], 1)
+        if self.standardise_inputs:
+            x = standardise(x)
+        x, (h, w) = pad_to_multiple(x, 2**self.num_down)
         x = self.up(self.blocks(self.down(self.stem(x))))
         y = self.out(x)[..., :h, :w]
         if self.output_activation == "sigmoid":

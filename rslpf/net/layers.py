@@ -16,6 +16,8 @@ __all__ = [
     "conv_norm_act",
     "ResidualBlock",
     "up_conv_norm_act",
+    "upsample_conv",
+    "standardise",
     "channel_schedule",
     "pad_to_multiple",
     "count_parameters",
@@ -59,15 +61,36 @@ def conv_norm_act(
     return nn.Sequential(*layers)
 
 
+def upsample_conv(in_ch: int, out_ch: int, mode: str = "transpose", bias: bool = True) -> nn.Module:
+    """Doubles H and W exactly: "transpose" (4 x 4 stride-2 transposed convolution) or
+    "resize" (bilinear x2, then a 3 x 3 convolution; no checkerboard artefacts)."""
+    if mode == "transpose":
+        return nn.ConvTranspose2d(in_ch, out_ch, 4, stride=2, padding=1, bias=bias)
+    if mode == "resize":
+        return nn.Sequential(
+            nn.Upsample(scale_factor=2, mode="bilinear", align_corners=False),
+            nn.Conv2d(in_ch, out_ch, 3, padding=1, bias=bias),
+        )
+    raise ConfigError(f"upsample_conv: unknown mode {mode!r}")
+
+
 def up_conv_norm_act(
-    in_ch: int, out_ch: int, norm: str = "group", groups: int = 8, act: str = "relu"
+    in_ch: int, out_ch: int, norm: str = "group", groups: int = 8, act: str = "relu", mode: str = "transpose"
 ) -> nn.Sequential:
-    """Transposed conv 4 x 4, stride 2 (doubles H and W exactly) -> norm -> activation."""
+    """``upsample_conv`` (doubles H and W exactly) -> norm -> activation."""
     return nn.Sequential(
-        nn.ConvTranspose2d(in_ch, out_ch, 4, stride=2, padding=1, bias=norm == "none"),
+        upsample_conv(in_ch, out_ch, mode, bias=norm == "none"),
         make_norm(norm, out_ch, groups),
         _activation(act),
     )
+
+
+def standardise(x: torch.Tensor, eps: float = 1e-3) -> torch.Tensor:
+    """(B, C, H, W) scaled to zero mean and unit standard deviation per sample and channel
+    (``eps`` keeps a blank image blank instead of amplifying its noise)."""
+    mean = x.mean(dim=(-2, -1), keepdim=True)
+    std = x.std(dim=(-2, -1), keepdim=True)
+    return (x - mean) / (std + eps)
 
 
 def _activation(act: str) -> nn.Module:

@@ -29,7 +29,7 @@ from torch import nn
 
 from ..errors import ShapeError
 from .config import NetConfig
-from .layers import ResidualBlock, conv_norm_act
+from .layers import ResidualBlock, conv_norm_act, standardise
 from .warp import rotate_north_up_many
 
 __all__ = ["RotationSelector", "RotationResult", "heading_grid", "wrap_angle"]
@@ -73,6 +73,7 @@ class RotationSelector(nn.Module):
         cfg = config.rotation
         self.input_size = config.rotation_input_size
         self.image_size = config.image_size
+        self.standardise_inputs = config.standardise_inputs
         chans = [min(cfg.base_channels * 2**i, cfg.max_channels) for i in range(cfg.num_down)]
         in_ch = 1 + config.satellite_channels
         self.down = nn.Sequential(*[
@@ -92,6 +93,8 @@ class RotationSelector(nn.Module):
         b, k, _, n, _ = rotated_small.shape
         sat = satellite_small.unsqueeze(1).expand(b, k, *satellite_small.shape[1:])
         pair = torch.cat([rotated_small, sat], 2).reshape(b * k, -1, n, n)
+        if self.standardise_inputs:
+            pair = standardise(pair)
         feat = self.head(self.blocks(self.down(pair)))
         return feat.mean(dim=(1, 2, 3)).reshape(b, k)
 

@@ -1,8 +1,8 @@
 """The embedding networks e_A and e_B of RSL-Net: U-Nets (pix2pix lineage).
 
 ``num_levels`` stride-2 down-convolutions (4 x 4; LeakyReLU 0.2 before each but the first,
-a norm after each but the first and the innermost) and as many transposed convolutions
-(ReLU before, norm after all but the last), with skip connections that concatenate each
+a norm after each but the first and the innermost) and as many up-convolutions (transposed,
+or bilinear x2 + 3 x 3 with ``upsample="resize"``; ReLU before, norm after all but the last), with skip connections that concatenate each
 encoder level into the decoder. e_A embeds the synthetic image (crop frame), e_B the
 rotated radar image (radar frame); same architecture, separate weights.
 
@@ -18,7 +18,7 @@ from torch import nn
 
 from ..errors import ShapeError
 from .config import NetConfig
-from .layers import make_norm, pad_to_multiple
+from .layers import make_norm, pad_to_multiple, standardise, upsample_conv
 
 __all__ = ["UNet"]
 
@@ -33,6 +33,7 @@ class UNet(nn.Module):
         self.in_channels = in_channels
         self.num_levels = cfg.num_levels
         self.output_activation = cfg.output_activation
+        self.standardise_inputs = config.standardise_inputs
         chans = [min(cfg.base_channels * 2**i, cfg.max_channels) for i in range(cfg.num_levels)]
         self.down = nn.ModuleList()
         for i, c_out in enumerate(chans):
@@ -46,7 +47,7 @@ class UNet(nn.Module):
         for i in reversed(range(cfg.num_levels)):
             c_in = chans[i] if i == cfg.num_levels - 1 else 2 * chans[i]
             c_out = cfg.out_channels if i == 0 else chans[i - 1]
-            layers = [nn.ReLU(), nn.ConvTranspose2d(c_in, c_out, 4, stride=2, padding=1)]
+            layers = [nn.ReLU(), upsample_conv(c_in, c_out, config.upsample)]
             if i > 0:
                 layers.append(make_norm(norm, c_out, groups))
             self.up.append(nn.Sequential(*layers))
@@ -55,6 +56,8 @@ class UNet(nn.Module):
         """Embed (B, in_channels, N, N) into (B, out_channels, N, N)."""
         if x.ndim != 4 or x.shape[1] != self.in_channels:
             raise ShapeError(f"UNet: expected (B, {self.in_channels}, H, W), got {tuple(x.shape)}")
+        if self.standardise_inputs:
+            x = standardise(x)
         x, (h, w) = pad_to_multiple(x, 2**self.num_levels)
         skips: list[torch.Tensor] = []
         for layer in self.down:
