@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
+
 import os
 import subprocess
 import sys
@@ -15,7 +17,8 @@ from tiny_net import TINY
 
 from rslpf.data.pairs import PairConfig
 from rslpf.net.checkpoint import load_checkpoint, load_model
-from rslpf.train import TrainConfig, Trainer, subsample_deltas
+from rslpf.net.rslnet import RSLNet
+from rslpf.train import TrainConfig, Trainer, resolve_net_config, subsample_deltas
 
 
 def write_bank(path: Path, n: int, seed: int) -> None:
@@ -113,3 +116,24 @@ def test_resume_with_spent_budget_finishes(banks, tmp_path: Path) -> None:
     spent = {"rotation": 3, "generator": 2, "end_to_end": 1}
     final = Trainer(config(banks, out, steps=spent)).run()
     assert final["stage"] == 3 and [h["stage"] for h in final["history"]][-2:] == ["generator", "end_to_end"]
+
+
+def test_frozen_pretrained_modules_stay_put_end_to_end(banks, tmp_path: Path) -> None:
+    """``pretrained_lr_scale=0``: the end-to-end stage moves e_A and e_B only; with the NLL
+    term on, the rotation stage still trains h."""
+    out = tmp_path / "run"
+    cfg = config(banks, out, rotation_nll_weight=0.5, pretrained_lr_scale=0.0)
+    assert Trainer(replace(cfg, stop_after_steps=6)).run()["stopped"]  # h and g trained, e2e next
+    before = load_checkpoint(out / "checkpoint.pt")["model"]
+    Trainer(cfg).run()
+    after = load_checkpoint(out / "checkpoint.pt")["model"]
+    torch.manual_seed(cfg.seed)  # the trainer's initialisation
+    fresh = RSLNet(resolve_net_config(cfg.net)).state_dict()
+    for k in after:
+        if k.startswith(("rotation.", "generator.")) and after[k].is_floating_point():
+            torch.testing.assert_close(after[k], before[k], rtol=0, atol=0)
+    moved = [k for k in after if k.startswith("embed_") and not torch.equal(after[k], before[k])]
+    assert moved, "the end-to-end stage did not train the embeddings"
+    rot_moved = [k for k in before if k.startswith("rotation.") and before[k].is_floating_point()
+                 and not torch.equal(before[k], fresh[k])]
+    assert rot_moved, "the rotation stage did not train h"
