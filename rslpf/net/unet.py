@@ -3,8 +3,9 @@
 ``num_levels`` stride-2 down-convolutions (4 x 4; LeakyReLU 0.2 before each but the first,
 a norm after each but the first and the innermost) and as many up-convolutions (transposed,
 or bilinear x2 + 3 x 3 with ``upsample="resize"``; ReLU before, norm after all but the
-last), with skip connections that concatenate each encoder level into the decoder. e_A embeds the synthetic image (crop frame), e_B the
-rotated radar image (radar frame); same architecture, separate weights.
+last), with skip connections that concatenate each encoder level into the decoder. e_A
+embeds the synthetic image (crop frame), e_B the rotated radar image (radar frame); same
+architecture, separate weights.
 
 Inputs of any size work: they are zero-padded to a multiple of 2**num_levels and the output
 is cropped back, so pixel (r, c) of an embedding is at pixel (r, c) of its input, which the
