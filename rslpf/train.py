@@ -64,6 +64,8 @@ class TrainConfig:
     val_samples: int = 96
     checkpoint_every_s: float = 90.0
     threads: int = 0  # torch intra-op threads (0: torch's default)
+    init_from: str | None = None  # a checkpoint whose fitting modules initialise a fresh run
+    init_modules: tuple = ("rotation",)  # which modules init_from provides
     stop_after_steps: int = 0  # testing aid: stop (as if killed) after this many steps
 
 
@@ -168,7 +170,25 @@ class Trainer:
         self.gen = torch.Generator().manual_seed(self.config.seed * 7919 + self.rank)
         self.state = {"stage": 0, "step": 0, "elapsed_s": 0.0, "history": []}
         self.optimizer = None
+        if self.config.init_from and not (self.out / "checkpoint.pt").is_file():
+            self._init_from(Path(self.config.init_from), self.config.init_modules)
         self._resume()
+
+    def _init_from(self, path: Path, modules: tuple) -> None:
+        """Copy the weights of ``modules`` (e.g. a pre-trained h) from another run's checkpoint;
+        each must fit this run's net config exactly."""
+        state = load_checkpoint(path)["model"]
+        for name in modules:
+            module = getattr(self.model, name, None)
+            if not isinstance(module, nn.Module):
+                raise RslpfError(f"--init-modules: RSL-Net has no module {name!r}")
+            prefix = f"{name}."
+            part = {k[len(prefix):]: v.float() for k, v in state.items() if k.startswith(prefix)}
+            try:
+                module.load_state_dict(part)
+            except RuntimeError as exc:
+                raise RslpfError(f"{path}: its {name} does not fit net config {self.net_config.name!r}: {exc}") from exc
+        print(f"initialised {', '.join(modules)} from {path}", file=sys.stderr)
 
     def _optimizer_for(self, stage: str) -> torch.optim.Optimizer:
         """AdamW over the stage's modules. End to end, the pre-trained h and g move at
@@ -387,13 +407,17 @@ def parse_args(argv: list[str] | None = None) -> TrainConfig:
     )
     p.add_argument("--val-every", type=int, default=250)
     p.add_argument("--threads", type=int, default=0)
+    p.add_argument("--init-from", help="checkpoint whose --init-modules initialise a fresh run (e.g. a trained h)")
+    p.add_argument("--init-modules", nargs="+", default=["rotation"],
+                   choices=["rotation", "generator", "embed_a", "embed_b", "correlation"])
     p.add_argument("--stop-after-steps", type=int, default=0, help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     cfg = TrainConfig(
         train_bank=a.train_bank, val_bank=a.val_bank, out=a.out, net=a.net, device=a.device, seed=a.seed,
         batch_size=a.batch_size, lr=a.lr, train_headings=a.train_headings,
         rotation_nll_weight=a.rotation_nll_weight, pretrained_lr_scale=a.pretrained_lr_scale, val_every=a.val_every,
-        threads=a.threads, stop_after_steps=a.stop_after_steps,
+        threads=a.threads, init_from=a.init_from, init_modules=tuple(a.init_modules),
+        stop_after_steps=a.stop_after_steps,
     )  # fmt: skip
     if a.steps:
         cfg = replace(cfg, steps=dict(zip(STAGES, a.steps, strict=True)))

@@ -154,3 +154,19 @@ def test_standardised_inputs_make_modules_gain_invariant() -> None:
     with torch.no_grad():
         torch.testing.assert_close(e(radar), e(3.0 * radar), atol=2e-2, rtol=0)
         torch.testing.assert_close(g(radar, sat), g(3.0 * radar, sat), atol=2e-2, rtol=0)
+
+
+def test_generator_skip_connections_carry_detail() -> None:
+    """With skip connections a one-pixel change in the crop changes g's output most near
+    that pixel (without them it must cross the 8 x 8 bottleneck of a 32 px input)."""
+    torch.manual_seed(2)
+    cfg = tiny(32).replace(generator=GeneratorConfig(base_channels=4, max_channels=8, num_res_blocks=2,
+                                                     stem_kernel=3, skip_connections=True))
+    g = Generator(cfg).eval()
+    radar, sat = torch.rand(1, 1, 32, 32), torch.rand(1, 3, 32, 32)
+    moved = sat.clone()
+    moved[0, :, 7, 21] += 2.0
+    with torch.no_grad():
+        diff = (g(radar, moved) - g(radar, sat)).abs()[0, 0]
+    r, c = divmod(int(diff.argmax()), 32)
+    assert abs(r - 7) <= 3 and abs(c - 21) <= 3

@@ -136,3 +136,20 @@ def test_frozen_pretrained_modules_stay_put_end_to_end(banks, tmp_path: Path) ->
     rot_moved = [k for k in before if k.startswith("rotation.") and before[k].is_floating_point()
                  and not torch.equal(before[k], fresh[k])]
     assert rot_moved, "the rotation stage did not train h"
+
+
+def test_init_from_copies_the_named_modules(banks, tmp_path: Path) -> None:
+    """``init_from``: a fresh run starts with another run's h; a zero rotation budget keeps it."""
+    first = tmp_path / "first"
+    Trainer(config(banks, first, steps={"rotation": 3, "generator": 1, "end_to_end": 1})).run()
+    donor = load_checkpoint(first / "checkpoint.pt")["model"]
+    second = tmp_path / "second"
+    cfg = config(banks, second, seed=5, init_from=str(first / "checkpoint.pt"), init_modules=("rotation",),
+                 pretrained_lr_scale=0.0,
+                 steps={"rotation": 0, "generator": 2, "end_to_end": 1})
+    Trainer(cfg).run()
+    got = load_checkpoint(second / "checkpoint.pt")["model"]
+    for k in donor:
+        if k.startswith("rotation.") and donor[k].is_floating_point():
+            torch.testing.assert_close(got[k], donor[k], rtol=0, atol=0)
+    assert any(not torch.equal(got[k], donor[k]) for k in donor if k.startswith("generator."))

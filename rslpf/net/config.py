@@ -89,7 +89,12 @@ class RotationSelectorConfig:
 @dataclass(frozen=True)
 class GeneratorConfig:
     """The generator g: encoder-decoder with ``num_down`` stride-2 down-convolutions,
-    ``num_res_blocks`` ResNet blocks and as many up-convolutions; output in [0, 1]."""
+    ``num_res_blocks`` ResNet blocks and as many up-convolutions; output in [0, 1].
+
+    ``skip_connections`` adds each encoder level to the decoder level of the same size (the
+    pose-guided generator the paper builds on, Ma et al. 2017, has skips too; adding rather than
+    concatenating keeps the widths and the cost): without them every detail of the synthetic
+    image must pass the bottleneck (8 x 8 px at 128 px in, four down-convolutions)."""
 
     base_channels: int = 64
     max_channels: int = 256
@@ -97,6 +102,7 @@ class GeneratorConfig:
     num_res_blocks: int = 9
     stem_kernel: int = 7
     output_activation: str = "sigmoid"
+    skip_connections: bool = False
 
     def validate(self, where: str = "GeneratorConfig") -> None:
         _positive_int(self.base_channels, where, "base_channels")
@@ -104,6 +110,7 @@ class GeneratorConfig:
         _positive_int(self.num_down, where, "num_down", minimum=0)
         _positive_int(self.num_res_blocks, where, "num_res_blocks", minimum=0)
         _positive_int(self.stem_kernel, where, "stem_kernel")
+        _require(isinstance(self.skip_connections, bool), where, "skip_connections must be a bool")
         _require(self.stem_kernel % 2 == 1, where, f"stem_kernel must be odd, got {self.stem_kernel}")
         _require(self.max_channels >= self.base_channels, where, "max_channels < base_channels")
         _require(self.output_activation in OUTPUT_ACTIVATIONS, where,
@@ -275,6 +282,7 @@ class NetConfig:
 def _paper() -> NetConfig:
     return NetConfig(
         name="paper", upsample="resize", standardise_inputs=True,
+        generator=GeneratorConfig(skip_connections=True),
         correlation=CorrelationConfig(zero_mean=True),
     )
 
@@ -294,7 +302,7 @@ def _cpu() -> NetConfig:
         upsample="resize",
         standardise_inputs=True,
         rotation=RotationSelectorConfig(input_size=96, base_channels=16, max_channels=64),
-        generator=GeneratorConfig(base_channels=32, max_channels=128, stem_kernel=7),
+        generator=GeneratorConfig(base_channels=32, max_channels=128, stem_kernel=7, skip_connections=True),
         embedding=EmbeddingConfig(base_channels=16, max_channels=64),
         correlation=CorrelationConfig(search_radius_m=64 * resolution, zero_mean=True),
     )

@@ -45,7 +45,8 @@ class Generator(nn.Module):
         self.blocks = nn.Sequential(
             *[ResidualBlock(chans[-1], norm, groups) for _ in range(cfg.num_res_blocks)]
         )
-        self.up = nn.Sequential(*[
+        self.skip_connections = cfg.skip_connections
+        self.up = nn.ModuleList([
             up_conv_norm_act(chans[i + 1], chans[i], norm, groups, mode=config.upsample)
             for i in reversed(range(cfg.num_down))
         ])
@@ -67,7 +68,17 @@ class Generator(nn.Module):
         if self.standardise_inputs:
             x = standardise(x)
         x, (h, w) = pad_to_multiple(x, 2**self.num_down)
-        x = self.up(self.blocks(self.down(self.stem(x))))
+        x = self.stem(x)
+        skips = [x]
+        for layer in self.down:
+            x = layer(x)
+            skips.append(x)
+        skips.pop()  # the bottleneck feeds the ResNet blocks directly
+        x = self.blocks(x)
+        for layer in self.up:
+            x = layer(x)
+            if self.skip_connections:
+                x = x + skips.pop()
         y = self.out(x)[..., :h, :w]
         if self.output_activation == "sigmoid":
             return torch.sigmoid(y)
