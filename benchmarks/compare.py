@@ -250,7 +250,7 @@ def example_frames(drive: Drive, sensor, pred: dict, out: Path, count: int) -> l
         panels = {
             "satellite I_S": crop,
             "rotated radar": res.rotated[0, 0].cpu().numpy(),
-            "ground truth": truth_img,
+            "true radar, crop pose": truth_img,
             "synthetic radar": res.synthetic[0, 0].cpu().numpy(),
             "e_A(synthetic)": res.emb_a[0].cpu().numpy(),
             "e_B(rotated)": res.emb_b[0].cpu().numpy(),

@@ -138,7 +138,9 @@ def figures(drive, sensor, pred: dict, out: Path, count: int) -> list[Path]:
     """Figure-1-like panels for ``count`` evenly spread frames."""
     import torch
 
+    from .data.pairs import shift_image
     from .plots import stage_figure
+    from .radar import rotate_north_up
 
     paths = []
     for k in np.linspace(0, pred["frames"].size - 1, count).round().astype(int) if count else []:
@@ -146,11 +148,15 @@ def figures(drive, sensor, pred: dict, out: Path, count: int) -> list[Path]:
         radar = sensor.radar_image(drive.scan(f), frame_velocity(drive, f))
         crop = sensor.satellite_crop(drive.satellite, prior[:2])
         res = sensor.forward(radar[None], crop[None], prior[2:3])
+        truth = drive.poses[f]
+        res_m = sensor.config.resolution
+        truth_img = shift_image(rotate_north_up(radar, float(truth[2])), truth[:2] - prior[:2], res_m)
         with torch.no_grad():
             panels = {
                 "satellite I_S": crop,
                 "radar I_R": radar,
                 "rotated radar": res.rotated[0, 0].cpu().numpy(),
+                "true radar, crop pose": truth_img,
                 "synthetic radar": res.synthetic[0, 0].cpu().numpy(),
                 "e_A(synthetic)": res.emb_a[0].cpu().numpy(),
                 "e_B(rotated)": res.emb_b[0].cpu().numpy(),

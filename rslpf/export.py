@@ -50,10 +50,10 @@ def model_card(meta: dict) -> str:
         "",
         f"- training worlds: {', '.join(meta['train_bank']['drives'])} ({meta['train_bank']['samples']} pairs)",
         f"- validation worlds: {', '.join(meta['val_bank']['drives'])} ({meta['val_bank']['samples']} pairs)",
-        "- stages (steps, minutes): "
-        + ", ".join(f"{s}: {last[s]['step']} steps, {last[s]['time_s'] / 60:.1f} min" for s in last),
+        "- stages (steps, minutes): " + ", ".join(_stage_budget(s, last[s], meta["train_config"]) for s in last),
         f"- machine: {meta['machine']}",
         *_training_choices(meta["train_config"]),
+        *(f"- {note}" for note in meta.get("notes", [])),
         "",
         "## Validation (held-out worlds, full heading grid, argmax)",
         "",
@@ -80,6 +80,15 @@ def model_card(meta: dict) -> str:
     return "\n".join(lines)
 
 
+_STAGE_MODULES = {"rotation": "rotation", "generator": "generator", "end_to_end": "embed_a"}
+
+
+def _stage_budget(stage: str, last: dict, train: dict) -> str:
+    if last["step"] == 0 and _STAGE_MODULES[stage] in (train.get("init_modules") or ()) and train.get("init_from"):
+        return f"{stage}: taken from {train['init_from']}"
+    return f"{stage}: {last['step']} steps, {last['time_s'] / 60:.1f} min"
+
+
 def _training_choices(train: dict) -> list[str]:
     """Where the run departs from the paper's plain recipe, in words."""
     lines = [f"- headings per training sample: {train.get('train_headings', 11)} of the grid (the true one, "
@@ -104,6 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--name", default="rslnet_cpu")
     p.add_argument("--machine", default="2-core x86-64 CPU, no GPU")
     p.add_argument("--command", action="append", default=[], help="command that made the data/weights (repeat)")
+    p.add_argument("--note", action="append", default=[], help="a line for the model card (repeat)")
     a = p.parse_args(argv)
     try:
         run = Path(a.run)
@@ -117,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
         meta = dict(
             name=a.name, sim_version=SIM_VERSION, net_config=model.config.to_dict(), train_config=train_cfg,
             history=data["state"]["history"], calibration=asdict(cal), calibration_report=report,
-            parameters=model.parameter_counts()["total"], machine=a.machine, commands=a.command,
+            parameters=model.parameter_counts()["total"], machine=a.machine, commands=a.command, notes=a.note,
             train_bank={k: banks["train_bank"].meta[k] for k in ("drives", "samples", "seed")},
             val_bank={k: banks["val_bank"].meta[k] for k in ("drives", "samples", "seed")},
         )  # fmt: skip

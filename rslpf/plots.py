@@ -42,25 +42,32 @@ def _rgb(image: np.ndarray) -> np.ndarray:
     return np.clip(img, 0, 1)
 
 
-def show_image(ax, image: np.ndarray, title: str, cmap: str = "gray", robust: bool = False) -> None:
-    """imshow without axes; ``robust`` stretches to the 1st-99th percentiles (embeddings)."""
+def show_image(
+    ax, image: np.ndarray, title: str, cmap: str = "gray", robust: bool = False, vmax: float = 1.0
+) -> None:
+    """imshow without axes; ``robust`` stretches to the 1st-99th percentiles (embeddings),
+    otherwise [0, ``vmax``] is shown black to white."""
     img = np.asarray(image, dtype=np.float64)
     if robust:
         img = img[0] if img.ndim == 3 else img
         lo, hi = np.percentile(img, [1, 99])
         ax.imshow(np.clip((img - lo) / max(hi - lo, 1e-12), 0, 1), cmap="magma")
     else:
-        ax.imshow(_rgb(img), cmap=cmap, vmin=0, vmax=1)
+        ax.imshow(_rgb(img), cmap=cmap, vmin=0, vmax=vmax)
     ax.set_title(title, fontsize=8)
     ax.set_axis_off()
 
 
 def stage_figure(panels: Mapping[str, np.ndarray], path: str | Path, title: str = "") -> Path:
-    """One row of named images; names starting with 'e_' are shown with a robust stretch."""
+    """One row of named images; names starting with 'e_' are shown with a robust stretch, and
+    every panel whose name has 'radar' in it on one display gain (white = the 99.5th percentile
+    of the first such panel), so that real and synthetic radar compare by eye."""
     n = len(panels)
+    radar = [img for name, img in panels.items() if "radar" in name]
+    gain = max(float(np.percentile(radar[0], 99.5)), 1e-6) if radar else 1.0
     fig, axes = plt.subplots(1, n, figsize=(2.2 * n, 2.5), squeeze=False)
     for ax, (name, img) in zip(axes[0], panels.items(), strict=True):
-        show_image(ax, img, name, robust=name.startswith("e_"))
+        show_image(ax, img, name, robust=name.startswith("e_"), vmax=gain if "radar" in name else 1.0)
     if title:
         fig.suptitle(title, fontsize=9)
     return _save(fig, path)

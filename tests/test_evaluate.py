@@ -1,0 +1,58 @@
+"""rslpf.evaluate: seeded priors, the scores of known predictions, and the CLI end to end."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from tiny_net import TINY
+
+from rslpf.evaluate import draw_priors, main, score
+from rslpf.net.checkpoint import export_weights
+from rslpf.net.rslnet import RSLNet
+
+
+def test_priors_are_seeded_and_bounded() -> None:
+    truth = np.column_stack([np.arange(50.0), np.zeros(50), np.full(50, 0.3)])
+    a = draw_priors(truth, np.random.default_rng(4), 21.66, np.pi / 8)
+    b = draw_priors(truth, np.random.default_rng(4), 21.66, np.pi / 8)
+    np.testing.assert_array_equal(a, b)
+    assert np.all(np.abs(a[:, :2] - truth[:, :2]) <= 21.66)
+    assert np.all(np.abs(a[:, 2] - truth[:, 2]) <= np.pi / 8)
+    assert np.abs(a[:, :2] - truth[:, :2]).max() > 15.0  # the whole range is used
+
+
+def test_score_of_known_errors() -> None:
+    """A vehicle heading north (theta = pi/2) estimated 2 m too far east: e_x (forward) 0,
+    e_y (left) -2 m, as DESIGN.md defines the errors; one missing frame is counted."""
+    truth = np.array([[0.0, 0.0, np.pi / 2]] * 4)
+    est = truth.copy()
+    est[:, 0] += 2.0
+    est[3] = np.nan
+    pred = dict(frames=np.arange(4), priors=truth + [10.0, 0.0, 0.0], estimate=est, soft=est,
+                quality=np.ones(4), ms=np.full(4, 5.0), ms_data=np.full(4, 1.0))
+    out = score(pred, truth)
+    assert out["e_x_mean"] == pytest.approx(0.0, abs=1e-9)
+    assert out["e_y_mean"] == pytest.approx(2.0)
+    assert out["e_xy_mean"] == pytest.approx(2.0) and out["frames_missing"] == 1
+    assert out["ratio_xy_under_5m_theta_under_5deg"] == pytest.approx(0.75)
+    assert out["prior"]["e_xy_mean"] == pytest.approx(10.0)
+    assert out["ms_per_localisation"] == pytest.approx(5.0)
+
+
+def test_cli_writes_metrics_and_figures(tmp_path, monkeypatch) -> None:
+    monkeypatch.setenv("RSLPF_CACHE", str(tmp_path / "cache"))
+    torch.manual_seed(0)
+    weights = tmp_path / "w.pt"
+    export_weights(RSLNet(TINY), weights, {"name": "tiny-random"})
+    out = tmp_path / "eval"
+    args = ["--drive", "urban:3:300", "--frames", "6", "--every", "2", "--figures", "1", "--weights", str(weights)]
+    assert main([*args, "--out", str(out)]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    for key in ("e_x_mean", "e_y_mean", "e_theta_mean_deg", "e_xy_mean", "e_xy_median", "e_xy_max",
+                "within_2m", "within_5m", "ratio_theta_under_5deg", "ms_per_localisation"):
+        assert key in metrics
+    assert metrics["frames"] == 6
+    assert len(list(out.glob("frame_*.png"))) == 1
