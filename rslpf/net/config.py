@@ -8,12 +8,20 @@ Two named configurations ship with rslpf (``get_config(name)``):
   generator lineage it builds on (CycleGAN's bottleneck width 256 for h and g, pix2pix's
   U-Net cap of 512 for e_A and e_B).
 - ``cpu``: a reduced network chosen by measurement (benchmarks/speed_net.py) so that one
-  full localisation (all 45 headings, batch 1, 2 threads, torch.inference_mode) takes
-  about 40 ms on a 2-core CPU: 128 px at 1.3 m/px (166 m field of view, search +-83 m),
+  full localisation (all 45 headings, batch 1, 2 threads, torch.inference_mode) stays well
+  under 150 ms on a 2-core CPU: 128 px at 1.3 m/px (166 m field of view, search +-83 m),
   narrow layers and a rotation selector that scores headings on a 96 px downsampled pair.
 
-Measured (benchmarks/speed_net.py, 2 threads, batch 1, min of 3 runs x 10, shared 2-core
-Xeon; ms): h over 45 headings 12-17, g 14, e_A + e_B 5.5, p 0.4, whole pass 36.5-41.
+Both configs use bilinear + conv up-sampling, standardised module inputs, a skip-connected
+generator and a zero-mean correlation: the first shipped (v1) weights, without them, showed
+checkerboard embeddings, a blurred generator and surfaces pulled to the prior.
+
+Measured with the v1 (transposed-convolution, no-skip) layers (benchmarks/speed_net.py,
+2 threads, batch 1, min of 3 runs x 10, shared 2-core Xeon; ms): h over 45 headings 12-17,
+g 14, e_A + e_B 5.5, p 0.4, whole pass 36.5-41. With the v3 layers, 72 ms per frame for
+the network and Measurement inside ``rslpf.run`` and 63-78 ms per localisation in
+``rslpf.evaluate`` (the 3 x 3 convolutions after each bilinear x2 cost more than 4 x 4
+transposed ones at the same width).
 Levers: the selector's input size (64/96/128 px: 8/17/23 ms), g's width (16 -> 32 base:
 +8 ms), U-Net width (16 -> 32: +5 ms), 160 px at 1.1 m/px (+11 ms at base 16); GroupNorm
 costs ~nothing against no norm, InstanceNorm +25%.
