@@ -16,7 +16,7 @@ import torch.nn.functional as F
 from ..errors import ShapeError
 from ..net.config import NetConfig
 from ..net.generator import Generator
-from ..net.layers import conv_norm_act, pad_to_multiple
+from ..net.layers import conv_norm_act
 from ..net.rslnet import RSLNet
 from .common import (
     Baseline,
@@ -48,11 +48,7 @@ class SatelliteOnlyGenerator(Generator):
         if rotated is not None and rotated.shape[0] != satellite.shape[0]:
             raise ShapeError(f"SatelliteOnlyGenerator: batch sizes differ: {tuple(rotated.shape)} "
                              f"and {tuple(satellite.shape)}")
-        x, (h, w) = pad_to_multiple(satellite, 2**self.num_down)
-        y = self.out(self.up(self.blocks(self.down(self.stem(x)))))[..., :h, :w]
-        if self.output_activation == "sigmoid":
-            return torch.sigmoid(y)
-        return y.clamp(0.0, 1.0)
+        return self.synthesise(satellite)
 
 
 class GeneratorOnly(Baseline):

@@ -64,7 +64,10 @@ class Generator(nn.Module):
                 f"{self.satellite_channels}, N, N), got {tuple(rotated.shape)} and "
                 f"{tuple(satellite.shape)}"
             )
-        x = torch.cat([rotated, satellite], 1)
+        return self.synthesise(torch.cat([rotated, satellite], 1))
+
+    def synthesise(self, x: torch.Tensor) -> torch.Tensor:
+        """The encoder-decoder on its stacked input image (B, C_in, N, N) -> (B, 1, N, N)."""
         if self.standardise_inputs:
             x = standardise(x)
         x, (h, w) = pad_to_multiple(x, 2**self.num_down)
