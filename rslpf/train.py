@@ -3,7 +3,12 @@
 1. ``rotation``: the rotation selector h, L1 between its alpha-weighted image and the radar
    rotated north-up by the true heading;
 2. ``generator``: g fed the TRUE rotated radar, L1 against the radar shifted into the crop's pose;
-3. ``end_to_end``: everything, with only an L1 loss on the translation (metres).
+3. ``end_to_end``: everything, with only an L1 loss on the translation (metres); h and g at
+   ``--pretrained-lr-scale`` x the learning rate (0 freezes them, as the shipped weights did).
+
+Beyond the paper, and off by default where it changes the recipe: ``--rotation-nll-weight``
+adds -log alpha(true heading) to stage 1's L1; the sampled training headings always include the
+true bin's near neighbours; ``--init-from`` starts a fresh run from another run's modules.
 
 Pairs come from cached banks (``python -m rslpf.data.bank``). Each stage has a budget in steps
 and minutes; a checkpoint (model, optimiser, stage, step, RNG states, history) is written
