@@ -64,7 +64,7 @@ class TrainConfig:
     minutes: dict = field(default_factory=lambda: {"rotation": 12.0, "generator": 12.0, "end_to_end": 30.0})
     train_headings: int = 11  # headings per sample in training (the true one among them)
     rotation_nll_weight: float = 0.0  # rotation stage: weight of -log alpha(true heading) beside the L1
-    pretrained_lr_scale: float = 0.1  # end-to-end: lr of the pre-trained h and g, relative to lr
+    pretrained_lr_scale: float = 1.0  # end-to-end: lr of the pre-trained h and g, relative to lr (paper: 1)
     val_every: int = 250
     val_samples: int = 96
     checkpoint_every_s: float = 90.0
@@ -407,7 +407,7 @@ def parse_args(argv: list[str] | None = None) -> TrainConfig:
         help="rotation stage: add this weight x -log alpha at the true heading to the paper's L1 loss",
     )
     p.add_argument(
-        "--pretrained-lr-scale", type=float, default=0.1,
+        "--pretrained-lr-scale", type=float, default=1.0,
         help="end-to-end stage: learning rate of the pre-trained h and g relative to --lr (0 freezes them)",
     )
     p.add_argument("--val-every", type=int, default=250)
