@@ -16,12 +16,9 @@ Both configs use bilinear + conv up-sampling, standardised module inputs, a skip
 generator and a zero-mean correlation: the first shipped (v1) weights, without them, showed
 checkerboard embeddings, a blurred generator and surfaces pulled to the prior.
 
-Measured with the v1 (transposed-convolution, no-skip) layers (benchmarks/speed_net.py,
-2 threads, batch 1, min of 3 runs x 10, shared 2-core Xeon; ms): h over 45 headings 12-17,
-g 14, e_A + e_B 5.5, p 0.4, whole pass 36.5-41. With the v3 layers, 72 ms per frame for
-the network and Measurement inside ``rslpf.run`` and 63-78 ms per localisation in
-``rslpf.evaluate`` (the 3 x 3 convolutions after each bilinear x2 cost more than 4 x 4
-transposed ones at the same width).
+Measured with the v3 layers (benchmarks/speed.py, 2 threads, batch 1, min of 5; ms): h over
+45 headings 22.6, g 19.3, e_A + e_B 9.3, p 0.5, whole pass 54.6 (the v1 layers: 36.5-41; each
+3 x 3 convolution after a bilinear x2 costs more than a 4 x 4 transposed one of the same width).
 Levers: the selector's input size (64/96/128 px: 8/17/23 ms), g's width (16 -> 32 base:
 +8 ms), U-Net width (16 -> 32: +5 ms), 160 px at 1.1 m/px (+11 ms at base 16); GroupNorm
 costs ~nothing against no norm, InstanceNorm +25%.
