@@ -51,8 +51,9 @@ from common import (  # noqa: E402
 
 from rslpf.baselines.canny_cv import CannyCVConfig  # noqa: E402
 from rslpf.data.drive import Drive  # noqa: E402
-from rslpf.errors import ConfigError, OutsideMapError, RslpfError  # noqa: E402
+from rslpf.errors import ConfigError, RslpfError  # noqa: E402
 from rslpf.evaluate import THRESHOLDS_M, draw_priors, score  # noqa: E402
+from rslpf.evaluate import figures as example_frames  # noqa: E402
 from rslpf.metrics import pose_errors, ratio_under_threshold, summarise  # noqa: E402
 
 log = logging.getLogger("compare")
@@ -227,40 +228,6 @@ def score_track(estimate: np.ndarray, truth: np.ndarray, ms: float | None) -> di
     return out
 
 
-def example_frames(drive: Drive, sensor, pred: dict, out: Path, count: int) -> list[Path]:
-    """Figure-7-like rows: satellite crop, rotated radar, the ground truth (radar north-up at the
-    true heading, shifted into the crop's pose), synthetic radar and both embeddings."""
-    from rslpf.data.pairs import shift_image
-    from rslpf.evaluate import frame_velocity
-    from rslpf.plots import stage_figure
-    from rslpf.radar import rotate_north_up
-
-    paths = []
-    picks = np.unique(np.linspace(0, pred["frames"].size - 1, count).round().astype(int)) if count else []
-    for k in picks:
-        f, prior, truth = int(pred["frames"][k]), pred["priors"][k], drive.poses[int(pred["frames"][k])]
-        try:
-            radar = sensor.radar_image(drive.scan(f), frame_velocity(drive, f))
-            crop = sensor.satellite_crop(drive.satellite, prior[:2])
-        except OutsideMapError:
-            continue
-        res = sensor.forward(radar[None], crop[None], prior[2:3])
-        res_m = sensor.config.resolution
-        truth_img = shift_image(rotate_north_up(radar, float(truth[2])), truth[:2] - prior[:2], res_m)
-        panels = {
-            "satellite I_S": crop,
-            "rotated radar": res.rotated[0, 0].cpu().numpy(),
-            "true radar, crop pose": truth_img,
-            "synthetic radar": res.synthetic[0, 0].cpu().numpy(),
-            "e_A(synthetic)": res.emb_a[0].cpu().numpy(),
-            "e_B(rotated)": res.emb_b[0].cpu().numpy(),
-        }
-        e = pose_errors(pred["estimate"][k : k + 1], truth[None])[0]
-        title = f"{drive.name} frame {f}: e_x {e[0]:.1f} m, e_y {e[1]:.1f} m, e_theta {np.degrees(e[2]):.1f} deg"
-        paths.append(stage_figure(panels, out / f"frame_{slug(drive.name)}_{f:05d}.png", title))
-    return paths
-
-
 def drive_figures(drive: Drive, frames: np.ndarray, rows: dict, preds: dict, out: Path) -> list[Path]:
     from rslpf.plots import histogram_figure, ratio_figure, trajectory_figure
 
@@ -333,7 +300,7 @@ def evaluate_drive(
             rows[t] = dict(label=LABELS[t], status="ok", kind="pipeline", cached=reused["pipeline"], **s)
     figures = drive_figures(drive, frames, rows, preds, out)
     if "rslnet" in preds:
-        figures += example_frames(drive, sensor, preds["rslnet"], out, cfg.figures)
+        figures += example_frames(drive, sensor, preds["rslnet"], out, cfg.figures, prefix=f"frame_{slug(drive.name)}")
     return dict(
         frames=int(frames.size), every=cfg.every, drive_frames=len(drive), length_m=drive.length_m,
         prior_seed=cfg.seed, rows=rows, figures=[p.name for p in figures],

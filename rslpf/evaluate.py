@@ -134,21 +134,28 @@ def score(pred: dict, truth: np.ndarray) -> dict:
     return out
 
 
-def figures(drive, sensor, pred: dict, out: Path, count: int) -> list[Path]:
-    """Figure-1-like panels for ``count`` evenly spread frames."""
+def figures(drive, sensor, pred: dict, out: Path, count: int, prefix: str = "frame") -> list[Path]:
+    """Figure-1/7-like rows for ``count`` evaluated frames spread over the drive, written to
+    ``out/<prefix>_<frame>.png``: satellite crop, radar, rotated radar, the true radar (north-up
+    at the true heading, shifted into the crop's pose), synthetic radar and both embeddings.
+    Frames whose crop falls off the map are left out."""
     import torch
 
     from .data.pairs import shift_image
+    from .errors import OutsideMapError
     from .plots import stage_figure
     from .radar import rotate_north_up
 
     paths = []
-    for k in np.linspace(0, pred["frames"].size - 1, count).round().astype(int) if count else []:
-        f, prior = int(pred["frames"][k]), pred["priors"][k]
-        radar = sensor.radar_image(drive.scan(f), frame_velocity(drive, f))
-        crop = sensor.satellite_crop(drive.satellite, prior[:2])
+    picks = np.unique(np.linspace(0, pred["frames"].size - 1, count).round().astype(int)) if count else []
+    for k in picks:
+        f, prior, truth = int(pred["frames"][k]), pred["priors"][k], drive.poses[int(pred["frames"][k])]
+        try:
+            radar = sensor.radar_image(drive.scan(f), frame_velocity(drive, f))
+            crop = sensor.satellite_crop(drive.satellite, prior[:2])
+        except OutsideMapError:
+            continue
         res = sensor.forward(radar[None], crop[None], prior[2:3])
-        truth = drive.poses[f]
         res_m = sensor.config.resolution
         truth_img = shift_image(rotate_north_up(radar, float(truth[2])), truth[:2] - prior[:2], res_m)
         with torch.no_grad():
@@ -161,11 +168,9 @@ def figures(drive, sensor, pred: dict, out: Path, count: int) -> list[Path]:
                 "e_A(synthetic)": res.emb_a[0].cpu().numpy(),
                 "e_B(rotated)": res.emb_b[0].cpu().numpy(),
             }
-        e = pose_errors(pred["estimate"][k : k + 1], drive.poses[f : f + 1])[0]
-        title = (
-            f"{drive.name} frame {f}: e_x {e[0]:.1f} m, e_y {e[1]:.1f} m, e_theta {np.degrees(e[2]):.1f} deg"
-        )
-        paths.append(stage_figure(panels, out / f"frame_{f:05d}.png", title))
+        e = pose_errors(pred["estimate"][k : k + 1], truth[None])[0]
+        title = f"{drive.name} frame {f}: e_x {e[0]:.1f} m, e_y {e[1]:.1f} m, e_theta {np.degrees(e[2]):.1f} deg"
+        paths.append(stage_figure(panels, out / f"{prefix}_{f:05d}.png", title))
     return paths
 
 
