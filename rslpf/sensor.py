@@ -45,8 +45,19 @@ class Calibration:
 class SensorModel:
     """RSL-Net as a likelihood. Construct with a loaded model, or ``SensorModel.pretrained()``."""
 
-    def __init__(self, model: RSLNet, calibration: Calibration = Calibration(), meta: dict | None = None) -> None:
+    def __init__(
+        self,
+        model: RSLNet,
+        calibration: Calibration = Calibration(),
+        meta: dict | None = None,
+        channels_last: bool = False,
+    ) -> None:
+        """``channels_last`` switches the model (in place) and its inputs to the channels-last
+        memory format: 1.14x faster on CPU in benchmarks/speed.py, surfaces equal to 1e-4."""
         self.model = model.eval()
+        self.channels_last = channels_last
+        if channels_last:
+            self.model.to(memory_format=torch.channels_last)
         self.config = model.config
         self.calibration = calibration
         self.meta = dict(meta or {})
@@ -56,14 +67,18 @@ class SensorModel:
         return next(self.model.parameters()).device
 
     @staticmethod
-    def pretrained(path: str | Path | None = None, device: str | torch.device = "cpu") -> SensorModel:
+    def pretrained(
+        path: str | Path | None = None, device: str | torch.device = "cpu", channels_last: bool | None = None
+    ) -> SensorModel:
         """Load the shipped weights (``rslpf/weights/rslnet_cpu.pt``) or a given checkpoint;
-        its calibration (if stored) comes with it."""
+        its calibration (if stored) comes with it. ``channels_last`` defaults to on for CPU."""
         model, data = load_model(path or DEFAULT_WEIGHTS, device=device)
         meta = data.get("meta") or {}
         cal = meta.get("calibration") or {}
         calibration = Calibration(**{k: float(v) for k, v in cal.items() if k in Calibration.__dataclass_fields__})
-        return SensorModel(model, calibration, meta)
+        if channels_last is None:
+            channels_last = torch.device(device).type == "cpu"
+        return SensorModel(model, calibration, meta, channels_last=channels_last)
 
     # -- inputs -----------------------------------------------------------------------------
     def radar_image(self, radar: RadarScan | CartesianImage, velocity: np.ndarray | None = None) -> np.ndarray:
@@ -102,8 +117,9 @@ class SensorModel:
     def forward(self, radar_images: np.ndarray, crops: np.ndarray, prior_headings: np.ndarray) -> RSLNetOutput:
         """Run the network on stacked inputs (B, N, N), (B, C, N, N), (B,) (radians)."""
         dev = self.device
-        r = torch.from_numpy(np.ascontiguousarray(radar_images, np.float32))[:, None].to(dev)
-        s = torch.from_numpy(np.ascontiguousarray(crops, np.float32)).to(dev)
+        fmt = torch.channels_last if self.channels_last else torch.contiguous_format
+        r = torch.from_numpy(np.ascontiguousarray(radar_images, np.float32))[:, None].to(dev, memory_format=fmt)
+        s = torch.from_numpy(np.ascontiguousarray(crops, np.float32)).to(dev, memory_format=fmt)
         h = torch.as_tensor(np.asarray(prior_headings, np.float32), device=dev)
         return self.model(r, s, h)
 

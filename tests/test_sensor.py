@@ -85,3 +85,16 @@ class TestSensorModel:
         bad.write_bytes(b"not a checkpoint")
         with pytest.raises(Exception, match="bad.pt"):
             SensorModel.pretrained(bad)
+
+    def test_channels_last_gives_the_same_measurement(self, tmp_path) -> None:
+        torch.manual_seed(3)
+        path = tmp_path / "w.pt"
+        export_weights(RSLNet(TINY), path, {})
+        plain = SensorModel.pretrained(path, channels_last=False)
+        fast = SensorModel.pretrained(path)  # on by default on CPU
+        assert fast.channels_last and not plain.channels_last
+        sat, prior = grey_map(), np.array([200.0, 200.0, 0.3])
+        a, b = plain.measure(scan(), sat, prior), fast.measure(scan(), sat, prior)
+        np.testing.assert_allclose(a.surface, b.surface, atol=1e-4)
+        np.testing.assert_allclose(a.rotation_probs, b.rotation_probs, atol=1e-5)
+        np.testing.assert_allclose(a.pose, b.pose, atol=1e-3)
