@@ -20,6 +20,7 @@ from .errors import RslpfError
 from .net.checkpoint import export_weights, load_model
 from .sensor import DEFAULT_WEIGHTS, SensorModel
 from .sim import SIM_VERSION
+from .train import STAGE_MODULES
 
 __all__ = ["main", "model_card"]
 
@@ -80,11 +81,10 @@ def model_card(meta: dict) -> str:
     return "\n".join(lines)
 
 
-_STAGE_MODULES = {"rotation": "rotation", "generator": "generator", "end_to_end": "embed_a"}
-
-
 def _stage_budget(stage: str, last: dict, train: dict) -> str:
-    if last["step"] == 0 and _STAGE_MODULES[stage] in (train.get("init_modules") or ()) and train.get("init_from"):
+    """A stage's steps and minutes, or where its modules came from when it ran no step."""
+    taken = set(STAGE_MODULES[stage]) <= set(train.get("init_modules") or ())
+    if last["step"] == 0 and taken and train.get("init_from"):
         return f"{stage}: taken from {train['init_from']}"
     return f"{stage}: {last['step']} steps, {last['time_s'] / 60:.1f} min"
 

@@ -53,7 +53,8 @@ class SensorModel:
         channels_last: bool = False,
     ) -> None:
         """``channels_last`` switches the model (in place) and its inputs to the channels-last
-        memory format: 1.14x faster on CPU in benchmarks/speed.py, surfaces equal to 1e-4."""
+        memory format: on the 2-core dev CPU 1.14x faster in benchmarks/speed.py (1.07x for
+        ``forward`` on the shipped weights), surfaces equal to 1e-4."""
         self.model = model.eval()
         self.channels_last = channels_last
         if channels_last:

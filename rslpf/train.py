@@ -41,10 +41,17 @@ from .net.checkpoint import load_checkpoint, save_checkpoint
 from .net.config import NetConfig, get_config
 from .net.rslnet import RSLNet
 
-__all__ = ["TrainConfig", "Trainer", "main", "STAGES"]
+__all__ = ["TrainConfig", "Trainer", "main", "STAGES", "STAGE_MODULES"]
 
 log = logging.getLogger(__name__)
 STAGES = ("rotation", "generator", "end_to_end")
+#: The modules each stage trains at the full learning rate (end to end, h and g follow at
+#: ``pretrained_lr_scale``).
+STAGE_MODULES = {
+    "rotation": ("rotation",),
+    "generator": ("generator",),
+    "end_to_end": ("embed_a", "embed_b", "correlation"),
+}
 
 
 @dataclass(frozen=True)
@@ -201,12 +208,9 @@ class Trainer:
         otherwise pull g away from radar-like images while the new embeddings are random."""
         m, lr = self.model, self.config.lr
         pretrained = self.config.pretrained_lr_scale * lr
-        groups = {
-            "rotation": [(m.rotation, lr)],
-            "generator": [(m.generator, lr)],
-            "end_to_end": [(m.rotation, pretrained), (m.generator, pretrained),
-                           (m.embed_a, lr), (m.embed_b, lr), (m.correlation, lr)],
-        }[stage]
+        groups = [(getattr(m, name), lr) for name in STAGE_MODULES[stage]]
+        if stage == "end_to_end":
+            groups += [(m.rotation, pretrained), (m.generator, pretrained)]
         for p in m.parameters():
             p.requires_grad_(False)
         param_groups = []
