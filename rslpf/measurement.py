@@ -171,14 +171,18 @@ class Measurement:
         return out.reshape(np.shape(poses)[:-1])
 
     # -- point estimates -----------------------------------------------------------------
-    @property
-    def offset(self) -> np.ndarray:
-        """The mode of the surface (m, east/north), refined to sub-cell by parabolas."""
-        i, j = np.unravel_index(int(np.argmax(self.log_surface)), self.log_surface.shape)
+    def _refined_peak(self, i: int, j: int) -> np.ndarray:
+        """Offset (m) of the surface peak at cell (row i, column j), refined by parabolas."""
         dj = _parabolic_peak(self.log_surface[i, :], j)
         di = _parabolic_peak(self.log_surface[:, j], i)
         sx, sy = self.grid_x[1] - self.grid_x[0], self.grid_y[1] - self.grid_y[0]
         return np.array([self.grid_x[j] + dj * sx, self.grid_y[i] + di * sy])
+
+    @property
+    def offset(self) -> np.ndarray:
+        """The mode of the surface (m, east/north), refined to sub-cell by parabolas."""
+        i, j = np.unravel_index(int(np.argmax(self.log_surface)), self.log_surface.shape)
+        return self._refined_peak(int(i), int(j))
 
     @property
     def offset_expectation(self) -> np.ndarray:
@@ -215,9 +219,54 @@ class Measurement:
         dx, dy = gx - mode[0], gy - mode[1]
         cxx, cyy, cxy = (w * dx * dx).sum(), (w * dy * dy).sum(), (w * dx * dy).sum()
         min_var = self.cell_area / 12.0
-        dth = wrap_angle(self.headings - self.heading)
-        vth = max(float((self.rotation_probs * dth**2).sum()), self.heading_step**2 / 12.0)
+        vth = self.heading_variance()
         return np.array([[cxx + min_var, cxy, 0.0], [cxy, cyy + min_var, 0.0], [0.0, 0.0, vth]])
+
+    def position_modes(
+        self, max_modes: int = 4, separation_m: float = 8.0, window_m: float = 10.0, min_weight: float = 0.02
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The surface as a few Gaussian peaks: ``weights`` (K,), world ``means`` (K, 2) and
+        ``covariances`` (K, 2, 2) (m, m^2), strongest first; the first is the global mode.
+
+        Peaks are local maxima at least ``separation_m`` apart; each cell within ``window_m``
+        of a peak belongs to its nearest one, whose weight is that probability mass and whose
+        covariance its second moments about the peak (at least a cell's variance). Peaks with
+        less than ``min_weight`` of the mass are dropped (never the first). The mass left over
+        (1 - sum of weights) is what the surface puts elsewhere."""
+        from scipy.ndimage import maximum_filter
+
+        ls = np.where(np.isfinite(self.log_surface), self.log_surface, -1e300)
+        sx = abs(float(self.grid_x[1] - self.grid_x[0]))
+        size = 2 * max(1, int(np.ceil(separation_m / (2.0 * sx)))) + 1
+        is_peak = ls >= maximum_filter(ls, size=size, mode="constant", cval=-np.inf)
+        rows, cols = np.nonzero(is_peak & np.isfinite(self.log_surface))
+        order = np.argsort(-ls[rows, cols], kind="stable")[:max_modes]
+        if order.size == 0:
+            raise ShapeError("Measurement.position_modes: the surface has no finite cell")
+        peaks = np.array([self._refined_peak(int(rows[k]), int(cols[k])) for k in order])
+        gx, gy = np.meshgrid(self.grid_x, self.grid_y)
+        dist = np.hypot(gx[None] - peaks[:, 0, None, None], gy[None] - peaks[:, 1, None, None])
+        owner = np.where(dist.min(0) <= window_m, dist.argmin(0), -1)
+        mass = self.surface * self.cell_area
+        min_var = self.cell_area / 12.0
+        weights, covs = [], []
+        for k, (mx, my) in enumerate(peaks):
+            w = np.where(owner == k, mass, 0.0)
+            total = float(w.sum())
+            dx, dy = gx - mx, gy - my
+            m2 = w / max(total, 1e-300)
+            c = np.array([[(m2 * dx * dx).sum(), (m2 * dx * dy).sum()], [0.0, (m2 * dy * dy).sum()]])
+            c[1, 0] = c[0, 1]
+            weights.append(total)
+            covs.append(c + min_var * np.eye(2))
+        keep = [k for k, w in enumerate(weights) if k == 0 or w >= min_weight]
+        means = peaks[keep] + self.prior_pose[None, :2]
+        return np.array(weights)[keep], means, np.array(covs)[keep]
+
+    def heading_variance(self) -> float:
+        """Variance (rad^2) of the rotation probabilities about their mode (at least a bin's)."""
+        dth = wrap_angle(self.headings - self.heading)
+        return max(float((self.rotation_probs * dth**2).sum()), self.heading_step**2 / 12.0)
 
     def quality(self, radius_m: float = 3.0) -> float:
         """Confidence in [0, 1]: the probability mass within ``radius_m`` of the mode.

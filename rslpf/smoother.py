@@ -6,7 +6,10 @@ implausible odometry becomes a constant-velocity factor with inflated noise, so 
 stays connected. Each measurement is a PriorFactorPose2 on ``measurement.pose`` behind a
 robust kernel (Huber or Cauchy). Its covariance is in the world frame (east, north, theta);
 GTSAM's Pose2 error is in the body frame of the prior (x forward, y left, then theta), so it is
-rotated: Sigma_body = R(theta)^T Sigma_xy R(theta). GNSS fixes are weak position-only factors
+rotated: Sigma_body = R(theta)^T Sigma_xy R(theta). With ``measurement_factor="max_mixture"``
+a measurement is instead a max-mixture factor (``rslpf.mixture_factor``) over the surface's
+peaks and its uniform floor, so that a wrong peak (the other carriageway) does not drag the
+graph; the robust kernel then only applies to GNSS. GNSS fixes are weak position-only factors
 (PoseTranslationPrior2D: a world-frame error, isotropic noise). Measurements below a quality
 threshold are down-weighted (covariance inflated) or skipped, and counted.
 
@@ -29,6 +32,7 @@ from .errors import ConfigError, ShapeError
 from .geometry import compose, wrap_angle
 from .gnss import valid_fix
 from .measurement import Measurement
+from .mixture_factor import MixtureComponents, max_mixture_error, max_mixture_factor, mixture_components
 from .motion_model import MotionNoise, MotionResolver, odometry_covariance
 
 __all__ = [
@@ -44,6 +48,7 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 KERNELS = ("huber", "cauchy", "none")
+MEASUREMENT_FACTORS = ("gaussian", "max_mixture")
 _KERNEL_WIDTH = {"huber": 1.345, "cauchy": 2.3849, "none": 1.0}
 _CHI2_3DOF_99 = 11.345
 
@@ -54,8 +59,10 @@ class SmootherConfig:
 
     likelihood_exponent: measurement covariances are divided by it (< 1 accounts for errors
         correlated between consecutive frames, as the particle filter's tempering).
-    kernel, kernel_width: robust kernel on measurement factors and its width in sigmas
-        (None: the usual 95%-efficiency constants, Huber 1.345, Cauchy 2.3849).
+    measurement_factor: "gaussian" (the mode and its covariance behind the robust kernel) or
+        "max_mixture" (up to ``max_modes`` peaks ``mode_separation_m`` apart and the floor).
+    kernel, kernel_width: robust kernel on Gaussian measurement factors and its width in
+        sigmas (None: the usual 95%-efficiency constants, Huber 1.345, Cauchy 2.3849).
     min_sigma_xy, min_sigma_theta: floors added to every measurement's covariance.
     quality_threshold, low_quality ("inflate" | "skip"), low_quality_inflation.
     use_gnss, gnss_sigma_scale: weak GNSS position factors (reported sigma times the scale).
@@ -65,6 +72,9 @@ class SmootherConfig:
 
     motion: MotionNoise = field(default_factory=MotionNoise)
     likelihood_exponent: float = 0.5
+    measurement_factor: str = "gaussian"
+    max_modes: int = 4
+    mode_separation_m: float = 8.0
     kernel: str = "huber"
     kernel_width: float | None = None
     min_sigma_xy: float = 0.3
@@ -83,6 +93,11 @@ class SmootherConfig:
     def __post_init__(self) -> None:
         if self.kernel not in KERNELS:
             raise ConfigError(f"SmootherConfig: kernel must be one of {KERNELS}, got {self.kernel!r}")
+        if self.measurement_factor not in MEASUREMENT_FACTORS:
+            raise ConfigError(
+                f"SmootherConfig: measurement_factor must be one of {MEASUREMENT_FACTORS}, "
+                f"got {self.measurement_factor!r}"
+            )
         if self.low_quality not in ("inflate", "skip"):
             raise ConfigError(
                 f"SmootherConfig: low_quality must be 'inflate' or 'skip', got {self.low_quality!r}"
@@ -149,6 +164,7 @@ class PoseGraphSmoother:
         self.counts: Counter[str] = Counter()
         self.measurement_frames: list[int] = []
         self._measurements: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # pose, world cov used
+        self._mixtures: dict[int, MixtureComponents] = {}
         self._resolver = MotionResolver(self.config.motion)
         self._last_guess: np.ndarray | None = None
         self._batch_result: gtsam.Values | None = None
@@ -267,19 +283,27 @@ class PoseGraphSmoother:
         if not finite:
             self.counts["measurement_nan"] += 1
             return "nan"
-        status = "ok"
-        cov = measurement.covariance() / cfg.likelihood_exponent
-        cov = cov + np.diag([cfg.min_sigma_xy**2, cfg.min_sigma_xy**2, cfg.min_sigma_theta**2])
+        status, inflation = "ok", 1.0
         if cfg.quality_threshold > 0 and measurement.quality() < cfg.quality_threshold:
             if cfg.low_quality == "skip":
                 self.counts["measurement_low_quality_skipped"] += 1
                 return "low_quality_skipped"
-            cov = cov * cfg.low_quality_inflation
+            inflation = cfg.low_quality_inflation
             status = "low_quality_inflated"
             self.counts["measurement_low_quality_inflated"] += 1
+        self.measurement_frames.append(i)
+        if cfg.measurement_factor == "max_mixture":
+            comps = mixture_components(
+                measurement, cfg.likelihood_exponent, cfg.min_sigma_xy, cfg.min_sigma_theta, inflation,
+                cfg.max_modes, cfg.mode_separation_m,
+            )  # fmt: skip
+            self._add(max_mixture_factor(i, comps))
+            self._mixtures[i] = comps
+            return status
+        cov = measurement.covariance() / cfg.likelihood_exponent
+        cov = (cov + np.diag([cfg.min_sigma_xy**2, cfg.min_sigma_xy**2, cfg.min_sigma_theta**2])) * inflation
         pose = measurement.pose
         self._add(gtsam.PriorFactorPose2(i, _pose2(pose), self._robust(body_covariance(cov, pose[2]))))
-        self.measurement_frames.append(i)
         self._measurements[i] = (pose, cov)
         return status
 
@@ -313,14 +337,21 @@ class PoseGraphSmoother:
 
     def measurement_outliers(self, poses: np.ndarray) -> list[int]:
         """Frames whose measurement lies beyond the 99% region (3-dof Mahalanobis distance, with
-        the covariance the graph used) of the estimate ``poses``: the ones the kernel rejected."""
-        out = []
+        the covariance the graph used) of the estimate ``poses``: the ones the kernel rejected;
+        for max-mixture factors, those whose position is explained by the floor."""
+        out = [i for i, comps in self._mixtures.items()
+               if max_mixture_error(poses[i], comps)[2][0] == comps.means.shape[0]]  # fmt: skip
         for i, (pose, cov) in self._measurements.items():
             d = pose - poses[i]
             d[2] = wrap_angle(d[2])
             if float(d @ np.linalg.solve(cov, d)) > _CHI2_3DOF_99:
                 out.append(i)
-        return out
+        return sorted(out)
+
+    def secondary_peak_frames(self, poses: np.ndarray) -> list[int]:
+        """Max-mixture frames whose estimate ``poses`` sits on a peak other than the global mode."""
+        return sorted(i for i, comps in self._mixtures.items()
+                      if 0 < max_mixture_error(poses[i], comps)[2][0] < comps.means.shape[0])  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -334,6 +365,7 @@ class SmootherRun:
     counts: dict[str, int]
     outlier_frames: list[int]
     config: SmootherConfig
+    secondary_peak_frames: list[int] = field(default_factory=list)
 
 
 def smooth_drive(
@@ -372,7 +404,7 @@ def smooth_drive(
         )  # fmt: skip
     poses, covs = smoother.estimate(covariances)
     run = SmootherRun(poses, covs, smoother.log, dict(smoother.counts), smoother.measurement_outliers(poses),
-                      smoother.config)  # fmt: skip
+                      smoother.config, smoother.secondary_peak_frames(poses))  # fmt: skip
     log.info("%s: smoothed %d frames; %s; %d measurement outliers", drive.name, n, run.counts,
              len(run.outlier_frames))  # fmt: skip
     return run

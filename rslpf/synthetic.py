@@ -100,6 +100,9 @@ class SyntheticSensorConfig:
     peak_sigma_theta: float = float(np.radians(1.5))
     outlier_rate: float = 0.1  # peak at a wrong place and heading
     flat_rate: float = 0.0  # no peak at all
+    ambiguous_rate: float = 0.0  # a second, stronger peak at a wrong place (the other carriageway)
+    decoy_share: float = 0.6  # the wrong peak's share of the two peaks' mass
+    decoy_offset_m: tuple[float, float] | None = None  # (forward, left) of the truth; None: random
     outlier_min_distance_m: float = 15.0
     background_mass: float = 0.2  # share of the lumpy background in the surface
     background_contrast: float = 1.5  # log-std of the lumps
@@ -126,9 +129,8 @@ class SyntheticSensor:
         err = _ar1(n, 1.0, c.error_correlation, rng, 3)
         self.errors = err * np.array([c.error_sigma_m, c.error_sigma_m, c.error_sigma_theta])
         u = rng.random(n)
-        self.kind = np.where(
-            u < c.outlier_rate, "outlier", np.where(u < c.outlier_rate + c.flat_rate, "flat", "inlier")
-        )
+        edges = np.cumsum([c.outlier_rate, c.flat_rate, c.ambiguous_rate])
+        self.kind = np.array(["outlier", "flat", "ambiguous", "inlier"])[np.searchsorted(edges, u, side="right")]
         self.seeds = rng.integers(0, 2**63 - 1, n)
         self.grid = np.arange(-c.half_width_m, c.half_width_m + 1e-9, c.cell_m)
         k = int(round(c.heading_half_span / c.heading_step))
@@ -147,17 +149,29 @@ class SyntheticSensor:
         h_density = np.full(headings.shape, 0.05 / (headings.size * c.heading_step))
         kind = str(self.kind[i])
         peak = self.truth[i] + self.errors[i]
-        if kind == "outlier":
+        peaks = [(peak[:2], 1.0)]
+        if kind in ("outlier", "ambiguous"):
             wrong = r.uniform(-c.half_width_m, c.half_width_m, 2)
             while np.hypot(*(wrong - (self.truth[i, :2] - prior[:2]))) < c.outlier_min_distance_m:
                 wrong = r.uniform(-c.half_width_m, c.half_width_m, 2)
-            peak = np.array([*(prior[:2] + wrong), prior[2] + r.uniform(-1, 1) * c.heading_half_span])
-        d = peak[:2] - prior[:2]
-        if kind == "inlier" and np.any(np.abs(d) > c.half_width_m):
+            if kind == "outlier":
+                peak = np.array([*(prior[:2] + wrong), prior[2] + r.uniform(-1, 1) * c.heading_half_span])
+                peaks = [(peak[:2], 1.0)]
+            else:
+                decoy = prior[:2] + wrong
+                if c.decoy_offset_m is not None:
+                    th = self.truth[i, 2]
+                    fwd, left = c.decoy_offset_m
+                    decoy = self.truth[i, :2] + np.array([np.cos(th) * fwd - np.sin(th) * left,
+                                                          np.sin(th) * fwd + np.cos(th) * left])  # fmt: skip
+                peaks = [(peak[:2], 1.0 - c.decoy_share), (decoy, c.decoy_share)]
+        if kind == "inlier" and np.any(np.abs(peak[:2] - prior[:2]) > c.half_width_m):
             kind = "outside"
-        if kind in ("inlier", "outlier"):
-            g = np.exp(-0.5 * ((gx - d[0]) ** 2 + (gy - d[1]) ** 2) / c.peak_sigma_m**2)
-            density += (1.0 - c.background_mass) * g / (g.sum() * c.cell_m**2)
+        if kind in ("inlier", "outlier", "ambiguous"):
+            for xy, share in peaks:
+                d = xy - prior[:2]
+                g = np.exp(-0.5 * ((gx - d[0]) ** 2 + (gy - d[1]) ** 2) / c.peak_sigma_m**2)
+                density += share * (1.0 - c.background_mass) * g / max(g.sum() * c.cell_m**2, 1e-300)
             dth = wrap_angle(headings - peak[2])
             gh = np.exp(-0.5 * (dth / c.peak_sigma_theta) ** 2)
             h_density += 0.95 * gh / (max(gh.sum(), 1e-300) * c.heading_step)

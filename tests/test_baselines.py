@@ -364,3 +364,35 @@ def test_generator_only_ignores_the_radar() -> None:
     b = model.net.generator(torch.zeros(2, 1, 32, 32), sat)
     assert torch.equal(a, b) and a.shape == (2, 1, 32, 32)
     assert model.net.generator.stem[0].in_channels == 3
+
+
+def test_ship_copies_checked_weights_and_writes_the_card(banks: dict, tmp_path: Path) -> None:
+    from rslpf.baselines.ship import main as ship_main
+
+    run = tmp_path / "dr"
+    unfinished = BaselineTrainer(train_config(banks, run, "direct_regression", stop_after_steps=2)).run()
+    assert unfinished["stopped"]
+    dest = tmp_path / "shipped"
+    assert ship_main(["--run", str(run), "--dest", str(dest)]) == 2  # no weights.pt yet
+    BaselineTrainer(train_config(banks, run, "direct_regression")).run()
+    assert ship_main(["--run", str(run), "--dest", str(dest)]) == 0
+    model, _ = load_baseline(dest / "direct_regression.pt")
+    assert model.method == "direct_regression"
+    meta = json.loads((dest / "direct_regression.json").read_text())
+    assert meta["stages"][0]["steps"] == 6 and meta["command"].startswith("python -m rslpf.baselines.train")
+    card = (dest / "README.md").read_text()
+    assert "| direct_regression |" in card and "--method direct_regression" in card
+
+
+def test_shipped_baseline_weights_load_and_match_their_cards() -> None:
+    from rslpf.baselines.ship import BASELINE_WEIGHTS
+
+    shipped = sorted(BASELINE_WEIGHTS.glob("*.pt"))
+    if not shipped:
+        pytest.skip("no baseline weights shipped in rslpf/weights/baselines")
+    card = (BASELINE_WEIGHTS / "README.md").read_text()
+    for path in shipped:
+        model, data = load_baseline(path)
+        meta = json.loads(path.with_suffix(".json").read_text())
+        assert path.stat().st_size == meta["bytes"] <= MAX_SHIPPED_BYTES
+        assert model.method == path.stem == meta["method"] and f"| {model.method} |" in card
