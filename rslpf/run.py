@@ -26,6 +26,7 @@ from .errors import OutsideMapError, RslpfError
 from .geometry import compose
 from .measurement import Measurement
 from .metrics import pose_errors, summarise
+from .smoother import MEASUREMENT_FACTORS
 
 __all__ = ["RunConfig", "subsample_drive", "dead_reckoning", "main"]
 
@@ -50,6 +51,7 @@ class RunConfig:
     skip_first: int = 20  # frames excluded from the "after convergence" maximum
     gnss_exponent: float = 0.5  # GNSS likelihood weight in the filter (chosen on validation world urban:2001)
     likelihood_exponent: float = 0.5  # tempering of the RSL-Net likelihood (correlated errors)
+    smoother_factor: str = "max_mixture"  # rslpf.smoother's measurement_factor: "gaussian" or "max_mixture"
 
 
 def subsample_drive(drive: Drive, every: int = 1, frames: int = 0) -> tuple[Drive, np.ndarray]:
@@ -138,7 +140,7 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
     from tqdm import tqdm
 
     from .filter import ParticleFilterConfig, run_filter
-    from .smoother import smooth_drive
+    from .smoother import SmootherConfig, smooth_drive
 
     n = len(drive)
     course = drive.gnss_course()
@@ -181,6 +183,7 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
     smooth = smooth_drive(
         drive,
         measurements,
+        SmootherConfig(measurement_factor=cfg.smoother_factor),
         initial_poses=np.where(np.isfinite(run.estimates), run.estimates, tracks["odometry"]),
         covariances=False,
     )
@@ -232,13 +235,16 @@ def parse_args(argv: list[str] | None) -> RunConfig:
     p.add_argument("--no-per-frame", action="store_true", help="skip the per-frame RSL-Net baseline")
     p.add_argument("--gnss-exponent", type=float, default=0.5, help="GNSS likelihood weight in the filter")
     p.add_argument("--likelihood-exponent", type=float, default=0.5, help="RSL-Net likelihood tempering")
+    p.add_argument("--smoother-factor", default=RunConfig.smoother_factor, choices=MEASUREMENT_FACTORS,
+                   help="the smoother's measurement factor: the mode as a Gaussian, or a max-mixture of the "
+                        "surface's peaks and its floor")
     p.add_argument("--out", default=None, help="output folder (default runs/<drive>-<time>)")
     a = p.parse_args(argv)
     out = a.out or f"runs/{a.drive.replace(':', '_').replace('/', '_')}-{time.strftime('%Y%m%d-%H%M%S')}"
     return RunConfig(
         drive=a.drive, out=out, frames=a.frames, every=a.every, particles=a.particles, device=a.device,
         weights=a.weights, satellite=a.satellite, seed=a.seed, per_frame=not a.no_per_frame,
-        gnss_exponent=a.gnss_exponent, likelihood_exponent=a.likelihood_exponent,
+        gnss_exponent=a.gnss_exponent, likelihood_exponent=a.likelihood_exponent, smoother_factor=a.smoother_factor,
     )  # fmt: skip
 
 
@@ -281,6 +287,7 @@ def main(argv: list[str] | None = None) -> int:
         measurement_skipped=len(res["measurer"].skipped),
         smoother_counts=res["smoother"].counts,
         smoother_outlier_frames=len(res["smoother"].outlier_frames),
+        smoother_secondary_peak_frames=len(res["smoother"].secondary_peak_frames),
     )  # fmt: skip
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
     write_trajectory_csv(out / "trajectory.csv", drive, tracks)

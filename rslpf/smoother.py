@@ -9,7 +9,7 @@ GTSAM's Pose2 error is in the body frame of the prior (x forward, y left, then t
 rotated: Sigma_body = R(theta)^T Sigma_xy R(theta). With ``measurement_factor="max_mixture"``
 a measurement is instead a max-mixture factor (``rslpf.mixture_factor``) over the surface's
 peaks and its uniform floor, so that a wrong peak (the other carriageway) does not drag the
-graph; the robust kernel then only applies to GNSS. GNSS fixes are weak position-only factors
+graph; the robust kernel then only applies to GNSS. GNSS fixes are position-only factors
 (PoseTranslationPrior2D: a world-frame error, isotropic noise). Measurements below a quality
 threshold are down-weighted (covariance inflated) or skipped, and counted.
 
@@ -55,7 +55,9 @@ _CHI2_3DOF_99 = 11.345
 
 @dataclass(frozen=True)
 class SmootherConfig:
-    """Smoother settings. Metres, radians.
+    """Smoother settings. Metres, radians. The defaults of likelihood_exponent,
+    measurement_factor and gnss_sigma_scale were chosen on validation drives (urban:2001:1500,
+    highway:2001:3000, highway:2002), never on the test drives.
 
     likelihood_exponent: measurement covariances are divided by it (< 1 accounts for errors
         correlated between consecutive frames, as the particle filter's tempering).
@@ -65,14 +67,14 @@ class SmootherConfig:
         sigmas (None: the usual 95%-efficiency constants, Huber 1.345, Cauchy 2.3849).
     min_sigma_xy, min_sigma_theta: floors added to every measurement's covariance.
     quality_threshold, low_quality ("inflate" | "skip"), low_quality_inflation.
-    use_gnss, gnss_sigma_scale: weak GNSS position factors (reported sigma times the scale).
+    use_gnss, gnss_sigma_scale: GNSS position factors (reported sigma times the scale).
     anchor_sigma_xy, anchor_sigma_theta: a weak prior on the first pose, so the graph is
         well-posed even if every measurement is skipped.
     """
 
     motion: MotionNoise = field(default_factory=MotionNoise)
-    likelihood_exponent: float = 0.5
-    measurement_factor: str = "gaussian"
+    likelihood_exponent: float = 0.25
+    measurement_factor: str = "max_mixture"
     max_modes: int = 4
     mode_separation_m: float = 8.0
     kernel: str = "huber"
@@ -83,7 +85,7 @@ class SmootherConfig:
     low_quality: str = "inflate"
     low_quality_inflation: float = 25.0
     use_gnss: bool = True
-    gnss_sigma_scale: float = 10.0
+    gnss_sigma_scale: float = float(np.sqrt(2.0))  # the filter's GNSS exponent 0.5 as a sigma
     anchor_sigma_xy: float = 100.0
     anchor_sigma_theta: float = float(np.pi)
     lm_max_iterations: int = 100

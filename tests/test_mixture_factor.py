@@ -111,7 +111,8 @@ class TestSmootherWithMixtures:
         drive, meas = scenario(seed=3, n_frames=150, sensor=sensor)
         errs = {}
         for factor in ("gaussian", "max_mixture"):
-            run = smooth_drive(drive, meas, SmootherConfig(measurement_factor=factor), covariances=False)
+            cfg = SmootherConfig(measurement_factor=factor, gnss_sigma_scale=10.0)  # GNSS weak: the decoys matter
+            run = smooth_drive(drive, meas, cfg, covariances=False)
             errs[factor] = xy_errors(run.estimates, drive.poses).mean()
         ambiguous = {i for i, m in enumerate(meas) if m.extras["synthetic_kind"] == "ambiguous"}
         assert errs["max_mixture"] < 0.7 * errs["gaussian"], errs

@@ -56,6 +56,8 @@ def test_pipeline_outputs(tmp_path, monkeypatch, tiny_weights, capsys) -> None:
         for key in ("e_x_mean", "e_y_mean", "e_theta_mean_deg", "e_xy_mean", "e_xy_max", "within_2m", "within_5m"):
             assert key in metrics[name]
     assert metrics["frames"] == 10 and metrics["seconds_per_frame"] > 0
+    assert metrics["smoother_secondary_peak_frames"] >= 0
+    assert json.loads((out / "config.json").read_text())["smoother_factor"] == "max_mixture"
     with (out / "trajectory.csv").open() as fh:
         rows = list(csv.reader(fh))
     assert len(rows) == 11 and rows[0][:4] == ["time_s", "gt_x", "gt_y", "gt_theta"]

@@ -19,6 +19,11 @@ from rslpf.smoother import (
 )
 from rslpf.synthetic import SyntheticSensorConfig
 
+#: The synthetic scenario's sensor is accurate and its GNSS a wandering bias, so the smoother's
+#: mechanics are tested with GNSS as a weak factor (the defaults weigh GNSS as the simulated
+#: drives' network needs, chosen on validation drives).
+WEAK_GNSS = dict(gnss_sigma_scale=10.0)
+
 
 @pytest.fixture(scope="module")
 def drive_and_measurements():
@@ -58,7 +63,7 @@ class TestCovarianceFrames:
         m = north_certain_measurement(prior)
         cov = m.covariance()
         assert cov[1, 1] < 0.2 and cov[0, 0] > 20.0
-        config = SmootherConfig(kernel="none", anchor_sigma_xy=5.0, use_gnss=False)
+        config = SmootherConfig(measurement_factor="gaussian", kernel="none", anchor_sigma_xy=5.0, use_gnss=False)
         s = PoseGraphSmoother(config)
         s.add_frame(None, m, initial_pose=prior)
         pose, covs = s.estimate()
@@ -72,7 +77,7 @@ class TestSmoother:
     @pytest.mark.parametrize("incremental", [False, True])
     def test_accuracy_beats_single_frames(self, drive_and_measurements, incremental: bool) -> None:
         drive, meas = drive_and_measurements
-        run = smooth_drive(drive, meas, SmootherConfig(), incremental=incremental)
+        run = smooth_drive(drive, meas, SmootherConfig(**WEAK_GNSS), incremental=incremental)
         err = xy_errors(run.estimates, drive.poses)
         per_frame = measurement_xy_errors(meas, drive.poses)
         mode = "iSAM2" if incremental else "batch LM"
@@ -98,7 +103,8 @@ class TestSmoother:
 
     def test_robust_kernels_beat_plain_least_squares(self, drive_and_measurements) -> None:
         drive, meas = drive_and_measurements
-        errs = {k: xy_errors(smooth_drive(drive, meas, SmootherConfig(kernel=k), covariances=False).estimates,
+        errs = {k: xy_errors(smooth_drive(drive, meas, SmootherConfig(measurement_factor="gaussian", kernel=k,
+                                                                       **WEAK_GNSS), covariances=False).estimates,
                              drive.poses).mean() for k in ("huber", "cauchy", "none")}  # fmt: skip
         print("\nmean |e_xy| by kernel:", {k: round(float(v), 2) for k, v in errs.items()})
         assert errs["huber"] < errs["none"] and errs["cauchy"] < errs["none"]
@@ -110,7 +116,7 @@ class TestSmoother:
         low = sum(m.quality() < threshold for m in meas)
         flat = sum(m.extras["synthetic_kind"] == "flat" for m in meas)
         assert low >= 0.8 * flat > 5
-        config = SmootherConfig(quality_threshold=threshold, low_quality=policy)
+        config = SmootherConfig(quality_threshold=threshold, low_quality=policy, **WEAK_GNSS)
         run = smooth_drive(drive, meas, config, covariances=False)
         key = "measurement_low_quality_skipped" if policy == "skip" else "measurement_low_quality_inflated"
         assert run.counts[key] == low
@@ -122,7 +128,7 @@ class TestSmoother:
         meas[20] = Measurement(m.prior_pose, m.grid_x, m.grid_y, m.log_surface, m.headings,
                                np.full(m.headings.size, np.nan))  # fmt: skip
         with np.errstate(invalid="ignore"):
-            run = smooth_drive(drive, meas, SmootherConfig(), incremental=True)
+            run = smooth_drive(drive, meas, SmootherConfig(**WEAK_GNSS), incremental=True)
         assert np.all(np.isfinite(run.estimates)) and np.all(np.isfinite(run.covariances))
         assert run.counts["odometry_missing"] == len(where["nan_odometry"])
         assert run.counts["odometry_spike"] == len(where["spike"])
