@@ -121,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         if data["state"]["stage"] < 3:
             raise RslpfError(f"{run}: training has not finished all three stages (stage {data['state']['stage']})")
         train_cfg = data["train_config"]
-        banks = {k: PairBank(train_cfg[k]) for k in ("train_bank", "val_bank")}
+        banks = {k: PairBank.open(train_cfg[k]) for k in ("train_bank", "val_bank")}
         val = PairBank(a.val_bank)
         cal, report = calibrate(SensorModel(model), val)
         meta = dict(

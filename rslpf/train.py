@@ -58,7 +58,7 @@ STAGE_MODULES = {
 class TrainConfig:
     """Everything a training run depends on (written as JSON beside its checkpoints)."""
 
-    train_bank: str
+    train_bank: str | tuple[str, ...]  # one bank, or several merged
     val_bank: str
     out: str
     net: str = "cpu"
@@ -165,7 +165,7 @@ class Trainer:
             torch.set_num_threads(self.config.threads)
         if self.world > 1 and not dist.is_initialized():
             dist.init_process_group("nccl" if self.device.type == "cuda" else "gloo")
-        self.train_set = PairDataset(PairBank(self.config.train_bank))
+        self.train_set = PairDataset(PairBank.open(self.config.train_bank))
         self.val_set = PairDataset(PairBank(self.config.val_bank))
         bank_cfg = self.train_set.bank.config
         if (
@@ -393,7 +393,8 @@ class Trainer:
 
 def parse_args(argv: list[str] | None = None) -> TrainConfig:
     p = argparse.ArgumentParser(prog="python -m rslpf.train", description=__doc__.split("\n\n")[0])
-    p.add_argument("--train-bank", required=True, help="pair bank .npz (python -m rslpf.data.bank)")
+    p.add_argument("--train-bank", required=True, nargs="+",
+                   help="pair bank .npz (python -m rslpf.data.bank); several are merged")
     p.add_argument("--val-bank", required=True, help="validation pair bank .npz (held-out worlds)")
     p.add_argument("--out", required=True, help="run folder: checkpoint.pt, train_config.json, history")
     p.add_argument("--net", default="cpu", help="net config: cpu, paper, or a NetConfig JSON file")
@@ -422,7 +423,8 @@ def parse_args(argv: list[str] | None = None) -> TrainConfig:
     p.add_argument("--stop-after-steps", type=int, default=0, help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     cfg = TrainConfig(
-        train_bank=a.train_bank, val_bank=a.val_bank, out=a.out, net=a.net, device=a.device, seed=a.seed,
+        train_bank=a.train_bank[0] if len(a.train_bank) == 1 else tuple(a.train_bank), val_bank=a.val_bank,
+        out=a.out, net=a.net, device=a.device, seed=a.seed,
         batch_size=a.batch_size, lr=a.lr, train_headings=a.train_headings,
         rotation_nll_weight=a.rotation_nll_weight, pretrained_lr_scale=a.pretrained_lr_scale, val_every=a.val_every,
         threads=a.threads, init_from=a.init_from, init_modules=tuple(a.init_modules),

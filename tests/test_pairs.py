@@ -7,6 +7,7 @@ import pytest
 
 from rslpf.data.drive import Drive
 from rslpf.data.pairs import PairBank, PairConfig, PairDataset, make_pairs
+from rslpf.errors import DataFormatError
 from rslpf.geometry import RasterGeoref, inverse, transform_points
 from rslpf.maps import SatelliteMap
 from rslpf.radar import RadarScan
@@ -86,3 +87,17 @@ class TestPairs:
         np.testing.assert_allclose(centroid(shifted, peak(sat)), centroid(sat, peak(sat)), atol=0.35)
         again = PairBank.build([landmark_drive()], 2, tmp_path / "b2.npz", cfg, seed=5, progress=False)
         np.testing.assert_array_equal(again.arrays["offset"], bank.arrays["offset"])
+
+    def test_banks_merge_and_refuse_other_geometry(self, tmp_path) -> None:
+        cfg = PairConfig(size=64, resolution=1.0, pairs_per_scan=2, motion_compensation=False)
+        a = PairBank.build([landmark_drive()], 2, tmp_path / "a.npz", cfg, seed=5, progress=False)
+        b = PairBank.build([landmark_drive()], 1, tmp_path / "b.npz", cfg, seed=6, progress=False)
+        assert PairBank.open(str(a.path)).meta == a.meta
+        merged = PairBank.open([a.path, b.path])
+        assert len(merged) == 6 and merged.meta["samples"] == 6 and merged.meta["seed"] == [5, 6]
+        assert len(merged.meta["drives"]) == 2
+        np.testing.assert_array_equal(merged.arrays["radar"][4:], b.arrays["radar"])
+        other = PairBank.build([landmark_drive()], 1, tmp_path / "c.npz", PairConfig(size=32, resolution=1.0,
+                               motion_compensation=False), seed=7, progress=False)  # fmt: skip
+        with pytest.raises(DataFormatError, match="differs"):
+            PairBank.open([a.path, other.path])

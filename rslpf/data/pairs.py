@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import logging
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -127,6 +128,29 @@ class PairBank:
 
     def __len__(self) -> int:
         return int(self.arrays["offset"].shape[0])
+
+    @staticmethod
+    def open(paths: str | Path | Sequence[str | Path]) -> PairBank:
+        """One bank file, or several of the same pair geometry merged in memory (their
+        drives and samples listed together; ``path`` is the first file's)."""
+        if isinstance(paths, (str, Path)):
+            return PairBank(paths)
+        banks = [PairBank(p) for p in paths]
+        if not banks:
+            raise DataFormatError("PairBank.open: no bank given")
+        if len(banks) == 1:
+            return banks[0]
+        for b in banks[1:]:
+            if b.config != banks[0].config:
+                raise DataFormatError(f"{b.path}: pair config {b.config} differs from {banks[0].path}'s")
+        merged = object.__new__(PairBank)
+        merged.path, merged.config = banks[0].path, banks[0].config
+        merged.arrays = {k: np.concatenate([b.arrays[k] for b in banks]) for k in banks[0].arrays}
+        merged.meta = dict(
+            banks[0].meta, files=[str(b.path) for b in banks], seed=[b.meta.get("seed") for b in banks],
+            drives=[d for b in banks for d in b.meta.get("drives", [])], samples=sum(len(b) for b in banks),
+        )  # fmt: skip
+        return merged
 
     @staticmethod
     def build(
