@@ -12,7 +12,8 @@ plain 3 x 3 convolution and on a matrix product, so that each stage reads as a f
 what the hardware allows. Then how time grows with the heading search range, the image size
 and the number of particles, and which inference settings help (no_grad against
 inference_mode, channels_last, bfloat16 autocast, torch.compile, threads, batching frames and
-headings). Writes OUT/speed.md, OUT/speed.json (with the resolved config) beside each other.
+headings), and ONNX Runtime against PyTorch on the convolutional networks (speed_onnx.py; the
+``speed`` extra). Writes OUT/speed.md, OUT/speed.json (with the resolved config) beside each other.
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import json_ready, markdown_table  # noqa: E402
 from speed_estimators import time_us  # noqa: E402
 from speed_net import stage_calls, time_ms  # noqa: E402
+from speed_onnx import onnx_runtime_rows  # noqa: E402
 
 from rslpf.errors import RslpfError  # noqa: E402
 from rslpf.net.config import NetConfig  # noqa: E402
@@ -60,6 +62,7 @@ class SpeedConfig:
     warmup: int = 3
     quick: bool = False
     compile: bool = True
+    onnx: bool = True
     heading_range_factors: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)  # times the config's range
     image_size_factors: tuple[float, ...] = (0.5, 0.75, 1.0, 1.25, 1.5)  # times the config's size
     particles: tuple[int, ...] = (500, 2000, 8000, 32000)
@@ -410,7 +413,23 @@ def speed_markdown(res: dict) -> str:
     lines += [f"## What makes inference faster (`{base}`, full pass)", "",
               markdown_table(["setting", "min ms", "speed-up", "max |Δ surface|", "note"], rows, digits=3), "",
               f"Verdict: {verdict(res['optimisations'])}", ""]  # fmt: skip
+    lines += onnx_markdown(res.get("onnxruntime"), base)
     return "\n".join(lines)
+
+
+def onnx_markdown(rows: dict | None, base: str) -> list[str]:
+    """The ONNX Runtime section of speed.md (empty when it was not run)."""
+    if rows is None:
+        return []
+    head = [f"## ONNX Runtime against PyTorch (`{base}`, the convolutional networks)", ""]
+    if "error" in rows:
+        return [*head, f"Not measured: {rows['error']}.", ""]
+    table = [[name, r["torch_min_ms"], r["onnxruntime_min_ms"], r["speedup"], r.get("max_abs_diff")]
+             for name, r in rows.items()]  # fmt: skip
+    return [*head, "PyTorch in inference_mode with channels_last; ONNX Runtime's CPU provider, all graph "
+            "optimisations, the same threads. Warps, softmax and the FFT correlation stay in PyTorch.", "",
+            markdown_table(["network", "torch min ms", "onnxruntime min ms", "speed-up", "max |Δ output|"], table,
+                           digits=3), ""]  # fmt: skip
 
 
 def verdict(rows: dict) -> str:
@@ -443,6 +462,10 @@ def run_speed(cfg: SpeedConfig) -> dict:
     res["smoother"] = smoother_updates(cfg)
     res["scaling"] = scaling(first, cfg, device)
     res["optimisations"] = optimisations(first, cfg, device)
+    if cfg.onnx and device.type == "cpu":
+        print("onnxruntime ...", file=sys.stderr)
+        torch.manual_seed(cfg.seed)
+        res["onnxruntime"] = onnx_runtime_rows(RSLNet(first), lambda fn: measure(fn, cfg, device), cfg.threads)
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "speed.json").write_text(json.dumps(json_ready(res), indent=2))
@@ -459,12 +482,13 @@ def parse_args(argv: list[str] | None = None) -> SpeedConfig:
     p.add_argument("--warmup", type=int, default=None, help="untimed runs first (default 3; quick 1)")
     p.add_argument("--quick", action="store_true", help="few repeats, short sweeps, no torch.compile (CI)")
     p.add_argument("--no-compile", action="store_true", help="skip torch.compile (it can take minutes)")
+    p.add_argument("--no-onnx", action="store_true", help="skip the ONNX Runtime comparison")
     p.add_argument("--device", default="cpu")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=str(RESULTS), help="folder for speed.md and speed.json")
     a = p.parse_args(argv)
     cfg = SpeedConfig(out=a.out, threads=a.threads, quick=a.quick, compile=not (a.no_compile or a.quick),
-                      seed=a.seed, device=a.device)  # fmt: skip
+                      onnx=not (a.no_onnx or a.quick), seed=a.seed, device=a.device)  # fmt: skip
     if a.quick:
         cfg = replace(cfg, configs=("cpu",), repeats=2, warmup=1, heading_range_factors=(0.5, 1.0),
                       image_size_factors=(0.75, 1.0), particles=(500, 2000))  # fmt: skip

@@ -181,6 +181,22 @@ class TestSpeed:
         assert {"isam2_add_frame", "batch_lm_per_frame_ms"} <= set(res["smoother"])
         assert "# Speed" in (tmp_path / "speed.md").read_text()
 
+    def test_onnx_runtime_matches_torch_or_says_why_not(self) -> None:
+        import speed_onnx
+
+        torch.manual_seed(0)
+        timer = lambda fn: {"min_ms": 1.0, "median_ms": 1.0} if fn() is not None else None  # noqa: E731
+        rows = speed_onnx.onnx_runtime_rows(RSLNet(TINY), timer, threads=1)
+        try:
+            import onnxruntime  # noqa: F401
+        except ImportError:
+            assert "not installed" in rows["error"]
+            return
+        assert set(rows) == {"rotation_scoring", "generator", "embed_a", "embed_b", "sum"}
+        for name in ("rotation_scoring", "generator", "embed_a", "embed_b"):
+            assert rows[name]["max_abs_diff"] < 1e-4 and rows[name]["speedup"] == pytest.approx(1.0)
+        assert "ONNX Runtime" in "\n".join(speed.onnx_markdown(rows, "tiny"))
+
     def test_scaled_config_keeps_geometry_consistent(self) -> None:
         from rslpf.net.config import get_config
 
