@@ -90,3 +90,39 @@ def onnx_runtime_rows(net: RSLNet, timer: Callable[[Callable[[], object]], dict]
     total_ort = sum(r["onnxruntime_min_ms"] for r in rows.values())
     rows["sum"] = {"torch_min_ms": total_torch, "onnxruntime_min_ms": total_ort, "speedup": total_torch / total_ort}
     return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python benchmarks/speed_onnx.py [--config cpu] [--threads 2]``: the comparison alone."""
+    import argparse
+    import json
+    import statistics
+    import time
+
+    from rslpf.train import resolve_net_config
+
+    p = argparse.ArgumentParser(prog="python benchmarks/speed_onnx.py", description=__doc__.split("\n\n")[0])
+    p.add_argument("--config", default="cpu", help="net config: cpu, paper or a NetConfig JSON file")
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--repeats", type=int, default=20)
+    a = p.parse_args(argv)
+    torch.set_num_threads(a.threads)
+
+    def timer(fn: Callable[[], object]) -> dict:
+        for _ in range(3):
+            fn()
+        times = []
+        for _ in range(a.repeats):
+            t0 = time.perf_counter()
+            fn()
+            times.append(1e3 * (time.perf_counter() - t0))
+        return {"min_ms": min(times), "median_ms": statistics.median(times)}
+
+    torch.manual_seed(0)
+    rows = onnx_runtime_rows(RSLNet(resolve_net_config(a.config)), timer, a.threads)
+    print(json.dumps(rows, indent=2))
+    return 0 if "error" not in rows else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
