@@ -111,7 +111,9 @@ def model_card(dest: str | Path = BASELINE_WEIGHTS) -> str:
             f"{final['val_e_theta_mean_deg']:.2f} | {final['val_e_xy_mean']:.2f} / {final['val_e_xy_median']:.2f} |"
         )
     lines += ["", "Validation: the held-out worlds of the validation bank, the methods' own heading and",
-              "translation outputs, errors in the vehicle frame (DESIGN.md).", "", "## Commands", ""]  # fmt: skip
+              "translation outputs, errors in the vehicle frame (DESIGN.md). Minutes: elapsed training time",
+              "summed over resumed runs, with the threads of the command (other jobs may have shared the cores).",
+              "", "## Commands", ""]  # fmt: skip
     for m in metas:
         lines += [f"- {m['method']} ({m['machine']}):", "", "  ```", f"  {m['command']}", "  ```", ""]
     if metas:
