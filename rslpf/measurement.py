@@ -255,10 +255,9 @@ class Measurement:
             total = float(w.sum())
             dx, dy = gx - mx, gy - my
             m2 = w / max(total, 1e-300)
-            c = np.array([[(m2 * dx * dx).sum(), (m2 * dx * dy).sum()], [0.0, (m2 * dy * dy).sum()]])
-            c[1, 0] = c[0, 1]
+            cxy = (m2 * dx * dy).sum()
             weights.append(total)
-            covs.append(c + min_var * np.eye(2))
+            covs.append(np.array([[(m2 * dx * dx).sum(), cxy], [cxy, (m2 * dy * dy).sum()]]) + min_var * np.eye(2))
         keep = [k for k, w in enumerate(weights) if k == 0 or w >= min_weight]
         means = peaks[keep] + self.prior_pose[None, :2]
         return np.array(weights)[keep], means, np.array(covs)[keep]

@@ -160,10 +160,7 @@ class SyntheticSensor:
             else:
                 decoy = prior[:2] + wrong
                 if c.decoy_offset_m is not None:
-                    th = self.truth[i, 2]
-                    fwd, left = c.decoy_offset_m
-                    decoy = self.truth[i, :2] + np.array([np.cos(th) * fwd - np.sin(th) * left,
-                                                          np.sin(th) * fwd + np.cos(th) * left])  # fmt: skip
+                    decoy = compose(self.truth[i], np.array([*c.decoy_offset_m, 0.0]))[:2]
                 peaks = [(peak[:2], 1.0 - c.decoy_share), (decoy, c.decoy_share)]
         if kind == "inlier" and np.any(np.abs(peak[:2] - prior[:2]) > c.half_width_m):
             kind = "outside"
