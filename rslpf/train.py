@@ -25,7 +25,7 @@ import logging
 import math
 import os
 import sys
-import time
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -40,6 +40,7 @@ from .errors import RslpfError
 from .net.checkpoint import load_checkpoint, save_checkpoint
 from .net.config import NetConfig, get_config
 from .net.rslnet import RSLNet
+from .training_loop import StageBudget, run_stage
 
 __all__ = ["TrainConfig", "Trainer", "main", "STAGES", "STAGE_MODULES"]
 
@@ -298,9 +299,16 @@ class Trainer:
         }
 
     # -- the loop ---------------------------------------------------------------------------
-    def run(self) -> dict:
-        from tqdm import tqdm
+    def _batches(self, sampler) -> Iterator[dict]:
+        """Batches for ever (a DistributedSampler's epoch moves on with each pass)."""
+        epoch = self.state["step"]
+        while True:
+            if isinstance(sampler, DistributedSampler):
+                sampler.set_epoch(epoch)
+            yield from DataLoader(self.train_set, batch_size=self.config.batch_size, sampler=sampler, drop_last=True)
+            epoch += 1
 
+    def run(self) -> dict:
         self._setup()
         self.out.mkdir(parents=True, exist_ok=True)
         if self.rank == 0:
@@ -310,8 +318,6 @@ class Trainer:
         steps_done_this_run = 0
         while self.state["stage"] < len(STAGES):
             stage = STAGES[self.state["stage"]]
-            budget_steps = int(self.config.steps[stage])
-            budget_s = float(self.config.minutes[stage]) * 60.0
             stage_model: nn.Module = StageLoss(
                 self.model, self.config.train_headings, self.gen, self.config.rotation_nll_weight
             )
@@ -322,53 +328,25 @@ class Trainer:
                 if self.world > 1
                 else RandomSampler(self.train_set, replacement=True, num_samples=10**9, generator=self.gen)
             )
-            loader = iter(
-                DataLoader(self.train_set, batch_size=self.config.batch_size, sampler=sampler, drop_last=True)
-            )
-            bar = tqdm(
-                total=budget_steps,
-                initial=self.state["step"],
-                desc=stage,
-                disable=self.rank != 0,
-                dynamic_ncols=True,
-            )
-            last_save = time.monotonic()
-            t_start = time.monotonic() - self.state["elapsed_s"]
-            self.model.train()
-            loss = None  # a resumed stage whose budget is already spent runs no step
-            while self.state["step"] < budget_steps and time.monotonic() - t_start < budget_s:
-                try:
-                    batch = next(loader)
-                except StopIteration:
-                    if isinstance(sampler, DistributedSampler):
-                        sampler.set_epoch(self.state["step"])
-                    loader = iter(
-                        DataLoader(
-                            self.train_set, batch_size=self.config.batch_size, sampler=sampler, drop_last=True
-                        )
-                    )
-                    batch = next(loader)
+
+            def step(batch: dict, stage_model: nn.Module = stage_model, stage: str = stage) -> float:
                 loss = stage_model(stage, self._batch(batch))
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(self.model.parameters(), 5.0)
                 self.optimizer.step()
-                self.state["step"] += 1
-                self.state["elapsed_s"] = time.monotonic() - t_start
-                steps_done_this_run += 1
-                bar.update(1)
-                bar.set_postfix(loss=f"{loss.item():.4f}")
-                if self.state["step"] % self.config.val_every == 0:
-                    self._record(stage, loss.item())
-                if time.monotonic() - last_save > self.config.checkpoint_every_s:
-                    self._save()
-                    last_save = time.monotonic()
-                if self.config.stop_after_steps and steps_done_this_run >= self.config.stop_after_steps:
-                    self._save()
-                    bar.close()
-                    return {"stopped": True, **self.state}
-            bar.close()
-            self._record(stage, float(loss.item()) if loss is not None else float("nan"))
+                return loss.item()
+
+            budget = StageBudget(int(self.config.steps[stage]), float(self.config.minutes[stage]) * 60.0,
+                                 self.config.val_every, self.config.checkpoint_every_s, self.config.stop_after_steps)
+            self.model.train()
+            result = run_stage(step, self._batches(sampler), self.state, budget,
+                               lambda loss, stage=stage: self._record(stage, loss), self._save, stage,
+                               steps_done_this_run, show_progress=self.rank == 0)  # fmt: skip
+            steps_done_this_run += result.steps_run
+            if result.stopped:
+                return {"stopped": True, **self.state}
+            self._record(stage, result.last_loss if result.last_loss is not None else float("nan"))
             self.state.update(stage=self.state["stage"] + 1, step=0, elapsed_s=0.0)
             if self.state["stage"] < len(STAGES):
                 self.optimizer = self._optimizer_for(STAGES[self.state["stage"]])

@@ -20,7 +20,6 @@ import argparse
 import json
 import logging
 import sys
-import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -33,6 +32,7 @@ from ..errors import ConfigError, RslpfError
 from ..metrics import summarise
 from ..net.checkpoint import load_checkpoint, load_model, save_checkpoint
 from ..train import resolve_net_config
+from ..training_loop import StageBudget, run_stage
 from .common import Baseline, BaselineConfig, from_rslnet
 from .registry import MAX_SHIPPED_BYTES, METHODS, build_baseline, export_baseline
 
@@ -218,9 +218,16 @@ class BaselineTrainer:
         print(json.dumps(entry), file=sys.stderr)
 
     # -- the loop ---------------------------------------------------------------------------
-    def run(self) -> dict:
-        from tqdm import tqdm
+    def _step(self, stage: str, batch: dict) -> float:
+        loss = self.model.loss(self._batch(batch), stage, self.gen)
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        params = [p for g in self.optimizer.param_groups for p in g["params"]]
+        torch.nn.utils.clip_grad_norm_(params, 5.0)
+        self.optimizer.step()
+        return float(loss.detach())
 
+    def run(self) -> dict:
         self._setup()
         self.out.mkdir(parents=True, exist_ok=True)
         (self.out / "train_config.json").write_text(json.dumps(
@@ -229,40 +236,20 @@ class BaselineTrainer:
         done_this_run = 0
         while self.state["stage"] < len(self.stages):
             i = self.state["stage"]
-            stage, budget_steps, budget_s = self.stages[i], self.steps[i], self.seconds[i]
+            stage = self.stages[i]
             sampler = RandomSampler(self.train_set, replacement=True, num_samples=10**9, generator=self.gen)
-            loader = iter(DataLoader(self.train_set, batch_size=self.config.batch_size, sampler=sampler,
-                                     drop_last=True))
-            bar = tqdm(total=budget_steps, initial=self.state["step"], desc=f"{self.config.method}:{stage}",
-                       dynamic_ncols=True)
-            last_save = time.monotonic()
-            t_start = time.monotonic() - self.state["elapsed_s"]
-            loss_value = float("nan")
+            batches = iter(DataLoader(self.train_set, batch_size=self.config.batch_size, sampler=sampler,
+                                      drop_last=True))
+            budget = StageBudget(self.steps[i], self.seconds[i], self.config.val_every,
+                                 self.config.checkpoint_every_s, self.config.stop_after_steps)
             self.model.train()
-            while self.state["step"] < budget_steps and time.monotonic() - t_start < budget_s:
-                loss = self.model.loss(self._batch(next(loader)), stage, self.gen)
-                self.optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                params = [p for g in self.optimizer.param_groups for p in g["params"]]
-                torch.nn.utils.clip_grad_norm_(params, 5.0)
-                self.optimizer.step()
-                loss_value = float(loss.detach())
-                self.state["step"] += 1
-                self.state["elapsed_s"] = time.monotonic() - t_start
-                done_this_run += 1
-                bar.update(1)
-                bar.set_postfix(loss=f"{loss_value:.4f}")
-                if self.state["step"] % self.config.val_every == 0:
-                    self._record(stage, loss_value)
-                if time.monotonic() - last_save > self.config.checkpoint_every_s:
-                    self._save()
-                    last_save = time.monotonic()
-                if self.config.stop_after_steps and done_this_run >= self.config.stop_after_steps:
-                    self._save()
-                    bar.close()
-                    return {"stopped": True, **self.state}
-            bar.close()
-            self._record(stage, loss_value)
+            result = run_stage(lambda batch, stage=stage: self._step(stage, batch), batches, self.state, budget,
+                               lambda loss, stage=stage: self._record(stage, loss), self._save,
+                               f"{self.config.method}:{stage}", done_this_run)  # fmt: skip
+            done_this_run += result.steps_run
+            if result.stopped:
+                return {"stopped": True, **self.state}
+            self._record(stage, result.last_loss if result.last_loss is not None else float("nan"))
             self.state.update(stage=i + 1, step=0, elapsed_s=0.0)
             self.optimizer = self._optimizer(i + 1)
             self._save()
