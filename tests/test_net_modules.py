@@ -145,6 +145,16 @@ def test_resize_upsampling_prints_no_checkerboard() -> None:
     assert roughness["resize"] < 0.3
 
 
+def test_standardise_is_per_sample_and_channel_with_unbiased_std() -> None:
+    from rslpf.net.layers import standardise
+
+    torch.manual_seed(0)
+    x = torch.rand(3, 2, 17, 9) * torch.tensor([1.0, 5.0])[None, :, None, None]
+    expected = (x - x.mean(dim=(-2, -1), keepdim=True)) / (x.std(dim=(-2, -1), keepdim=True) + 1e-3)
+    torch.testing.assert_close(standardise(x), expected, atol=1e-5, rtol=1e-5)
+    assert standardise(torch.full((1, 1, 8, 8), 0.3)).abs().max() < 1e-4  # a blank image stays blank
+
+
 def test_standardised_inputs_make_modules_gain_invariant() -> None:
     """``standardise_inputs``: scaling the radar's gain barely changes g or e_B."""
     torch.manual_seed(0)

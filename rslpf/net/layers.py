@@ -88,9 +88,11 @@ def up_conv_norm_act(
 def standardise(x: torch.Tensor, eps: float = 1e-3) -> torch.Tensor:
     """(B, C, H, W) scaled to zero mean and unit standard deviation per sample and channel
     (``eps`` keeps a blank image blank instead of amplifying its noise)."""
-    mean = x.mean(dim=(-2, -1), keepdim=True)
-    std = x.std(dim=(-2, -1), keepdim=True)
-    return (x - mean) / (std + eps)
+    centred = x - x.mean(dim=(-2, -1), keepdim=True)
+    # The unbiased variance from the centred squares: torch's std kernel is about 6x slower on
+    # CPU for the rotation selector's 45 pairs (and equal to 1e-6).
+    var = centred.square().sum(dim=(-2, -1), keepdim=True) / max(x.shape[-2] * x.shape[-1] - 1, 1)
+    return centred / (var.sqrt() + eps)
 
 
 def _activation(act: str) -> nn.Module:
