@@ -11,6 +11,8 @@ provider, graph optimisations on, the same intra-op threads as torch) and in PyT
 
 from __future__ import annotations
 
+import contextlib
+import io
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -74,7 +76,8 @@ def onnx_runtime_rows(net: RSLNet, timer: Callable[[Callable[[], object]], dict]
                 inputs_cl = tuple(x.contiguous(memory_format=torch.channels_last) for x in inputs)
                 t_torch = timer(lambda m=module, x=inputs_cl: m(*x))
                 module.to(memory_format=torch.contiguous_format)
-            torch.onnx.export(module, inputs, str(path), opset_version=18, dynamo=True, optimize=True)
+            with contextlib.redirect_stdout(io.StringIO()):  # the exporter prints its progress
+                torch.onnx.export(module, inputs, str(path), opset_version=18, dynamo=True, optimize=True)
             session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
             feed = {i.name: x.numpy() for i, x in zip(session.get_inputs(), inputs, strict=True)}
             out = session.run(None, feed)[0]
