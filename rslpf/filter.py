@@ -53,7 +53,8 @@ class ParticleFilterConfig:
     likelihood_exponent: the measurement log-likelihood is multiplied by it (< 1 tempers a
         likelihood whose errors are correlated between consecutive frames).
     fuse_gnss / gnss_sigma_scale / gnss_exponent: GNSS as a likelihood every frame (its errors
-        are a slowly wandering bias, hence a weak exponent by default).
+        are a slowly wandering bias, hence a weak exponent by default); gnss_outlier_weight /
+        gnss_outlier_scale: its Gaussian mixed with a wider one (multipath outliers).
     quality_threshold: measurements whose quality() is below it are skipped.
     resample_threshold: resample when ESS < resample_threshold * N.
     alpha_slow, alpha_fast, recovery_ratio, max_inject_fraction: Augmented MCL; inject
@@ -72,6 +73,8 @@ class ParticleFilterConfig:
     fuse_gnss: bool = True
     gnss_sigma_scale: float = 1.0
     gnss_exponent: float = 0.05
+    gnss_outlier_weight: float = 0.0
+    gnss_outlier_scale: float = 10.0
     resample_threshold: float = 0.5
     resampler: str = "systematic"
     recovery: bool = True
@@ -93,6 +96,8 @@ class ParticleFilterConfig:
             raise ConfigError("ParticleFilterConfig: exponents must lie in (0, 1]")
         if not 0 < self.alpha_slow < self.alpha_fast <= 1:
             raise ConfigError("ParticleFilterConfig: need 0 < alpha_slow < alpha_fast <= 1")
+        if not 0 <= self.gnss_outlier_weight < 1 or self.gnss_outlier_scale <= 1:
+            raise ConfigError("ParticleFilterConfig: need 0 <= gnss_outlier_weight < 1 and gnss_outlier_scale > 1")
         if not 0 <= self.max_inject_fraction <= 1 or not 0 < self.resample_threshold <= 1:
             raise ConfigError("ParticleFilterConfig: fractions must lie in [0, 1]")
 
@@ -212,12 +217,17 @@ class ParticleFilter:
         if not self.config.fuse_gnss or self.config.gnss_exponent == 0:
             return "stored"
         sigma_used = float(sigma) * self.config.gnss_sigma_scale
-        ll = self.config.gnss_exponent * gnss_log_likelihood(self.particles[:, :2], fix, sigma_used)
+        cfg = self.config
+        ll = cfg.gnss_exponent * gnss_log_likelihood(
+            self.particles[:, :2], fix, sigma_used, cfg.gnss_outlier_weight, cfg.gnss_outlier_scale
+        )
         log_w = self.log_weights + ll
         total = logsumexp(log_w)
         # A GNSS fix far from every particle also says "lost", even when the radar's search
         # space no longer holds the truth (its surface then has no peak to disagree with).
-        peak = self.config.gnss_exponent * float(gnss_log_likelihood(fix[None, :], fix, sigma_used)[0])
+        peak = cfg.gnss_exponent * float(
+            gnss_log_likelihood(fix[None, :], fix, sigma_used, cfg.gnss_outlier_weight, cfg.gnss_outlier_scale)[0]
+        )
         self._gnss_average.add(min(total - peak, 0.0))
         self.log_weights = log_w - total
         return "fused"

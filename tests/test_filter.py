@@ -72,6 +72,25 @@ class TestResampling:
         np.testing.assert_array_equal(a, b)
 
 
+class TestGnssLikelihood:
+    def test_outlier_mixture_is_normalised_and_flattens_the_tails(self) -> None:
+        from rslpf.gnss import gnss_log_likelihood
+
+        g = np.arange(-80.0, 80.0, 0.5)
+        xy = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
+        fix, sigma = np.array([1.0, -2.0]), 2.0
+        plain = gnss_log_likelihood(xy, fix, sigma)
+        robust = gnss_log_likelihood(xy, fix, sigma, outlier_weight=0.05, outlier_scale=10.0)
+        for ll in (plain, robust):
+            assert np.exp(ll).sum() * 0.25 == pytest.approx(1.0, abs=0.01)
+        at = lambda d: gnss_log_likelihood(fix[None] + [d, 0.0], fix, sigma, 0.05, 10.0)[0]  # noqa: E731
+        # Beyond a few sigma the mixture is nearly flat: moving a particle from 8 to 5 sigma off
+        # gains 0.2 nats, not the Gaussian's 19.5.
+        assert at(5 * sigma) - at(8 * sigma) < 0.5 < 0.5 * (8**2 - 5**2)
+        with pytest.raises(ConfigError):
+            ParticleFilterConfig(gnss_outlier_weight=1.0)
+
+
 class TestParticleFilter:
     def test_initialise_and_circular_estimate(self) -> None:
         pf = ParticleFilter(ParticleFilterConfig(n_particles=20000))
