@@ -26,7 +26,6 @@ from .errors import OutsideMapError, RslpfError
 from .geometry import compose
 from .measurement import Measurement
 from .metrics import pose_errors, summarise
-from .smoother import MEASUREMENT_FACTORS
 
 __all__ = ["RunConfig", "subsample_drive", "dead_reckoning", "main"]
 
@@ -221,6 +220,8 @@ def write_trajectory_csv(path: Path, drive: Drive, tracks: dict[str, np.ndarray]
 
 
 def parse_args(argv: list[str] | None) -> RunConfig:
+    from .smoother import MEASUREMENT_FACTORS  # gtsam loads with the estimators, not on import
+
     p = argparse.ArgumentParser(prog="python -m rslpf.run", description=__doc__.split("\n\n")[0])
     p.add_argument(
         "--drive", default="robotcar_01", help="robotcar_01, highway_01, urban:SEED, highway:SEED or a folder"
