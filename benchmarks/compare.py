@@ -50,6 +50,7 @@ from common import (  # noqa: E402
 )
 
 from rslpf.baselines.canny_cv import CannyCVConfig  # noqa: E402
+from rslpf.cli import cli_main  # noqa: E402
 from rslpf.data.drive import Drive  # noqa: E402
 from rslpf.errors import ConfigError, RslpfError  # noqa: E402
 from rslpf.evaluate import THRESHOLDS_M, draw_priors, score  # noqa: E402
@@ -430,14 +431,11 @@ def parse_args(argv: list[str] | None = None) -> CompareConfig:
     )  # fmt: skip
 
 
+@cli_main
 def main(argv: list[str] | None = None, loader: Callable[[str], Drive] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    try:
-        cfg = parse_args(argv)
-        results = run_compare(cfg, loader)
-    except RslpfError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    cfg = parse_args(argv)
+    results = run_compare(cfg, loader)
     print(table_one(results))
     for name, d in results["drives"].items():
         print(f"\n{name}: {d['frames']} frames, every {nth(d['every'])}, prior seed {d['prior_seed']}")

@@ -41,7 +41,7 @@ from speed_estimators import time_us  # noqa: E402
 from speed_net import stage_calls, time_ms  # noqa: E402
 from speed_onnx import onnx_runtime_rows  # noqa: E402
 
-from rslpf.errors import RslpfError  # noqa: E402
+from rslpf.cli import cli_main  # noqa: E402
 from rslpf.net.config import NetConfig  # noqa: E402
 from rslpf.net.rslnet import RSLNet  # noqa: E402
 
@@ -498,14 +498,11 @@ def parse_args(argv: list[str] | None = None) -> SpeedConfig:
                    warmup=a.warmup if a.warmup is not None else cfg.warmup)  # fmt: skip
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    try:
-        cfg = parse_args(argv)
-        res = run_speed(cfg)
-    except RslpfError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    cfg = parse_args(argv)
+    res = run_speed(cfg)
     print(speed_markdown(res))
     print(f"wrote {cfg.out}/speed.md and speed.json")
     return 0

@@ -12,13 +12,13 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
+from .cli import cli_main
 from .errors import RslpfError
 from .metrics import pose_errors, ratio_under_threshold, summarise
 
@@ -216,40 +216,37 @@ def format_table(rows: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    try:
-        cfg = parse_args(argv)
-        from .data.drives import load_drive
-        from .sensor import SensorModel
+    cfg = parse_args(argv)
+    from .data.drives import load_drive
+    from .sensor import SensorModel
 
-        out = Path(cfg.out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
-        drive = load_drive(cfg.drive, satellite=cfg.satellite)
-        if drive.satellite is None:
-            raise RslpfError(f"{cfg.drive}: no overhead imagery; pass --satellite")
-        sensor = SensorModel.pretrained(cfg.weights, device=cfg.device)
-        frames = np.arange(0, len(drive), cfg.every)
-        if cfg.frames:
-            frames = frames[: cfg.frames]
-        rng = np.random.default_rng(cfg.seed)
-        priors = draw_priors(drive.poses[frames], rng, cfg.max_offset_m, cfg.max_heading_offset_rad)
-        pred_path = out / "predictions.npz"
-        pred = predict(drive, sensor, frames, priors, cfg.batch_size)
-        np.savez(pred_path, **pred)
-        metrics = score(dict(np.load(pred_path)), drive.poses)
-        metrics.update(
-            drive=drive.name,
-            seed=cfg.seed,
-            weights=str(cfg.weights or "shipped"),
-            sensor_meta={k: v for k, v in sensor.meta.items() if k != "history"},
-        )
-        (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
-        figures(drive, sensor, pred, out, cfg.figures)
-    except RslpfError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
+    drive = load_drive(cfg.drive, satellite=cfg.satellite)
+    if drive.satellite is None:
+        raise RslpfError(f"{cfg.drive}: no overhead imagery; pass --satellite")
+    sensor = SensorModel.pretrained(cfg.weights, device=cfg.device)
+    frames = np.arange(0, len(drive), cfg.every)
+    if cfg.frames:
+        frames = frames[: cfg.frames]
+    rng = np.random.default_rng(cfg.seed)
+    priors = draw_priors(drive.poses[frames], rng, cfg.max_offset_m, cfg.max_heading_offset_rad)
+    pred_path = out / "predictions.npz"
+    pred = predict(drive, sensor, frames, priors, cfg.batch_size)
+    np.savez(pred_path, **pred)
+    metrics = score(dict(np.load(pred_path)), drive.poses)
+    metrics.update(
+        drive=drive.name,
+        seed=cfg.seed,
+        weights=str(cfg.weights or "shipped"),
+        sensor_meta={k: v for k, v in sensor.meta.items() if k != "history"},
+    )
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
+    figures(drive, sensor, pred, out, cfg.figures)
     print(f"{drive.name}: every {cfg.every}th frame, {metrics['frames']} frames, prior seed {cfg.seed}")
     prior = {**metrics["prior"], "within_2m": None, "within_5m": None}
     print(format_table({"prior (no localisation)": prior, "RSL-Net": metrics}))

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .cli import cli_main
 from .data.drive import Drive
 from .errors import OutsideMapError, RslpfError
 from .geometry import compose
@@ -249,31 +250,28 @@ def parse_args(argv: list[str] | None) -> RunConfig:
     )  # fmt: skip
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    try:
-        cfg = parse_args(argv)
-        from .data.drives import load_drive
-        from .evaluate import format_table
-        from .plots import error_figure, trajectory_figure
-        from .sensor import SensorModel
+    cfg = parse_args(argv)
+    from .data.drives import load_drive
+    from .evaluate import format_table
+    from .plots import error_figure, trajectory_figure
+    from .sensor import SensorModel
 
-        out = Path(cfg.out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
-        t_load = time.perf_counter()
-        full = load_drive(cfg.drive, satellite=cfg.satellite)
-        if full.satellite is None:
-            raise RslpfError(f"{cfg.drive}: no overhead imagery; pass --satellite")
-        drive, _ = subsample_drive(full, cfg.every, cfg.frames)
-        t_load = time.perf_counter() - t_load
-        sensor = SensorModel.pretrained(cfg.weights, device=cfg.device)
-        print(f"{drive.name}: {len(drive)} frames, {drive.length_m:.0f} m, {drive.duration_s:.0f} s; weights "
-              f"{sensor.meta.get('name', cfg.weights or 'shipped')}", file=sys.stderr)  # fmt: skip
-        res = run_pipeline(drive, sensor, cfg)
-    except RslpfError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
+    t_load = time.perf_counter()
+    full = load_drive(cfg.drive, satellite=cfg.satellite)
+    if full.satellite is None:
+        raise RslpfError(f"{cfg.drive}: no overhead imagery; pass --satellite")
+    drive, _ = subsample_drive(full, cfg.every, cfg.frames)
+    t_load = time.perf_counter() - t_load
+    sensor = SensorModel.pretrained(cfg.weights, device=cfg.device)
+    print(f"{drive.name}: {len(drive)} frames, {drive.length_m:.0f} m, {drive.duration_s:.0f} s; weights "
+          f"{sensor.meta.get('name', cfg.weights or 'shipped')}", file=sys.stderr)  # fmt: skip
+    res = run_pipeline(drive, sensor, cfg)
     tracks, tm = res["tracks"], res["timings"]
     metrics = score_tracks(drive, tracks, cfg.skip_first)
     n = len(drive)

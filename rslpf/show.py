@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import argparse
 import logging
-import sys
 from pathlib import Path
 
 import numpy as np
 
+from .cli import cli_main
 from .errors import RslpfError
 
 __all__ = ["frame_figure", "main"]
@@ -78,6 +78,7 @@ def frame_figure(drive, frame: int, out: str | Path, size: int = 256, resolution
     return out
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m rslpf.show", description=__doc__.split("\n\n")[0])
     p.add_argument("--drive", default="robotcar_01")
@@ -89,20 +90,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--satellite", default=None, help="overhead imagery for a real drive folder")
     a = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    try:
-        from .data.drives import load_drive
-        from .plots import trajectory_figure
+    from .data.drives import load_drive
+    from .plots import trajectory_figure
 
-        drive = load_drive(a.drive, satellite=a.satellite)
-        path = frame_figure(drive, a.frame, a.out, a.size, a.resolution)
-        print(f"wrote {path}")
-        if a.map:
-            tracks = {"ground truth": drive.poses, "GNSS": drive.gnss}
-            title = f"{drive.name}: {drive.length_m:.0f} m, {len(drive)} frames"
-            print(f"wrote {trajectory_figure(drive.satellite, tracks, a.map, title)}")
-    except RslpfError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    drive = load_drive(a.drive, satellite=a.satellite)
+    path = frame_figure(drive, a.frame, a.out, a.size, a.resolution)
+    print(f"wrote {path}")
+    if a.map:
+        tracks = {"ground truth": drive.poses, "GNSS": drive.gnss}
+        title = f"{drive.name}: {drive.length_m:.0f} m, {len(drive)} frames"
+        print(f"wrote {trajectory_figure(drive.satellite, tracks, a.map, title)}")
     return 0
 
 

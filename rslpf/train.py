@@ -35,6 +35,7 @@ import torch.nn.functional as F
 from torch import nn
 from torch.utils.data import DataLoader, DistributedSampler, RandomSampler
 
+from .cli import cli_main
 from .data.pairs import PairBank, PairDataset
 from .errors import RslpfError
 from .net.checkpoint import load_checkpoint, save_checkpoint
@@ -415,14 +416,11 @@ def parse_args(argv: list[str] | None = None) -> TrainConfig:
     return cfg
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    try:
-        cfg = parse_args(argv)
-        result = Trainer(cfg).run()
-    except RslpfError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    cfg = parse_args(argv)
+    result = Trainer(cfg).run()
     hist = result.get("history") or []
     if hist:
         print(json.dumps(hist[-1]))

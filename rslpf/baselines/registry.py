@@ -7,13 +7,13 @@ counts (what is shipped, what is trained) at a net configuration.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
 import torch
 
-from ..errors import ConfigError, RslpfError
+from ..cli import cli_main
+from ..errors import ConfigError
 from ..net.checkpoint import load_checkpoint, save_checkpoint
 from ..net.config import NetConfig
 from .common import Baseline, BaselineConfig
@@ -130,6 +130,7 @@ def parameter_table(net: NetConfig) -> str:
     return "\n".join(rows)
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> int:
     from ..train import resolve_net_config
 
@@ -137,11 +138,7 @@ def main(argv: list[str] | None = None) -> int:
                                 description=__doc__.split("\n\n")[0])
     p.add_argument("--net", default="cpu", help="net config: cpu, paper, or a NetConfig JSON file")
     a = p.parse_args(argv)
-    try:
-        print(parameter_table(resolve_net_config(a.net)))
-    except RslpfError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    print(parameter_table(resolve_net_config(a.net)))
     return 0
 
 

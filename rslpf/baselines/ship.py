@@ -12,9 +12,9 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
-import sys
 from pathlib import Path
 
+from ..cli import cli_main
 from ..data.pairs import PairBank
 from ..errors import RslpfError
 from ..net.checkpoint import load_checkpoint
@@ -123,19 +123,16 @@ def model_card(dest: str | Path = BASELINE_WEIGHTS) -> str:
     return "\n".join(lines)
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m rslpf.baselines.ship", description=__doc__.split("\n\n")[0])
     p.add_argument("--run", required=True, nargs="+", help="finished rslpf.baselines.train run folder(s)")
     p.add_argument("--dest", default=str(BASELINE_WEIGHTS))
     p.add_argument("--machine", default="2-core x86-64 CPU, no GPU")
     a = p.parse_args(argv)
-    try:
-        for run in a.run:
-            out = ship(run, a.dest, a.machine)
-            print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB)")
-    except RslpfError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    for run in a.run:
+        out = ship(run, a.dest, a.machine)
+        print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB)")
     return 0
 
 

@@ -27,6 +27,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, RandomSampler, Subset
 
+from ..cli import cli_main
 from ..data.pairs import PairBank, PairDataset
 from ..errors import ConfigError, RslpfError
 from ..metrics import summarise
@@ -314,13 +315,10 @@ def parse_args(argv: list[str] | None = None) -> BaselineTrainConfig:
     )  # fmt: skip
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    try:
-        result = BaselineTrainer(parse_args(argv)).run()
-    except RslpfError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    result = BaselineTrainer(parse_args(argv)).run()
     hist = result.get("history") or []
     print(json.dumps({"final": hist[-1] if hist else None, "weights": result.get("weights"),
                       "weights_bytes": result.get("weights_bytes")}))

@@ -14,7 +14,6 @@ import argparse
 import json
 import logging
 import os
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, replace
@@ -23,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..cache import atomic_path
+from ..cli import cli_main
 from ..errors import RslpfError
 from .pairs import PairBank, PairConfig
 
@@ -92,6 +92,7 @@ def build_bank(
     return PairBank(out)
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m rslpf.data.bank", description=__doc__.split("\n\n")[0])
     p.add_argument("--split", choices=("train", "val"), required=True)
@@ -107,19 +108,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=1)
     a = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    try:
-        from ..train import resolve_net_config
+    from ..train import resolve_net_config
 
-        net = resolve_net_config(a.net)
-        config = replace(
-            PairConfig(), size=net.image_size, resolution=net.resolution, pairs_per_scan=a.pairs_per_scan
-        )
-        names = world_names(a.split, a.worlds, a.length, a.highway_share, a.first_world)
-        t0 = time.perf_counter()
-        bank = build_bank(names, a.frames_per_drive, a.out, config, a.seed, a.workers)
-    except RslpfError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    net = resolve_net_config(a.net)
+    config = replace(
+        PairConfig(), size=net.image_size, resolution=net.resolution, pairs_per_scan=a.pairs_per_scan
+    )
+    names = world_names(a.split, a.worlds, a.length, a.highway_share, a.first_world)
+    t0 = time.perf_counter()
+    bank = build_bank(names, a.frames_per_drive, a.out, config, a.seed, a.workers)
     dt = time.perf_counter() - t0
     print(f"{a.out}: {len(bank)} pairs from {len(names)} worlds in {dt:.0f} s "
           f"({len(bank) / max(dt, 1e-9):.2f} pairs/s with {a.workers} workers)")  # fmt: skip

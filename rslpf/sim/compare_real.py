@@ -24,8 +24,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ..cli import cli_main
 from ..data.navtech import decode_navtech_png
-from ..errors import RslpfError
 from ..radar import RadarScan, polar_to_cartesian
 from .radar import RadarConfig, RadarSimulator
 from .types import Area, Building, CarSet, LineFeature, PointSet, Road, RoadGraph, World
@@ -268,6 +268,7 @@ def _side_by_side(real: list[RadarScan], sim: list[RadarScan], path: Path, size:
     cv2.imwrite(str(path), out[:-8])
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -283,27 +284,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--image-res", type=float, default=0.3)
     ap.add_argument("--json", type=Path, default=None, help="write both tables as JSON here")
     args = ap.parse_args(argv)
-    try:
-        real_scans = []
-        if args.data.is_dir():
-            files = sorted((args.data / "radar").glob("*.png"))
-            real_scans = [decode_navtech_png(f, 0.0432, 0.0216)[0] for f in files]
-        else:
-            print(f"no real data at {args.data}: simulated column only", file=sys.stderr)
-        world = _load_world(args.world)
-        config = RadarConfig()
-        sim = RadarSimulator(world, config)
-        rng = np.random.default_rng(args.seed)
-        mids = road_poses(world, args.scans, rng)
-        sim_scans, times = [], []
-        for mid in mids:
-            poses, ts = sweep_poses(mid, args.speed, 0.0, config)
-            t = time.perf_counter()
-            sim_scans.append(sim.simulate(poses, ts, rng))
-            times.append(time.perf_counter() - t)
-    except RslpfError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
+    real_scans = []
+    if args.data.is_dir():
+        files = sorted((args.data / "radar").glob("*.png"))
+        real_scans = [decode_navtech_png(f, 0.0432, 0.0216)[0] for f in files]
+    else:
+        print(f"no real data at {args.data}: simulated column only", file=sys.stderr)
+    world = _load_world(args.world)
+    config = RadarConfig()
+    sim = RadarSimulator(world, config)
+    rng = np.random.default_rng(args.seed)
+    mids = road_poses(world, args.scans, rng)
+    sim_scans, times = [], []
+    for mid in mids:
+        poses, ts = sweep_poses(mid, args.speed, 0.0, config)
+        t = time.perf_counter()
+        sim_scans.append(sim.simulate(poses, ts, rng))
+        times.append(time.perf_counter() - t)
     real = scan_statistics([_u8(s) for s in real_scans]) if real_scans else {}
     simulated = scan_statistics([_u8(s) for s in sim_scans])
     print(f"real: {len(real_scans)} scans from {args.data}; sim: {len(sim_scans)} scans of "
