@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from dataclasses import asdict
 from pathlib import Path
 
@@ -18,8 +17,8 @@ import numpy as np
 import torch
 from scipy.optimize import minimize_scalar
 
+from .cli import cli_main
 from .data.pairs import PairBank, PairDataset
-from .errors import RslpfError
 from .sensor import Calibration, SensorModel
 
 __all__ = ["collect", "coverage", "fit_temperature", "main"]
@@ -82,14 +81,30 @@ def coverage(scores: np.ndarray, truth_index: tuple[np.ndarray, ...], axes: tupl
     return {"in_68": float(np.mean(mass_above < 0.68)), "in_95": float(np.mean(mass_above < 0.95))}
 
 
+def argmax_errors(data: dict) -> dict:
+    """Errors of the argmax estimates on collected data: heading (deg) and offset (m)."""
+    b = np.arange(data["offset"].shape[0])
+    est_delta = data["deltas"][b, data["log_alpha"].argmax(1)]
+    e_theta = np.rad2deg(np.abs(np.angle(np.exp(1j * (est_delta - data["delta"])))))
+    flat = data["surface"].reshape(b.size, -1).argmax(1)
+    i, j = np.unravel_index(flat, data["surface"].shape[1:])
+    est = np.stack([data["grid_x"][j], data["grid_y"][i]], 1)
+    e_xy = np.linalg.norm(est - data["offset"], axis=1)
+    return {"e_theta_mean_deg": float(e_theta.mean()), "e_theta_median_deg": float(np.median(e_theta)),
+            "e_xy_mean": float(e_xy.mean()), "e_xy_median": float(np.median(e_xy))}
+
+
 def calibrate(sensor: SensorModel, bank: PairBank, max_samples: int = 400) -> tuple[Calibration, dict]:
-    """Fitted calibration and a report of NLL-optimal temperatures and coverages."""
+    """Fitted calibration and a report of NLL-optimal temperatures, coverages and the argmax
+    errors, for the sensor's heading mode (``sensor.heading_candidates``)."""
     data = collect(sensor, bank, max_samples)
     i, j, k = _true_cells(data)
     t_xy = fit_temperature(data["surface"], (i, j), (1, 2))
     t_th = fit_temperature(data["log_alpha"], (k,), (1,))
     report = {
         "samples": int(data["offset"].shape[0]),
+        "heading_candidates": sensor.heading_candidates,
+        **argmax_errors(data),
         "temperature_xy": t_xy,
         "temperature_theta": t_th,
         "xy_before": coverage(data["surface"], (i, j), (1, 2), 1.0),
@@ -100,19 +115,18 @@ def calibrate(sensor: SensorModel, bank: PairBank, max_samples: int = 400) -> tu
     return Calibration(t_xy, t_th, sensor.calibration.floor), report
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m rslpf.calibrate", description=__doc__.split("\n\n")[0])
     p.add_argument("--weights", default=None, help="checkpoint to calibrate (default: the shipped weights)")
     p.add_argument("--val-bank", required=True, help="pair bank of validation worlds")
     p.add_argument("--samples", type=int, default=400)
+    p.add_argument("--heading-candidates", type=int, default=None,
+                   help="heading mode: 0 = argmax of alpha, k >= 2 = re-score h's k best (default: the checkpoint's)")
     p.add_argument("--out", default=None, help="write the report as JSON here")
     a = p.parse_args(argv)
-    try:
-        sensor = SensorModel.pretrained(a.weights)
-        cal, report = calibrate(sensor, PairBank(a.val_bank), a.samples)
-    except RslpfError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    sensor = SensorModel.pretrained(a.weights, heading_candidates=a.heading_candidates)
+    cal, report = calibrate(sensor, PairBank(a.val_bank), a.samples)
     report["calibration"] = asdict(cal)
     text = json.dumps(report, indent=2)
     print(text)

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from dataclasses import asdict
 from pathlib import Path
 
 from .calibrate import calibrate
+from .cli import cli_main
 from .data.pairs import PairBank
 from .errors import RslpfError
 from .net.checkpoint import export_weights, load_model
@@ -22,14 +22,15 @@ from .sensor import DEFAULT_WEIGHTS, SensorModel
 from .sim import SIM_VERSION
 from .train import STAGE_MODULES
 
-__all__ = ["main", "model_card"]
+__all__ = ["main", "model_card", "DEFAULT_HEADING_CANDIDATES"]
+
+DEFAULT_HEADING_CANDIDATES = 3  # re-score h's 3 best headings: chosen on the validation worlds (README)
 
 
 def model_card(meta: dict) -> str:
     """Markdown model card from the weights' metadata."""
     hist = meta["history"]
     last = {h["stage"]: h for h in hist}
-    cal = meta["calibration_report"]
     lines = [
         f"# {meta['name']}",
         "",
@@ -65,20 +66,36 @@ def model_card(meta: dict) -> str:
             for s, h in last.items()
         ),
         "",
-        "## Calibration (validation worlds)",
-        "",
-        f"Temperatures T_xy = {cal['temperature_xy']:.3f}, T_theta = {cal['temperature_theta']:.3f} "
-        f"(NLL-optimal on {cal['samples']} pairs). Share of pairs whose truth lies in the region:",
-        "",
-        "| | 68% region | 95% region |",
-        "|---|---|---|",
-        f"| x, y before | {cal['xy_before']['in_68']:.2f} | {cal['xy_before']['in_95']:.2f} |",
-        f"| x, y after | {cal['xy_after']['in_68']:.2f} | {cal['xy_after']['in_95']:.2f} |",
-        f"| heading before | {cal['theta_before']['in_68']:.2f} | {cal['theta_before']['in_95']:.2f} |",
-        f"| heading after | {cal['theta_after']['in_68']:.2f} | {cal['theta_after']['in_95']:.2f} |",
-        "",
+        *_heading_modes(meta),
     ]
     return "\n".join(lines)
+
+
+def _mode_name(k: int) -> str:
+    return "argmax of alpha (the paper)" if k < 2 else f"h's {k} best headings re-scored by the correlation"
+
+
+def _heading_modes(meta: dict) -> list[str]:
+    """Per heading mode: validation errors of the argmax estimates, temperatures, coverage."""
+    reports = meta.get("calibration_reports") or {"0": meta["calibration_report"]}
+    default = int(meta.get("heading_candidates", 0))
+    lines = ["## Heading modes (validation worlds)", "",
+             f"Default: {_mode_name(default)} (`SensorModel.pretrained(heading_candidates=...)` picks another).", "",
+             "| heading mode | e_theta mean / median (deg) | e_xy mean / median (m) | T_xy | T_theta |",
+             "|---|---|---|---|---|"]
+    for k, r in reports.items():
+        errs = (f"{r['e_theta_mean_deg']:.2f} / {r['e_theta_median_deg']:.2f} | {r['e_xy_mean']:.2f} / "
+                f"{r['e_xy_median']:.2f}") if "e_xy_mean" in r else "- | -"
+        lines.append(f"| {_mode_name(int(k))} | {errs} | {r['temperature_xy']:.3f} | {r['temperature_theta']:.3f} |")
+    lines += ["", "Share of validation pairs whose truth lies in the highest-density region, before and after "
+              "the temperatures:", "", "| heading mode | | 68% region | 95% region |", "|---|---|---|---|"]
+    for k, r in reports.items():
+        for key, what in (("xy", "x, y"), ("theta", "heading")):
+            for when in ("before", "after"):
+                c = r[f"{key}_{when}"]
+                lines.append(f"| {_mode_name(int(k))} | {what} {when} | {c['in_68']:.2f} | {c['in_95']:.2f} |")
+    lines.append("")
+    return lines
 
 
 def _stage_budget(stage: str, last: dict, train: dict) -> str:
@@ -105,6 +122,7 @@ def _training_choices(train: dict) -> list[str]:
     return lines
 
 
+@cli_main
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m rslpf.export", description=__doc__.split("\n\n")[0])
     p.add_argument("--run", required=True, help="training run folder (with checkpoint.pt)")
@@ -114,32 +132,35 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--machine", default="2-core x86-64 CPU, no GPU")
     p.add_argument("--command", action="append", default=[], help="command that made the data/weights (repeat)")
     p.add_argument("--note", action="append", default=[], help="a line for the model card (repeat)")
+    p.add_argument("--heading-candidates", type=int, nargs="+", default=[DEFAULT_HEADING_CANDIDATES],
+                   help="heading modes to calibrate (0 = argmax of alpha, k >= 2 = re-score h's k best); "
+                        "the first is the weights' default")
     a = p.parse_args(argv)
-    try:
-        run = Path(a.run)
-        model, data = load_model(run / "checkpoint.pt")
-        if data["state"]["stage"] < 3:
-            raise RslpfError(f"{run}: training has not finished all three stages (stage {data['state']['stage']})")
-        train_cfg = data["train_config"]
-        banks = {k: PairBank.open(train_cfg[k]) for k in ("train_bank", "val_bank")}
-        val = PairBank(a.val_bank)
-        cal, report = calibrate(SensorModel(model), val)
-        meta = dict(
-            name=a.name, sim_version=SIM_VERSION, net_config=model.config.to_dict(), train_config=train_cfg,
-            history=data["state"]["history"], calibration=asdict(cal), calibration_report=report,
-            parameters=model.parameter_counts()["total"], machine=a.machine, commands=a.command, notes=a.note,
-            train_bank={k: banks["train_bank"].meta[k] for k in ("drives", "samples", "seed")},
-            val_bank={k: banks["val_bank"].meta[k] for k in ("drives", "samples", "seed")},
-        )  # fmt: skip
-        out = Path(a.out)
-        export_weights(model, out, meta)
-        (out.parent / "README.md").write_text(model_card(meta))
-        (out.with_suffix(".json")).write_text(json.dumps(meta, indent=2, default=str))
-    except RslpfError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    run = Path(a.run)
+    model, data = load_model(run / "checkpoint.pt")
+    if data["state"]["stage"] < 3:
+        raise RslpfError(f"{run}: training has not finished all three stages (stage {data['state']['stage']})")
+    train_cfg = data["train_config"]
+    banks = {k: PairBank.open(train_cfg[k]) for k in ("train_bank", "val_bank")}
+    val = PairBank(a.val_bank)
+    modes = list(dict.fromkeys(a.heading_candidates))
+    fitted = {k: calibrate(SensorModel(model, heading_candidates=k), val) for k in modes}
+    cal, report = fitted[modes[0]]
+    meta = dict(
+        name=a.name, sim_version=SIM_VERSION, net_config=model.config.to_dict(), train_config=train_cfg,
+        history=data["state"]["history"], heading_candidates=modes[0], calibration=asdict(cal),
+        calibration_report=report, calibrations={str(k): asdict(c) for k, (c, _) in fitted.items()},
+        calibration_reports={str(k): r for k, (_, r) in fitted.items()},
+        parameters=model.parameter_counts()["total"], machine=a.machine, commands=a.command, notes=a.note,
+        train_bank={k: banks["train_bank"].meta[k] for k in ("drives", "samples", "seed")},
+        val_bank={k: banks["val_bank"].meta[k] for k in ("drives", "samples", "seed")},
+    )  # fmt: skip
+    out = Path(a.out)
+    export_weights(model, out, meta)
+    (out.parent / "README.md").write_text(model_card(meta))
+    (out.with_suffix(".json")).write_text(json.dumps(meta, indent=2, default=str))
     print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB) and its model card")
-    print(json.dumps(report, indent=2))
+    print(json.dumps(meta["calibration_reports"], indent=2))
     return 0
 
 

@@ -18,14 +18,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .errors import ShapeError
+from .errors import ConfigError, ShapeError
 from .maps import SatelliteMap
 from .measurement import Measurement
 from .net.checkpoint import load_model
 from .net.rslnet import RSLNet, RSLNetOutput
 from .radar import CartesianImage, RadarScan, polar_to_cartesian
 
-__all__ = ["SensorModel", "Measurement", "DEFAULT_WEIGHTS", "Calibration"]
+__all__ = ["SensorModel", "Measurement", "DEFAULT_WEIGHTS", "Calibration", "stored_calibration"]
 
 log = logging.getLogger(__name__)
 
@@ -42,6 +42,19 @@ class Calibration:
     floor: float = 0.02
 
 
+def stored_calibration(meta: dict, heading_candidates: int) -> Calibration:
+    """The calibration a checkpoint's metadata holds for a heading mode: ``calibrations[str(k)]``,
+    else the single legacy ``calibration`` (fitted for the argmax of alpha), else none."""
+    by_mode = meta.get("calibrations") or {}
+    cal = by_mode.get(str(heading_candidates))
+    if cal is None:
+        cal = meta.get("calibration") or {}
+        if by_mode or (cal and heading_candidates):
+            log.warning("checkpoint has no calibration for heading_candidates=%d; using %s", heading_candidates,
+                        "the stored one" if cal else "none")
+    return Calibration(**{k: float(v) for k, v in cal.items() if k in Calibration.__dataclass_fields__})
+
+
 class SensorModel:
     """RSL-Net as a likelihood. Construct with a loaded model, or ``SensorModel.pretrained()``."""
 
@@ -51,10 +64,16 @@ class SensorModel:
         calibration: Calibration = Calibration(),
         meta: dict | None = None,
         channels_last: bool = False,
+        heading_candidates: int = 0,
     ) -> None:
         """``channels_last`` switches the model (in place) and its inputs to the channels-last
         memory format: on the 2-core dev CPU 1.14x faster in benchmarks/speed.py (1.07x for
-        ``forward`` on the shipped weights), surfaces equal to 1e-4."""
+        ``forward`` on the shipped weights), surfaces equal to 1e-4. ``heading_candidates``
+        >= 2 re-scores that many of h's headings by the correlation (``rslpf.net.rescore``);
+        0 is the paper's argmax of alpha."""
+        if heading_candidates < 0 or heading_candidates == 1:
+            raise ConfigError(f"SensorModel: heading_candidates must be 0 or >= 2, got {heading_candidates}")
+        self.heading_candidates = int(heading_candidates)
         self.model = model.eval()
         self.channels_last = channels_last
         if channels_last:
@@ -69,17 +88,22 @@ class SensorModel:
 
     @staticmethod
     def pretrained(
-        path: str | Path | None = None, device: str | torch.device = "cpu", channels_last: bool | None = None
+        path: str | Path | None = None,
+        device: str | torch.device = "cpu",
+        channels_last: bool | None = None,
+        heading_candidates: int | None = None,
     ) -> SensorModel:
-        """Load the shipped weights (``rslpf/weights/rslnet_cpu.pt``) or a given checkpoint;
-        its calibration (if stored) comes with it. ``channels_last`` defaults to on for CPU."""
+        """Load the shipped weights (``rslpf/weights/rslnet_cpu.pt``) or a given checkpoint with
+        its calibration for the chosen heading mode. ``heading_candidates`` defaults to the one
+        the checkpoint was exported with (0 where it names none); ``channels_last`` to on for CPU."""
         model, data = load_model(path or DEFAULT_WEIGHTS, device=device)
         meta = data.get("meta") or {}
-        cal = meta.get("calibration") or {}
-        calibration = Calibration(**{k: float(v) for k, v in cal.items() if k in Calibration.__dataclass_fields__})
+        if heading_candidates is None:
+            heading_candidates = int(meta.get("heading_candidates", 0))
+        calibration = stored_calibration(meta, heading_candidates)
         if channels_last is None:
             channels_last = torch.device(device).type == "cpu"
-        return SensorModel(model, calibration, meta, channels_last=channels_last)
+        return SensorModel(model, calibration, meta, channels_last, heading_candidates)
 
     # -- inputs -----------------------------------------------------------------------------
     def radar_image(self, radar: RadarScan | CartesianImage, velocity: np.ndarray | None = None) -> np.ndarray:
@@ -122,7 +146,7 @@ class SensorModel:
         r = torch.from_numpy(np.ascontiguousarray(radar_images, np.float32))[:, None].to(dev, memory_format=fmt)
         s = torch.from_numpy(np.ascontiguousarray(crops, np.float32)).to(dev, memory_format=fmt)
         h = torch.as_tensor(np.asarray(prior_headings, np.float32), device=dev)
-        return self.model(r, s, h)
+        return self.model(r, s, h, heading_candidates=self.heading_candidates)
 
     def measurements_from_output(self, out: RSLNetOutput, prior_poses: np.ndarray, extras: dict) -> list[Measurement]:
         """Convert a batched network output into Measurements (rows flipped to run north)."""

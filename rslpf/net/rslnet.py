@@ -4,6 +4,9 @@
     synthetic = g(rotated, I_S)                                        (crop pose)
     surface   = p(e_A(synthetic), e_B(rotated))                        (offsets d of the vehicle)
 
+With ``heading_candidates=k`` (k >= 2) h only proposes: its k best headings are re-scored
+by the correlation (``rslpf.net.rescore``) and the output is the best candidate's.
+
 Inputs: the forward-up Cartesian radar image (B, 1, N, N) and the north-up satellite crop
 (B, C, N, N), both at the config's size and resolution, and the prior heading theta0 (B,).
 The surface is over d = p_true - p_prior (metres, east/north); its index map is in
@@ -26,7 +29,8 @@ from .config import NetConfig
 from .correlation import Correlation
 from .generator import Generator
 from .layers import count_parameters
-from .rotation import RotationSelector
+from .rescore import candidate_inputs, heading_candidates, redistribute_alpha
+from .rotation import RotationResult, RotationSelector
 from .unet import UNet
 
 __all__ = ["RSLNet", "RSLNetOutput"]
@@ -42,7 +46,9 @@ class RSLNetOutput:
     in the crop's pose; emb_a, emb_b (B, C_e, N, N); surface (B, S, S) log-probabilities per
     cell (rows south, columns east; cell area resolution**2 m^2); offset_soft (B, 2)
     soft-argmax and offset_argmax (B, 2) argmax of d; offsets_east (S,) and offsets_north
-    (S,) the surface's metric axes; resolution m/px.
+    (S,) the surface's metric axes; resolution m/px. With heading re-scoring, alpha is h's
+    with the candidates' mass re-divided by their evidence, ``candidates`` (B, k) are their
+    grid indices and ``candidate_evidence`` (B, k) their log-evidence; otherwise both None.
     """
 
     alpha: torch.Tensor
@@ -59,6 +65,8 @@ class RSLNetOutput:
     offsets_east: torch.Tensor
     offsets_north: torch.Tensor
     resolution: float
+    candidates: torch.Tensor | None = None
+    candidate_evidence: torch.Tensor | None = None
 
 
 class RSLNet(nn.Module):
@@ -88,12 +96,17 @@ class RSLNet(nn.Module):
         satellite: torch.Tensor,
         prior_heading: torch.Tensor,
         deltas: torch.Tensor | None = None,
+        heading_candidates: int = 0,
+        candidate_spacing: int = 3,
     ) -> RSLNetOutput:
         """Localise: radar (B, 1, N, N) forward up, satellite (B, C, N, N) north-up,
         prior_heading (B,) radians; ``deltas`` (K,) or (B, K) overrides the heading grid
-        (e.g. a subsampled set during training)."""
+        (e.g. a subsampled set during training). ``heading_candidates`` >= 2 re-scores that
+        many of h's headings, ``candidate_spacing`` grid steps apart, by the correlation."""
         self._check(radar, satellite)
         rot = self.rotation(radar, satellite, prior_heading, deltas)
+        if heading_candidates >= 2:
+            return self._rescored(rot, radar, satellite, heading_candidates, candidate_spacing)
         synthetic = self.generator(rot.rotated, satellite)
         emb_a = self.embed_a(synthetic)
         emb_b = self.embed_b(rot.rotated)
@@ -113,6 +126,40 @@ class RSLNet(nn.Module):
             offsets_east=corr.offsets_east,
             offsets_north=corr.offsets_north,
             resolution=float(self.config.resolution),
+        )
+
+    def _rescored(
+        self, rot: RotationResult, radar: torch.Tensor, satellite: torch.Tensor, k: int, spacing: int
+    ) -> RSLNetOutput:
+        """g, e_A, e_B and p on each of h's k candidate headings; the best evidence wins."""
+        b = radar.shape[0]
+        candidates = heading_candidates(rot.logits, min(k, rot.logits.shape[1]), spacing)
+        k = candidates.shape[1]
+        rotated, sat = candidate_inputs(rot, radar, satellite, candidates)
+        synthetic = self.generator(rotated, sat)
+        emb_a, emb_b = self.embed_a(synthetic), self.embed_b(rotated)
+        corr = self.correlation(emb_a, emb_b)
+        evidence = torch.logsumexp(corr.logits.flatten(1), 1).reshape(b, k)
+        best = evidence.argmax(1)
+        pick = best + k * torch.arange(b, device=best.device)
+        alpha = redistribute_alpha(rot.alpha, candidates, evidence)
+        return RSLNetOutput(
+            alpha=alpha,
+            deltas=rot.deltas,
+            headings=rot.headings,
+            heading=rot.headings.gather(1, candidates.gather(1, best[:, None])).squeeze(1),
+            rotated=rotated[pick],
+            synthetic=synthetic[pick],
+            emb_a=emb_a[pick],
+            emb_b=emb_b[pick],
+            surface=corr.surface[pick],
+            offset_soft=corr.offset_soft[pick],
+            offset_argmax=corr.offset_argmax[pick],
+            offsets_east=corr.offsets_east,
+            offsets_north=corr.offsets_north,
+            resolution=float(self.config.resolution),
+            candidates=candidates,
+            candidate_evidence=evidence,
         )
 
     def parameter_counts(self) -> dict[str, int]:

@@ -1,0 +1,101 @@
+"""rslpf.net.rescore and RSLNet's heading re-scoring (h proposes, the correlation decides)."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from rslpf.errors import ConfigError
+from rslpf.net.config import (
+    CorrelationConfig,
+    EmbeddingConfig,
+    GeneratorConfig,
+    NetConfig,
+    RotationSelectorConfig,
+)
+from rslpf.net.rescore import heading_candidates, redistribute_alpha
+from rslpf.net.rslnet import RSLNet
+
+
+def _net() -> RSLNet:
+    torch.manual_seed(0)
+    cfg = NetConfig(
+        name="tiny", image_size=32, resolution=1.5, heading_range_rad=0.2, heading_step_rad=0.025,
+        rotation=RotationSelectorConfig(input_size=16, base_channels=4, max_channels=8, num_res_blocks=1),
+        generator=GeneratorConfig(base_channels=4, max_channels=8, num_res_blocks=1, stem_kernel=3),
+        embedding=EmbeddingConfig(base_channels=4, max_channels=8, num_levels=3),
+        correlation=CorrelationConfig(search_radius_m=12.0, temperature=0.1),
+    )  # fmt: skip
+    return RSLNet(cfg).eval()
+
+
+def _inputs(b: int = 3) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    g = torch.Generator().manual_seed(1)
+    return torch.rand(b, 1, 32, 32, generator=g), torch.rand(b, 3, 32, 32, generator=g), torch.rand(b, generator=g)
+
+
+class TestHeadingCandidates:
+    def test_non_maximum_suppression(self) -> None:
+        logits = torch.tensor([[0.0, 5.0, 4.9, 4.8, 1.0, 3.0, 0.5, 2.0]])
+        # 0, 2 and 3 lie within 3 steps of 1; 5 is next and suppresses 4, 6, 7; then the best not taken
+        assert heading_candidates(logits, 3, spacing=3).tolist() == [[1, 5, 2]]
+        assert heading_candidates(logits, 2, spacing=2).tolist() == [[1, 3]]
+        assert heading_candidates(logits, 3, spacing=1).tolist() == [[1, 2, 3]]
+
+    def test_falls_back_to_best_untaken_when_suppression_leaves_none(self) -> None:
+        logits = torch.tensor([[1.0, 2.0, 3.0, 4.0, 5.0], [5.0, 4.0, 3.0, 2.0, 1.0]])
+        assert heading_candidates(logits, 3, spacing=5).tolist() == [[4, 3, 2], [0, 1, 2]]
+
+    def test_rejects_impossible_requests(self) -> None:
+        with pytest.raises(ConfigError):
+            heading_candidates(torch.zeros(2, 4), 5)
+        with pytest.raises(ConfigError):
+            heading_candidates(torch.zeros(4), 2)
+
+
+class TestRedistributeAlpha:
+    def test_candidates_mass_is_re_divided_by_evidence(self) -> None:
+        alpha = torch.tensor([[0.1, 0.4, 0.3, 0.2]])
+        out = redistribute_alpha(alpha, torch.tensor([[1, 2]]), torch.tensor([[0.0, 2.0]]))
+        torch.testing.assert_close(out.sum(1), torch.ones(1))
+        torch.testing.assert_close(out[0, [0, 3]], alpha[0, [0, 3]])
+        share = torch.softmax(torch.tensor([0.0, 2.0]), 0) * 0.7
+        torch.testing.assert_close(out[0, [1, 2]], share)
+
+
+class TestRescoredForward:
+    def test_chosen_candidate_equals_a_single_heading_pass(self) -> None:
+        net = _net()
+        radar, sat, theta0 = _inputs()
+        with torch.no_grad():
+            out = net(radar, sat, theta0, heading_candidates=3, candidate_spacing=2)
+            assert out.candidates.shape == (3, 3) and out.candidate_evidence.shape == (3, 3)
+            best = out.candidate_evidence.argmax(1)
+            chosen = out.candidates.gather(1, best[:, None]).squeeze(1)
+            assert torch.equal(out.alpha.argmax(1), chosen)
+            torch.testing.assert_close(out.alpha.sum(1), torch.ones(3))
+            delta = out.deltas.gather(1, chosen[:, None])  # (B, 1): one heading, alpha = 1
+            single = net(radar, sat, theta0, deltas=delta)
+        torch.testing.assert_close(out.heading, single.heading)
+        torch.testing.assert_close(out.rotated, single.rotated)
+        torch.testing.assert_close(out.surface, single.surface, atol=1e-5, rtol=1e-5)
+        torch.testing.assert_close(out.offset_soft, single.offset_soft, atol=1e-5, rtol=1e-5)
+
+    def test_evidence_is_the_log_partition_of_each_candidate(self) -> None:
+        net = _net()
+        radar, sat, theta0 = _inputs(2)
+        with torch.no_grad():
+            out = net(radar, sat, theta0, heading_candidates=4)
+            for c in range(4):
+                delta = out.deltas.gather(1, out.candidates[:, c:c + 1])
+                single = net(radar, sat, theta0, deltas=delta)
+                logits = net.correlation.correlate(single.emb_a, single.emb_b) / net.correlation.temperature
+                torch.testing.assert_close(out.candidate_evidence[:, c], torch.logsumexp(logits.flatten(1), 1),
+                                           atol=1e-4, rtol=1e-5)
+
+    def test_off_by_default(self) -> None:
+        net = _net()
+        radar, sat, theta0 = _inputs(2)
+        with torch.no_grad():
+            out = net(radar, sat, theta0)
+        assert out.candidates is None and out.candidate_evidence is None
