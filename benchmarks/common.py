@@ -271,6 +271,7 @@ def markdown_table(header: Sequence[str], rows: Sequence[Sequence[Any]], digits:
 #: Row labels of Table I's methods and the fused estimates (file stem -> label).
 LABELS = {
     "rslnet": "RSL-Net",
+    "rslnet_argmax": "RSL-Net, paper's heading (argmax α)",
     "pix2pix": "Pix2Pix",
     "hnets": "H-Nets",
     "generator_only": "RSL-Net with g(I_S)",

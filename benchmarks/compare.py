@@ -103,7 +103,8 @@ class CompareConfig:
 @dataclass(frozen=True)
 class Method:
     """One per-frame row: ``kind`` "rslnet" | "canny_cv" | "learned"; ``weights`` None when
-    a learned method has no weights (its row reads "not trained")."""
+    a learned method has no weights (its row reads "not trained"). The two RSL-Net rows:
+    ``rslnet`` in the weights' heading mode, ``rslnet_argmax`` with the paper's argmax of alpha."""
 
     name: str
     kind: str
@@ -164,15 +165,18 @@ def resolve_methods(cfg: CompareConfig, rslnet_weights: str, net_config: dict) -
     """RSL-Net, Canny + CV and every learned method (with its weights, trained if asked)."""
     from rslpf.baselines.registry import METHODS
 
-    known = ("rslnet", *METHODS, "canny_cv")  # the paper's row order
+    known = ("rslnet", "rslnet_argmax", *METHODS, "canny_cv")  # the paper's row order
     bad = sorted(set(cfg.methods) - set(known))
     if bad:
         raise ConfigError(f"--methods: unknown {bad}; known: {list(known)}")
     wanted = [m for m in known if not cfg.methods or m in cfg.methods]
     out = []
     for name in wanted:
-        if name in ("rslnet", "canny_cv"):
-            out.append(Method(name, name, rslnet_weights if name == "rslnet" else None))
+        if name in ("rslnet", "rslnet_argmax"):
+            out.append(Method(name, "rslnet", rslnet_weights))
+            continue
+        if name == "canny_cv":
+            out.append(Method(name, name))
             continue
         candidates = [Path(cfg.baseline_dir) / f"{name}.pt", Path(cfg.out) / "train" / name / "weights.pt"]
         weights = next((str(p) for p in candidates if p.is_file()), None)
@@ -217,6 +221,15 @@ def pipeline_predictions(drive: Drive, sensor, cfg: CompareConfig) -> dict[str, 
     out["ms_particle_filter"] = np.array(1e3 * (tm["filter_total_s"] - tm["data_s"]) / n)
     out["ms_smoother"] = np.array(1e3 * tm["smoother_s"] / n)
     return out
+
+
+def argmax_sensor(sensor):
+    """The same network and weights with the paper's heading estimate (argmax of alpha)."""
+    from rslpf.sensor import SensorModel, stored_calibration
+
+    if sensor.heading_candidates == 0:
+        return sensor
+    return SensorModel(sensor.model, stored_calibration(sensor.meta, 0), sensor.meta, sensor.channels_last, 0)
 
 
 # -- pass 2: scores ---------------------------------------------------------------------------
@@ -265,8 +278,9 @@ def evaluate_drive(
         if not m.trained:
             continue
         if m.kind == "rslnet":
-            extra = dict(calibration=asdict(sensor.calibration))
-            compute = partial(predict, drive, sensor, frames, priors, cfg.batch_size)
+            mode = argmax_sensor(sensor) if m.name == "rslnet_argmax" else sensor
+            extra = dict(calibration=asdict(mode.calibration), heading_candidates=mode.heading_candidates)
+            compute = partial(predict, drive, mode, frames, priors, cfg.batch_size)
         elif m.kind == "canny_cv":
             extra = dict(canny=asdict(canny_config), size=cfg.canny_size, resolution=cfg.canny_resolution)
             compute = partial(predict_canny, drive, frames, priors, cfg.canny_size, cfg.canny_resolution, canny_config)
@@ -278,7 +292,7 @@ def evaluate_drive(
     if cfg.pipeline:
         key = dict(method="pipeline", drive=drive.name, frames=len(drive), truth=array_digest(drive.poses),
                    sim_version=drive.meta.get("sim_version"), weights=file_identity(rslnet_weights(cfg)),
-                   calibration=asdict(sensor.calibration),
+                   calibration=asdict(sensor.calibration), heading_candidates=sensor.heading_candidates,
                    run={k: v for k, v in asdict(pipeline_config(drive, cfg)).items() if k != "out"})  # fmt: skip
         preds["pipeline"], reused["pipeline"] = cached(
             pred_dir / "pipeline.npz", key, cfg.overwrite, partial(pipeline_predictions, drive, sensor, cfg)

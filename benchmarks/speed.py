@@ -43,11 +43,13 @@ from speed_onnx import onnx_runtime_rows  # noqa: E402
 
 from rslpf.cli import cli_main  # noqa: E402
 from rslpf.net.config import NetConfig  # noqa: E402
+from rslpf.net.rescore import DEFAULT_HEADING_CANDIDATES  # noqa: E402
 from rslpf.net.rslnet import RSLNet  # noqa: E402
 
 log = logging.getLogger("speed")
 RESULTS = Path(__file__).resolve().parent / "results"
-STAGES = ("rotation_selector", "generator", "embeddings", "correlation", "full_forward")
+STAGES = ("rotation_selector", "generator", "embeddings", "correlation", "full_forward", "full_forward_rescored")
+FFT_PASSES = {"correlation": 1, "full_forward": 1, "full_forward_rescored": DEFAULT_HEADING_CANDIDATES}
 ODOMETRY = np.array([2.0, 0.0, 0.01])  # one frame's motion for the filter's predict (m, m, rad)
 
 
@@ -150,7 +152,7 @@ def net_stages(config: NetConfig, cfg: SpeedConfig, device: torch.device, conv_g
     fft = correlation_fft_flops(config)
     with torch.inference_mode():
         for key, label, fn in stage_calls(net, radar, sat, theta0):
-            flops = count_flops(fn) + (fft if key in ("correlation", "full_forward") else 0)
+            flops = count_flops(fn) + fft * FFT_PASSES.get(key, 0)
             t = measure(fn, cfg, device)
             achieved = flops / 1e9 / (t["min_ms"] * 1e-3)
             stages[key] = {"label": label, **t, "gflop": flops / 1e9, "gflops": achieved,

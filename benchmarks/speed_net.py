@@ -25,6 +25,7 @@ import torch
 
 from rslpf.errors import RslpfError
 from rslpf.net.config import CONFIG_NAMES, NetConfig, get_config
+from rslpf.net.rescore import DEFAULT_HEADING_CANDIDATES
 from rslpf.net.rslnet import RSLNet
 
 
@@ -82,6 +83,8 @@ def stage_calls(
         ("correlation", f"correlation p ({2 * config.search_radius_px + 1}^2 cells)",
          lambda: net.correlation(ea, eb)),
         ("full_forward", "full forward", lambda: net(radar, sat, theta0)),
+        ("full_forward_rescored", f"full forward, h's {DEFAULT_HEADING_CANDIDATES} best headings re-scored",
+         lambda: net(radar, sat, theta0, heading_candidates=DEFAULT_HEADING_CANDIDATES)),
     ]
 
 

@@ -18,13 +18,12 @@ from .cli import cli_main
 from .data.pairs import PairBank
 from .errors import RslpfError
 from .net.checkpoint import export_weights, load_model
+from .net.rescore import DEFAULT_HEADING_CANDIDATES
 from .sensor import DEFAULT_WEIGHTS, SensorModel
 from .sim import SIM_VERSION
 from .train import STAGE_MODULES
 
-__all__ = ["main", "model_card", "DEFAULT_HEADING_CANDIDATES"]
-
-DEFAULT_HEADING_CANDIDATES = 3  # re-score h's 3 best headings: chosen on the validation worlds (README)
+__all__ = ["main", "model_card"]
 
 
 def model_card(meta: dict) -> str:

@@ -44,7 +44,7 @@ def weights(tmp_path_factory) -> dict[str, Path]:
     """A tiny RSL-Net and a tiny direct-regression baseline, random init, exported."""
     folder = tmp_path_factory.mktemp("weights")
     torch.manual_seed(0)
-    export_weights(RSLNet(TINY), folder / "rslnet.pt", {"name": "tiny-random"})
+    export_weights(RSLNet(TINY), folder / "rslnet.pt", {"name": "tiny-random", "heading_candidates": 2})
     base = folder / "baselines"
     cfg = BaselineConfig(method="direct_regression", net=TINY, head_base_channels=4, head_max_channels=8,
                          head_num_down=3, head_fc_width=8)  # fmt: skip
@@ -55,8 +55,8 @@ def weights(tmp_path_factory) -> dict[str, Path]:
 def tiny_config(weights: dict[str, Path], out: Path, **kw) -> compare.CompareConfig:
     return compare.CompareConfig(
         drives=("landmarks",), out=str(out), every=1, weights=str(weights["rslnet"]),
-        baseline_dir=str(weights["baselines"]), methods=("rslnet", "canny_cv", "direct_regression", "pix2pix"),
-        canny_config=str(out / "no_such_canny.json"), canny_size=64, canny_resolution=1.0, particles=50,
+        baseline_dir=str(weights["baselines"]), methods=("rslnet", "rslnet_argmax", "canny_cv", "direct_regression",
+        "pix2pix"), canny_config=str(out / "no_such_canny.json"), canny_size=64, canny_resolution=1.0, particles=50,
         figures=1, batch_size=2, threads=1, **kw,
     )  # fmt: skip
 
@@ -71,10 +71,10 @@ class TestCompare:
         cfg = tiny_config(weights, tmp_path)
         res = run(cfg)
         rows = res["drives"]["landmarks"]["rows"]
-        assert list(rows) == ["rslnet", "pix2pix", "direct_regression", "canny_cv",  # the paper's order
+        assert list(rows) == ["rslnet", "rslnet_argmax", "pix2pix", "direct_regression", "canny_cv",  # paper's order
                               "prior", "gnss", "odometry", "particle_filter", "smoother"]  # fmt: skip
         assert rows["pix2pix"]["status"] == "not trained"
-        for name in ("rslnet", "canny_cv", "direct_regression", "particle_filter", "smoother"):
+        for name in ("rslnet", "rslnet_argmax", "canny_cv", "direct_regression", "particle_filter", "smoother"):
             r = rows[name]
             assert r["status"] == "ok" and r["frames"] == 3 and r["e_xy_mean"] >= 0, name
             assert len(r["ratio_under_threshold"]) == len(r["ratio_thresholds_m"])
@@ -87,6 +87,9 @@ class TestCompare:
         np.testing.assert_array_equal(priors[0], priors[1])
         np.testing.assert_array_equal(priors[0], priors[2])
         assert not (pred_dir / "pix2pix.npz").exists() and (pred_dir / "pipeline.npz").is_file()
+        # the weights' heading mode (re-scoring 2 candidates) and the paper's argmax: two predictions
+        assert json.loads(str(np.load(pred_dir / "rslnet.npz")["key"]))["heading_candidates"] == 2
+        assert json.loads(str(np.load(pred_dir / "rslnet_argmax.npz")["key"]))["heading_candidates"] == 0
         for name in ("results.md", "results.json", "config.json", "ratio_landmarks.png",
                      "histogram_rslnet_landmarks.png", "trajectory_landmarks.png"):  # fmt: skip
             assert (tmp_path / name).stat().st_size > 0, name

@@ -13,7 +13,7 @@ from rslpf.net.config import (
     NetConfig,
     RotationSelectorConfig,
 )
-from rslpf.net.rescore import heading_candidates, redistribute_alpha
+from rslpf.net.rescore import heading_candidates, rescored_logits
 from rslpf.net.rslnet import RSLNet
 
 
@@ -53,14 +53,25 @@ class TestHeadingCandidates:
             heading_candidates(torch.zeros(4), 2)
 
 
-class TestRedistributeAlpha:
-    def test_candidates_mass_is_re_divided_by_evidence(self) -> None:
-        alpha = torch.tensor([[0.1, 0.4, 0.3, 0.2]])
-        out = redistribute_alpha(alpha, torch.tensor([[1, 2]]), torch.tensor([[0.0, 2.0]]))
-        torch.testing.assert_close(out.sum(1), torch.ones(1))
-        torch.testing.assert_close(out[0, [0, 3]], alpha[0, [0, 3]])
-        share = torch.softmax(torch.tensor([0.0, 2.0]), 0) * 0.7
-        torch.testing.assert_close(out[0, [1, 2]], share)
+class TestRescoredLogits:
+    def test_candidates_take_their_evidence_and_neighbours_keep_h_shape(self) -> None:
+        logits = torch.tensor([[0.0, 1.0, 3.0, 2.5, 0.5, 0.2, 1.5, 0.1, -1.0]])
+        cand = heading_candidates(logits, 2, spacing=2)
+        assert cand.tolist() == [[2, 6]]
+        out = rescored_logits(logits, cand, torch.tensor([[10.0, 12.0]]), spacing=2)
+        assert float(out[0, 2]) == 10.0 and float(out[0, 6]) == 12.0
+        # 1 and 3 lie in 2's window, 5 and 7 in 6's; 0, 4 and 8 refer to h's best (2)
+        for j, ref, ev in ((1, 2, 10.0), (3, 2, 10.0), (5, 6, 12.0), (7, 6, 12.0), (0, 2, 10.0), (8, 2, 10.0)):
+            assert float(out[0, j]) == pytest.approx(ev + float(logits[0, j] - logits[0, ref])), j
+        assert int(out.argmax()) == 6
+
+    def test_argmax_is_always_the_best_candidate(self) -> None:
+        g = torch.Generator().manual_seed(0)
+        logits = torch.randn(200, 45, generator=g) * 3
+        cand = heading_candidates(logits, 3, spacing=3)
+        evidence = torch.randn(200, 3, generator=g)
+        out = rescored_logits(logits, cand, evidence, spacing=3)
+        assert torch.equal(out.argmax(1), cand.gather(1, evidence.argmax(1, keepdim=True)).squeeze(1))
 
 
 class TestRescoredForward:

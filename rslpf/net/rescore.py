@@ -7,10 +7,10 @@ correlation logits, log sum_d exp(logit(theta_c, d)): the marginal likelihood of
 under the network's own (theta, d) volume restricted to the candidates. The estimate is the
 candidate of greatest evidence and the surface is that candidate's.
 
-alpha is updated consistently: the probability mass h gave to the candidates is re-divided
-among them in proportion to exp(evidence), the other headings keep h's alpha. So the argmax
-heading of the new alpha is the chosen candidate, and estimators that use alpha as the
-rotation likelihood see the correlation's verdict.
+alpha is rebuilt to match (``rescored_logits``): each candidate's logit becomes its evidence
+and the headings around it keep h's logit differences to it, so the argmax of the new alpha
+is the chosen candidate and estimators that use alpha as the rotation likelihood see the
+correlation's verdict, shaped locally by h.
 
 Candidates are chosen greedily (non-maximum suppression on h's logits): the best heading,
 then the best at least ``spacing`` grid steps from those chosen, and so on, so that k
@@ -26,7 +26,11 @@ from ..errors import ConfigError
 from .rotation import RotationResult
 from .warp import rotate_north_up_many
 
-__all__ = ["heading_candidates", "candidate_inputs", "redistribute_alpha"]
+__all__ = ["heading_candidates", "candidate_inputs", "rescored_logits", "DEFAULT_HEADING_CANDIDATES"]
+
+# h's 3 best headings, 3 grid steps apart: chosen on the validation worlds, within the CPU
+# config's time budget (README, "Heading re-scoring"); what rslpf.export ships by default.
+DEFAULT_HEADING_CANDIDATES = 3
 
 
 def heading_candidates(logits: torch.Tensor, k: int, spacing: int = 3) -> torch.Tensor:
@@ -63,7 +67,21 @@ def candidate_inputs(
     return rotated, satellite.repeat_interleave(candidates.shape[1], 0)
 
 
-def redistribute_alpha(alpha: torch.Tensor, candidates: torch.Tensor, evidence: torch.Tensor) -> torch.Tensor:
-    """alpha (B, K) with the candidates' (B, k) total mass re-divided by softmax(evidence (B, k))."""
-    mass = alpha.gather(1, candidates).sum(1, keepdim=True)
-    return alpha.scatter(1, candidates, mass * torch.softmax(evidence.to(alpha.dtype), 1))
+def rescored_logits(
+    logits: torch.Tensor, candidates: torch.Tensor, evidence: torch.Tensor, spacing: int = 3
+) -> torch.Tensor:
+    """Heading logits (B, K) after re-scoring: the correlation sets each candidate's level,
+    h the shape around it.
+
+    Every heading j is referred to a candidate r(j): the first chosen within ``spacing`` steps
+    (the one whose suppression window holds j), else h's best. Its new logit is
+    evidence[r(j)] + logits[j] - logits[r(j)]. A candidate's logit is thus its evidence, and
+    no heading outscores its reference candidate (each candidate tops its window, h's best
+    tops the rest), so the argmax is the candidate of greatest evidence.
+    """
+    b, n = logits.shape
+    position = torch.arange(n, device=logits.device)
+    within = (position[None, :, None] - candidates[:, None, :]).abs() < spacing  # (B, K, k)
+    ref = torch.where(within.any(-1), within.int().argmax(-1), torch.zeros_like(position)[None])  # (B, K)
+    ref_heading = candidates.gather(1, ref)
+    return evidence.to(logits.dtype).gather(1, ref) + logits - logits.gather(1, ref_heading)

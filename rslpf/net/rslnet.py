@@ -29,7 +29,7 @@ from .config import NetConfig
 from .correlation import Correlation
 from .generator import Generator
 from .layers import count_parameters
-from .rescore import candidate_inputs, heading_candidates, redistribute_alpha
+from .rescore import candidate_inputs, heading_candidates, rescored_logits
 from .rotation import RotationResult, RotationSelector
 from .unet import UNet
 
@@ -46,8 +46,8 @@ class RSLNetOutput:
     in the crop's pose; emb_a, emb_b (B, C_e, N, N); surface (B, S, S) log-probabilities per
     cell (rows south, columns east; cell area resolution**2 m^2); offset_soft (B, 2)
     soft-argmax and offset_argmax (B, 2) argmax of d; offsets_east (S,) and offsets_north
-    (S,) the surface's metric axes; resolution m/px. With heading re-scoring, alpha is h's
-    with the candidates' mass re-divided by their evidence, ``candidates`` (B, k) are their
+    (S,) the surface's metric axes; resolution m/px. With heading re-scoring, alpha is the softmax
+    of ``rslpf.net.rescore.rescored_logits``, ``candidates`` (B, k) are their
     grid indices and ``candidate_evidence`` (B, k) their log-evidence; otherwise both None.
     """
 
@@ -142,7 +142,7 @@ class RSLNet(nn.Module):
         evidence = torch.logsumexp(corr.logits.flatten(1), 1).reshape(b, k)
         best = evidence.argmax(1)
         pick = best + k * torch.arange(b, device=best.device)
-        alpha = redistribute_alpha(rot.alpha, candidates, evidence)
+        alpha = torch.softmax(rescored_logits(rot.logits, candidates, evidence, spacing), 1)
         return RSLNetOutput(
             alpha=alpha,
             deltas=rot.deltas,
