@@ -24,3 +24,19 @@ def test_recovers_overconfidence() -> None:
     before, after = coverage(scores, (i, j), (1, 2), 1.0), coverage(scores, (i, j), (1, 2), t)
     assert before["in_95"] < 0.8
     assert after["in_68"] == pytest.approx(0.68, abs=0.06) and after["in_95"] == pytest.approx(0.95, abs=0.04)
+
+
+def test_argmax_errors_read_the_collected_grids() -> None:
+    from rslpf.calibrate import argmax_errors
+
+    grid = np.arange(-3, 4, 1.0)  # metres; rows of ``surface`` run north like grid_y
+    surface = np.full((2, 7, 7), -10.0)
+    surface[0, 5, 1] = 0.0  # sample 0: peak at (x, y) = (-2, 2)
+    surface[1, 3, 3] = 0.0  # sample 1: peak at the prior
+    deltas = np.tile(np.radians([-2.0, 0.0, 2.0]), (2, 1))
+    log_alpha = np.log(np.array([[0.1, 0.2, 0.7], [0.8, 0.1, 0.1]]))
+    data = dict(surface=surface, grid_x=grid, grid_y=grid, deltas=deltas, log_alpha=log_alpha,
+                offset=np.array([[-2.0, 2.0], [3.0, 4.0]]), delta=np.radians([2.0, 1.0]))  # fmt: skip
+    out = argmax_errors(data)
+    assert out["e_xy_mean"] == pytest.approx(2.5)  # 0 and 5 m
+    assert out["e_theta_mean_deg"] == pytest.approx(1.5)  # 0 and 3 deg

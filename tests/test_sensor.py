@@ -9,7 +9,7 @@ import pytest
 import torch
 from tiny_net import TINY
 
-from rslpf.errors import OutsideMapError, ShapeError
+from rslpf.errors import ConfigError, OutsideMapError, ShapeError
 from rslpf.geometry import RasterGeoref
 from rslpf.maps import SatelliteMap
 from rslpf.net.checkpoint import export_weights
@@ -85,6 +85,22 @@ class TestSensorModel:
         bad.write_bytes(b"not a checkpoint")
         with pytest.raises(Exception, match="bad.pt"):
             SensorModel.pretrained(bad)
+
+    def test_heading_mode_comes_with_its_calibration(self, sensor: SensorModel, tmp_path) -> None:
+        path = tmp_path / "modes.pt"
+        cals = {"2": {"temperature_xy": 3.0, "temperature_theta": 2.5}, "0": {"temperature_xy": 1.5}}
+        export_weights(sensor.model, path, {"heading_candidates": 2, "calibrations": cals,
+                                            "calibration": cals["2"]})  # fmt: skip
+        rescored = SensorModel.pretrained(path)
+        assert rescored.heading_candidates == 2 and rescored.calibration.temperature_theta == 2.5
+        paper = SensorModel.pretrained(path, heading_candidates=0)
+        assert paper.heading_candidates == 0 and paper.calibration.temperature_xy == 1.5
+        sat, prior = grey_map(), np.array([200.0, 200.0, 0.3])
+        m = rescored.measure(scan(), sat, prior)
+        assert m.rotation_probs.shape == (TINY.num_headings,)
+        assert np.isclose(m.rotation_probs.sum(), 1.0)
+        with pytest.raises(ConfigError, match="heading_candidates"):
+            SensorModel(sensor.model, heading_candidates=1)
 
     def test_channels_last_gives_the_same_measurement(self, tmp_path) -> None:
         torch.manual_seed(3)
