@@ -132,9 +132,8 @@ class RSLNet(nn.Module):
         self, rot: RotationResult, radar: torch.Tensor, satellite: torch.Tensor, k: int, spacing: int
     ) -> RSLNetOutput:
         """g, e_A, e_B and p on each of h's k candidate headings; the best evidence wins."""
-        b = radar.shape[0]
-        candidates = heading_candidates(rot.logits, min(k, rot.logits.shape[1]), spacing)
-        k = candidates.shape[1]
+        b, k = radar.shape[0], min(k, rot.logits.shape[1])
+        candidates = heading_candidates(rot.logits, k, spacing)
         rotated, sat = candidate_inputs(rot, radar, satellite, candidates)
         synthetic = self.generator(rotated, sat)
         emb_a, emb_b = self.embed_a(synthetic), self.embed_b(rotated)
