@@ -25,6 +25,7 @@ BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 sys.path.insert(0, str(BENCHMARKS))
 
 import compare  # noqa: E402
+import heading_search  # noqa: E402
 import speed  # noqa: E402
 
 
@@ -209,3 +210,22 @@ class TestSpeed:
         assert big.search_radius_px == 96 and big.resolution == cpu.resolution
         wide = speed.scaled_config(cpu, range_factor=4.0)
         assert wide.num_headings == 181 and wide.image_size == cpu.image_size
+
+
+class TestHeadingSearch:
+    def test_every_strategy_scores_the_same_pair(self) -> None:
+        torch.manual_seed(0)
+        net = RSLNet(TINY).eval()
+        g = torch.Generator().manual_seed(2)
+        n = TINY.image_size
+        item = dict(radar=torch.rand(1, n, n, generator=g), satellite=torch.rand(3, n, n, generator=g),
+                    prior_heading=torch.tensor(0.3), true_heading=torch.tensor(0.32),
+                    offset=torch.tensor([3.0, -2.0]))  # fmt: skip
+        rows = heading_search.pair_scores(net, item, (2, 3), spacing=3)
+        k = TINY.num_headings
+        assert set(rows) == {"h (paper)", "h argmax, exact pass", "h argmax + embedding volume", "h top-2 re-scored",
+                             "h top-2 re-scored + embedding volume", "h top-3 re-scored",
+                             "h top-3 re-scored + embedding volume", f"all {k} headings"}  # fmt: skip
+        for name, (e_theta, e_xy) in rows.items():
+            assert 0 <= e_theta <= np.degrees(TINY.heading_range_rad) + 2.0, name
+            assert 0 <= e_xy <= np.hypot(3.0, 2.0) + 2 * TINY.correlation.search_radius_m, name
