@@ -30,9 +30,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from rslpf.cli import cli_main  # noqa: E402
 from rslpf.data.pairs import PairBank, PairDataset  # noqa: E402
 from rslpf.net.checkpoint import load_model  # noqa: E402
+from rslpf.net.correlation import correlation_volume  # noqa: E402
 from rslpf.net.rescore import heading_candidates  # noqa: E402
 from rslpf.net.rslnet import RSLNet  # noqa: E402
-from rslpf.net.warp import rotate_north_up_many, warp_se2  # noqa: E402
+from rslpf.net.warp import rotate_north_up_many  # noqa: E402
 from rslpf.sensor import DEFAULT_WEIGHTS  # noqa: E402
 
 
@@ -45,7 +46,6 @@ def pair_scores(model: RSLNet, item: dict, ks: tuple[int, ...], spacing: int) ->
     """(e_theta deg, e_xy m) of every strategy on one validation pair."""
     radar, sat, prior = item["radar"][None], item["satellite"][None], item["prior_heading"][None]
     true_heading, true_offset = float(item["true_heading"]), item["offset"].numpy()
-    corr_net = model.correlation
 
     def err(heading: float, offset: np.ndarray) -> tuple[float, float]:
         return float(np.degrees(abs(_wrap(heading - true_heading)))), float(np.linalg.norm(offset - true_offset))
@@ -72,9 +72,8 @@ def pair_scores(model: RSLNet, item: dict, ks: tuple[int, ...], spacing: int) ->
         return err(float(headings[index]), argmax_offset(logits[index]))
 
     def volume(base: int) -> tuple[float, float]:
-        rel = torch.from_numpy(_wrap(headings - headings[base]).astype(np.float32))
-        turned = warp_se2(emb_b[base : base + 1].expand(k_all, -1, -1, -1), rel)
-        vol = corr_net.correlate(emb_a[base : base + 1].expand(k_all, -1, -1, -1), turned) / corr_net.temperature
+        rel = torch.from_numpy(_wrap(headings - headings[base]).astype(np.float32))[None]
+        vol = correlation_volume(model.correlation, emb_a[base : base + 1], emb_b[base : base + 1], rel)[0]
         j = int(torch.logsumexp(vol.flatten(1), 1).argmax())
         return err(float(headings[j]), argmax_offset(vol[j]))
 

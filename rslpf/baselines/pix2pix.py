@@ -24,15 +24,15 @@ from torch import nn
 from torch.func import functional_call
 
 from ..net.config import NetConfig
-from ..net.correlation import Correlation, offset_axes
+from ..net.correlation import Correlation, correlation_volume, offset_axes
 from ..net.generator import Generator
 from ..net.layers import make_norm
 from ..net.rotation import heading_grid, wrap_angle
 from ..net.unet import UNet
-from ..net.warp import rotate_north_up, warp_se2
+from ..net.warp import rotate_north_up
 from .common import Baseline, BaselineConfig, BaselinePrediction, heading_offset, train_deltas
 
-__all__ = ["PatchDiscriminator", "Pix2Pix", "correlation_volume"]
+__all__ = ["PatchDiscriminator", "Pix2Pix"]
 
 
 class PatchDiscriminator(nn.Module):
@@ -54,19 +54,6 @@ class PatchDiscriminator(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.body(x)
-
-
-def correlation_volume(
-    correlation: Correlation, emb_a: torch.Tensor, emb_b: torch.Tensor, deltas: torch.Tensor
-) -> torch.Tensor:
-    """Logits (B, K, S, S) over (heading offset, d_y, d_x): ``emb_b`` (B, C, N, N), north-up for
-    the prior heading, rotated counter-clockwise by each of ``deltas`` (B, K) radians and
-    correlated with ``emb_a`` (crop pose); cell (k, i, j) is delta_k and the offset of
-    ``rslpf.net.correlation`` (row i south, column j east), divided by the temperature."""
-    b, k = deltas.shape
-    rotated = warp_se2(emb_b.repeat_interleave(k, 0), deltas.reshape(-1).to(emb_b.dtype))
-    corr = correlation.correlate(emb_a.repeat_interleave(k, 0), rotated)
-    return (corr / correlation.temperature).reshape(b, k, *corr.shape[-2:])
 
 
 class Pix2Pix(Baseline):

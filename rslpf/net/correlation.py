@@ -33,8 +33,9 @@ from torch import nn
 
 from ..errors import ShapeError
 from .config import NetConfig
+from .warp import warp_se2
 
-__all__ = ["Correlation", "CorrelationResult", "fast_fft_size", "offset_axes"]
+__all__ = ["Correlation", "CorrelationResult", "correlation_volume", "fast_fft_size", "offset_axes"]
 
 
 def fast_fft_size(n: int) -> int:
@@ -125,3 +126,16 @@ class Correlation(nn.Module):
         flat = logits.reshape(b, -1).argmax(dim=1)
         hard = torch.stack([east[flat % s], north[flat // s]], -1)
         return CorrelationResult(surface, logits, soft, hard, east, north)
+
+
+def correlation_volume(
+    correlation: Correlation, emb_a: torch.Tensor, emb_b: torch.Tensor, deltas: torch.Tensor
+) -> torch.Tensor:
+    """Logits (B, K, S, S) over (heading offset, d_y, d_x): ``emb_b`` (B, C, N, N), north-up for
+    the prior heading, rotated counter-clockwise by each of ``deltas`` (B, K) radians and
+    correlated with ``emb_a`` (crop pose); cell (k, i, j) is delta_k and the offset of
+    ``rslpf.net.correlation`` (row i south, column j east), divided by the temperature."""
+    b, k = deltas.shape
+    rotated = warp_se2(emb_b.repeat_interleave(k, 0), deltas.reshape(-1).to(emb_b.dtype))
+    corr = correlation.correlate(emb_a.repeat_interleave(k, 0), rotated)
+    return (corr / correlation.temperature).reshape(b, k, *corr.shape[-2:])
