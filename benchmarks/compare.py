@@ -227,9 +227,10 @@ def argmax_sensor(sensor):
     """The same network and weights with the paper's heading estimate (argmax of alpha)."""
     from rslpf.sensor import SensorModel, stored_calibration
 
-    if sensor.heading_candidates == 0:
+    if sensor.heading_mode.key == "argmax":
         return sensor
-    return SensorModel(sensor.model, stored_calibration(sensor.meta, 0), sensor.meta, sensor.channels_last, 0)
+    return SensorModel(sensor.model, stored_calibration(sensor.meta, "argmax"), sensor.meta, sensor.channels_last,
+                       "argmax")
 
 
 # -- pass 2: scores ---------------------------------------------------------------------------
@@ -279,7 +280,7 @@ def evaluate_drive(
             continue
         if m.kind == "rslnet":
             mode = argmax_sensor(sensor) if m.name == "rslnet_argmax" else sensor
-            extra = dict(calibration=asdict(mode.calibration), heading_candidates=mode.heading_candidates)
+            extra = dict(calibration=asdict(mode.calibration), heading_mode=mode.heading_mode.key)
             compute = partial(predict, drive, mode, frames, priors, cfg.batch_size)
         elif m.kind == "canny_cv":
             extra = dict(canny=asdict(canny_config), size=cfg.canny_size, resolution=cfg.canny_resolution)
@@ -292,7 +293,7 @@ def evaluate_drive(
     if cfg.pipeline:
         key = dict(method="pipeline", drive=drive.name, frames=len(drive), truth=array_digest(drive.poses),
                    sim_version=drive.meta.get("sim_version"), weights=file_identity(rslnet_weights(cfg)),
-                   calibration=asdict(sensor.calibration), heading_candidates=sensor.heading_candidates,
+                   calibration=asdict(sensor.calibration), heading_mode=sensor.heading_mode.key,
                    run={k: v for k, v in asdict(pipeline_config(drive, cfg)).items() if k != "out"})  # fmt: skip
         preds["pipeline"], reused["pipeline"] = cached(
             pred_dir / "pipeline.npz", key, cfg.overwrite, partial(pipeline_predictions, drive, sensor, cfg)

@@ -43,13 +43,21 @@ from speed_onnx import onnx_runtime_rows  # noqa: E402
 
 from rslpf.cli import cli_main  # noqa: E402
 from rslpf.net.config import NetConfig  # noqa: E402
-from rslpf.net.rescore import DEFAULT_HEADING_CANDIDATES  # noqa: E402
+from rslpf.net.rescore import DEFAULT_HEADING_MODE  # noqa: E402
 from rslpf.net.rslnet import RSLNet  # noqa: E402
 
 log = logging.getLogger("speed")
 RESULTS = Path(__file__).resolve().parent / "results"
-STAGES = ("rotation_selector", "generator", "embeddings", "correlation", "full_forward", "full_forward_rescored")
-FFT_PASSES = {"correlation": 1, "full_forward": 1, "full_forward_rescored": DEFAULT_HEADING_CANDIDATES}
+STAGES = ("rotation_selector", "generator", "embeddings", "correlation", "full_forward", "full_forward_rescored",
+          "full_forward_volume")
+
+
+def fft_passes(config: NetConfig) -> dict[str, int]:
+    """FFT correlations per stage (not counted by the FLOP counter): one per pass, plus one per
+    grid heading in the embedding volume."""
+    k = DEFAULT_HEADING_MODE.passes
+    return {"correlation": 1, "full_forward": 1, "full_forward_rescored": k,
+            "full_forward_volume": k + config.num_headings}
 ODOMETRY = np.array([2.0, 0.0, 0.01])  # one frame's motion for the filter's predict (m, m, rad)
 
 
@@ -149,10 +157,10 @@ def net_stages(config: NetConfig, cfg: SpeedConfig, device: torch.device, conv_g
     net = RSLNet(config).eval().to(device)
     radar, sat, theta0 = random_inputs(net, 1, cfg.seed, device)
     stages = {}
-    fft = correlation_fft_flops(config)
+    fft, passes = correlation_fft_flops(config), fft_passes(config)
     with torch.inference_mode():
         for key, label, fn in stage_calls(net, radar, sat, theta0):
-            flops = count_flops(fn) + fft * FFT_PASSES.get(key, 0)
+            flops = count_flops(fn) + fft * passes.get(key, 0)
             t = measure(fn, cfg, device)
             achieved = flops / 1e9 / (t["min_ms"] * 1e-3)
             stages[key] = {"label": label, **t, "gflop": flops / 1e9, "gflops": achieved,

@@ -25,9 +25,10 @@ import torch
 
 from rslpf.errors import RslpfError
 from rslpf.net.config import CONFIG_NAMES, NetConfig, get_config
-from rslpf.net.rescore import DEFAULT_HEADING_CANDIDATES
+from rslpf.net.rescore import DEFAULT_HEADING_MODE, HeadingMode
 from rslpf.net.rslnet import RSLNet
 
+RESCORED = HeadingMode(DEFAULT_HEADING_MODE.candidates)  # the default's candidates without the volume
 
 def _parse_value(text: str) -> object:
     try:
@@ -83,8 +84,10 @@ def stage_calls(
         ("correlation", f"correlation p ({2 * config.search_radius_px + 1}^2 cells)",
          lambda: net.correlation(ea, eb)),
         ("full_forward", "full forward", lambda: net(radar, sat, theta0)),
-        ("full_forward_rescored", f"full forward, h's {DEFAULT_HEADING_CANDIDATES} best headings re-scored",
-         lambda: net(radar, sat, theta0, heading_candidates=DEFAULT_HEADING_CANDIDATES)),
+        ("full_forward_rescored", f"full forward, {RESCORED.describe()}",
+         lambda: net(radar, sat, theta0, heading_mode=RESCORED)),
+        ("full_forward_volume", f"full forward, {DEFAULT_HEADING_MODE.describe()} (shipped default)",
+         lambda: net(radar, sat, theta0, heading_mode=DEFAULT_HEADING_MODE)),
     ]
 
 

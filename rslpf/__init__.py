@@ -18,6 +18,7 @@ _LAZY = {
     "Drive": "rslpf.data.drives",
     "SensorModel": "rslpf.sensor",
     "Measurement": "rslpf.sensor",
+    "HeadingMode": "rslpf.net.rescore",
     "ParticleFilter": "rslpf.filter",
     "PoseGraphSmoother": "rslpf.smoother",
     "SatelliteMap": "rslpf.maps",

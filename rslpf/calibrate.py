@@ -19,6 +19,7 @@ from scipy.optimize import minimize_scalar
 
 from .cli import cli_main
 from .data.pairs import PairBank, PairDataset
+from .net.rescore import HEADING_MODE_HELP
 from .sensor import Calibration, SensorModel
 
 __all__ = ["collect", "coverage", "fit_temperature", "main"]
@@ -96,14 +97,14 @@ def argmax_errors(data: dict) -> dict:
 
 def calibrate(sensor: SensorModel, bank: PairBank, max_samples: int = 400) -> tuple[Calibration, dict]:
     """Fitted calibration and a report of NLL-optimal temperatures, coverages and the argmax
-    errors, for the sensor's heading mode (``sensor.heading_candidates``)."""
+    errors, for the sensor's heading mode (``sensor.heading_mode``)."""
     data = collect(sensor, bank, max_samples)
     i, j, k = _true_cells(data)
     t_xy = fit_temperature(data["surface"], (i, j), (1, 2))
     t_th = fit_temperature(data["log_alpha"], (k,), (1,))
     report = {
         "samples": int(data["offset"].shape[0]),
-        "heading_candidates": sensor.heading_candidates,
+        "heading_mode": sensor.heading_mode.key,
         **argmax_errors(data),
         "temperature_xy": t_xy,
         "temperature_theta": t_th,
@@ -121,11 +122,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--weights", default=None, help="checkpoint to calibrate (default: the shipped weights)")
     p.add_argument("--val-bank", required=True, help="pair bank of validation worlds")
     p.add_argument("--samples", type=int, default=400)
-    p.add_argument("--heading-candidates", type=int, default=None,
-                   help="heading mode: 0 = argmax of alpha, k >= 2 = re-score h's k best (default: the checkpoint's)")
+    p.add_argument("--heading-mode", default=None, help=HEADING_MODE_HELP)
     p.add_argument("--out", default=None, help="write the report as JSON here")
     a = p.parse_args(argv)
-    sensor = SensorModel.pretrained(a.weights, heading_candidates=a.heading_candidates)
+    sensor = SensorModel.pretrained(a.weights, heading_mode=a.heading_mode)
     cal, report = calibrate(sensor, PairBank(a.val_bank), a.samples)
     report["calibration"] = asdict(cal)
     text = json.dumps(report, indent=2)

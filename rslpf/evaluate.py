@@ -21,6 +21,7 @@ import numpy as np
 from .cli import cli_main
 from .errors import RslpfError
 from .metrics import pose_errors, ratio_under_threshold, summarise
+from .net.rescore import HEADING_MODE_HELP
 
 __all__ = ["EvalConfig", "draw_priors", "predict", "score", "main", "THRESHOLDS_M"]
 
@@ -44,7 +45,7 @@ class EvalConfig:
     device: str = "cpu"
     satellite: str | None = None
     batch_size: int = 4
-    heading_candidates: int | None = None  # None: the weights' default heading mode
+    heading_mode: str | None = None  # HeadingMode key; None: the weights' default
 
 
 def draw_priors(
@@ -190,15 +191,13 @@ def parse_args(argv: list[str] | None) -> EvalConfig:
     p.add_argument("--device", default="cpu")
     p.add_argument("--satellite", default=None, help="overhead imagery for a real drive folder")
     p.add_argument("--batch-size", type=int, default=4)
-    p.add_argument("--heading-candidates", type=int, default=None,
-                   help="0: the paper's argmax of alpha; k >= 2: re-score h's k best headings by the "
-                        "correlation (default: the weights' own mode)")
+    p.add_argument("--heading-mode", default=None, help=HEADING_MODE_HELP)
     a = p.parse_args(argv)
     out = a.out or f"runs/eval-{a.drive.replace(':', '_').replace('/', '_')}-{time.strftime('%Y%m%d-%H%M%S')}"
     return EvalConfig(
         drive=a.drive, out=out, weights=a.weights, every=a.every, frames=a.frames, seed=a.seed,
         max_offset_m=a.max_offset, figures=a.figures, device=a.device, satellite=a.satellite,
-        batch_size=a.batch_size, heading_candidates=a.heading_candidates,
+        batch_size=a.batch_size, heading_mode=a.heading_mode,
     )  # fmt: skip
 
 
@@ -233,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
     drive = load_drive(cfg.drive, satellite=cfg.satellite)
     if drive.satellite is None:
         raise RslpfError(f"{cfg.drive}: no overhead imagery; pass --satellite")
-    sensor = SensorModel.pretrained(cfg.weights, device=cfg.device, heading_candidates=cfg.heading_candidates)
+    sensor = SensorModel.pretrained(cfg.weights, device=cfg.device, heading_mode=cfg.heading_mode)
     frames = np.arange(0, len(drive), cfg.every)
     if cfg.frames:
         frames = frames[: cfg.frames]
@@ -247,13 +246,13 @@ def main(argv: list[str] | None = None) -> int:
         drive=drive.name,
         seed=cfg.seed,
         weights=str(cfg.weights or "shipped"),
-        heading_candidates=sensor.heading_candidates,
+        heading_mode=sensor.heading_mode.key,
         sensor_meta={k: v for k, v in sensor.meta.items() if k != "history"},
     )
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
     figures(drive, sensor, pred, out, cfg.figures)
-    mode = f"{sensor.heading_candidates} heading candidates re-scored" if sensor.heading_candidates else "argmax alpha"
-    print(f"{drive.name}: every {cfg.every}th frame, {metrics['frames']} frames, prior seed {cfg.seed}, {mode}")
+    print(f"{drive.name}: every {cfg.every}th frame, {metrics['frames']} frames, prior seed {cfg.seed}, "
+          f"{sensor.heading_mode.describe()}")
     prior = {**metrics["prior"], "within_2m": None, "within_5m": None}
     print(format_table({"prior (no localisation)": prior, "RSL-Net": metrics}))
     print(f"ms per localisation: {metrics['ms_per_localisation']:.1f}")

@@ -18,7 +18,7 @@ from .cli import cli_main
 from .data.pairs import PairBank
 from .errors import RslpfError
 from .net.checkpoint import export_weights, load_model
-from .net.rescore import DEFAULT_HEADING_CANDIDATES
+from .net.rescore import DEFAULT_HEADING_MODE, HeadingMode
 from .sensor import DEFAULT_WEIGHTS, SensorModel
 from .sim import SIM_VERSION
 from .train import STAGE_MODULES
@@ -70,29 +70,26 @@ def model_card(meta: dict) -> str:
     return "\n".join(lines)
 
 
-def _mode_name(k: int) -> str:
-    return "argmax of alpha (the paper)" if k < 2 else f"h's {k} best headings re-scored by the correlation"
-
-
 def _heading_modes(meta: dict) -> list[str]:
     """Per heading mode: validation errors of the argmax estimates, temperatures, coverage."""
-    reports = meta.get("calibration_reports") or {"0": meta["calibration_report"]}
-    default = int(meta.get("heading_candidates", 0))
+    reports = meta.get("calibration_reports") or {"argmax": meta["calibration_report"]}
+    default = HeadingMode.parse(meta.get("heading_mode", meta.get("heading_candidates", 0)))
     lines = ["## Heading modes (validation worlds)", "",
-             f"Default: {_mode_name(default)} (`SensorModel.pretrained(heading_candidates=...)` picks another).", "",
+             f"Default: `{default.key}`, {default.describe()} (`SensorModel.pretrained(heading_mode=...)` picks "
+             "another).", "",
              "| heading mode | e_theta mean / median (deg) | e_xy mean / median (m) | T_xy | T_theta |",
              "|---|---|---|---|---|"]
     for k, r in reports.items():
         errs = (f"{r['e_theta_mean_deg']:.2f} / {r['e_theta_median_deg']:.2f} | {r['e_xy_mean']:.2f} / "
                 f"{r['e_xy_median']:.2f}") if "e_xy_mean" in r else "- | -"
-        lines.append(f"| {_mode_name(int(k))} | {errs} | {r['temperature_xy']:.3f} | {r['temperature_theta']:.3f} |")
+        lines.append(f"| `{HeadingMode.parse(k).key}` | {errs} | {r['temperature_xy']:.3f} | {r['temperature_theta']:.3f} |")
     lines += ["", "Share of validation pairs whose truth lies in the highest-density region, before and after "
               "the temperatures:", "", "| heading mode | | 68% region | 95% region |", "|---|---|---|---|"]
     for k, r in reports.items():
         for key, what in (("xy", "x, y"), ("theta", "heading")):
             for when in ("before", "after"):
                 c = r[f"{key}_{when}"]
-                lines.append(f"| {_mode_name(int(k))} | {what} {when} | {c['in_68']:.2f} | {c['in_95']:.2f} |")
+                lines.append(f"| `{HeadingMode.parse(k).key}` | {what} {when} | {c['in_68']:.2f} | {c['in_95']:.2f} |")
     lines.append("")
     return lines
 
@@ -131,9 +128,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--machine", default="2-core x86-64 CPU, no GPU")
     p.add_argument("--command", action="append", default=[], help="command that made the data/weights (repeat)")
     p.add_argument("--note", action="append", default=[], help="a line for the model card (repeat)")
-    p.add_argument("--heading-candidates", type=int, nargs="+", default=[DEFAULT_HEADING_CANDIDATES],
-                   help="heading modes to calibrate (0 = argmax of alpha, k >= 2 = re-score h's k best); "
-                        "the first is the weights' default")
+    p.add_argument("--heading-modes", nargs="+", default=[DEFAULT_HEADING_MODE.key],
+                   help="heading modes to calibrate (argmax, topK, argmax+volume, topK+volume); the first is "
+                        "the weights' default")
     a = p.parse_args(argv)
     run = Path(a.run)
     model, data = load_model(run / "checkpoint.pt")
@@ -142,14 +139,13 @@ def main(argv: list[str] | None = None) -> int:
     train_cfg = data["train_config"]
     banks = {k: PairBank.open(train_cfg[k]) for k in ("train_bank", "val_bank")}
     val = PairBank(a.val_bank)
-    modes = list(dict.fromkeys(a.heading_candidates))
-    fitted = {k: calibrate(SensorModel(model, heading_candidates=k), val) for k in modes}
-    cal, report = fitted[modes[0]]
+    modes = list(dict.fromkeys(HeadingMode.parse(m).key for m in a.heading_modes))
+    fitted = {k: calibrate(SensorModel(model, heading_mode=k), val) for k in modes}
     meta = dict(
         name=a.name, sim_version=SIM_VERSION, net_config=model.config.to_dict(), train_config=train_cfg,
-        history=data["state"]["history"], heading_candidates=modes[0], calibration=asdict(cal),
-        calibration_report=report, calibrations={str(k): asdict(c) for k, (c, _) in fitted.items()},
-        calibration_reports={str(k): r for k, (_, r) in fitted.items()},
+        history=data["state"]["history"], heading_mode=modes[0],
+        calibrations={k: asdict(c) for k, (c, _) in fitted.items()},
+        calibration_reports={k: r for k, (_, r) in fitted.items()},
         parameters=model.parameter_counts()["total"], machine=a.machine, commands=a.command, notes=a.note,
         train_bank={k: banks["train_bank"].meta[k] for k in ("drives", "samples", "seed")},
         val_bank={k: banks["val_bank"].meta[k] for k in ("drives", "samples", "seed")},

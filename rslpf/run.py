@@ -27,6 +27,7 @@ from .errors import OutsideMapError, RslpfError
 from .geometry import compose
 from .measurement import Measurement
 from .metrics import pose_errors, summarise
+from .net.rescore import HEADING_MODE_HELP
 
 __all__ = ["RunConfig", "subsample_drive", "dead_reckoning", "main"]
 
@@ -52,7 +53,7 @@ class RunConfig:
     gnss_exponent: float = 0.5  # GNSS likelihood weight in the filter (chosen on validation world urban:2001)
     likelihood_exponent: float = 0.5  # tempering of the RSL-Net likelihood (correlated errors)
     smoother_factor: str = "max_mixture"  # rslpf.smoother's measurement_factor: "gaussian" or "max_mixture"
-    heading_candidates: int | None = None  # RSL-Net heading mode; None: the weights' default
+    heading_mode: str | None = None  # RSL-Net HeadingMode key; None: the weights' default
 
 
 def subsample_drive(drive: Drive, every: int = 1, frames: int = 0) -> tuple[Drive, np.ndarray]:
@@ -241,9 +242,7 @@ def parse_args(argv: list[str] | None) -> RunConfig:
     p.add_argument("--smoother-factor", default=RunConfig.smoother_factor, choices=MEASUREMENT_FACTORS,
                    help="the smoother's measurement factor: the mode as a Gaussian, or a max-mixture of the "
                         "surface's peaks and its floor")
-    p.add_argument("--heading-candidates", type=int, default=None,
-                   help="RSL-Net heading mode: 0 = the paper's argmax of alpha, k >= 2 = re-score h's k best "
-                        "headings by the correlation (default: the weights' own mode)")
+    p.add_argument("--heading-mode", default=None, help="RSL-Net's " + HEADING_MODE_HELP)
     p.add_argument("--out", default=None, help="output folder (default runs/<drive>-<time>)")
     a = p.parse_args(argv)
     out = a.out or f"runs/{a.drive.replace(':', '_').replace('/', '_')}-{time.strftime('%Y%m%d-%H%M%S')}"
@@ -251,7 +250,7 @@ def parse_args(argv: list[str] | None) -> RunConfig:
         drive=a.drive, out=out, frames=a.frames, every=a.every, particles=a.particles, device=a.device,
         weights=a.weights, satellite=a.satellite, seed=a.seed, per_frame=not a.no_per_frame,
         gnss_exponent=a.gnss_exponent, likelihood_exponent=a.likelihood_exponent, smoother_factor=a.smoother_factor,
-        heading_candidates=a.heading_candidates,
+        heading_mode=a.heading_mode,
     )  # fmt: skip
 
 
@@ -273,16 +272,16 @@ def main(argv: list[str] | None = None) -> int:
         raise RslpfError(f"{cfg.drive}: no overhead imagery; pass --satellite")
     drive, _ = subsample_drive(full, cfg.every, cfg.frames)
     t_load = time.perf_counter() - t_load
-    sensor = SensorModel.pretrained(cfg.weights, device=cfg.device, heading_candidates=cfg.heading_candidates)
+    sensor = SensorModel.pretrained(cfg.weights, device=cfg.device, heading_mode=cfg.heading_mode)
     print(f"{drive.name}: {len(drive)} frames, {drive.length_m:.0f} m, {drive.duration_s:.0f} s; weights "
-          f"{sensor.meta.get('name', cfg.weights or 'shipped')}, {sensor.heading_candidates} heading candidates",
+          f"{sensor.meta.get('name', cfg.weights or 'shipped')}, heading mode {sensor.heading_mode.key}",
           file=sys.stderr)  # fmt: skip
     res = run_pipeline(drive, sensor, cfg)
     tracks, tm = res["tracks"], res["timings"]
     metrics = score_tracks(drive, tracks, cfg.skip_first)
     n = len(drive)
     metrics.update(
-        drive=drive.name, frames=n, every=cfg.every, seed=cfg.seed, heading_candidates=sensor.heading_candidates,
+        drive=drive.name, frames=n, every=cfg.every, seed=cfg.seed, heading_mode=sensor.heading_mode.key,
         seconds_per_frame=(tm["filter_total_s"] - tm["data_s"] + tm["smoother_s"]) / n,
         seconds_per_frame_network=tm["filter_sensor_s"] / n,
         seconds_per_frame_data=tm["data_s"] / n,

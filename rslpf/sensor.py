@@ -18,14 +18,16 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .errors import ConfigError, ShapeError
+from .errors import ShapeError
 from .maps import SatelliteMap
 from .measurement import Measurement
 from .net.checkpoint import load_model
+from .net.rescore import HeadingMode
 from .net.rslnet import RSLNet, RSLNetOutput
 from .radar import CartesianImage, RadarScan, polar_to_cartesian
 
-__all__ = ["SensorModel", "Measurement", "DEFAULT_WEIGHTS", "Calibration", "stored_calibration"]
+__all__ = ["SensorModel", "Measurement", "DEFAULT_WEIGHTS", "Calibration", "HeadingMode", "stored_calibration",
+           "default_heading_mode"]
 
 log = logging.getLogger(__name__)
 
@@ -42,15 +44,23 @@ class Calibration:
     floor: float = 0.02
 
 
-def stored_calibration(meta: dict, heading_candidates: int) -> Calibration:
-    """The calibration a checkpoint's metadata holds for a heading mode: ``calibrations[str(k)]``,
-    else the single legacy ``calibration`` (fitted for the argmax of alpha), else none."""
+def default_heading_mode(meta: dict) -> HeadingMode:
+    """The heading mode a checkpoint was exported with: ``meta["heading_mode"]``, else the
+    legacy ``heading_candidates`` count, else the paper's argmax."""
+    return HeadingMode.parse(meta.get("heading_mode", meta.get("heading_candidates", 0)))
+
+
+def stored_calibration(meta: dict, heading_mode: HeadingMode | str | int) -> Calibration:
+    """The calibration a checkpoint's metadata holds for a heading mode: ``calibrations[key]``
+    (or the legacy key str(k)), else the single legacy ``calibration`` (fitted for the default
+    mode), else none."""
+    mode = HeadingMode.parse(heading_mode)
     by_mode = meta.get("calibrations") or {}
-    cal = by_mode.get(str(heading_candidates))
+    cal = by_mode.get(mode.key) or (by_mode.get(str(mode.candidates)) if not mode.volume else None)
     if cal is None:
         cal = meta.get("calibration") or {}
-        if by_mode or (cal and heading_candidates):
-            log.warning("checkpoint has no calibration for heading_candidates=%d; using %s", heading_candidates,
+        if by_mode or (cal and mode != default_heading_mode(meta)):
+            log.warning("checkpoint has no calibration for heading mode %s; using %s", mode.key,
                         "the stored one" if cal else "none")
     return Calibration(**{k: float(v) for k, v in cal.items() if k in Calibration.__dataclass_fields__})
 
@@ -64,16 +74,15 @@ class SensorModel:
         calibration: Calibration = Calibration(),
         meta: dict | None = None,
         channels_last: bool = False,
-        heading_candidates: int = 0,
+        heading_mode: HeadingMode | str = "argmax",
     ) -> None:
         """``channels_last`` switches the model (in place) and its inputs to the channels-last
         memory format: on the 2-core dev CPU 1.14x faster in benchmarks/speed.py (1.07x for
-        ``forward`` on the shipped weights), surfaces equal to 1e-4. ``heading_candidates``
-        >= 2 re-scores that many of h's headings by the correlation (``rslpf.net.rescore``);
-        0 is the paper's argmax of alpha."""
-        if heading_candidates < 0 or heading_candidates == 1:
-            raise ConfigError(f"SensorModel: heading_candidates must be 0 or >= 2, got {heading_candidates}")
-        self.heading_candidates = int(heading_candidates)
+        ``forward`` on the shipped weights), surfaces equal to 1e-4. ``heading_mode``
+        (``rslpf.net.rescore.HeadingMode`` or its key) picks how the heading is chosen:
+        ``argmax`` is the paper's argmax of alpha, ``top3`` re-scores h's 3 best headings by the
+        correlation, ``top3+volume`` also searches every heading in the embedding volume."""
+        self.heading_mode = HeadingMode.parse(heading_mode)
         self.model = model.eval()
         self.channels_last = channels_last
         if channels_last:
@@ -91,19 +100,18 @@ class SensorModel:
         path: str | Path | None = None,
         device: str | torch.device = "cpu",
         channels_last: bool | None = None,
-        heading_candidates: int | None = None,
+        heading_mode: HeadingMode | str | None = None,
     ) -> SensorModel:
         """Load the shipped weights (``rslpf/weights/rslnet_cpu.pt``) or a given checkpoint with
-        its calibration for the chosen heading mode. ``heading_candidates`` defaults to the one
-        the checkpoint was exported with (0 where it names none); ``channels_last`` to on for CPU."""
+        its calibration for the chosen heading mode. ``heading_mode`` defaults to the one the
+        checkpoint was exported with (argmax where it names none); ``channels_last`` to on for CPU."""
         model, data = load_model(path or DEFAULT_WEIGHTS, device=device)
         meta = data.get("meta") or {}
-        if heading_candidates is None:
-            heading_candidates = int(meta.get("heading_candidates", 0))
-        calibration = stored_calibration(meta, heading_candidates)
+        mode = default_heading_mode(meta) if heading_mode is None else HeadingMode.parse(heading_mode)
+        calibration = stored_calibration(meta, mode)
         if channels_last is None:
             channels_last = torch.device(device).type == "cpu"
-        return SensorModel(model, calibration, meta, channels_last, heading_candidates)
+        return SensorModel(model, calibration, meta, channels_last, mode)
 
     # -- inputs -----------------------------------------------------------------------------
     def radar_image(self, radar: RadarScan | CartesianImage, velocity: np.ndarray | None = None) -> np.ndarray:
@@ -146,7 +154,7 @@ class SensorModel:
         r = torch.from_numpy(np.ascontiguousarray(radar_images, np.float32))[:, None].to(dev, memory_format=fmt)
         s = torch.from_numpy(np.ascontiguousarray(crops, np.float32)).to(dev, memory_format=fmt)
         h = torch.as_tensor(np.asarray(prior_headings, np.float32), device=dev)
-        return self.model(r, s, h, heading_candidates=self.heading_candidates)
+        return self.model(r, s, h, heading_mode=self.heading_mode)
 
     def measurements_from_output(self, out: RSLNetOutput, prior_poses: np.ndarray, extras: dict) -> list[Measurement]:
         """Convert a batched network output into Measurements (rows flipped to run north)."""

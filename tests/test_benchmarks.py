@@ -45,7 +45,7 @@ def weights(tmp_path_factory) -> dict[str, Path]:
     """A tiny RSL-Net and a tiny direct-regression baseline, random init, exported."""
     folder = tmp_path_factory.mktemp("weights")
     torch.manual_seed(0)
-    export_weights(RSLNet(TINY), folder / "rslnet.pt", {"name": "tiny-random", "heading_candidates": 2})
+    export_weights(RSLNet(TINY), folder / "rslnet.pt", {"name": "tiny-random", "heading_mode": "top2+volume"})
     base = folder / "baselines"
     cfg = BaselineConfig(method="direct_regression", net=TINY, head_base_channels=4, head_max_channels=8,
                          head_num_down=3, head_fc_width=8)  # fmt: skip
@@ -88,9 +88,9 @@ class TestCompare:
         np.testing.assert_array_equal(priors[0], priors[1])
         np.testing.assert_array_equal(priors[0], priors[2])
         assert not (pred_dir / "pix2pix.npz").exists() and (pred_dir / "pipeline.npz").is_file()
-        # the weights' heading mode (re-scoring 2 candidates) and the paper's argmax: two predictions
-        assert json.loads(str(np.load(pred_dir / "rslnet.npz")["key"]))["heading_candidates"] == 2
-        assert json.loads(str(np.load(pred_dir / "rslnet_argmax.npz")["key"]))["heading_candidates"] == 0
+        # the weights' heading mode (2 candidates, then the volume) and the paper's argmax: two predictions
+        assert json.loads(str(np.load(pred_dir / "rslnet.npz")["key"]))["heading_mode"] == "top2+volume"
+        assert json.loads(str(np.load(pred_dir / "rslnet_argmax.npz")["key"]))["heading_mode"] == "argmax"
         for name in ("results.md", "results.json", "config.json", "ratio_landmarks.png",
                      "histogram_rslnet_landmarks.png", "trajectory_landmarks.png"):  # fmt: skip
             assert (tmp_path / name).stat().st_size > 0, name

@@ -24,18 +24,24 @@ def _meta(**kw) -> dict:
 
 class TestModelCard:
     def test_one_row_per_heading_mode_and_the_default_named(self) -> None:
-        reports = {"3": _report(2.18, 4.08), "0": _report(4.52, 4.38)}
-        card = model_card(_meta(heading_candidates=3, calibration_report=reports["3"], calibration_reports=reports))
+        reports = {"top3+volume": _report(0.70, 3.0), "top3": _report(2.18, 4.08), "argmax": _report(4.52, 4.38)}
+        card = model_card(_meta(heading_mode="top3+volume", calibration_reports=reports))
         assert "**Trained on simulated data only**" in card
-        assert "Default: h's 3 best headings re-scored by the correlation" in card
-        rescored = "h's 3 best headings re-scored by the correlation"
-        assert f"| {rescored} | 2.18 / 1.09 | 4.00 / 2.50 | 1.500 | 4.080 |" in card
-        assert "| argmax of alpha (the paper) | 4.52 / 2.26 | 4.00 / 2.50 | 1.500 | 4.380 |" in card
+        assert "Default: `top3+volume`, h's 3 best headings re-scored + embedding volume" in card
+        assert "| `top3+volume` | 0.70 / 0.35 | 4.00 / 2.50 | 1.500 | 3.000 |" in card
+        assert "| `top3` | 2.18 / 1.09 | 4.00 / 2.50 | 1.500 | 4.080 |" in card
+        assert "| `argmax` | 4.52 / 2.26 | 4.00 / 2.50 | 1.500 | 4.380 |" in card
+
+    def test_weights_with_numbered_heading_modes(self) -> None:
+        reports = {"3": _report(2.18, 4.08), "0": _report(4.52, 4.38)}
+        card = model_card(_meta(heading_candidates=3, calibration_reports=reports))
+        assert "Default: `top3`, h's 3 best headings re-scored" in card
+        assert "| `top3` | 2.18 / 1.09 |" in card and "| `argmax` | 4.52 / 2.26 |" in card
 
     def test_weights_from_before_heading_modes(self) -> None:
         legacy = _report(4.52, 4.38)
         for key in ("e_theta_mean_deg", "e_theta_median_deg", "e_xy_mean", "e_xy_median"):
             legacy.pop(key)
         card = model_card(_meta(calibration_report=legacy))
-        assert "Default: argmax of alpha (the paper)" in card
-        assert "| argmax of alpha (the paper) | - | - | 1.500 | 4.380 |" in card
+        assert "Default: `argmax`, argmax alpha (paper)" in card
+        assert "| `argmax` | - | - | 1.500 | 4.380 |" in card

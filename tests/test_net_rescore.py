@@ -13,8 +13,10 @@ from rslpf.net.config import (
     NetConfig,
     RotationSelectorConfig,
 )
-from rslpf.net.rescore import heading_candidates, rescored_logits
+from rslpf.net.correlation import correlation_volume
+from rslpf.net.rescore import HeadingMode, heading_candidates, relative_headings, rescored_logits
 from rslpf.net.rslnet import RSLNet
+from rslpf.net.warp import warp_se2
 
 
 def _net() -> RSLNet:
@@ -79,7 +81,7 @@ class TestRescoredForward:
         net = _net()
         radar, sat, theta0 = _inputs()
         with torch.no_grad():
-            out = net(radar, sat, theta0, heading_candidates=3, candidate_spacing=2)
+            out = net(radar, sat, theta0, heading_mode=HeadingMode(3, spacing=2))
             assert out.candidates.shape == (3, 3) and out.candidate_evidence.shape == (3, 3)
             best = out.candidate_evidence.argmax(1)
             chosen = out.candidates.gather(1, best[:, None]).squeeze(1)
@@ -96,7 +98,7 @@ class TestRescoredForward:
         net = _net()
         radar, sat, theta0 = _inputs(2)
         with torch.no_grad():
-            out = net(radar, sat, theta0, heading_candidates=4)
+            out = net(radar, sat, theta0, heading_mode="top4")
             for c in range(4):
                 delta = out.deltas.gather(1, out.candidates[:, c:c + 1])
                 single = net(radar, sat, theta0, deltas=delta)
@@ -110,3 +112,64 @@ class TestRescoredForward:
         with torch.no_grad():
             out = net(radar, sat, theta0)
         assert out.candidates is None and out.candidate_evidence is None
+
+
+class TestHeadingMode:
+    def test_keys_round_trip(self) -> None:
+        for key in ("argmax", "top3", "argmax+volume", "top3+volume"):
+            assert HeadingMode.parse(key).key == key
+        assert HeadingMode.parse("top3+volume") == HeadingMode(3, volume=True)
+        assert HeadingMode.parse(3) == HeadingMode.parse("3") == HeadingMode(3)  # legacy heading_candidates
+        assert HeadingMode.parse(0) == HeadingMode()
+        assert HeadingMode(3, volume=True).passes == 3 and HeadingMode().passes == 1
+
+    def test_rejects_bad_modes(self) -> None:
+        for bad in ("top1", "top", "volume", "argmax+top3", 1):
+            with pytest.raises(ConfigError):
+                HeadingMode.parse(bad)
+        with pytest.raises(ConfigError):
+            HeadingMode(2, spacing=0)
+
+
+class TestEmbeddingVolume:
+    def test_alpha_is_the_softmax_of_each_headings_log_partition(self) -> None:
+        net = _net()
+        radar, sat, theta0 = _inputs()
+        with torch.no_grad():
+            base = net(radar, sat, theta0, heading_mode="top3")
+            out = net(radar, sat, theta0, heading_mode="top3+volume")
+            rel = relative_headings(base.headings, base.heading)
+            logits = correlation_volume(net.correlation, base.emb_a, base.emb_b, rel)
+        evidence = torch.logsumexp(logits.flatten(2), 2)
+        torch.testing.assert_close(out.heading_evidence, evidence)
+        torch.testing.assert_close(out.alpha, torch.softmax(evidence, 1))
+        best = evidence.argmax(1)
+        torch.testing.assert_close(out.heading, base.headings.gather(1, best[:, None]).squeeze(1))
+        # the base pass's own heading is the zero turn of the volume
+        zero = rel.abs().argmin(1)
+        torch.testing.assert_close(rel.gather(1, zero[:, None]), torch.zeros(3, 1))
+        base_logits = net.correlation.correlate(base.emb_a, base.emb_b) / net.correlation.temperature
+        torch.testing.assert_close(logits[torch.arange(3), zero], base_logits, atol=1e-5, rtol=1e-5)
+
+    def test_surface_is_the_chosen_slice_and_emb_b_is_turned_to_it(self) -> None:
+        net = _net()
+        radar, sat, theta0 = _inputs(2)
+        with torch.no_grad():
+            out = net(radar, sat, theta0, heading_mode="argmax+volume")
+            again = net.correlation(out.emb_a, out.emb_b)
+        torch.testing.assert_close(out.surface, again.surface, atol=1e-5, rtol=1e-5)
+        torch.testing.assert_close(out.offset_argmax, again.offset_argmax)
+        torch.testing.assert_close(out.surface.exp().flatten(1).sum(1), torch.ones(2))
+        assert out.candidates is None and out.heading_evidence.shape == out.alpha.shape
+
+    def test_volume_peaks_at_the_turn_that_undoes_a_rotation(self) -> None:
+        """e_B = e_A turned clockwise by 6 grid steps: the heading of greatest log-partition
+        is the counter-clockwise turn of 6 steps, whichever heading the pass had."""
+        net = _net()
+        emb_a = torch.nn.functional.avg_pool2d(torch.randn(1, 1, 32, 32, generator=torch.Generator().manual_seed(4)),
+                                               3, 1, 1)  # fmt: skip
+        step = net.config.heading_step_rad
+        emb_b = warp_se2(emb_a, torch.tensor([-6 * step]))
+        turns = torch.arange(-8, 9, dtype=torch.float32)[None] * step
+        logits = correlation_volume(net.correlation, emb_a, emb_b, turns)
+        assert int(torch.logsumexp(logits.flatten(2), 2).argmax()) == 8 + 6

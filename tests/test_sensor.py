@@ -13,6 +13,7 @@ from rslpf.errors import ConfigError, OutsideMapError, ShapeError
 from rslpf.geometry import RasterGeoref
 from rslpf.maps import SatelliteMap
 from rslpf.net.checkpoint import export_weights
+from rslpf.net.rescore import HeadingMode
 from rslpf.net.rslnet import RSLNet
 from rslpf.radar import CartesianImage, RadarScan
 from rslpf.sensor import SensorModel
@@ -88,19 +89,28 @@ class TestSensorModel:
 
     def test_heading_mode_comes_with_its_calibration(self, sensor: SensorModel, tmp_path) -> None:
         path = tmp_path / "modes.pt"
-        cals = {"2": {"temperature_xy": 3.0, "temperature_theta": 2.5}, "0": {"temperature_xy": 1.5}}
-        export_weights(sensor.model, path, {"heading_candidates": 2, "calibrations": cals,
-                                            "calibration": cals["2"]})  # fmt: skip
-        rescored = SensorModel.pretrained(path)
-        assert rescored.heading_candidates == 2 and rescored.calibration.temperature_theta == 2.5
-        paper = SensorModel.pretrained(path, heading_candidates=0)
-        assert paper.heading_candidates == 0 and paper.calibration.temperature_xy == 1.5
+        cals = {"top2+volume": {"temperature_xy": 3.0, "temperature_theta": 2.5}, "argmax": {"temperature_xy": 1.5}}
+        export_weights(sensor.model, path, {"heading_mode": "top2+volume", "calibrations": cals})
+        volume = SensorModel.pretrained(path)
+        assert volume.heading_mode == HeadingMode(2, volume=True) and volume.calibration.temperature_theta == 2.5
+        paper = SensorModel.pretrained(path, heading_mode="argmax")
+        assert paper.heading_mode == HeadingMode() and paper.calibration.temperature_xy == 1.5
         sat, prior = grey_map(), np.array([200.0, 200.0, 0.3])
-        m = rescored.measure(scan(), sat, prior)
+        m = volume.measure(scan(), sat, prior)
         assert m.rotation_probs.shape == (TINY.num_headings,)
         assert np.isclose(m.rotation_probs.sum(), 1.0)
-        with pytest.raises(ConfigError, match="heading_candidates"):
-            SensorModel(sensor.model, heading_candidates=1)
+        with pytest.raises(ConfigError, match="candidates"):
+            SensorModel(sensor.model, heading_mode=HeadingMode(1))
+        with pytest.raises(ConfigError, match="unknown heading mode"):
+            SensorModel(sensor.model, heading_mode="best")
+
+    def test_numbered_heading_modes_of_older_weights(self, sensor: SensorModel, tmp_path) -> None:
+        path = tmp_path / "numbered.pt"
+        cals = {"2": {"temperature_xy": 3.0}, "0": {"temperature_xy": 1.5}}
+        export_weights(sensor.model, path, {"heading_candidates": 2, "calibrations": cals})
+        rescored = SensorModel.pretrained(path)
+        assert rescored.heading_mode == HeadingMode(2) and rescored.calibration.temperature_xy == 3.0
+        assert SensorModel.pretrained(path, heading_mode="argmax").calibration.temperature_xy == 1.5
 
     def test_channels_last_gives_the_same_measurement(self, tmp_path) -> None:
         torch.manual_seed(3)

@@ -117,7 +117,11 @@ class Correlation(nn.Module):
 
     def forward(self, emb_a: torch.Tensor, emb_b: torch.Tensor) -> CorrelationResult:
         """Surface, soft-argmax and argmax offsets of e_B's content relative to e_A's centre."""
-        logits = self.correlate(emb_a, emb_b) / self.temperature
+        return self.result(self.correlate(emb_a, emb_b) / self.temperature)
+
+    def result(self, logits: torch.Tensor) -> CorrelationResult:
+        """Surface, soft-argmax and argmax offsets from logits (B, S, S) (correlation over
+        temperature, indexed as in the module docstring)."""
         b, s, _ = logits.shape
         surface = torch.log_softmax(logits.reshape(b, -1), dim=1).reshape(b, s, s)
         east, north = offset_axes(self.radius_px, self.resolution, logits.device)

@@ -16,9 +16,23 @@ Candidates are chosen greedily (non-maximum suppression on h's logits): the best
 then the best at least ``spacing`` grid steps from those chosen, and so on, so that k
 candidates cover k distinct hypotheses rather than one peak's shoulders. Cost: k passes of
 g, e_A, e_B and p instead of one.
+
+The embedding volume goes one step further, without another pass of g: the chosen pass's
+e_B is rotated by every heading offset of the grid and correlated with its e_A (one FFT
+correlation per heading), which gives logits over the whole (theta, d) volume; each heading's
+evidence is its log-partition, alpha is their softmax and the surface is the best heading's
+slice. It relies on e_B being close to rotation-equivariant and on e_A depending mostly on
+the crop; benchmarks/heading_search.py measures how well it ranks headings.
+
+:class:`HeadingMode` names a combination: ``argmax`` (the paper), ``top3`` (re-scoring),
+``top3+volume``, ``argmax+volume``.
 """
 
 from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
 
 import torch
 
@@ -26,11 +40,68 @@ from ..errors import ConfigError
 from .rotation import RotationResult
 from .warp import rotate_north_up_many
 
-__all__ = ["heading_candidates", "candidate_inputs", "rescored_logits", "DEFAULT_HEADING_CANDIDATES"]
+__all__ = ["HeadingMode", "HEADING_MODE_HELP", "heading_candidates", "candidate_inputs", "rescored_logits", "relative_headings",
+           "DEFAULT_HEADING_MODE"]
 
-# h's 3 best headings, 3 grid steps apart: chosen on the validation worlds, within the CPU
-# config's time budget (README, "Heading re-scoring"); what rslpf.export ships by default.
-DEFAULT_HEADING_CANDIDATES = 3
+
+@dataclass(frozen=True)
+class HeadingMode:
+    """How RSL-Net picks its heading: ``candidates`` = 0 takes the argmax of alpha (the
+    paper), k >= 2 re-scores h's k best headings, ``spacing`` grid steps apart, by the
+    correlation; ``volume`` then refines over the whole grid by rotating the chosen e_B.
+    Spelled ``argmax``, ``top3``, ``argmax+volume``, ``top3+volume`` (``key``)."""
+
+    candidates: int = 0
+    volume: bool = False
+    spacing: int = 3
+
+    def __post_init__(self) -> None:
+        if self.candidates < 0 or self.candidates == 1 or self.spacing < 1:
+            raise ConfigError(f"HeadingMode: candidates must be 0 or >= 2 and spacing >= 1, got {self}")
+
+    @staticmethod
+    def parse(spec: HeadingMode | str | int) -> HeadingMode:
+        """A mode from its key (``argmax``, ``top3``, ``top3+volume``, ...), an int k (legacy
+        ``heading_candidates``: 0 or k >= 2), or a mode (returned as is)."""
+        if isinstance(spec, HeadingMode):
+            return spec
+        if isinstance(spec, int) or (isinstance(spec, str) and spec.isdigit()):
+            return HeadingMode(int(spec))
+        match = re.fullmatch(r"(argmax|top(\d+))(\+volume)?", str(spec).strip())
+        if not match:
+            raise ConfigError(f"unknown heading mode {spec!r}; expected argmax, topK, argmax+volume or topK+volume")
+        return HeadingMode(int(match.group(2) or 0), volume=bool(match.group(3)))
+
+    @property
+    def key(self) -> str:
+        base = f"top{self.candidates}" if self.candidates else "argmax"
+        return base + ("+volume" if self.volume else "")
+
+    def describe(self) -> str:
+        """A human-readable name (tables, logs)."""
+        base = f"h's {self.candidates} best headings re-scored" if self.candidates else "argmax alpha (paper)"
+        return base + (" + embedding volume" if self.volume else "")
+
+    @property
+    def passes(self) -> int:
+        """Passes of g, e_A, e_B and p per localisation."""
+        return max(self.candidates, 1)
+
+
+# h's 3 best headings, 3 grid steps apart, refined by the embedding volume: chosen on the
+# validation worlds, within the CPU config's time budget (README, "Heading search"); what
+# rslpf.export ships by default.
+DEFAULT_HEADING_MODE = HeadingMode(3, volume=True)
+
+
+HEADING_MODE_HELP = ("heading mode: argmax (the paper's argmax of alpha), topK (re-score h's K best by the "
+                     "correlation), +volume (then search every heading in the embedding volume), e.g. top3+volume; "
+                     "default: the weights'")
+
+
+def relative_headings(headings: torch.Tensor, reference: torch.Tensor) -> torch.Tensor:
+    """wrap(headings (B, K) - reference (B,)) in [-pi, pi), radians."""
+    return torch.remainder(headings - reference[:, None] + math.pi, 2 * math.pi) - math.pi
 
 
 def heading_candidates(logits: torch.Tensor, k: int, spacing: int = 3) -> torch.Tensor:

@@ -4,8 +4,10 @@
     synthetic = g(rotated, I_S)                                        (crop pose)
     surface   = p(e_A(synthetic), e_B(rotated))                        (offsets d of the vehicle)
 
-With ``heading_candidates=k`` (k >= 2) h only proposes: its k best headings are re-scored
-by the correlation (``rslpf.net.rescore``) and the output is the best candidate's.
+``heading_mode`` (``rslpf.net.rescore.HeadingMode``) changes how the heading is picked: with
+``top3`` h only proposes and its 3 best headings are re-scored by the correlation, the output
+being the best candidate's; ``+volume`` then rotates that pass's e_B over the whole heading grid
+and takes the heading of greatest evidence.
 
 Inputs: the forward-up Cartesian radar image (B, 1, N, N) and the north-up satellite crop
 (B, C, N, N), both at the config's size and resolution, and the prior heading theta0 (B,).
@@ -19,19 +21,20 @@ the U-Nets ~15-20% faster (the whole pass ~5%) in benchmarks/speed_net.py; outpu
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import torch
 from torch import nn
 
 from ..errors import ShapeError
 from .config import NetConfig
-from .correlation import Correlation
+from .correlation import Correlation, correlation_volume
 from .generator import Generator
 from .layers import count_parameters
-from .rescore import candidate_inputs, heading_candidates, rescored_logits
+from .rescore import HeadingMode, candidate_inputs, heading_candidates, relative_headings, rescored_logits
 from .rotation import RotationResult, RotationSelector
 from .unet import UNet
+from .warp import warp_se2
 
 __all__ = ["RSLNet", "RSLNetOutput"]
 
@@ -49,6 +52,9 @@ class RSLNetOutput:
     (S,) the surface's metric axes; resolution m/px. With heading re-scoring, alpha is the softmax
     of ``rslpf.net.rescore.rescored_logits``, ``candidates`` (B, k) are their
     grid indices and ``candidate_evidence`` (B, k) their log-evidence; otherwise both None.
+    With the embedding volume, alpha is the softmax of ``heading_evidence`` (B, K), each
+    heading's log-partition in the volume; rotated and emb_b are the pass's, turned to
+    ``heading``; emb_a and synthetic stay the pass's.
     """
 
     alpha: torch.Tensor
@@ -67,6 +73,7 @@ class RSLNetOutput:
     resolution: float
     candidates: torch.Tensor | None = None
     candidate_evidence: torch.Tensor | None = None
+    heading_evidence: torch.Tensor | None = None
 
 
 class RSLNet(nn.Module):
@@ -96,17 +103,23 @@ class RSLNet(nn.Module):
         satellite: torch.Tensor,
         prior_heading: torch.Tensor,
         deltas: torch.Tensor | None = None,
-        heading_candidates: int = 0,
-        candidate_spacing: int = 3,
+        heading_mode: HeadingMode | str = "argmax",
     ) -> RSLNetOutput:
         """Localise: radar (B, 1, N, N) forward up, satellite (B, C, N, N) north-up,
         prior_heading (B,) radians; ``deltas`` (K,) or (B, K) overrides the heading grid
-        (e.g. a subsampled set during training). ``heading_candidates`` >= 2 re-scores that
-        many of h's headings, ``candidate_spacing`` grid steps apart, by the correlation."""
+        (e.g. a subsampled set during training). ``heading_mode`` (a ``HeadingMode`` or its
+        key: ``argmax``, ``top3``, ``top3+volume``, ...) picks how the heading is chosen."""
         self._check(radar, satellite)
+        mode = HeadingMode.parse(heading_mode)
         rot = self.rotation(radar, satellite, prior_heading, deltas)
-        if heading_candidates >= 2:
-            return self._rescored(rot, radar, satellite, heading_candidates, candidate_spacing)
+        if mode.candidates >= 2:
+            out = self._rescored(rot, radar, satellite, mode.candidates, mode.spacing)
+        else:
+            out = self._single(rot, satellite)
+        return self._volume_refined(out) if mode.volume else out
+
+    def _single(self, rot: RotationResult, satellite: torch.Tensor) -> RSLNetOutput:
+        """The paper's pass: g, e_A, e_B and p on the alpha-weighted north-up radar."""
         synthetic = self.generator(rot.rotated, satellite)
         emb_a = self.embed_a(synthetic)
         emb_b = self.embed_b(rot.rotated)
@@ -159,6 +172,29 @@ class RSLNet(nn.Module):
             resolution=float(self.config.resolution),
             candidates=candidates,
             candidate_evidence=evidence,
+        )
+
+    def _volume_refined(self, out: RSLNetOutput) -> RSLNetOutput:
+        """The pass's e_B rotated to every grid heading and correlated with its e_A: the heading
+        of greatest log-partition wins, alpha becomes the softmax of the log-partitions."""
+        b = out.emb_b.shape[0]
+        rel = relative_headings(out.headings, out.heading)  # (B, K) turn from the pass's heading
+        logits = correlation_volume(self.correlation, out.emb_a, out.emb_b, rel)  # (B, K, S, S)
+        evidence = torch.logsumexp(logits.flatten(2), 2)
+        best = evidence.argmax(1)
+        rows = torch.arange(b, device=best.device)
+        corr = self.correlation.result(logits[rows, best])
+        turn = rel[rows, best]
+        return replace(
+            out,
+            alpha=torch.softmax(evidence, 1),
+            heading=out.headings[rows, best],
+            rotated=warp_se2(out.rotated, turn.to(out.rotated.dtype)),
+            emb_b=warp_se2(out.emb_b, turn.to(out.emb_b.dtype)),
+            surface=corr.surface,
+            offset_soft=corr.offset_soft,
+            offset_argmax=corr.offset_argmax,
+            heading_evidence=evidence,
         )
 
     def parameter_counts(self) -> dict[str, int]:
