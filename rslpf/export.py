@@ -82,7 +82,8 @@ def _heading_modes(meta: dict) -> list[str]:
     for k, r in reports.items():
         errs = (f"{r['e_theta_mean_deg']:.2f} / {r['e_theta_median_deg']:.2f} | {r['e_xy_mean']:.2f} / "
                 f"{r['e_xy_median']:.2f}") if "e_xy_mean" in r else "- | -"
-        lines.append(f"| `{HeadingMode.parse(k).key}` | {errs} | {r['temperature_xy']:.3f} | {r['temperature_theta']:.3f} |")
+        temps = f"{r['temperature_xy']:.3f} | {r['temperature_theta']:.3f}"
+        lines.append(f"| `{HeadingMode.parse(k).key}` | {errs} | {temps} |")
     lines += ["", "Share of validation pairs whose truth lies in the highest-density region, before and after "
               "the temperatures:", "", "| heading mode | | 68% region | 95% region |", "|---|---|---|---|"]
     for k, r in reports.items():

@@ -40,8 +40,8 @@ from ..errors import ConfigError
 from .rotation import RotationResult
 from .warp import rotate_north_up_many
 
-__all__ = ["HeadingMode", "HEADING_MODE_HELP", "heading_candidates", "candidate_inputs", "rescored_logits", "relative_headings",
-           "DEFAULT_HEADING_MODE"]
+__all__ = ["HeadingMode", "HEADING_MODE_HELP", "DEFAULT_HEADING_MODE", "heading_candidates", "candidate_inputs",
+           "rescored_logits", "relative_headings"]
 
 
 @dataclass(frozen=True)
