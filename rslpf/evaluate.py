@@ -21,6 +21,7 @@ import numpy as np
 from .cli import cli_main
 from .errors import RslpfError
 from .metrics import pose_errors, ratio_under_threshold, summarise
+from .map_alignment import MapAlignment, alignment_from_georef_error
 from .net.rescore import HEADING_MODE_HELP
 
 __all__ = ["EvalConfig", "draw_priors", "predict", "score", "main", "THRESHOLDS_M"]
@@ -112,10 +113,16 @@ def predict(
     )
 
 
-def score(pred: dict, truth: np.ndarray) -> dict:
-    """Pass 2: the paper's Table I columns, medians, e_xy figures and the ratio curve."""
+def score(pred: dict, truth: np.ndarray, map_alignment: MapAlignment | None = None) -> dict:
+    """Pass 2: the paper's Table I columns, medians, e_xy figures and the ratio curve. With the
+    map's known georeferencing error (``map_alignment``: simulated maps) also the errors
+    against the truth seen in the map's frame (``map_frame``): what the network could reach
+    on that map, the map's own error taken out."""
     gt = truth[pred["frames"]]
     out = summarise(pred["estimate"], gt)
+    if map_alignment is not None:
+        out["map_frame"] = {k: v for k, v in summarise(pred["estimate"], map_alignment.to_map(gt)).items()
+                            if k.startswith("e_") or k.startswith("within")}  # fmt: skip
     out["soft_argmax"] = {k: v for k, v in summarise(pred["soft"], gt).items() if k.startswith("e_")}
     out["prior"] = {k: v for k, v in summarise(pred["priors"], gt).items() if k.startswith("e_")}
     ratios = ratio_under_threshold(pred["estimate"], gt, THRESHOLDS_M)
@@ -241,7 +248,8 @@ def main(argv: list[str] | None = None) -> int:
     pred_path = out / "predictions.npz"
     pred = predict(drive, sensor, frames, priors, cfg.batch_size)
     np.savez(pred_path, **pred)
-    metrics = score(dict(np.load(pred_path)), drive.poses)
+    error = (drive.satellite.meta or {}).get("georef_error")
+    metrics = score(dict(np.load(pred_path)), drive.poses, alignment_from_georef_error(error) if error else None)
     metrics.update(
         drive=drive.name,
         seed=cfg.seed,
@@ -254,7 +262,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{drive.name}: every {cfg.every}th frame, {metrics['frames']} frames, prior seed {cfg.seed}, "
           f"{sensor.heading_mode.describe()}")
     prior = {**metrics["prior"], "within_2m": None, "within_5m": None}
-    print(format_table({"prior (no localisation)": prior, "RSL-Net": metrics}))
+    rows = {"prior (no localisation)": prior, "RSL-Net": metrics}
+    if "map_frame" in metrics:
+        rows["RSL-Net, map's frame"] = metrics["map_frame"]
+    print(format_table(rows))
+    if "map_frame" in metrics:
+        print("map's frame: against the truth as the simulated map shows it (its georeferencing error taken out)")
     print(f"ms per localisation: {metrics['ms_per_localisation']:.1f}")
     print(f"wrote {out}/metrics.json")
     return 0

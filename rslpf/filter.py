@@ -14,6 +14,11 @@ likelihood at the measurement's own mode, a number in (0, 1]: unit-free, and a f
 (uninformative) measurement scores near 1, not as a lost filter. Fused GNSS fixes keep
 averages of their own (a fix far from every particle says "lost" even when the truth has left
 the radar's search space); the smaller ratio decides.
+
+With ``map_alignment`` the filter also estimates the map's georeferencing error
+(``rslpf.map_alignment``) from each frame's measurement mode and GNSS fix, and weighs its
+particles by the measurement at their poses mapped into the map's frame (``align_map`` before
+``update``); the crop centre is the prediction in the map's frame (``map_pose``).
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from .data.drive import Drive
 from .errors import ConfigError, ShapeError
 from .geometry import wrap_angle
 from .gnss import gnss_log_likelihood, valid_fix
+from .map_alignment import MapAlignment, MapAlignmentConfig, OnlineMapAlignment
 from .measurement import Measurement
 from .motion_model import MotionNoise, MotionResolver, _wrap, sample_odometry
 from .particles import RESAMPLERS, LikelihoodAverages, logsumexp, resample_indices
@@ -64,6 +70,7 @@ class ParticleFilterConfig:
         particles around the GNSS fix (reported sigma times the scale, at least the minimum)
         and the heading prior (or the current mean heading when none is known).
     recovery_from_measurement: also inject around the measurement's mode (sensor resetting).
+    map_alignment: estimate the map's georeferencing error online with these settings (None: off).
     """
 
     n_particles: int = 2000
@@ -86,6 +93,7 @@ class ParticleFilterConfig:
     inject_min_sigma_xy: float = 3.0
     inject_heading_sigma: float = 0.15
     recovery_from_measurement: bool = False
+    map_alignment: MapAlignmentConfig | None = None
 
     def __post_init__(self) -> None:
         if self.n_particles < 2:
@@ -118,6 +126,7 @@ class ParticleFilter:
         self._last_measurement: Measurement | None = None
         self._predicted: np.ndarray | None = None
         self._peak: tuple[Measurement | None, float] = (None, 0.0)
+        self.alignment = OnlineMapAlignment(self.config.map_alignment) if self.config.map_alignment else None
 
     # -- set-up ---------------------------------------------------------------------------
     @property
@@ -186,7 +195,7 @@ class ParticleFilter:
             return self._skip("measurement_none", "none")
         if self.config.quality_threshold > 0 and measurement.quality() < self.config.quality_threshold:
             return self._skip("measurement_low_quality", "low_quality")
-        ll = measurement.log_likelihood(self.particles)
+        ll = measurement.log_likelihood(self.map_pose(self.particles))
         peak = self._peak_log_likelihood(measurement)
         if not (np.all(np.isfinite(ll)) and np.isfinite(peak)):
             return self._skip("measurement_nan", "nan")
@@ -198,6 +207,21 @@ class ParticleFilter:
         self.log_weights = log_w - total
         self._last_measurement = measurement
         return "ok"
+
+    def map_pose(self, poses: np.ndarray) -> np.ndarray:
+        """World poses (..., 3) in the map's frame under the current alignment estimate (as is
+        without ``map_alignment``)."""
+        return poses if self.alignment is None else self.alignment.estimate.to_map(poses)
+
+    def align_map(self, measurement: Measurement | None, xy: np.ndarray | None, sigma: float | None) -> bool:
+        """Feed one frame's measurement mode and GNSS fix to the map alignment; whether it was
+        used (False without ``map_alignment``, a measurement, a fix, or when gated)."""
+        if self.alignment is None or measurement is None or not valid_fix(xy, sigma):
+            return False
+        if self.config.quality_threshold > 0 and measurement.quality() < self.config.quality_threshold:
+            return False
+        cov = measurement.covariance()[:2, :2]
+        return self.alignment.add(measurement.pose[:2], cov, np.asarray(xy, np.float64), float(sigma))
 
     def update_gnss(
         self,
@@ -303,7 +327,8 @@ class ParticleFilter:
         if self.config.recovery_from_measurement and m is not None:
             cov = m.covariance()
             spread = max(float(np.sqrt(0.5 * (cov[0, 0] + cov[1, 1]))), self.config.inject_min_sigma_xy)
-            sources.append((m.pose[:2], spread, m.heading, float(np.sqrt(cov[2, 2]))))
+            mode = m.pose if self.alignment is None else self.alignment.estimate.to_world(m.pose)
+            sources.append((mode[:2], spread, mode[2], float(np.sqrt(cov[2, 2]))))
         split = np.array_split(np.arange(count), len(sources))
         return np.concatenate([self._draw(len(s), *src, rng) for s, src in zip(split, sources, strict=True)])
 
@@ -360,8 +385,9 @@ class FrameLog:
 @dataclass(frozen=True)
 class FilterRun:
     """A filtered drive: posterior ``estimates`` (F, 3) and ``covariances`` (F, 3, 3) (world
-    frame; NaN before initialisation), ``predicted`` (F, 3) poses (the crop centres), the
-    per-frame ``log`` and the config and seed it ran with."""
+    frame; NaN before initialisation), ``predicted`` (F, 3) poses (the crop centres, mapped into the
+    map's frame with ``map_alignment``), the per-frame ``log``, the config and seed it ran with,
+    and the final map alignment estimate (None without ``map_alignment``)."""
 
     estimates: np.ndarray
     covariances: np.ndarray
@@ -369,6 +395,7 @@ class FilterRun:
     log: list[FrameLog]
     config: ParticleFilterConfig
     seed: int | None = None
+    map_alignment: MapAlignment | None = None
 
     def skipped(self) -> dict[str, int]:
         """Counts of every non-nominal event, e.g. {"measurement_none": 3, "gnss_outage": 40}."""
@@ -423,13 +450,14 @@ def run_filter(
         else:
             odo_status = pf.predict(drive.odometry[i], rng, dts[i - 1])
         pred[i] = pf.predicted_pose()
-        m = measurements(i, pred[i]) if callable(measurements) else measurements[i]
+        m = measurements(i, pf.map_pose(pred[i])) if callable(measurements) else measurements[i]
+        pf.align_map(m, fix, sigma)
         m_status = pf.update(m)
         g_status = pf.update_gnss(fix, sigma, course[i], init_heading_sigma)
         est[i], cov[i] = pf.estimate()
         ess = pf.effective_sample_size
         resampled, injected = pf.resample_if_needed(rng)
         logs.append(FrameLog(i, odo_status, m_status, g_status, ess, resampled, injected, pf.recovery_ratio))
-    run = FilterRun(est, cov, pred, logs, config, seed)
+    run = FilterRun(est, cov, pred, logs, config, seed, None if pf.alignment is None else pf.alignment.estimate)
     log.info("%s: filtered %d frames; skipped %s", drive.name, n, run.skipped())
     return run

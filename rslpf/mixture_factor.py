@@ -15,6 +15,10 @@ exponent, tempering errors correlated between frames): the whitened position res
 the chosen component (2; zero for the floor), sqrt(2 (c_k - c_min)) for its normalising
 constant c_k (1), then the same for heading (2). Residuals are in the world frame (east,
 north, theta); the Jacobian is with respect to GTSAM's Pose2 tangent (forward, left, theta).
+
+``aligned_max_mixture_factor`` evaluates the same error at the pose seen in the map's frame,
+o + A (x - o) (``rslpf.map_alignment``; A a Pose2 variable of the graph, o a fixed pivot), so
+the graph estimates the map's georeferencing error along with the poses.
 """
 
 from __future__ import annotations
@@ -28,7 +32,8 @@ from .errors import ShapeError
 from .geometry import wrap_angle
 from .measurement import Measurement
 
-__all__ = ["MixtureComponents", "mixture_components", "max_mixture_error", "max_mixture_factor"]
+__all__ = ["MixtureComponents", "mixture_components", "max_mixture_error", "max_mixture_factor",
+           "aligned_max_mixture_error", "aligned_max_mixture_factor"]
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
 
@@ -139,3 +144,38 @@ def max_mixture_factor(key: int, comps: MixtureComponents) -> gtsam.CustomFactor
         return e
 
     return gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(5), [key], error)
+
+
+def aligned_max_mixture_error(
+    pose: gtsam.Pose2, alignment: gtsam.Pose2, pivot: np.ndarray, comps: MixtureComponents, jacobian: bool = False
+) -> tuple[np.ndarray, list[np.ndarray] | None]:
+    """:func:`max_mixture_error` at the map-frame pose o + A (x - o) of the world pose ``pose``
+    (x) under the alignment ``alignment`` (A) about ``pivot`` (o, (2,) m); Jacobians (5 x 3
+    each, Pose2 tangents) with respect to x and A if asked."""
+    local = gtsam.Pose2(pose.x() - pivot[0], pose.y() - pivot[1], pose.theta())
+    seen = alignment.compose(local)
+    error, jac, _ = max_mixture_error(np.array([seen.x() + pivot[0], seen.y() + pivot[1], seen.theta()]), comps,
+                                      jacobian)  # fmt: skip
+    if not jacobian:
+        return error, None
+    # d(A x) / d(A) = Ad(x^-1) and d(A x) / d(x) = I (right perturbations); the pivot shifts
+    # positions only, so the tangents at x and at o + A (x - o) are those of local and seen.
+    return error, [jac, jac @ local.inverse().AdjointMap()]
+
+
+def aligned_max_mixture_factor(
+    key: int, alignment_key: int, pivot: np.ndarray, comps: MixtureComponents
+) -> gtsam.CustomFactor:
+    """A GTSAM factor on the Pose2 ``key`` and the map alignment ``alignment_key`` with
+    :func:`aligned_max_mixture_error` (unit noise)."""
+    pivot = np.asarray(pivot, np.float64)
+
+    def error(this: gtsam.CustomFactor, values: gtsam.Values, jacobians: list | None) -> np.ndarray:
+        keys = this.keys()
+        e, jac = aligned_max_mixture_error(values.atPose2(keys[0]), values.atPose2(keys[1]), pivot, comps,
+                                           jacobians is not None)  # fmt: skip
+        if jacobians is not None:
+            jacobians[0], jacobians[1] = jac
+        return e
+
+    return gtsam.CustomFactor(gtsam.noiseModel.Unit.Create(5), [key, alignment_key], error)

@@ -25,6 +25,7 @@ from .cli import cli_main
 from .data.drive import Drive
 from .errors import OutsideMapError, RslpfError
 from .geometry import compose
+from .map_alignment import MapAlignment, alignment_from_georef_error
 from .measurement import Measurement
 from .metrics import pose_errors, summarise
 from .net.rescore import HEADING_MODE_HELP
@@ -54,6 +55,7 @@ class RunConfig:
     likelihood_exponent: float = 0.5  # tempering of the RSL-Net likelihood (correlated errors)
     smoother_factor: str = "max_mixture"  # rslpf.smoother's measurement_factor: "gaussian" or "max_mixture"
     heading_mode: str | None = None  # RSL-Net HeadingMode key; None: the weights' default
+    map_alignment: bool = False  # estimate the map's georeferencing error (rslpf.map_alignment)
 
 
 def subsample_drive(drive: Drive, every: int = 1, frames: int = 0) -> tuple[Drive, np.ndarray]:
@@ -142,6 +144,7 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
     from tqdm import tqdm
 
     from .filter import ParticleFilterConfig, run_filter
+    from .map_alignment import MapAlignmentConfig
     from .smoother import SmootherConfig, smooth_drive
 
     n = len(drive)
@@ -171,9 +174,11 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
         return measurements[i]
 
     t0 = time.perf_counter()
+    alignment = MapAlignmentConfig() if cfg.map_alignment else None
     pf_config = ParticleFilterConfig(
-        n_particles=cfg.particles, gnss_exponent=cfg.gnss_exponent, likelihood_exponent=cfg.likelihood_exponent
-    )
+        n_particles=cfg.particles, gnss_exponent=cfg.gnss_exponent, likelihood_exponent=cfg.likelihood_exponent,
+        map_alignment=alignment,
+    )  # fmt: skip
     run = run_filter(drive, closed_loop, pf_config, seed=cfg.seed)
     bar.close()
     timings["filter_total_s"] = time.perf_counter() - t0
@@ -185,13 +190,28 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
     smooth = smooth_drive(
         drive,
         measurements,
-        SmootherConfig(measurement_factor=cfg.smoother_factor),
+        SmootherConfig(measurement_factor=cfg.smoother_factor, map_alignment=alignment),
         initial_poses=np.where(np.isfinite(run.estimates), run.estimates, tracks["odometry"]),
         covariances=False,
+        initial_alignment=run.map_alignment,
     )
     timings["smoother_s"] = time.perf_counter() - t0
     tracks["smoother"] = smooth.estimates
     return dict(tracks=tracks, timings=timings, filter=run, smoother=smooth, measurer=measurer)
+
+
+def alignment_report(drive: Drive, filtered: MapAlignment | None, smoothed: MapAlignment | None) -> dict | None:
+    """The estimated map alignments and, for a simulated map, the true one, all about the same
+    pivot (the smoother's, else the filter's) so that they compare entry by entry."""
+    if filtered is None and smoothed is None:
+        return None
+    pivot = (smoothed or filtered).pivot
+    out = {name: a.at_pivot(pivot).as_dict() for name, a in (("particle_filter", filtered), ("smoother", smoothed))
+           if a is not None}  # fmt: skip
+    error = (drive.satellite.meta or {}).get("georef_error") if drive.satellite is not None else None
+    if error:
+        out["simulated_map_error"] = alignment_from_georef_error(error).at_pivot(pivot).as_dict()
+    return out
 
 
 def score_tracks(drive: Drive, tracks: dict[str, np.ndarray], skip_first: int) -> dict:
@@ -239,6 +259,9 @@ def parse_args(argv: list[str] | None) -> RunConfig:
     p.add_argument("--no-per-frame", action="store_true", help="skip the per-frame RSL-Net baseline")
     p.add_argument("--gnss-exponent", type=float, default=0.5, help="GNSS likelihood weight in the filter")
     p.add_argument("--likelihood-exponent", type=float, default=0.5, help="RSL-Net likelihood tempering")
+    p.add_argument("--map-alignment", action=argparse.BooleanOptionalAction, default=RunConfig.map_alignment,
+                   help="estimate the satellite map's georeferencing error (an SE(2) transform) in the filter "
+                        "and the smoother")
     p.add_argument("--smoother-factor", default=RunConfig.smoother_factor, choices=MEASUREMENT_FACTORS,
                    help="the smoother's measurement factor: the mode as a Gaussian, or a max-mixture of the "
                         "surface's peaks and its floor")
@@ -250,7 +273,7 @@ def parse_args(argv: list[str] | None) -> RunConfig:
         drive=a.drive, out=out, frames=a.frames, every=a.every, particles=a.particles, device=a.device,
         weights=a.weights, satellite=a.satellite, seed=a.seed, per_frame=not a.no_per_frame,
         gnss_exponent=a.gnss_exponent, likelihood_exponent=a.likelihood_exponent, smoother_factor=a.smoother_factor,
-        heading_mode=a.heading_mode,
+        heading_mode=a.heading_mode, map_alignment=a.map_alignment,
     )  # fmt: skip
 
 
@@ -292,6 +315,7 @@ def main(argv: list[str] | None = None) -> int:
         smoother_counts=res["smoother"].counts,
         smoother_outlier_frames=len(res["smoother"].outlier_frames),
         smoother_secondary_peak_frames=len(res["smoother"].secondary_peak_frames),
+        map_alignment=alignment_report(drive, res["filter"].map_alignment, res["smoother"].map_alignment),
     )  # fmt: skip
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
     write_trajectory_csv(out / "trajectory.csv", drive, tracks)

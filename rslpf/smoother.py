@@ -13,6 +13,11 @@ graph; the robust kernel then only applies to GNSS. GNSS fixes are position-only
 (PoseTranslationPrior2D: a world-frame error, isotropic noise). Measurements below a quality
 threshold are down-weighted (covariance inflated) or skipped, and counted.
 
+With ``map_alignment`` the graph has one more Pose2 variable, the map's georeferencing error A
+(``rslpf.map_alignment``; prior about identity with the config's sigmas), and every
+measurement factor sees the pose in the map's frame, o + A (x - o), while GNSS and odometry
+stay in the world frame: GNSS anchors the world, RSL-Net the map, and A is what reconciles them.
+
 Batch mode optimises the whole drive with Levenberg-Marquardt (gtsam.Marginals for
 covariances); incremental mode updates iSAM2 at every ``add_frame``.
 """
@@ -31,8 +36,15 @@ from .data.drive import Drive
 from .errors import ConfigError, ShapeError
 from .geometry import compose, wrap_angle
 from .gnss import valid_fix
+from .map_alignment import MapAlignment, MapAlignmentConfig, OnlineMapAlignment
 from .measurement import Measurement
-from .mixture_factor import MixtureComponents, max_mixture_error, max_mixture_factor, mixture_components
+from .mixture_factor import (
+    MixtureComponents,
+    aligned_max_mixture_factor,
+    max_mixture_error,
+    max_mixture_factor,
+    mixture_components,
+)
 from .motion_model import MotionNoise, MotionResolver, odometry_covariance
 
 __all__ = [
@@ -70,6 +82,8 @@ class SmootherConfig:
     use_gnss, gnss_sigma_scale: GNSS position factors (reported sigma times the scale).
     anchor_sigma_xy, anchor_sigma_theta: a weak prior on the first pose, so the graph is
         well-posed even if every measurement is skipped.
+    map_alignment: estimate the map's georeferencing error as a graph variable, with the prior
+        sigmas of this config (its online-only fields are unused here); max-mixture factors only.
     """
 
     motion: MotionNoise = field(default_factory=MotionNoise)
@@ -91,6 +105,7 @@ class SmootherConfig:
     lm_max_iterations: int = 100
     isam_relinearize_threshold: float = 0.01
     isam_extra_updates: int = 1
+    map_alignment: MapAlignmentConfig | None = None
 
     def __post_init__(self) -> None:
         if self.kernel not in KERNELS:
@@ -104,6 +119,8 @@ class SmootherConfig:
             raise ConfigError(
                 f"SmootherConfig: low_quality must be 'inflate' or 'skip', got {self.low_quality!r}"
             )
+        if self.map_alignment is not None and self.measurement_factor != "max_mixture":
+            raise ConfigError("SmootherConfig: map_alignment needs measurement_factor='max_mixture'")
         if not 0 < self.likelihood_exponent <= 1:
             raise ConfigError("SmootherConfig: likelihood_exponent must lie in (0, 1]")
         if (
@@ -157,8 +174,15 @@ class PoseGraphSmoother:
     """Pose2 factor graph over a drive; batch (LM) or incremental (iSAM2). Call
     :meth:`add_frame` for every frame in order, then :meth:`estimate`."""
 
-    def __init__(self, config: SmootherConfig | None = None, incremental: bool = False) -> None:
+    def __init__(
+        self, config: SmootherConfig | None = None, incremental: bool = False,
+        initial_alignment: MapAlignment | None = None,
+    ) -> None:  # fmt: skip
+        """``initial_alignment`` seeds the map alignment variable (e.g. the particle filter's
+        online estimate; identity by default): max-mixture factors are not convex, and from
+        identity the far frames of a long drive may be taken for the floor."""
         self.config = config or SmootherConfig()
+        self.initial_alignment = initial_alignment
         self.incremental = incremental
         self.graph = gtsam.NonlinearFactorGraph()
         self.initial = gtsam.Values()
@@ -170,6 +194,8 @@ class PoseGraphSmoother:
         self._resolver = MotionResolver(self.config.motion)
         self._last_guess: np.ndarray | None = None
         self._batch_result: gtsam.Values | None = None
+        self.alignment_key = gtsam.symbol("a", 0) if self.config.map_alignment else None
+        self.pivot = np.zeros(2)
         if incremental:
             params = gtsam.ISAM2Params()
             params.setRelinearizeThreshold(self.config.isam_relinearize_threshold)
@@ -232,6 +258,8 @@ class PoseGraphSmoother:
                 )
             anchor = np.diag([cfg.anchor_sigma_xy**2, cfg.anchor_sigma_xy**2, cfg.anchor_sigma_theta**2])
             self._add(gtsam.PriorFactorPose2(i, _pose2(guess), gtsam.noiseModel.Gaussian.Covariance(anchor)))
+            if self.alignment_key is not None:
+                self._add_alignment_variable(guess[:2])
         else:
             motion = self._resolver.resolve(np.full(3, np.nan) if odometry is None else odometry, dt_s)
             odo_status = motion.status
@@ -270,6 +298,20 @@ class PoseGraphSmoother:
         self.log.append(record)
         return record
 
+    def _add_alignment_variable(self, pivot: np.ndarray) -> None:
+        a = self.config.map_alignment
+        assert a is not None and self.alignment_key is not None
+        self.pivot = np.asarray(pivot, np.float64).copy()
+        sigmas = np.array([a.shift_sigma_m, a.shift_sigma_m, a.rotation_sigma_rad])
+        self._add(gtsam.PriorFactorPose2(self.alignment_key, gtsam.Pose2(), gtsam.noiseModel.Diagonal.Sigmas(sigmas)))
+        start = gtsam.Pose2()
+        if self.initial_alignment is not None:
+            seed = self.initial_alignment.at_pivot(self.pivot)
+            start = gtsam.Pose2(float(seed.shift[0]), float(seed.shift[1]), seed.rotation)
+        self.initial.insert(self.alignment_key, start)
+        if self.incremental:
+            self._new_values.insert(self.alignment_key, start)
+
     def _robust_gnss(self, noise: gtsam.noiseModel.Base) -> gtsam.noiseModel.Base:
         if self.config.kernel == "none":
             return noise
@@ -299,7 +341,10 @@ class PoseGraphSmoother:
                 measurement, cfg.likelihood_exponent, cfg.min_sigma_xy, cfg.min_sigma_theta, inflation,
                 cfg.max_modes, cfg.mode_separation_m,
             )  # fmt: skip
-            self._add(max_mixture_factor(i, comps))
+            if self.alignment_key is None:
+                self._add(max_mixture_factor(i, comps))
+            else:
+                self._add(aligned_max_mixture_factor(i, self.alignment_key, self.pivot, comps))
             self._mixtures[i] = comps
             return status
         cov = measurement.covariance() / cfg.likelihood_exponent
@@ -337,12 +382,26 @@ class PoseGraphSmoother:
             body = [marginals.marginalCovariance(i) for i in range(len(self))]
         return poses, np.array([world_covariance(c, p[2]) for c, p in zip(body, poses, strict=True)])
 
+    def map_alignment(self) -> MapAlignment | None:
+        """The estimated map alignment (None without ``map_alignment``)."""
+        if self.alignment_key is None or len(self) == 0:
+            return None
+        a = self._solve().atPose2(self.alignment_key)
+        # o + A (x - o): A's translation is the shift of the pivot, its angle the rotation
+        return MapAlignment(self.pivot.copy(), np.array([a.x(), a.y()]), float(a.theta()))
+
+    def _seen(self, poses: np.ndarray) -> np.ndarray:
+        """World poses as the measurements see them (in the map's frame, with map_alignment)."""
+        a = self.map_alignment()
+        return poses if a is None else a.to_map(poses)
+
     def measurement_outliers(self, poses: np.ndarray) -> list[int]:
         """Frames whose measurement lies beyond the 99% region (3-dof Mahalanobis distance, with
         the covariance the graph used) of the estimate ``poses``: the ones the kernel rejected;
         for max-mixture factors, those whose position is explained by the floor."""
+        seen = self._seen(poses)
         out = [i for i, comps in self._mixtures.items()
-               if max_mixture_error(poses[i], comps)[2][0] == comps.means.shape[0]]  # fmt: skip
+               if max_mixture_error(seen[i], comps)[2][0] == comps.means.shape[0]]  # fmt: skip
         for i, (pose, cov) in self._measurements.items():
             d = pose - poses[i]
             d[2] = wrap_angle(d[2])
@@ -352,8 +411,9 @@ class PoseGraphSmoother:
 
     def secondary_peak_frames(self, poses: np.ndarray) -> list[int]:
         """Max-mixture frames whose estimate ``poses`` sits on a peak other than the global mode."""
+        seen = self._seen(poses)
         return sorted(i for i, comps in self._mixtures.items()
-                      if 0 < max_mixture_error(poses[i], comps)[2][0] < comps.means.shape[0])  # fmt: skip
+                      if 0 < max_mixture_error(seen[i], comps)[2][0] < comps.means.shape[0])  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -368,6 +428,7 @@ class SmootherRun:
     outlier_frames: list[int]
     config: SmootherConfig
     secondary_peak_frames: list[int] = field(default_factory=list)
+    map_alignment: MapAlignment | None = None
 
 
 def smooth_drive(
@@ -377,10 +438,13 @@ def smooth_drive(
     incremental: bool = False,
     initial_poses: np.ndarray | None = None,
     covariances: bool = True,
+    initial_alignment: MapAlignment | None = None,
 ) -> SmootherRun:
     """Smooth a whole drive: one Measurement (or None) per frame; ``initial_poses`` (F, 3)
     (e.g. the particle filter's estimates) seed the optimisation, else dead reckoning from
-    the first frame's measurement or GNSS fix."""
+    the first frame's measurement or GNSS fix. With ``map_alignment`` the alignment variable
+    starts at ``initial_alignment``, else at an online estimate over the drive's measurement
+    modes and GNSS fixes (``rslpf.map_alignment.OnlineMapAlignment``)."""
     n = len(drive)
     if len(measurements) != n:
         raise ShapeError(f"{drive.name}: {len(measurements)} measurements for {n} frames")
@@ -388,7 +452,14 @@ def smooth_drive(
         raise ShapeError(
             f"{drive.name}: initial_poses has shape {np.shape(initial_poses)}, expected ({n}, 3)"
         )
-    smoother = PoseGraphSmoother(config, incremental)
+    config = config or SmootherConfig()
+    if config.map_alignment is not None and initial_alignment is None:
+        online = OnlineMapAlignment(config.map_alignment)
+        for m, fix, sigma in zip(measurements, drive.gnss, drive.gnss_sigma, strict=True):
+            if m is not None and valid_fix(fix, sigma) and np.all(np.isfinite(m.pose)):
+                online.add(m.pose[:2], m.covariance()[:2, :2], fix, float(sigma))
+        initial_alignment = online.estimate
+    smoother = PoseGraphSmoother(config, incremental, initial_alignment)
     dts = np.diff(drive.timestamps.astype(np.float64)) * 1e-6
     course = drive.gnss_course()
     for i in range(n):
@@ -406,7 +477,7 @@ def smooth_drive(
         )  # fmt: skip
     poses, covs = smoother.estimate(covariances)
     run = SmootherRun(poses, covs, smoother.log, dict(smoother.counts), smoother.measurement_outliers(poses),
-                      smoother.config, smoother.secondary_peak_frames(poses))  # fmt: skip
+                      smoother.config, smoother.secondary_peak_frames(poses), smoother.map_alignment())  # fmt: skip
     log.info("%s: smoothed %d frames; %s; %d measurement outliers", drive.name, n, run.counts,
              len(run.outlier_frames))  # fmt: skip
     return run

@@ -10,6 +10,7 @@ import torch
 from tiny_net import TINY
 
 from rslpf.evaluate import draw_priors, main, score
+from rslpf.map_alignment import MapAlignment
 from rslpf.net.checkpoint import export_weights
 from rslpf.net.rslnet import RSLNet
 
@@ -40,6 +41,11 @@ def test_score_of_known_errors() -> None:
     assert out["ratio_xy_under_5m_theta_under_5deg"] == pytest.approx(0.75)
     assert out["prior"]["e_xy_mean"] == pytest.approx(10.0)
     assert out["ms_per_localisation"] == pytest.approx(5.0)
+    assert "map_frame" not in out
+    # a map shown 2 m east of the world: in its frame the estimates are exact
+    shifted = score(pred, truth, MapAlignment(np.zeros(2), np.array([2.0, 0.0]), 0.0))
+    assert shifted["map_frame"]["e_xy_mean"] == pytest.approx(0.0, abs=1e-9)
+    assert shifted["e_xy_mean"] == pytest.approx(2.0)
 
 
 def test_cli_writes_metrics_and_figures(tmp_path, monkeypatch) -> None:
@@ -55,4 +61,5 @@ def test_cli_writes_metrics_and_figures(tmp_path, monkeypatch) -> None:
                 "within_2m", "within_5m", "ratio_theta_under_5deg", "ms_per_localisation"):
         assert key in metrics
     assert metrics["frames"] == 6
+    assert "e_xy_mean" in metrics["map_frame"]  # simulated maps record their georeferencing error
     assert len(list(out.glob("frame_*.png"))) == 1

@@ -1,0 +1,163 @@
+"""Map alignment: the overhead image's georeferencing error as one SE(2) transform.
+
+Satellite and aerial imagery is misregistered against the world frame that GNSS reports in
+(shifts of metres, small rotations). RSL-Net locates the vehicle in the map's nominal
+coordinates, so its measurements carry that error; GNSS does not. With A the map alignment,
+
+    p_map = o + R(phi) (p_world - o) + t,        heading_map = heading_world + phi,
+
+o a fixed pivot near the drive (keeps phi and t decoupled; a rotation about a far origin would
+look like a huge shift). The simulator's maps have such an error (``rslpf.sim.satellite``: a
+rotation of 0.05-0.4 deg about the world origin and a shift of 0.5-2 m); over the 6 km of
+highway_01 the rotation alone moves the map by up to 11 m.
+
+:class:`OnlineMapAlignment` estimates A causally from pairs (RSL-Net position mode in the map,
+GNSS fix in the world): Gaussian prior, linearised in phi (|phi| << 1), information form,
+innovation gating against wrong peaks, and a tempering exponent because consecutive frames'
+errors (GNSS bias, map content) are correlated. The particle filter uses it; the smoother
+estimates A as one more Pose2 variable of its graph instead.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import ConfigError, ShapeError
+from .geometry import wrap_angle
+
+__all__ = ["MapAlignment", "MapAlignmentConfig", "OnlineMapAlignment", "alignment_from_georef_error"]
+
+
+@dataclass(frozen=True)
+class MapAlignment:
+    """p_map = pivot + R(rotation) (p_world - pivot) + shift (m, world east/north; rad)."""
+
+    pivot: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    shift: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    rotation: float = 0.0
+
+    def __post_init__(self) -> None:
+        if np.shape(self.pivot) != (2,) or np.shape(self.shift) != (2,) or not np.isfinite(self.rotation):
+            raise ShapeError(f"MapAlignment: pivot and shift must be (2,), rotation finite; got {self}")
+
+    def _rot(self, angle: float) -> np.ndarray:
+        c, s = np.cos(angle), np.sin(angle)
+        return np.array([[c, -s], [s, c]])
+
+    def to_map(self, poses: np.ndarray) -> np.ndarray:
+        """World poses (..., 3) or positions (..., 2) in the map's nominal frame."""
+        p = np.asarray(poses, np.float64)
+        out = p.copy()
+        out[..., :2] = self.pivot + (p[..., :2] - self.pivot) @ self._rot(self.rotation).T + self.shift
+        if p.shape[-1] == 3:
+            out[..., 2] = wrap_angle(p[..., 2] + self.rotation)
+        return out
+
+    def to_world(self, poses: np.ndarray) -> np.ndarray:
+        """Map-frame poses (..., 3) or positions (..., 2) in the world frame (inverse of to_map)."""
+        p = np.asarray(poses, np.float64)
+        out = p.copy()
+        out[..., :2] = self.pivot + (p[..., :2] - self.pivot - self.shift) @ self._rot(-self.rotation).T
+        if p.shape[-1] == 3:
+            out[..., 2] = wrap_angle(p[..., 2] - self.rotation)
+        return out
+
+    def at_pivot(self, pivot: np.ndarray) -> MapAlignment:
+        """The same transform written about another pivot."""
+        pivot = np.asarray(pivot, np.float64)
+        return MapAlignment(pivot, self.to_map(pivot) - pivot, self.rotation)
+
+    def as_dict(self) -> dict:
+        return {"pivot": self.pivot.tolist(), "shift_m": self.shift.tolist(),
+                "rotation_deg": float(np.degrees(self.rotation))}  # fmt: skip
+
+
+def alignment_from_georef_error(error: dict) -> MapAlignment:
+    """The alignment a simulated map's ``meta["georef_error"]`` describes (rslpf.sim.satellite)."""
+    return MapAlignment(np.asarray(error["centre_xy"], np.float64), np.array([error["dx_m"], error["dy_m"]]),
+                        float(error["dtheta_rad"]))  # fmt: skip
+
+
+@dataclass(frozen=True)
+class MapAlignmentConfig:
+    """Prior and evidence weighting of the map alignment (m, rad).
+
+    shift_sigma_m, rotation_sigma_rad: the prior about no error (imagery georeferencing: a few
+        metres, a fraction of a degree).
+    exponent: each frame's pair counts this much (< 1: errors correlated between frames).
+    gate_chi2: pairs whose innovation exceeds this (2-dof chi-square; 9.21 = 99%) are ignored
+        (a measurement on a wrong peak, a GNSS outlier).
+    min_sigma_m: floor on each pair's per-axis noise.
+    """
+
+    shift_sigma_m: float = 3.0
+    rotation_sigma_rad: float = float(np.radians(0.5))
+    exponent: float = 0.25
+    gate_chi2: float = 9.21
+    min_sigma_m: float = 0.5
+
+    def __post_init__(self) -> None:
+        if min(self.shift_sigma_m, self.rotation_sigma_rad, self.gate_chi2, self.min_sigma_m) <= 0:
+            raise ConfigError("MapAlignmentConfig: sigmas, gate and noise floor must be positive")
+        if not 0 < self.exponent <= 1:
+            raise ConfigError("MapAlignmentConfig: exponent must lie in (0, 1]")
+
+
+class OnlineMapAlignment:
+    """Causal estimate of the map alignment from (map position, world position) pairs.
+
+    With theta = (t_x, t_y, phi) and v = g - o (the GNSS fix relative to the pivot), a pair
+    gives r = z - g = t + phi (-v_y, v_x) + noise, linear in theta; its information is added
+    to the prior's (times ``exponent``) unless the innovation fails the gate."""
+
+    def __init__(self, config: MapAlignmentConfig | None = None) -> None:
+        self.config = config or MapAlignmentConfig()
+        c = self.config
+        self._info = np.diag([c.shift_sigma_m**-2, c.shift_sigma_m**-2, c.rotation_sigma_rad**-2])
+        self._vector = np.zeros(3)
+        self.pivot: np.ndarray | None = None
+        self.used = 0
+        self.gated = 0
+
+    @property
+    def theta(self) -> np.ndarray:
+        """(t_x, t_y, phi): metres, metres, radians."""
+        return np.linalg.solve(self._info, self._vector)
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """3 x 3 covariance of (t_x, t_y, phi)."""
+        return np.linalg.inv(self._info)
+
+    @property
+    def estimate(self) -> MapAlignment:
+        t = self.theta
+        return MapAlignment(np.zeros(2) if self.pivot is None else self.pivot, t[:2].copy(), float(t[2]))
+
+    def add(self, map_xy: np.ndarray, map_cov: np.ndarray, world_xy: np.ndarray, world_sigma: float) -> bool:
+        """One pair: a position in the map (2,) with covariance (2, 2) and the same instant's
+        world position (2,) with per-axis sigma. Returns whether it was used (not gated)."""
+        z, g = np.asarray(map_xy, np.float64), np.asarray(world_xy, np.float64)
+        cov = np.asarray(map_cov, np.float64)
+        if z.shape != (2,) or g.shape != (2,) or cov.shape != (2, 2):
+            raise ShapeError(f"OnlineMapAlignment.add: need (2,), (2, 2), (2,); got {z.shape}, {cov.shape}, {g.shape}")
+        if not (np.all(np.isfinite(z)) and np.all(np.isfinite(g)) and np.all(np.isfinite(cov))
+                and np.isfinite(world_sigma)):  # fmt: skip
+            return False
+        if self.pivot is None:
+            self.pivot = g.copy()
+        v = g - self.pivot
+        h = np.array([[1.0, 0.0, -v[1]], [0.0, 1.0, v[0]]])
+        noise = cov + (world_sigma**2 + self.config.min_sigma_m**2) * np.eye(2)
+        innovation = (z - g) - h @ self.theta
+        s = noise + h @ self.covariance @ h.T
+        if float(innovation @ np.linalg.solve(s, innovation)) > self.config.gate_chi2:
+            self.gated += 1
+            return False
+        w = self.config.exponent * np.linalg.inv(noise)
+        self._info = self._info + h.T @ w @ h
+        self._vector = self._vector + h.T @ w @ (z - g)
+        self.used += 1
+        return True
