@@ -20,8 +20,8 @@ import numpy as np
 
 from .cli import cli_main
 from .errors import RslpfError
-from .metrics import pose_errors, ratio_under_threshold, summarise
 from .map_alignment import MapAlignment, alignment_from_georef_error
+from .metrics import pose_errors, ratio_under_threshold, summarise
 from .net.rescore import HEADING_MODE_HELP
 
 __all__ = ["EvalConfig", "draw_priors", "predict", "score", "main", "THRESHOLDS_M"]

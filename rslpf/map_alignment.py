@@ -84,15 +84,16 @@ def alignment_from_georef_error(error: dict) -> MapAlignment:
 class MapAlignmentConfig:
     """Prior and evidence weighting of the map alignment (m, rad).
 
-    shift_sigma_m, rotation_sigma_rad: the prior about no error (imagery georeferencing: a few
-        metres, a fraction of a degree).
+    shift_sigma_m, rotation_sigma_rad: the prior about no error, at the pivot (imagery
+        georeferencing: metres and a fraction of a degree; a rotation about a far centre adds
+        a shift at the drive, hence the loose 10 m, chosen on the validation drives).
     exponent: each frame's pair counts this much (< 1: errors correlated between frames).
     gate_chi2: pairs whose innovation exceeds this (2-dof chi-square; 9.21 = 99%) are ignored
         (a measurement on a wrong peak, a GNSS outlier).
     min_sigma_m: floor on each pair's per-axis noise.
     """
 
-    shift_sigma_m: float = 3.0
+    shift_sigma_m: float = 10.0
     rotation_sigma_rad: float = float(np.radians(0.5))
     exponent: float = 0.25
     gate_chi2: float = 9.21

@@ -55,7 +55,7 @@ class RunConfig:
     likelihood_exponent: float = 0.5  # tempering of the RSL-Net likelihood (correlated errors)
     smoother_factor: str = "max_mixture"  # rslpf.smoother's measurement_factor: "gaussian" or "max_mixture"
     heading_mode: str | None = None  # RSL-Net HeadingMode key; None: the weights' default
-    map_alignment: bool = False  # estimate the map's georeferencing error (rslpf.map_alignment)
+    map_alignment: bool = True  # estimate the map's georeferencing error (rslpf.map_alignment)
 
 
 def subsample_drive(drive: Drive, every: int = 1, frames: int = 0) -> tuple[Drive, np.ndarray]:

@@ -13,7 +13,7 @@ from tiny_net import TINY
 
 from rslpf.net.checkpoint import export_weights
 from rslpf.net.rslnet import RSLNet
-from rslpf.run import METHODS, dead_reckoning, main, subsample_drive
+from rslpf.run import METHODS, dead_reckoning, main, parse_args, subsample_drive
 
 
 def test_subsample_composes_odometry() -> None:
@@ -57,9 +57,18 @@ def test_pipeline_outputs(tmp_path, monkeypatch, tiny_weights, capsys) -> None:
             assert key in metrics[name]
     assert metrics["frames"] == 10 and metrics["seconds_per_frame"] > 0
     assert metrics["smoother_secondary_peak_frames"] >= 0
+    alignment = metrics["map_alignment"]  # on by default; the simulated map's own error beside it
+    for name in ("particle_filter", "smoother", "simulated_map_error"):
+        assert set(alignment[name]) == {"pivot", "shift_m", "rotation_deg"}
+    assert alignment["smoother"]["pivot"] == alignment["simulated_map_error"]["pivot"]
     assert json.loads((out / "config.json").read_text())["smoother_factor"] == "max_mixture"
     with (out / "trajectory.csv").open() as fh:
         rows = list(csv.reader(fh))
     assert len(rows) == 11 and rows[0][:4] == ["time_s", "gt_x", "gt_y", "gt_theta"]
     assert (out / "trajectory.png").is_file() and (out / "errors.png").is_file() and (out / "config.json").is_file()
     assert "particle_filter" in capsys.readouterr().out
+
+
+def test_map_alignment_can_be_switched_off() -> None:
+    assert parse_args(["--drive", "robotcar_01"]).map_alignment is True
+    assert parse_args(["--drive", "robotcar_01", "--no-map-alignment"]).map_alignment is False
