@@ -329,16 +329,19 @@ def table_one(results: dict) -> str:
 def drive_table(drive_result: dict) -> str:
     """Means, medians, e_xy figures and ms per frame of every method on one drive."""
     header = ["method", "e_θ mean (°)", "e_x mean (m)", "e_y mean (m)", "e_θ median", "e_x median",
-              "e_y median", "e_xy mean (m)", "e_xy median", "e_xy max", "≤ 5 m", "ms / frame", "frames",
-              "missing"]  # fmt: skip
+              "e_y median", "e_xy mean (m)", "e_xy median", "e_xy max", "≤ 5 m", "e_xy mean / median, map's frame",
+              "ms / frame", "frames", "missing"]  # fmt: skip
     rows = []
     for r in drive_result["rows"].values():
         if r["status"] != "ok":
             rows.append([r["label"], "not trained"] + ["-"] * (len(header) - 2))
             continue
+        mf = r.get("map_frame")
+        in_map = f"{mf['e_xy_mean']:.2f} / {mf['e_xy_median']:.2f}" if mf else "-"
         rows.append([r["label"], r["e_theta_mean_deg"], r["e_x_mean"], r["e_y_mean"], r["e_theta_median_deg"],
                      r["e_x_median"], r["e_y_median"], r["e_xy_mean"], r["e_xy_median"], r["e_xy_max"],
-                     r["within_5m"], r.get("ms_per_localisation"), r["frames"], r["frames_missing"]])  # fmt: skip
+                     r["within_5m"], in_map, r.get("ms_per_localisation"), r["frames"],
+                     r["frames_missing"]])  # fmt: skip
     return markdown_table(header, rows)
 
 
@@ -361,6 +364,8 @@ def results_markdown(results: dict) -> str:
         lines += [f"## {name}", "", f"{d['frames']} of {d['drive_frames']} frames (every {nth(d['every'])}, "
                   f"{d['length_m']:.0f} m).", "", drive_table(d), ""]  # fmt: skip
     lines += [
+        "e_xy, map's frame: a per-frame method's error against the truth as the simulated map shows it (the map's "
+        "georeferencing error, which no per-frame method can know, taken out; rslpf.map_alignment).", "",
         "ms / frame: per-frame methods, input preparation and localisation (not simulating or loading the scan); "
         "particle filter, the whole filter step including RSL-Net; smoother, its optimisation alone (its "
         f"measurements come from the filter's run). Threads: {c['torch_threads']}.", "",

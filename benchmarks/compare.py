@@ -55,6 +55,7 @@ from rslpf.data.drive import Drive  # noqa: E402
 from rslpf.errors import ConfigError, RslpfError  # noqa: E402
 from rslpf.evaluate import THRESHOLDS_M, draw_priors, score  # noqa: E402
 from rslpf.evaluate import figures as example_frames  # noqa: E402
+from rslpf.map_alignment import alignment_from_georef_error  # noqa: E402
 from rslpf.metrics import pose_errors, ratio_under_threshold, summarise  # noqa: E402
 
 log = logging.getLogger("compare")
@@ -300,11 +301,13 @@ def evaluate_drive(
         )
 
     rows: dict[str, dict] = {}
+    error = (drive.satellite.meta or {}).get("georef_error")  # simulated maps: per-frame errors in the map's frame too
+    alignment = alignment_from_georef_error(error) if error else None
     for m in methods:
         if not m.trained:
             rows[m.name] = dict(label=m.label, status="not trained", kind=m.kind, weights=None)
             continue
-        s = score(preds[m.name], drive.poses)
+        s = score(preds[m.name], drive.poses, alignment)
         rows[m.name] = dict(label=m.label, status="ok", kind=m.kind, weights=m.weights, cached=reused[m.name], **s)
     gt = drive.poses[frames]
     rows["prior"] = dict(label=LABELS["prior"], status="ok", kind="prior", **score_track(priors, gt, None))
