@@ -70,6 +70,9 @@ class ParticleFilterConfig:
         particles around the GNSS fix (reported sigma times the scale, at least the minimum)
         and the heading prior (or the current mean heading when none is known).
     recovery_from_measurement: also inject around the measurement's mode (sensor resetting).
+    recovery_min_speed_mps: no injection while the odometry says the vehicle moves slower than
+        this: standing still it cannot get lost, its scans repeat (so do their errors) and the
+        GNSS course over ground, the injected particles' heading prior, is meaningless.
     map_alignment: estimate the map's georeferencing error online with these settings (None: off).
     """
 
@@ -93,6 +96,7 @@ class ParticleFilterConfig:
     inject_min_sigma_xy: float = 3.0
     inject_heading_sigma: float = 0.15
     recovery_from_measurement: bool = False
+    recovery_min_speed_mps: float = 0.5  # urban:2001 (validation): fewer heading slips at standstill
     map_alignment: MapAlignmentConfig | None = None
 
     def __post_init__(self) -> None:
@@ -126,6 +130,7 @@ class ParticleFilter:
         self._last_measurement: Measurement | None = None
         self._predicted: np.ndarray | None = None
         self._peak: tuple[Measurement | None, float] = (None, 0.0)
+        self._speed = np.inf  # m/s by the last odometry; unknown before the first predict
         self.alignment = OnlineMapAlignment(self.config.map_alignment) if self.config.map_alignment else None
 
     # -- set-up ---------------------------------------------------------------------------
@@ -174,6 +179,7 @@ class ParticleFilter:
             self.counts[f"odometry_{motion.status}"] += 1
             log.debug("odometry %s: moving by %s with inflated noise", motion.status, motion.delta)
         self.particles = sample_odometry(self.particles, motion, self.config.motion, rng)
+        self._speed = float(np.hypot(*motion.delta[:2])) / (dt_s if dt_s and dt_s > 0 else 0.25)
         self._recovery_prior = None
         self._last_measurement = None
         self._predicted = self._mean()
@@ -305,6 +311,9 @@ class ParticleFilter:
     def _inject_count(self, n: int) -> int:
         ratio = self.recovery_ratio
         if not self.config.recovery or ratio >= self.config.recovery_ratio:
+            return 0
+        if self._speed < self.config.recovery_min_speed_mps:
+            self.counts["recovery_while_stationary"] += 1
             return 0
         if self._recovery_prior is None and not (
             self.config.recovery_from_measurement and self._last_measurement

@@ -213,3 +213,33 @@ class TestRecovery:
         found = int(np.flatnonzero(err[k:] < 5.0)[0])
         print(f"\nkidnapped by 162 m: under 5 m after {found} frames, then {err[k + 15 :].mean():.2f} m")
         assert found <= 6 and err[k + 15 :].mean() < 2.5
+
+
+class TestRecoveryAtStandstill:
+    def test_no_injection_while_the_odometry_says_stationary(self) -> None:
+        """A vehicle standing still whose measurements disagree with the particles: with the
+        default speed gate the filter waits (and counts it); without it, it injects."""
+        prior = np.array([0.0, 0.0, 0.3])
+        grid = np.arange(-20.0, 20.0 + 1e-9, 1.0)
+        gx, gy = np.meshgrid(grid, grid)
+        heads = prior[2] + np.radians(np.arange(-22.0, 23.0))
+
+        def peak_at(east: float) -> Measurement:
+            surface = np.log(np.exp(-0.5 * ((gx - east) ** 2 + gy**2) / 1.5**2) + 1e-12)
+            return Measurement.from_scores(prior, grid, grid, surface, heads, -0.5 * ((heads - prior[2]) / 0.02) ** 2)
+
+        agree, far = peak_at(0.0), peak_at(15.0)  # then 15 m east of the particles
+        counts = {}
+        for gate in (0.5, 0.0):
+            pf = ParticleFilter(ParticleFilterConfig(n_particles=300, recovery_min_speed_mps=gate))
+            rng = np.random.default_rng(0)
+            pf.initialise(prior[:2], 1.0, prior[2], 0.05, rng)
+            injected = 0
+            for k in range(60):
+                pf.predict(np.zeros(3), rng, 0.25)
+                pf.update(agree if k < 30 else far)
+                pf.update_gnss(prior[:2], 1.0, prior[2], 0.05)
+                injected += pf.resample_if_needed(rng)[1]
+            counts[gate] = (injected, pf.counts["recovery_while_stationary"])
+        assert counts[0.5][0] == 0 and counts[0.5][1] > 0
+        assert counts[0.0][0] > 0 and counts[0.0][1] == 0

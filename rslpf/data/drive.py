@@ -22,14 +22,18 @@ __all__ = ["Drive", "ScanSource", "course_over_ground"]
 ScanSource = Callable[[int], RadarScan]
 
 
-def course_over_ground(xy: np.ndarray, min_distance: float = 10.0, max_half_window: int = 24) -> np.ndarray:
+def course_over_ground(
+    xy: np.ndarray, min_distance: float = 10.0, max_half_window: int = 24, travelled: np.ndarray | None = None
+) -> np.ndarray:
     """Heading (rad) of a track (F, 2) from the displacement between fixes around each frame.
 
     For frame i the pair (i - k, i + k) with the smallest k whose fixes lie at least
     ``min_distance`` metres apart gives the course (noise of a metre in the fixes then moves
-    it by about 10 degrees at most); within ``max_half_window`` frames. Where none qualifies
-    (standing still, an outage) the previous course is held; frames before the first known
-    course take it. NaN where the whole track never moves.
+    it by about 10 degrees at most); within ``max_half_window`` frames. With ``travelled``
+    (F,), the distance driven so far by odometry (m), a pair also needs the vehicle to have
+    driven at least half its displacement, so that a GNSS jump while standing still does not
+    become a course. Where none qualifies (standing still, an outage) the previous course is
+    held; frames before the first known course take it. NaN where the whole track never moves.
     """
     xy = np.asarray(xy, dtype=np.float64)
     n = xy.shape[0]
@@ -40,7 +44,10 @@ def course_over_ground(xy: np.ndarray, min_distance: float = 10.0, max_half_wind
             break
         a, b = np.clip(todo - k, 0, n - 1), np.clip(todo + k, 0, n - 1)
         d = xy[b] - xy[a]
-        ok = np.isfinite(d).all(1) & (np.hypot(d[:, 0], d[:, 1]) >= min_distance)
+        dist = np.hypot(d[:, 0], d[:, 1])
+        ok = np.isfinite(d).all(1) & (dist >= min_distance)
+        if travelled is not None:
+            ok &= travelled[b] - travelled[a] >= 0.5 * dist
         raw[todo[ok]] = np.arctan2(d[ok, 1], d[ok, 0])
     out = np.full(n, np.nan)
     last = np.nan
@@ -126,5 +133,9 @@ class Drive:
         return float((self.timestamps[-1] - self.timestamps[0]) * 1e-6) if len(self) > 1 else 0.0
 
     def gnss_course(self) -> np.ndarray:
-        """Course over ground (rad) from the GNSS track: the heading GNSS alone provides."""
-        return course_over_ground(self.gnss)
+        """Course over ground (rad) from the GNSS track, checked against the distance odometry
+        says was driven (frames without odometry count as standing still): the heading GNSS
+        alone provides."""
+        step = np.hypot(self.odometry[:, 0], self.odometry[:, 1])
+        travelled = np.cumsum(np.nan_to_num(step, nan=0.0))
+        return course_over_ground(self.gnss, travelled=travelled if np.isfinite(step).any() else None)
