@@ -222,12 +222,11 @@ class ParticleFilter:
     def align_map(self, measurement: Measurement | None, xy: np.ndarray | None, sigma: float | None) -> bool:
         """Feed one frame's measurement mode and GNSS fix to the map alignment; whether it was
         used (False without ``map_alignment``, a measurement, a fix, or when gated)."""
-        if self.alignment is None or measurement is None or not valid_fix(xy, sigma):
+        if self.alignment is None or measurement is None:
             return False
         if self.config.quality_threshold > 0 and measurement.quality() < self.config.quality_threshold:
             return False
-        cov = measurement.covariance()[:2, :2]
-        return self.alignment.add(measurement.pose[:2], cov, np.asarray(xy, np.float64), float(sigma))
+        return self.alignment.add_measurement(measurement, xy, sigma)
 
     def update_gnss(
         self,

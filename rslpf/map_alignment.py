@@ -26,6 +26,8 @@ import numpy as np
 
 from .errors import ConfigError, ShapeError
 from .geometry import wrap_angle
+from .gnss import valid_fix
+from .measurement import Measurement
 
 __all__ = ["MapAlignment", "MapAlignmentConfig", "OnlineMapAlignment", "alignment_from_georef_error"]
 
@@ -136,6 +138,15 @@ class OnlineMapAlignment:
     def estimate(self) -> MapAlignment:
         t = self.theta
         return MapAlignment(np.zeros(2) if self.pivot is None else self.pivot, t[:2].copy(), float(t[2]))
+
+    def add_measurement(self, measurement: Measurement | None, gnss_xy: np.ndarray | None,
+                        gnss_sigma: float | None) -> bool:  # fmt: skip
+        """One frame's measurement mode (map frame) and GNSS fix (world); False when either is
+        missing or invalid, or the pair is gated."""
+        if measurement is None or not valid_fix(gnss_xy, gnss_sigma) or not np.all(np.isfinite(measurement.pose)):
+            return False
+        return self.add(measurement.pose[:2], measurement.covariance()[:2, :2], np.asarray(gnss_xy, np.float64),
+                        float(gnss_sigma))  # fmt: skip
 
     def add(self, map_xy: np.ndarray, map_cov: np.ndarray, world_xy: np.ndarray, world_sigma: float) -> bool:
         """One pair: a position in the map (2,) with covariance (2, 2) and the same instant's

@@ -456,8 +456,7 @@ def smooth_drive(
     if config.map_alignment is not None and initial_alignment is None:
         online = OnlineMapAlignment(config.map_alignment)
         for m, fix, sigma in zip(measurements, drive.gnss, drive.gnss_sigma, strict=True):
-            if m is not None and valid_fix(fix, sigma) and np.all(np.isfinite(m.pose)):
-                online.add(m.pose[:2], m.covariance()[:2, :2], fix, float(sigma))
+            online.add_measurement(m, fix, float(sigma))
         initial_alignment = online.estimate
     smoother = PoseGraphSmoother(config, incremental, initial_alignment)
     dts = np.diff(drive.timestamps.astype(np.float64)) * 1e-6

@@ -78,6 +78,8 @@ class TestOnlineMapAlignment:
         est = OnlineMapAlignment()
         assert est.estimate.rotation == 0.0 and np.all(est.estimate.shift == 0.0)
         assert not est.add(np.array([np.nan, 0.0]), np.eye(2), np.zeros(2), 2.0)
+        assert not est.add_measurement(None, np.zeros(2), 2.0)
+        assert est.used == 0 and est.pivot is None
         np.testing.assert_allclose(np.sqrt(np.diag(est.covariance)), [10.0, 10.0, np.radians(0.5)])
         with pytest.raises(ConfigError):
             MapAlignmentConfig(exponent=0.0)
