@@ -55,7 +55,7 @@ from rslpf.data.drive import Drive  # noqa: E402
 from rslpf.errors import ConfigError, RslpfError  # noqa: E402
 from rslpf.evaluate import THRESHOLDS_M, draw_priors, score  # noqa: E402
 from rslpf.evaluate import figures as example_frames  # noqa: E402
-from rslpf.map_alignment import alignment_from_georef_error  # noqa: E402
+from rslpf.map_alignment import known_map_alignment  # noqa: E402
 from rslpf.metrics import pose_errors, ratio_under_threshold, summarise  # noqa: E402
 
 log = logging.getLogger("compare")
@@ -301,8 +301,7 @@ def evaluate_drive(
         )
 
     rows: dict[str, dict] = {}
-    error = (drive.satellite.meta or {}).get("georef_error")  # simulated maps: per-frame errors in the map's frame too
-    alignment = alignment_from_georef_error(error) if error else None
+    alignment = known_map_alignment(drive.satellite)  # simulated maps: per-frame errors in the map's frame too
     for m in methods:
         if not m.trained:
             rows[m.name] = dict(label=m.label, status="not trained", kind=m.kind, weights=None)

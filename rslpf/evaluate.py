@@ -20,7 +20,7 @@ import numpy as np
 
 from .cli import cli_main
 from .errors import RslpfError
-from .map_alignment import MapAlignment, alignment_from_georef_error
+from .map_alignment import MapAlignment, known_map_alignment
 from .metrics import pose_errors, ratio_under_threshold, summarise
 from .net.rescore import HEADING_MODE_HELP
 
@@ -248,8 +248,7 @@ def main(argv: list[str] | None = None) -> int:
     pred_path = out / "predictions.npz"
     pred = predict(drive, sensor, frames, priors, cfg.batch_size)
     np.savez(pred_path, **pred)
-    error = (drive.satellite.meta or {}).get("georef_error")
-    metrics = score(dict(np.load(pred_path)), drive.poses, alignment_from_georef_error(error) if error else None)
+    metrics = score(dict(np.load(pred_path)), drive.poses, known_map_alignment(drive.satellite))
     metrics.update(
         drive=drive.name,
         seed=cfg.seed,

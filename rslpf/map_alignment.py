@@ -27,9 +27,11 @@ import numpy as np
 from .errors import ConfigError, ShapeError
 from .geometry import wrap_angle
 from .gnss import valid_fix
+from .maps import SatelliteMap
 from .measurement import Measurement
 
-__all__ = ["MapAlignment", "MapAlignmentConfig", "OnlineMapAlignment", "alignment_from_georef_error"]
+__all__ = ["MapAlignment", "MapAlignmentConfig", "OnlineMapAlignment", "alignment_from_georef_error",
+           "known_map_alignment"]
 
 
 @dataclass(frozen=True)
@@ -80,6 +82,12 @@ def alignment_from_georef_error(error: dict) -> MapAlignment:
     """The alignment a simulated map's ``meta["georef_error"]`` describes (rslpf.sim.satellite)."""
     return MapAlignment(np.asarray(error["centre_xy"], np.float64), np.array([error["dx_m"], error["dy_m"]]),
                         float(error["dtheta_rad"]))  # fmt: skip
+
+
+def known_map_alignment(satellite_map: SatelliteMap | None) -> MapAlignment | None:
+    """The true alignment of a map that records its georeferencing error (simulated maps), else None."""
+    error = (satellite_map.meta or {}).get("georef_error") if satellite_map is not None else None
+    return alignment_from_georef_error(error) if error else None
 
 
 @dataclass(frozen=True)

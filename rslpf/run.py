@@ -25,7 +25,7 @@ from .cli import cli_main
 from .data.drive import Drive
 from .errors import OutsideMapError, RslpfError
 from .geometry import compose
-from .map_alignment import MapAlignment, alignment_from_georef_error
+from .map_alignment import MapAlignment, known_map_alignment
 from .measurement import Measurement
 from .metrics import pose_errors, summarise
 from .net.rescore import HEADING_MODE_HELP
@@ -208,9 +208,9 @@ def alignment_report(drive: Drive, filtered: MapAlignment | None, smoothed: MapA
     pivot = (smoothed or filtered).pivot
     out = {name: a.at_pivot(pivot).as_dict() for name, a in (("particle_filter", filtered), ("smoother", smoothed))
            if a is not None}  # fmt: skip
-    error = (drive.satellite.meta or {}).get("georef_error") if drive.satellite is not None else None
-    if error:
-        out["simulated_map_error"] = alignment_from_georef_error(error).at_pivot(pivot).as_dict()
+    known = known_map_alignment(drive.satellite)
+    if known is not None:
+        out["simulated_map_error"] = known.at_pivot(pivot).as_dict()
     return out
 
 
