@@ -31,7 +31,7 @@ from rslpf.cli import cli_main  # noqa: E402
 from rslpf.data.pairs import PairBank, PairDataset  # noqa: E402
 from rslpf.net.checkpoint import load_model  # noqa: E402
 from rslpf.net.correlation import correlation_volume  # noqa: E402
-from rslpf.net.rescore import heading_candidates  # noqa: E402
+from rslpf.net.rescore import heading_candidates, relative_headings  # noqa: E402
 from rslpf.net.rslnet import RSLNet  # noqa: E402
 from rslpf.net.warp import rotate_north_up_many  # noqa: E402
 from rslpf.sensor import DEFAULT_WEIGHTS  # noqa: E402
@@ -50,7 +50,7 @@ def pair_scores(model: RSLNet, item: dict, ks: tuple[int, ...], spacing: int) ->
     def err(heading: float, offset: np.ndarray) -> tuple[float, float]:
         return float(np.degrees(abs(_wrap(heading - true_heading)))), float(np.linalg.norm(offset - true_offset))
 
-    paper = model(radar, sat, prior)
+    paper = model(radar, sat, prior, heading_mode="argmax")
     east, north = paper.offsets_east.numpy(), paper.offsets_north.numpy()
     s = east.size
 
@@ -59,10 +59,10 @@ def pair_scores(model: RSLNet, item: dict, ks: tuple[int, ...], spacing: int) ->
         return np.array([east[flat % s], north[flat // s]])
 
     out = {"h (paper)": err(float(paper.heading), paper.offset_argmax[0].numpy())}
-    rot = model.rotation(radar, sat, prior)
-    headings = rot.headings[0].numpy()
+    # the paper's pass keeps h's alpha and grid: no second pass of h
+    headings = paper.headings[0].numpy()
     k_all = headings.size
-    rotated = rotate_north_up_many(radar, rot.headings)[0]
+    rotated = rotate_north_up_many(radar, paper.headings)[0]
     emb_a = model.embed_a(model.generator(rotated, sat.expand(k_all, -1, -1, -1)))
     emb_b = model.embed_b(rotated)
     logits = model.correlation(emb_a, emb_b).logits
@@ -72,16 +72,16 @@ def pair_scores(model: RSLNet, item: dict, ks: tuple[int, ...], spacing: int) ->
         return err(float(headings[index]), argmax_offset(logits[index]))
 
     def volume(base: int) -> tuple[float, float]:
-        rel = torch.from_numpy(_wrap(headings - headings[base]).astype(np.float32))[None]
+        rel = relative_headings(paper.headings, paper.headings[:, base])
         vol = correlation_volume(model.correlation, emb_a[base : base + 1], emb_b[base : base + 1], rel)[0]
         j = int(torch.logsumexp(vol.flatten(1), 1).argmax())
         return err(float(headings[j]), argmax_offset(vol[j]))
 
-    h_best = int(rot.logits[0].argmax())
+    h_best = int(paper.alpha[0].argmax())
     out["h argmax, exact pass"] = pick(h_best)
     out["h argmax + embedding volume"] = volume(h_best)
     for k in ks:
-        cand = heading_candidates(rot.logits, k, spacing)[0]
+        cand = heading_candidates(paper.alpha, k, spacing)[0]  # the order of alpha is that of h's logits
         best = int(cand[evidence[cand].argmax()])
         out[f"h top-{k} re-scored"] = pick(best)
         out[f"h top-{k} re-scored + embedding volume"] = volume(best)

@@ -193,7 +193,7 @@ class PoseGraphSmoother:
         self._mixtures: dict[int, MixtureComponents] = {}
         self._resolver = MotionResolver(self.config.motion)
         self._last_guess: np.ndarray | None = None
-        self._batch_result: gtsam.Values | None = None
+        self._solution: gtsam.Values | None = None  # of the frames added so far
         self.alignment_key = gtsam.symbol("a", 0) if self.config.map_alignment else None
         self.pivot = np.zeros(2)
         if incremental:
@@ -285,7 +285,7 @@ class PoseGraphSmoother:
         guess = np.array([guess[0], guess[1], float(wrap_angle(guess[2]))])
         self.initial.insert(i, _pose2(guess))
         self._last_guess = guess
-        self._batch_result = None
+        self._solution = None
         if self.incremental:
             self._new_values.insert(i, _pose2(guess))
             self.isam.update(self._new_graph, self._new_values)
@@ -356,15 +356,17 @@ class PoseGraphSmoother:
 
     # -- solving --------------------------------------------------------------------------
     def _solve(self) -> gtsam.Values:
+        if self._solution is not None:
+            return self._solution
         if self.incremental:
-            return self.isam.calculateEstimate()
-        if self._batch_result is None:
+            self._solution = self.isam.calculateEstimate()
+        else:
             params = gtsam.LevenbergMarquardtParams()
             params.setMaxIterations(self.config.lm_max_iterations)
             optimizer = gtsam.LevenbergMarquardtOptimizer(self.graph, self.initial, params)
-            self._batch_result = optimizer.optimize()
+            self._solution = optimizer.optimize()
             log.debug("LM: %d iterations, error %.3f", optimizer.iterations(), optimizer.error())
-        return self._batch_result
+        return self._solution
 
     def estimate(self, covariances: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """Poses (F, 3) and, if asked, marginal covariances (F, 3, 3) rotated into the world

@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from rslpf.sim.satellite import SatelliteConfig, render_satellite, world_to_image_point
+from rslpf.sim.satellite import SatelliteConfig, max_georef_rotation, render_satellite, world_to_image_point
 from rslpf.sim.types import Area, Building, CarSet, PointSet, RoadGraph, World
 from rslpf.sim.world import generate_world
 
@@ -138,6 +138,24 @@ def test_roof_lands_where_the_georeference_says() -> None:
     assert displaced > 0.3  # parallax and error are real ...
     shift = np.hypot(real.meta["georef_error"]["dx_m"], real.meta["georef_error"]["dy_m"]) / real.resolution
     assert displaced <= parallax + shift + 0.1  # ... and as large as recorded
+
+
+def test_georef_rotation_moves_no_point_further_than_its_cap() -> None:
+    bounds = (-3000.0, -400.0, 3000.0, 400.0)
+    cap = max_georef_rotation(bounds, 8.0)
+    corner = np.array([3000.0, 400.0])
+    turned = np.array([[np.cos(cap), -np.sin(cap)], [np.sin(cap), np.cos(cap)]]) @ corner
+    assert np.hypot(*(turned - corner)) == pytest.approx(8.0, abs=1e-9)
+    assert max_georef_rotation(bounds, 1e9) == pytest.approx(np.pi)  # no cap at all
+    world = _world()
+    free = render_satellite(world, seed=3)
+    capped = render_satellite(world, seed=3, config=SatelliteConfig(georef_rotation_max_m=0.02))
+    limit = max_georef_rotation(world.bounds, 0.02)
+    assert abs(free.meta["georef_error"]["dtheta_rad"]) > limit  # the draw is capped ...
+    assert abs(capped.meta["georef_error"]["dtheta_rad"]) == pytest.approx(limit)
+    assert np.sign(capped.meta["georef_error"]["dtheta_rad"]) == np.sign(free.meta["georef_error"]["dtheta_rad"])
+    others = {k: v for k, v in free.meta["view"].items() if k != "georef_dtheta"}
+    assert others == {k: v for k, v in capped.meta["view"].items() if k != "georef_dtheta"}  # ... nothing else
 
 
 def test_imagery_shows_its_own_parked_cars_not_the_drives() -> None:

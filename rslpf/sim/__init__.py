@@ -2,4 +2,6 @@
 
 #: Version of everything the simulator renders. Bump it on any change to what it renders:
 #: drive caches are keyed by it, and weights record the version they were trained on.
-SIM_VERSION = "1.0.0"
+SIM_VERSION = "1.1.0"
+# 1.1.0: the satellite image's georeferencing rotation is capped at 8 m of displacement
+#        (rslpf.sim.satellite); worlds up to ~2.2 km across render exactly as in 1.0.0.

@@ -7,7 +7,10 @@ parked cars of ``world.cars_imagery``. It is drawn with OpenCV at ``supersample`
 output resolution and area-averaged down. Per image, drawn from the seed: an off-nadir view
 (roofs and canopies displaced from their footprints by height x tan(off-nadir) in one
 direction), a sun (shadows cast by buildings, trees, walls, cars and poles), colour and
-lighting, blur and JPEG compression, and a georeferencing error of the whole image.
+lighting, blur and JPEG compression, and a georeferencing error of the whole image: a shift and
+a rotation about the image's centre, the rotation capped so that it moves no point of the image
+by more than ``georef_rotation_max_m`` (a georeferencing error is a distance, as imagery
+accuracy specifications state it: a rotation drawn in degrees alone would grow with the world).
 
 The georeference reports the NOMINAL placement (``world.bounds``); the image content is in
 truth placed by ``meta["georef_error"]``: a world point p appears where the georeference
@@ -20,7 +23,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import cv2
 import numpy as np
@@ -31,7 +34,7 @@ from . import SIM_VERSION
 from .satellite_draw import Painter, draw_world
 from .types import World
 
-__all__ = ["SatelliteConfig", "ViewParams", "render_satellite", "world_to_image_point"]
+__all__ = ["SatelliteConfig", "ViewParams", "max_georef_rotation", "render_satellite", "world_to_image_point"]
 
 log = logging.getLogger(__name__)
 
@@ -46,6 +49,7 @@ class SatelliteConfig:
     shadow_darkness: tuple[float, float] = (0.38, 0.55)
     georef_shift_m: tuple[float, float] = (0.5, 2.0)
     georef_rotation_deg: tuple[float, float] = (0.05, 0.4)
+    georef_rotation_max_m: float = 8.0  # largest displacement the rotation causes (image corners)
     blur_sigma_px: tuple[float, float] = (0.35, 0.7)
     jpeg_quality: tuple[int, int] = (55, 85)
     texture: float = 1.0
@@ -114,6 +118,13 @@ def _draw_view(rng: np.random.Generator, cfg: SatelliteConfig) -> ViewParams:
         jpeg_quality=int(round(u((float(cfg.jpeg_quality[0]), float(cfg.jpeg_quality[1]))))),
         season=u(cfg.season),
     )
+
+
+def max_georef_rotation(bounds: tuple[float, float, float, float], max_displacement_m: float) -> float:
+    """The largest georeferencing rotation (rad) about the centre of a world of ``bounds``
+    (x0, y0, x1, y1) m that moves none of its points by more than ``max_displacement_m``."""
+    half_diagonal = 0.5 * math.hypot(bounds[2] - bounds[0], bounds[3] - bounds[1])
+    return float(2.0 * math.asin(min(1.0, max_displacement_m / (2.0 * half_diagonal)))) if half_diagonal > 0 else 0.0
 
 
 def world_to_image_point(map_: SatelliteMap, xy: np.ndarray, height: float | np.ndarray = 0.0) -> np.ndarray:
@@ -195,6 +206,9 @@ def render_satellite(
     rng = np.random.default_rng(seed)
     view = _draw_view(rng, cfg)
     x0, y0, x1, y1 = world.bounds
+    cap = max_georef_rotation((x0, y0, x1, y1), cfg.georef_rotation_max_m)
+    if abs(view.georef_dtheta) > cap:
+        view = replace(view, georef_dtheta=math.copysign(cap, view.georef_dtheta))
     width = int(math.ceil((x1 - x0) / resolution - 1e-6))
     height = int(math.ceil((y1 - y0) / resolution - 1e-6))
     georef = RasterGeoref(float(x0), float(y1), float(resolution), height, width)
