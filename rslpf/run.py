@@ -53,6 +53,9 @@ class RunConfig:
     skip_first: int = 20  # frames excluded from the "after convergence" maximum
     gnss_exponent: float = 0.5  # GNSS likelihood weight in the filter (chosen on validation world urban:2001)
     likelihood_exponent: float = 0.5  # tempering of the RSL-Net likelihood (correlated errors)
+    # share of GNSS fixes the filter takes for multipath outliers (10x the reported sigma): the
+    # reported sigma is optimistic exactly then (validation worlds urban:2000, urban:2001)
+    gnss_outlier_weight: float = 0.05
     smoother_factor: str = "max_mixture"  # rslpf.smoother's measurement_factor: "gaussian" or "max_mixture"
     heading_mode: str | None = None  # RSL-Net HeadingMode key; None: the weights' default
     map_alignment: bool = True  # estimate the map's georeferencing error (rslpf.map_alignment)
@@ -177,7 +180,7 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
     alignment = MapAlignmentConfig() if cfg.map_alignment else None
     pf_config = ParticleFilterConfig(
         n_particles=cfg.particles, gnss_exponent=cfg.gnss_exponent, likelihood_exponent=cfg.likelihood_exponent,
-        map_alignment=alignment,
+        gnss_outlier_weight=cfg.gnss_outlier_weight, map_alignment=alignment,
     )  # fmt: skip
     run = run_filter(drive, closed_loop, pf_config, seed=cfg.seed)
     bar.close()
@@ -259,6 +262,8 @@ def parse_args(argv: list[str] | None) -> RunConfig:
     p.add_argument("--no-per-frame", action="store_true", help="skip the per-frame RSL-Net baseline")
     p.add_argument("--gnss-exponent", type=float, default=0.5, help="GNSS likelihood weight in the filter")
     p.add_argument("--likelihood-exponent", type=float, default=0.5, help="RSL-Net likelihood tempering")
+    p.add_argument("--gnss-outlier-weight", type=float, default=RunConfig.gnss_outlier_weight,
+                   help="weight of the filter's wide GNSS component (multipath outliers); 0: a plain Gaussian")
     p.add_argument("--map-alignment", action=argparse.BooleanOptionalAction, default=RunConfig.map_alignment,
                    help="estimate the satellite map's georeferencing error (an SE(2) transform) in the filter "
                         "and the smoother")
@@ -273,7 +278,7 @@ def parse_args(argv: list[str] | None) -> RunConfig:
         drive=a.drive, out=out, frames=a.frames, every=a.every, particles=a.particles, device=a.device,
         weights=a.weights, satellite=a.satellite, seed=a.seed, per_frame=not a.no_per_frame,
         gnss_exponent=a.gnss_exponent, likelihood_exponent=a.likelihood_exponent, smoother_factor=a.smoother_factor,
-        heading_mode=a.heading_mode, map_alignment=a.map_alignment,
+        heading_mode=a.heading_mode, map_alignment=a.map_alignment, gnss_outlier_weight=a.gnss_outlier_weight,
     )  # fmt: skip
 
 

@@ -61,7 +61,8 @@ def test_pipeline_outputs(tmp_path, monkeypatch, tiny_weights, capsys) -> None:
     for name in ("particle_filter", "smoother", "simulated_map_error"):
         assert set(alignment[name]) == {"pivot", "shift_m", "rotation_deg"}
     assert alignment["smoother"]["pivot"] == alignment["simulated_map_error"]["pivot"]
-    assert json.loads((out / "config.json").read_text())["smoother_factor"] == "max_mixture"
+    config = json.loads((out / "config.json").read_text())
+    assert config["smoother_factor"] == "max_mixture" and config["gnss_outlier_weight"] == pytest.approx(0.05)
     with (out / "trajectory.csv").open() as fh:
         rows = list(csv.reader(fh))
     assert len(rows) == 11 and rows[0][:4] == ["time_s", "gt_x", "gt_y", "gt_theta"]
@@ -72,3 +73,8 @@ def test_pipeline_outputs(tmp_path, monkeypatch, tiny_weights, capsys) -> None:
 def test_map_alignment_can_be_switched_off() -> None:
     assert parse_args(["--drive", "robotcar_01"]).map_alignment is True
     assert parse_args(["--drive", "robotcar_01", "--no-map-alignment"]).map_alignment is False
+
+
+def test_gnss_outlier_mixture_is_on_by_default_and_can_be_turned_off() -> None:
+    assert parse_args(["--drive", "robotcar_01"]).gnss_outlier_weight == pytest.approx(0.05)
+    assert parse_args(["--drive", "robotcar_01", "--gnss-outlier-weight", "0"]).gnss_outlier_weight == 0.0
