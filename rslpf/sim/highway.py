@@ -16,8 +16,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .plot_context import ROOFS, PlotContext
 from .types import Area, LineFeature, Road, World
-from .urban_plots import ROOFS, PlotContext
 from .world import (
     MPH,
     Occupancy,

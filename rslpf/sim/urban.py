@@ -19,8 +19,9 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ..errors import ConfigError
+from .plot_context import PlotContext
 from .types import Area, Road, World
-from .urban_plots import PlotContext, fill_frontage
+from .urban_plots import fill_frontage
 from .world import (
     MPH,
     Occupancy,
