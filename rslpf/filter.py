@@ -13,7 +13,10 @@ prior. The likelihood averaged is the particles' mean likelihood relative to the
 likelihood at the measurement's own mode, a number in (0, 1]: unit-free, and a flat
 (uninformative) measurement scores near 1, not as a lost filter. Fused GNSS fixes keep
 averages of their own (a fix far from every particle says "lost" even when the truth has left
-the radar's search space); the smaller ratio decides.
+the radar's search space); the smaller ratio decides. Unless the radar says lost too, a fix
+the frame's measurement rejects while it accepts the filter's estimate (both against the
+measurement's 99% region) is taken for a GNSS outlier (multipath), not a lost filter: nothing
+is injected around it.
 
 With ``map_alignment`` the filter also estimates the map's georeferencing error
 (``rslpf.map_alignment``) from each frame's measurement mode and GNSS fix, and weighs its
@@ -52,6 +55,8 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 
+_CHI2_2DOF_99 = 9.21
+
 @dataclass(frozen=True)
 class ParticleFilterConfig:
     """Particle filter settings. Metres, radians, shares of the particle count.
@@ -70,6 +75,9 @@ class ParticleFilterConfig:
         particles around the GNSS fix (reported sigma times the scale, at least the minimum)
         and the heading prior (or the current mean heading when none is known).
     recovery_from_measurement: also inject around the measurement's mode (sensor resetting).
+    recovery_gnss_veto: no injection when only GNSS says lost and the frame's measurement
+        rejects the fix but accepts the estimate (a multipath outlier would otherwise pull
+        injected particles to itself).
     recovery_min_speed_mps: no injection while the odometry says the vehicle moves slower than
         this: standing still it cannot get lost, its scans repeat (so do their errors) and the
         GNSS course over ground, the injected particles' heading prior, is meaningless.
@@ -97,6 +105,7 @@ class ParticleFilterConfig:
     inject_heading_sigma: float = 0.15
     recovery_from_measurement: bool = False
     recovery_min_speed_mps: float = 0.5  # urban:2001 (validation): fewer heading slips at standstill
+    recovery_gnss_veto: bool = True
     map_alignment: MapAlignmentConfig | None = None
 
     def __post_init__(self) -> None:
@@ -314,12 +323,33 @@ class ParticleFilter:
         if self._speed < self.config.recovery_min_speed_mps:
             self.counts["recovery_while_stationary"] += 1
             return 0
+        if (self.config.recovery_gnss_veto and self._radar_average.ratio >= self.config.recovery_ratio
+                and self._measurement_rejects_fix()):  # fmt: skip
+            self.counts["recovery_gnss_outlier"] += 1
+            return 0
         if self._recovery_prior is None and not (
             self.config.recovery_from_measurement and self._last_measurement
         ):
             self.counts["recovery_without_prior"] += 1
             return 0
         return int(round(n * min(self.config.max_inject_fraction, 1.0 - ratio)))
+
+    def _measurement_rejects_fix(self) -> bool:
+        """Whether this frame's measurement puts the GNSS fix outside its 99% position region
+        and the filter's estimate inside it (world frame)."""
+        m, prior = self._last_measurement, self._recovery_prior
+        if m is None or prior is None:
+            return False
+        mode = m.pose if self.alignment is None else self.alignment.estimate.to_world(m.pose)
+        cov = m.covariance()[:2, :2]
+        if not (np.all(np.isfinite(cov)) and np.all(np.isfinite(mode))):
+            return False
+
+        def outside(xy: np.ndarray) -> bool:
+            d = xy - mode[:2]
+            return float(d @ np.linalg.solve(cov, d)) > _CHI2_2DOF_99
+
+        return outside(prior[0]) and not outside(self.estimate()[0][:2])
 
     def _injected(self, count: int, rng: np.random.Generator) -> np.ndarray:
         if count == 0:

@@ -243,3 +243,34 @@ class TestRecoveryAtStandstill:
             counts[gate] = (injected, pf.counts["recovery_while_stationary"])
         assert counts[0.5][0] == 0 and counts[0.5][1] > 0
         assert counts[0.0][0] > 0 and counts[0.0][1] == 0
+
+
+class TestRecoveryFromGnssOutliers:
+    def test_a_fix_the_measurement_rejects_draws_no_particles(self) -> None:
+        """Multipath: the fixes jump 12 m east while every measurement agrees with the particles.
+        Only GNSS says lost; with the veto the filter injects nothing and stays put, without it
+        particles are drawn around the bad fixes."""
+        prior = np.array([0.0, 0.0, 0.3])
+        grid = np.arange(-20.0, 20.0 + 1e-9, 1.0)
+        gx, gy = np.meshgrid(grid, grid)
+        heads = prior[2] + np.radians(np.arange(-22.0, 23.0))
+        surface = np.log(np.exp(-0.5 * (gx**2 + gy**2) / 1.5**2) + 1e-12)
+        agree = Measurement.from_scores(prior, grid, grid, surface, heads, -0.5 * ((heads - prior[2]) / 0.02) ** 2)
+        outcome = {}
+        for veto in (True, False):
+            config = ParticleFilterConfig(n_particles=300, gnss_exponent=0.5, recovery_min_speed_mps=0.0,
+                                          recovery_gnss_veto=veto)  # fmt: skip
+            pf = ParticleFilter(config)
+            rng = np.random.default_rng(0)
+            pf.initialise(prior[:2], 1.0, prior[2], 0.05, rng)
+            injected = 0
+            for k in range(60):
+                pf.predict(np.zeros(3), rng, 0.25)
+                pf.update(agree)
+                fix = prior[:2] + (np.array([12.0, 0.0]) if k >= 30 else 0.0)
+                pf.update_gnss(fix, 1.0, prior[2], 0.05)
+                injected += pf.resample_if_needed(rng)[1]
+            outcome[veto] = (injected, pf.counts["recovery_gnss_outlier"], float(np.hypot(*pf.estimate()[0][:2])))
+        assert outcome[True][0] == 0 and outcome[True][1] > 0
+        assert outcome[False][0] > 0 and outcome[False][1] == 0
+        assert outcome[True][2] < 4.0 and outcome[False][2] > 10.0  # m from the truth after 30 bad fixes
