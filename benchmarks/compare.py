@@ -198,8 +198,8 @@ def method_key(method: Method, drive: Drive, frames: np.ndarray, priors: np.ndar
 
 
 def pipeline_config(drive: Drive, cfg: CompareConfig):
-    """The rslpf.run.RunConfig of the fused rows (its defaults, e.g. the filter's weights, are
-    part of the pipeline's cache key)."""
+    """The rslpf.run.RunConfig of the fused rows (it and the estimator configs it resolves to,
+    every default included, are part of the pipeline's cache key)."""
     from rslpf.run import RunConfig
 
     return RunConfig(drive=drive.name, out=cfg.out, every=cfg.pipeline_every, particles=cfg.particles,
@@ -292,10 +292,13 @@ def evaluate_drive(
         key = method_key(m, drive, frames, priors, extra)
         preds[m.name], reused[m.name] = cached(pred_dir / f"{m.name}.npz", key, cfg.overwrite, compute)
     if cfg.pipeline:
+        from rslpf.run import estimator_configs
+
         key = dict(method="pipeline", drive=drive.name, frames=len(drive), truth=array_digest(drive.poses),
                    sim_version=drive.meta.get("sim_version"), weights=file_identity(rslnet_weights(cfg)),
                    calibration=asdict(sensor.calibration), heading_mode=sensor.heading_mode.key,
-                   run={k: v for k, v in asdict(pipeline_config(drive, cfg)).items() if k != "out"})  # fmt: skip
+                   run={k: v for k, v in asdict(pipeline_config(drive, cfg)).items() if k != "out"},
+                   estimators=[asdict(c) for c in estimator_configs(pipeline_config(drive, cfg))])  # fmt: skip
         preds["pipeline"], reused["pipeline"] = cached(
             pred_dir / "pipeline.npz", key, cfg.overwrite, partial(pipeline_predictions, drive, sensor, cfg)
         )

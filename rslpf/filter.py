@@ -54,8 +54,8 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
+_CHI2_2DOF_99 = 9.21  # chi-square, 2 dof, 99%
 
-_CHI2_2DOF_99 = 9.21
 
 @dataclass(frozen=True)
 class ParticleFilterConfig:

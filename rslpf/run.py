@@ -142,13 +142,26 @@ class FrameMeasurer:
         return m
 
 
+def estimator_configs(cfg: RunConfig):
+    """The (ParticleFilterConfig, SmootherConfig) a run uses, every default resolved."""
+    from .filter import ParticleFilterConfig
+    from .map_alignment import MapAlignmentConfig
+    from .smoother import SmootherConfig
+
+    alignment = MapAlignmentConfig() if cfg.map_alignment else None
+    pf_config = ParticleFilterConfig(
+        n_particles=cfg.particles, gnss_exponent=cfg.gnss_exponent, likelihood_exponent=cfg.likelihood_exponent,
+        gnss_outlier_weight=cfg.gnss_outlier_weight, map_alignment=alignment,
+    )  # fmt: skip
+    return pf_config, SmootherConfig(measurement_factor=cfg.smoother_factor, map_alignment=alignment)
+
+
 def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
     """Run every method over ``drive``; returns trajectories, metrics and timings."""
     from tqdm import tqdm
 
-    from .filter import ParticleFilterConfig, run_filter
-    from .map_alignment import MapAlignmentConfig
-    from .smoother import SmootherConfig, smooth_drive
+    from .filter import run_filter
+    from .smoother import smooth_drive
 
     n = len(drive)
     course = drive.gnss_course()
@@ -177,11 +190,7 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
         return measurements[i]
 
     t0 = time.perf_counter()
-    alignment = MapAlignmentConfig() if cfg.map_alignment else None
-    pf_config = ParticleFilterConfig(
-        n_particles=cfg.particles, gnss_exponent=cfg.gnss_exponent, likelihood_exponent=cfg.likelihood_exponent,
-        gnss_outlier_weight=cfg.gnss_outlier_weight, map_alignment=alignment,
-    )  # fmt: skip
+    pf_config, smoother_config = estimator_configs(cfg)
     run = run_filter(drive, closed_loop, pf_config, seed=cfg.seed)
     bar.close()
     timings["filter_total_s"] = time.perf_counter() - t0
@@ -193,7 +202,7 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
     smooth = smooth_drive(
         drive,
         measurements,
-        SmootherConfig(measurement_factor=cfg.smoother_factor, map_alignment=alignment),
+        smoother_config,
         initial_poses=np.where(np.isfinite(run.estimates), run.estimates, tracks["odometry"]),
         covariances=False,
         initial_alignment=run.map_alignment,

@@ -13,7 +13,7 @@ from tiny_net import TINY
 
 from rslpf.net.checkpoint import export_weights
 from rslpf.net.rslnet import RSLNet
-from rslpf.run import METHODS, dead_reckoning, main, parse_args, subsample_drive
+from rslpf.run import METHODS, RunConfig, dead_reckoning, estimator_configs, main, parse_args, subsample_drive
 
 
 def test_subsample_composes_odometry() -> None:
@@ -78,3 +78,11 @@ def test_map_alignment_can_be_switched_off() -> None:
 def test_gnss_outlier_mixture_is_on_by_default_and_can_be_turned_off() -> None:
     assert parse_args(["--drive", "robotcar_01"]).gnss_outlier_weight == pytest.approx(0.05)
     assert parse_args(["--drive", "robotcar_01", "--gnss-outlier-weight", "0"]).gnss_outlier_weight == 0.0
+
+
+def test_estimator_configs_resolve_the_run_config() -> None:
+    pf, sm = estimator_configs(RunConfig(drive="robotcar_01", out="", particles=500, gnss_outlier_weight=0.1))
+    assert pf.n_particles == 500 and pf.gnss_outlier_weight == 0.1 and pf.recovery_gnss_veto
+    assert pf.map_alignment is not None and sm.map_alignment == pf.map_alignment
+    pf, sm = estimator_configs(RunConfig(drive="robotcar_01", out="", map_alignment=False, smoother_factor="gaussian"))
+    assert pf.map_alignment is None and sm.map_alignment is None and sm.measurement_factor == "gaussian"
