@@ -13,10 +13,10 @@ prior. The likelihood averaged is the particles' mean likelihood relative to the
 likelihood at the measurement's own mode, a number in (0, 1]: unit-free, and a flat
 (uninformative) measurement scores near 1, not as a lost filter. Fused GNSS fixes keep
 averages of their own (a fix far from every particle says "lost" even when the truth has left
-the radar's search space); the smaller ratio decides. Unless the radar says lost too, a fix
-the frame's measurement rejects while it accepts the filter's estimate (both against the
-measurement's 99% region) is taken for a GNSS outlier (multipath), not a lost filter: nothing
-is injected around it.
+the radar's search space); the smaller ratio decides. A fix that the frame's measurement
+rejects while it accepts the filter's estimate (both against the measurement's 99% region) is
+taken for a GNSS outlier (multipath): it is not fused, and unless the radar says lost too
+nothing is injected around it.
 
 With ``map_alignment`` the filter also estimates the map's georeferencing error
 (``rslpf.map_alignment``) from each frame's measurement mode and GNSS fix, and weighs its
@@ -75,9 +75,9 @@ class ParticleFilterConfig:
         particles around the GNSS fix (reported sigma times the scale, at least the minimum)
         and the heading prior (or the current mean heading when none is known).
     recovery_from_measurement: also inject around the measurement's mode (sensor resetting).
-    recovery_gnss_veto: no injection when only GNSS says lost and the frame's measurement
-        rejects the fix but accepts the estimate (a multipath outlier would otherwise pull
-        injected particles to itself).
+    gnss_gate: a fix that the frame's measurement rejects while accepting the estimate is
+        neither fused nor, unless the radar says lost too, a reason to inject (a multipath
+        outlier would otherwise pull the particles, and injected ones, to itself).
     recovery_min_speed_mps: no injection while the odometry says the vehicle moves slower than
         this: standing still it cannot get lost, its scans repeat (so do their errors) and the
         GNSS course over ground, the injected particles' heading prior, is meaningless.
@@ -105,7 +105,7 @@ class ParticleFilterConfig:
     inject_heading_sigma: float = 0.15
     recovery_from_measurement: bool = False
     recovery_min_speed_mps: float = 0.5  # urban:2001 (validation): fewer heading slips at standstill
-    recovery_gnss_veto: bool = True
+    gnss_gate: bool = True
     map_alignment: MapAlignmentConfig | None = None
 
     def __post_init__(self) -> None:
@@ -137,6 +137,7 @@ class ParticleFilter:
         self._gnss_average = LikelihoodAverages(self.config.alpha_slow, self.config.alpha_fast)
         self._recovery_prior: tuple[np.ndarray, float, float, float] | None = None
         self._last_measurement: Measurement | None = None
+        self._gnss_gated = False  # this frame's fix was rejected by its measurement
         self._predicted: np.ndarray | None = None
         self._peak: tuple[Measurement | None, float] = (None, 0.0)
         self._speed = np.inf  # m/s by the last odometry; unknown before the first predict
@@ -191,6 +192,7 @@ class ParticleFilter:
         self._speed = float(np.hypot(*motion.delta[:2])) / (dt_s if dt_s and dt_s > 0 else 0.25)
         self._recovery_prior = None
         self._last_measurement = None
+        self._gnss_gated = False
         self._predicted = self._mean()
         return motion.status
 
@@ -246,7 +248,8 @@ class ParticleFilter:
     ) -> str:
         """Remember a GNSS fix (and heading prior, e.g. its course over ground) for recovery
         and, if ``fuse_gnss``, weight the particles by its Gaussian likelihood. Returns
-        "fused", "stored" (not fused) or "outage" (NaN fix, skipped)."""
+        "fused", "stored" (not fused), "gated" (rejected by the frame's measurement, see
+        ``gnss_gate``) or "outage" (NaN fix, skipped)."""
         self._require_init("update_gnss")
         if not valid_fix(xy, sigma):
             return self._skip("gnss_outage", "outage")
@@ -254,6 +257,9 @@ class ParticleFilter:
         self._recovery_prior = (fix, float(sigma), float(heading), float(heading_sigma))
         if not self.config.fuse_gnss or self.config.gnss_exponent == 0:
             return "stored"
+        if self.config.gnss_gate and self._measurement_rejects_fix(fix):
+            self._gnss_gated = True
+            return self._skip("gnss_gated", "gated")
         sigma_used = float(sigma) * self.config.gnss_sigma_scale
         cfg = self.config
         ll = cfg.gnss_exponent * gnss_log_likelihood(
@@ -323,8 +329,7 @@ class ParticleFilter:
         if self._speed < self.config.recovery_min_speed_mps:
             self.counts["recovery_while_stationary"] += 1
             return 0
-        if (self.config.recovery_gnss_veto and self._radar_average.ratio >= self.config.recovery_ratio
-                and self._measurement_rejects_fix()):  # fmt: skip
+        if self._gnss_gated and self._radar_average.ratio >= self.config.recovery_ratio:
             self.counts["recovery_gnss_outlier"] += 1
             return 0
         if self._recovery_prior is None and not (
@@ -334,11 +339,11 @@ class ParticleFilter:
             return 0
         return int(round(n * min(self.config.max_inject_fraction, 1.0 - ratio)))
 
-    def _measurement_rejects_fix(self) -> bool:
-        """Whether this frame's measurement puts the GNSS fix outside its 99% position region
-        and the filter's estimate inside it (world frame)."""
-        m, prior = self._last_measurement, self._recovery_prior
-        if m is None or prior is None:
+    def _measurement_rejects_fix(self, fix: np.ndarray) -> bool:
+        """Whether this frame's measurement puts the GNSS ``fix`` outside its 99% position
+        region and the filter's estimate inside it (world frame)."""
+        m = self._last_measurement
+        if m is None:
             return False
         mode = m.pose if self.alignment is None else self.alignment.estimate.to_world(m.pose)
         cov = m.covariance()[:2, :2]
@@ -349,7 +354,7 @@ class ParticleFilter:
             d = xy - mode[:2]
             return float(d @ np.linalg.solve(cov, d)) > _CHI2_2DOF_99
 
-        return outside(prior[0]) and not outside(self.estimate()[0][:2])
+        return outside(fix) and not outside(self.estimate()[0][:2])
 
     def _injected(self, count: int, rng: np.random.Generator) -> np.ndarray:
         if count == 0:

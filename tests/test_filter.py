@@ -246,10 +246,10 @@ class TestRecoveryAtStandstill:
 
 
 class TestRecoveryFromGnssOutliers:
-    def test_a_fix_the_measurement_rejects_draws_no_particles(self) -> None:
+    def test_a_fix_the_measurement_rejects_is_not_fused_and_draws_no_particles(self) -> None:
         """Multipath: the fixes jump 12 m east while every measurement agrees with the particles.
-        Only GNSS says lost; with the veto the filter injects nothing and stays put, without it
-        particles are drawn around the bad fixes."""
+        With the gate the filter fuses none of them, injects nothing and stays put; without it
+        the fixes pull it over and particles are drawn around them."""
         prior = np.array([0.0, 0.0, 0.3])
         grid = np.arange(-20.0, 20.0 + 1e-9, 1.0)
         gx, gy = np.meshgrid(grid, grid)
@@ -257,9 +257,9 @@ class TestRecoveryFromGnssOutliers:
         surface = np.log(np.exp(-0.5 * (gx**2 + gy**2) / 1.5**2) + 1e-12)
         agree = Measurement.from_scores(prior, grid, grid, surface, heads, -0.5 * ((heads - prior[2]) / 0.02) ** 2)
         outcome = {}
-        for veto in (True, False):
+        for gate in (True, False):
             config = ParticleFilterConfig(n_particles=300, gnss_exponent=0.5, recovery_min_speed_mps=0.0,
-                                          recovery_gnss_veto=veto)  # fmt: skip
+                                          gnss_gate=gate)  # fmt: skip
             pf = ParticleFilter(config)
             rng = np.random.default_rng(0)
             pf.initialise(prior[:2], 1.0, prior[2], 0.05, rng)
@@ -270,7 +270,6 @@ class TestRecoveryFromGnssOutliers:
                 fix = prior[:2] + (np.array([12.0, 0.0]) if k >= 30 else 0.0)
                 pf.update_gnss(fix, 1.0, prior[2], 0.05)
                 injected += pf.resample_if_needed(rng)[1]
-            outcome[veto] = (injected, pf.counts["recovery_gnss_outlier"], float(np.hypot(*pf.estimate()[0][:2])))
-        assert outcome[True][0] == 0 and outcome[True][1] > 0
-        assert outcome[False][0] > 0 and outcome[False][1] == 0
-        assert outcome[True][2] < 4.0 and outcome[False][2] > 10.0  # m from the truth after 30 bad fixes
+            outcome[gate] = (injected, pf.counts["gnss_gated"], float(np.hypot(*pf.estimate()[0][:2])))
+        assert outcome[True][0] == 0 and outcome[False][0] > 0 and outcome[False][1] == 0
+        assert outcome[True][1] == 30 and outcome[True][2] < 1.0 and outcome[False][2] > 10.0  # m from the truth

@@ -82,7 +82,7 @@ def test_gnss_outlier_mixture_is_on_by_default_and_can_be_turned_off() -> None:
 
 def test_estimator_configs_resolve_the_run_config() -> None:
     pf, sm = estimator_configs(RunConfig(drive="robotcar_01", out="", particles=500, gnss_outlier_weight=0.1))
-    assert pf.n_particles == 500 and pf.gnss_outlier_weight == 0.1 and pf.recovery_gnss_veto
+    assert pf.n_particles == 500 and pf.gnss_outlier_weight == 0.1 and pf.gnss_gate
     assert pf.map_alignment is not None and sm.map_alignment == pf.map_alignment
     pf, sm = estimator_configs(RunConfig(drive="robotcar_01", out="", map_alignment=False, smoother_factor="gaussian"))
     assert pf.map_alignment is None and sm.map_alignment is None and sm.measurement_factor == "gaussian"
