@@ -230,6 +230,11 @@ class ParticleFilter:
         without ``map_alignment``)."""
         return poses if self.alignment is None else self.alignment.estimate.to_map(poses)
 
+    def world_pose(self, poses: np.ndarray) -> np.ndarray:
+        """Map-frame poses (..., 3), e.g. a measurement's mode, in the world frame under the
+        current alignment estimate (the inverse of ``map_pose``)."""
+        return poses if self.alignment is None else self.alignment.estimate.to_world(poses)
+
     def align_map(self, measurement: Measurement | None, xy: np.ndarray | None, sigma: float | None) -> bool:
         """Feed one frame's measurement mode and GNSS fix to the map alignment; whether it was
         used (False without ``map_alignment``, a measurement, a fix, or when gated)."""
@@ -345,7 +350,7 @@ class ParticleFilter:
         m = self._last_measurement
         if m is None:
             return False
-        mode = m.pose if self.alignment is None else self.alignment.estimate.to_world(m.pose)
+        mode = self.world_pose(m.pose)
         cov = m.covariance()[:2, :2]
         if not (np.all(np.isfinite(cov)) and np.all(np.isfinite(mode))):
             return False
@@ -370,7 +375,7 @@ class ParticleFilter:
         if self.config.recovery_from_measurement and m is not None:
             cov = m.covariance()
             spread = max(float(np.sqrt(0.5 * (cov[0, 0] + cov[1, 1]))), self.config.inject_min_sigma_xy)
-            mode = m.pose if self.alignment is None else self.alignment.estimate.to_world(m.pose)
+            mode = self.world_pose(m.pose)
             sources.append((mode[:2], spread, mode[2], float(np.sqrt(cov[2, 2]))))
         split = np.array_split(np.arange(count), len(sources))
         return np.concatenate([self._draw(len(s), *src, rng) for s, src in zip(split, sources, strict=True)])

@@ -18,6 +18,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,7 +31,11 @@ from .measurement import Measurement
 from .metrics import pose_errors, summarise
 from .net.rescore import HEADING_MODE_HELP
 
-__all__ = ["RunConfig", "subsample_drive", "dead_reckoning", "main"]
+if TYPE_CHECKING:
+    from .filter import ParticleFilterConfig
+    from .smoother import SmootherConfig
+
+__all__ = ["RunConfig", "estimator_configs", "subsample_drive", "dead_reckoning", "main"]
 
 log = logging.getLogger(__name__)
 METHODS = ("gnss", "odometry", "per_frame", "particle_filter", "smoother")
@@ -142,8 +147,8 @@ class FrameMeasurer:
         return m
 
 
-def estimator_configs(cfg: RunConfig):
-    """The (ParticleFilterConfig, SmootherConfig) a run uses, every default resolved."""
+def estimator_configs(cfg: RunConfig) -> tuple[ParticleFilterConfig, SmootherConfig]:
+    """The filter's and the smoother's configs a run uses, every default resolved."""
     from .filter import ParticleFilterConfig
     from .map_alignment import MapAlignmentConfig
     from .smoother import SmootherConfig
