@@ -21,7 +21,11 @@ nothing is injected around it.
 With ``map_alignment`` the filter also estimates the map's georeferencing error
 (``rslpf.map_alignment``) from each frame's measurement mode and GNSS fix, and weighs its
 particles by the measurement at their poses mapped into the map's frame (``align_map`` before
-``update``); the crop centre is the prediction in the map's frame (``map_pose``).
+``update``); the crop centre is the prediction in the map's frame (``map_pose``). When that
+alignment also models the GNSS bias (``MapAlignmentConfig.gnss_bias``), each fix is fused less
+the bias it predicts for the fix's time (from the frames before), with the white part of the
+reported sigma plus the bias's own uncertainty: a bias that wanders over tens of seconds then
+no longer drags the particles along.
 """
 
 from __future__ import annotations
@@ -53,6 +57,8 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
+
+_UNKNOWN_GAP_S = 1e6  # a time step of unknown length counts as long: the GNSS bias model forgets
 
 _CHI2_2DOF_99 = 9.21  # chi-square, 2 dof, 99%
 
@@ -142,6 +148,7 @@ class ParticleFilter:
         self._peak: tuple[Measurement | None, float] = (None, 0.0)
         self._speed = np.inf  # m/s by the last odometry; unknown before the first predict
         self.alignment = OnlineMapAlignment(self.config.map_alignment) if self.config.map_alignment else None
+        self.time_s = 0.0  # since initialisation, by the predicts' dt (s)
 
     # -- set-up ---------------------------------------------------------------------------
     @property
@@ -190,6 +197,8 @@ class ParticleFilter:
             log.debug("odometry %s: moving by %s with inflated noise", motion.status, motion.delta)
         self.particles = sample_odometry(self.particles, motion, self.config.motion, rng)
         self._speed = float(np.hypot(*motion.delta[:2])) / (dt_s if dt_s and dt_s > 0 else 0.25)
+        known = dt_s is not None and np.isfinite(dt_s) and dt_s > 0
+        self.time_s += float(dt_s) if known else _UNKNOWN_GAP_S
         self._recovery_prior = None
         self._last_measurement = None
         self._gnss_gated = False
@@ -242,7 +251,7 @@ class ParticleFilter:
             return False
         if self.config.quality_threshold > 0 and measurement.quality() < self.config.quality_threshold:
             return False
-        return self.alignment.add_measurement(measurement, xy, sigma)
+        return self.alignment.add_measurement(measurement, xy, sigma, self.time_s)
 
     def update_gnss(
         self,
@@ -262,11 +271,18 @@ class ParticleFilter:
         self._recovery_prior = (fix, float(sigma), float(heading), float(heading_sigma))
         if not self.config.fuse_gnss or self.config.gnss_exponent == 0:
             return "stored"
-        if self.config.gnss_gate and self._measurement_rejects_fix(fix):
+        cfg = self.config
+        sigma_used = float(sigma)
+        bias = None if self.alignment is None else self.alignment.gnss_bias(self.time_s)
+        if bias is not None:  # the fix less its bias as the alignment's model predicts it
+            assert cfg.map_alignment is not None and cfg.map_alignment.gnss_bias is not None
+            fix = fix - bias[0]
+            sigma_used = float(np.sqrt(cfg.map_alignment.gnss_bias.white_sigma(sigma_used) ** 2
+                                       + 0.5 * np.trace(bias[1])))  # fmt: skip
+        if cfg.gnss_gate and self._measurement_rejects_fix(fix):
             self._gnss_gated = True
             return self._skip("gnss_gated", "gated")
-        sigma_used = float(sigma) * self.config.gnss_sigma_scale
-        cfg = self.config
+        sigma_used *= cfg.gnss_sigma_scale
         ll = cfg.gnss_exponent * gnss_log_likelihood(
             self.particles[:, :2], fix, sigma_used, cfg.gnss_outlier_weight, cfg.gnss_outlier_scale
         )

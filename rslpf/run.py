@@ -16,7 +16,7 @@ import logging
 import resource
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -56,7 +56,14 @@ class RunConfig:
     seed: int = 0
     per_frame: bool = True
     skip_first: int = 20  # frames excluded from the "after convergence" maximum
-    gnss_exponent: float = 0.5  # GNSS likelihood weight in the filter (chosen on validation world urban:2001)
+    # GNSS likelihood weight in the filter; None: 1 with the GNSS bias model (the fix less its
+    # predicted bias is honest), else 0.5 (a tempering of correlated fixes, validation world urban:2001)
+    gnss_exponent: float | None = None
+    # the fixes' error as a Gauss-Markov bias plus white noise (rslpf.gnss_bias), in the filter
+    # (with map_alignment) and the smoother; the smoother's white part then counts with 5x its
+    # sigma (validation worlds urban:2000, urban:2001, highway:2002)
+    gnss_bias: bool = True
+    smoother_gnss_sigma_scale: float = 5.0
     likelihood_exponent: float = 0.5  # tempering of the RSL-Net likelihood (correlated errors)
     # share of GNSS fixes the filter takes for multipath outliers (10x the reported sigma): the
     # reported sigma is optimistic exactly then (validation worlds urban:2000, urban:2001)
@@ -150,15 +157,23 @@ class FrameMeasurer:
 def estimator_configs(cfg: RunConfig) -> tuple[ParticleFilterConfig, SmootherConfig]:
     """The filter's and the smoother's configs a run uses, every default resolved."""
     from .filter import ParticleFilterConfig
+    from .gnss_bias import GnssBias
     from .map_alignment import MapAlignmentConfig
     from .smoother import SmootherConfig
 
-    alignment = MapAlignmentConfig() if cfg.map_alignment else None
+    bias = GnssBias() if cfg.gnss_bias else None
+    alignment = MapAlignmentConfig(gnss_bias=bias) if cfg.map_alignment else None
+    gnss_exponent = cfg.gnss_exponent
+    if gnss_exponent is None:
+        gnss_exponent = 1.0 if alignment is not None and bias is not None else 0.5
     pf_config = ParticleFilterConfig(
-        n_particles=cfg.particles, gnss_exponent=cfg.gnss_exponent, likelihood_exponent=cfg.likelihood_exponent,
+        n_particles=cfg.particles, gnss_exponent=gnss_exponent, likelihood_exponent=cfg.likelihood_exponent,
         gnss_outlier_weight=cfg.gnss_outlier_weight, map_alignment=alignment,
     )  # fmt: skip
-    return pf_config, SmootherConfig(measurement_factor=cfg.smoother_factor, map_alignment=alignment)
+    smoother_config = SmootherConfig(measurement_factor=cfg.smoother_factor, map_alignment=alignment, gnss_bias=bias)
+    if bias is not None:
+        smoother_config = replace(smoother_config, gnss_sigma_scale=cfg.smoother_gnss_sigma_scale)
+    return pf_config, smoother_config
 
 
 def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
@@ -274,7 +289,10 @@ def parse_args(argv: list[str] | None) -> RunConfig:
     p.add_argument("--satellite", default=None, help="overhead imagery for a real drive folder")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-per-frame", action="store_true", help="skip the per-frame RSL-Net baseline")
-    p.add_argument("--gnss-exponent", type=float, default=0.5, help="GNSS likelihood weight in the filter")
+    p.add_argument("--gnss-exponent", type=float, default=None,
+                   help="GNSS likelihood weight in the filter (default: 1 with the GNSS bias model, else 0.5)")
+    p.add_argument("--gnss-bias", action=argparse.BooleanOptionalAction, default=RunConfig.gnss_bias,
+                   help="model the GNSS error as a wandering (Gauss-Markov) bias plus white noise")
     p.add_argument("--likelihood-exponent", type=float, default=0.5, help="RSL-Net likelihood tempering")
     p.add_argument("--gnss-outlier-weight", type=float, default=RunConfig.gnss_outlier_weight,
                    help="weight of the filter's wide GNSS component (multipath outliers); 0: a plain Gaussian")
@@ -293,6 +311,7 @@ def parse_args(argv: list[str] | None) -> RunConfig:
         weights=a.weights, satellite=a.satellite, seed=a.seed, per_frame=not a.no_per_frame,
         gnss_exponent=a.gnss_exponent, likelihood_exponent=a.likelihood_exponent, smoother_factor=a.smoother_factor,
         heading_mode=a.heading_mode, map_alignment=a.map_alignment, gnss_outlier_weight=a.gnss_outlier_weight,
+        gnss_bias=a.gnss_bias,
     )  # fmt: skip
 
 

@@ -10,7 +10,10 @@ rotated: Sigma_body = R(theta)^T Sigma_xy R(theta). With ``measurement_factor="m
 a measurement is instead a max-mixture factor (``rslpf.mixture_factor``) over the surface's
 peaks and its uniform floor, so that a wrong peak (the other carriageway) does not drag the
 graph; the robust kernel then only applies to GNSS. GNSS fixes are position-only factors
-(PoseTranslationPrior2D: a world-frame error, isotropic noise). Measurements below a quality
+(PoseTranslationPrior2D: a world-frame error, isotropic noise) or, with ``gnss_bias``, factors
+through a Gauss-Markov bias variable per fix (``rslpf.gnss_bias``), so that the receiver's
+slowly wandering error is not averaged into the trajectory as if each fix were independent
+of the last. Measurements below a quality
 threshold are down-weighted (covariance inflated) or skipped, and counted.
 
 With ``map_alignment`` the graph has one more Pose2 variable, the map's georeferencing error A
@@ -36,6 +39,7 @@ from .data.drive import Drive
 from .errors import ConfigError, ShapeError
 from .geometry import compose, wrap_angle
 from .gnss import valid_fix
+from .gnss_bias import GnssBias, biased_fix_factor, gauss_markov_factor
 from .map_alignment import MapAlignment, MapAlignmentConfig, OnlineMapAlignment
 from .measurement import Measurement
 from .mixture_factor import (
@@ -80,6 +84,9 @@ class SmootherConfig:
     min_sigma_xy, min_sigma_theta: floors added to every measurement's covariance.
     quality_threshold, low_quality ("inflate" | "skip"), low_quality_inflation.
     use_gnss, gnss_sigma_scale: GNSS position factors (reported sigma times the scale).
+    gnss_bias: model the fixes' error as a Gauss-Markov bias plus white noise
+        (``rslpf.gnss_bias``; the white part's sigma times gnss_sigma_scale); None: every fix
+        is an independent position prior.
     anchor_sigma_xy, anchor_sigma_theta: a weak prior on the first pose, so the graph is
         well-posed even if every measurement is skipped.
     map_alignment: estimate the map's georeferencing error as a graph variable, with the prior
@@ -100,6 +107,7 @@ class SmootherConfig:
     low_quality_inflation: float = 25.0
     use_gnss: bool = True
     gnss_sigma_scale: float = float(np.sqrt(2.0))  # the filter's GNSS exponent 0.5 as a sigma
+    gnss_bias: GnssBias | None = None
     anchor_sigma_xy: float = 100.0
     anchor_sigma_theta: float = float(np.pi)
     lm_max_iterations: int = 100
@@ -196,6 +204,10 @@ class PoseGraphSmoother:
         self._solution: gtsam.Values | None = None  # of the frames added so far
         self.alignment_key = gtsam.symbol("a", 0) if self.config.map_alignment else None
         self.pivot = np.zeros(2)
+        self.bias_keys: dict[int, int] = {}  # frame -> its GNSS bias variable
+        self._time_s = 0.0  # since the first frame (s)
+        self._last_bias: tuple[int, float] | None = None  # key and time of the latest fix's bias
+        self._bias_guess = np.zeros(2)
         if incremental:
             params = gtsam.ISAM2Params()
             params.setRelinearizeThreshold(self.config.isam_relinearize_threshold)
@@ -271,15 +283,16 @@ class PoseGraphSmoother:
             if guess is None:
                 assert self._last_guess is not None
                 guess = compose(self._last_guess, motion.delta)
+        if i > 0 and dt_s is not None and np.isfinite(dt_s) and dt_s > 0:
+            self._time_s += float(dt_s)
+        elif i > 0:
+            self._last_bias = None  # a gap of unknown length: the bias starts afresh
         m_status = self._add_measurement(i, measurement, m_ok)
         g_status = "unused"
         if cfg.use_gnss:
             g_status = "ok" if valid_fix(gnss_xy, gnss_sigma) else "outage"
             if g_status == "ok":
-                noise = gtsam.noiseModel.Isotropic.Sigma(2, float(gnss_sigma) * cfg.gnss_sigma_scale)
-                self._add(
-                    gtsam.PoseTranslationPrior2D(i, np.asarray(gnss_xy, np.float64), self._robust_gnss(noise))
-                )
+                self._add_gnss(i, np.asarray(gnss_xy, np.float64), float(gnss_sigma))
             else:
                 self.counts["gnss_outage"] += 1
         guess = np.array([guess[0], guess[1], float(wrap_angle(guess[2]))])
@@ -311,6 +324,40 @@ class PoseGraphSmoother:
         self.initial.insert(self.alignment_key, start)
         if self.incremental:
             self._new_values.insert(self.alignment_key, start)
+
+    def _add_gnss(self, i: int, fix: np.ndarray, sigma: float) -> None:
+        """Frame i's fix: a position prior, or with ``gnss_bias`` a factor through the
+        fix's bias variable, linked to the previous fix's bias by the Gauss-Markov model (a new
+        bias with the stationary prior when the time since then is unknown)."""
+        cfg, bias = self.config, self.config.gnss_bias
+        if bias is None:
+            noise = gtsam.noiseModel.Isotropic.Sigma(2, sigma * cfg.gnss_sigma_scale)
+            self._add(gtsam.PoseTranslationPrior2D(i, fix, self._robust_gnss(noise)))
+            return
+        key = gtsam.symbol("b", i)
+        guess = np.zeros(2)
+        if self._last_bias is not None:
+            gap = self._time_s - self._last_bias[1]
+            phi, q = bias.link(gap)
+            self._add(gauss_markov_factor(self._last_bias[0], key, phi, q))
+            guess = phi * self._bias_guess
+        else:
+            self._add(gtsam.PriorFactorPoint2(key, np.zeros(2), gtsam.noiseModel.Isotropic.Sigma(2, bias.sigma_m)))
+        white = bias.white_sigma(sigma) * cfg.gnss_sigma_scale
+        self._add(biased_fix_factor(i, key, fix, self._robust_gnss(gtsam.noiseModel.Isotropic.Sigma(2, white))))
+        self.initial.insert(key, guess)
+        if self.incremental:
+            self._new_values.insert(key, guess)
+        self._last_bias, self._bias_guess = (key, self._time_s), guess
+        self.bias_keys[i] = key
+
+    def gnss_biases(self) -> dict[int, np.ndarray]:
+        """The estimated GNSS bias (east, north, m) at each frame with a fix (empty without
+        ``gnss_bias``)."""
+        if not self.bias_keys:
+            return {}
+        values = self._solve()
+        return {i: np.asarray(values.atPoint2(k)) for i, k in self.bias_keys.items()}
 
     def _robust_gnss(self, noise: gtsam.noiseModel.Base) -> gtsam.noiseModel.Base:
         if self.config.kernel == "none":
@@ -457,8 +504,9 @@ def smooth_drive(
     config = config or SmootherConfig()
     if config.map_alignment is not None and initial_alignment is None:
         online = OnlineMapAlignment(config.map_alignment)
-        for m, fix, sigma in zip(measurements, drive.gnss, drive.gnss_sigma, strict=True):
-            online.add_measurement(m, fix, float(sigma))
+        times = (drive.timestamps - drive.timestamps[0]).astype(np.float64) * 1e-6
+        for m, fix, sigma, t in zip(measurements, drive.gnss, drive.gnss_sigma, times, strict=True):
+            online.add_measurement(m, fix, float(sigma), float(t))
         initial_alignment = online.estimate
     smoother = PoseGraphSmoother(config, incremental, initial_alignment)
     dts = np.diff(drive.timestamps.astype(np.float64)) * 1e-6

@@ -86,3 +86,16 @@ def test_estimator_configs_resolve_the_run_config() -> None:
     assert pf.map_alignment is not None and sm.map_alignment == pf.map_alignment
     pf, sm = estimator_configs(RunConfig(drive="robotcar_01", out="", map_alignment=False, smoother_factor="gaussian"))
     assert pf.map_alignment is None and sm.map_alignment is None and sm.measurement_factor == "gaussian"
+
+
+def test_gnss_bias_model_is_on_by_default_with_its_exponent() -> None:
+    assert parse_args(["--drive", "robotcar_01"]).gnss_bias is True
+    pf, sm = estimator_configs(parse_args(["--drive", "robotcar_01"]))
+    assert pf.gnss_exponent == 1.0 and pf.map_alignment.gnss_bias is not None
+    assert sm.gnss_bias is not None and sm.gnss_sigma_scale == pytest.approx(RunConfig.smoother_gnss_sigma_scale)
+    pf, sm = estimator_configs(parse_args(["--drive", "robotcar_01", "--no-gnss-bias"]))
+    assert pf.gnss_exponent == 0.5 and pf.map_alignment.gnss_bias is None and sm.gnss_bias is None
+    assert sm.gnss_sigma_scale == pytest.approx(np.sqrt(2.0))
+    pf, _ = estimator_configs(parse_args(["--drive", "robotcar_01", "--no-map-alignment"]))
+    assert pf.gnss_exponent == 0.5 and pf.map_alignment is None  # the filter's bias lives in the alignment
+    assert estimator_configs(parse_args(["--drive", "x", "--gnss-exponent", "0.3"]))[0].gnss_exponent == 0.3
