@@ -168,3 +168,17 @@ class TestAlignmentAndFilter:
             run = run_filter(drive, meas, cfg, seed=0)
             errors[name] = xy_errors(run.estimates, drive.poses)[20:].mean()
         assert errors["bias"] < 0.85 * errors["white"]  # measured 1.13 m against 1.61 m
+
+    @pytest.mark.parametrize("jump_xy", [None, (150.0, -60.0)])
+    def test_kidnapped_filter_with_the_bias_model_is_found_again(self, jump_xy) -> None:
+        """The pipeline's filter (alignment and bias model on, GNSS at full weight): the bias
+        estimate must not absorb a teleport, neither within the search space nor beyond it."""
+        from estimation_helpers import kidnapped
+
+        k = 100
+        drive, sensor = kidnapped(2, frame=k, **({} if jump_xy is None else {"jump_xy": jump_xy}))
+        cfg = ParticleFilterConfig(gnss_exponent=1.0, map_alignment=MapAlignmentConfig(gnss_bias=GnssBias()))
+        run = run_filter(drive, sensor, cfg, seed=2)
+        err = xy_errors(run.estimates, drive.poses)
+        assert err[k] > 50.0
+        assert int(np.flatnonzero(err[k:] < 5.0)[0]) <= 10 and err[k + 15 :].mean() < 2.5
