@@ -326,7 +326,9 @@ def main(argv: list[str] | None = None) -> int:
 
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
+    pf_config, smoother_config = estimator_configs(cfg)
+    resolved = {**asdict(cfg), "particle_filter_config": asdict(pf_config), "smoother_config": asdict(smoother_config)}
+    (out / "config.json").write_text(json.dumps(resolved, indent=2))
     t_load = time.perf_counter()
     full = load_drive(cfg.drive, satellite=cfg.satellite)
     if full.satellite is None:

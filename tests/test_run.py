@@ -63,6 +63,8 @@ def test_pipeline_outputs(tmp_path, monkeypatch, tiny_weights, capsys) -> None:
     assert alignment["smoother"]["pivot"] == alignment["simulated_map_error"]["pivot"]
     config = json.loads((out / "config.json").read_text())
     assert config["smoother_factor"] == "max_mixture" and config["gnss_outlier_weight"] == pytest.approx(0.05)
+    assert config["particle_filter_config"]["gnss_exponent"] == 1.0  # every default resolved
+    assert config["smoother_config"]["gnss_bias"] == {"sigma_m": 1.5, "tau_s": 40.0}
     with (out / "trajectory.csv").open() as fh:
         rows = list(csv.reader(fh))
     assert len(rows) == 11 and rows[0][:4] == ["time_s", "gt_x", "gt_y", "gt_theta"]
