@@ -9,6 +9,8 @@ from estimation_helpers import faulted, kidnapped, measurement_xy_errors, scenar
 from rslpf.errors import ConfigError
 from rslpf.filter import ParticleFilter, ParticleFilterConfig, resample_indices, run_filter
 from rslpf.geometry import compose, relative, wrap_angle
+from rslpf.gnss_bias import GnssBias
+from rslpf.map_alignment import MapAlignmentConfig
 from rslpf.measurement import Measurement
 from rslpf.motion_model import Motion, MotionNoise, MotionResolver, odometry_covariance, sample_odometry
 from rslpf.synthetic import SyntheticSensorConfig
@@ -167,9 +169,13 @@ class TestParticleFilter:
         again = run_filter(drive, meas, ParticleFilterConfig(), seed=7)
         np.testing.assert_array_equal(run.estimates, again.estimates)
 
-    def test_faults_are_skipped_and_reported(self, drive_and_measurements) -> None:
+    @pytest.mark.parametrize("bias_model", [False, True])
+    def test_faults_are_skipped_and_reported(self, drive_and_measurements, bias_model: bool) -> None:
         drive, meas, where = faulted(*drive_and_measurements)
-        run = run_filter(drive, meas, ParticleFilterConfig(), seed=3)
+        config = ParticleFilterConfig()
+        if bias_model:  # the pipeline's filter: map alignment with the GNSS bias, GNSS at full weight
+            config = ParticleFilterConfig(gnss_exponent=1.0, map_alignment=MapAlignmentConfig(gnss_bias=GnssBias()))
+        run = run_filter(drive, meas, config, seed=3)
         assert np.all(np.isfinite(run.estimates)) and np.all(np.isfinite(run.covariances))
         skipped = run.skipped()
         assert skipped["odometry_missing"] == len(where["nan_odometry"])
@@ -179,7 +185,14 @@ class TestParticleFilter:
         assert [r.frame for r in run.log if r.odometry == "spike"] == where["spike"]
         err = xy_errors(run.estimates, drive.poses)
         print(f"\nfaulted drive: filter mean |e_xy| {err.mean():.2f} m, max {err.max():.2f} m; {skipped}")
-        assert err.mean() < 2.0 and err.max() < 10.0
+        assert err.max() < 10.0
+        if not bias_model:
+            assert err.mean() < 2.0
+        else:
+            # With no map error to find, the alignment takes up this 50 s drive's GNSS bias (3.4 m
+            # east): the faults must cost little beyond what the same filter has on the clean drive.
+            clean = run_filter(*drive_and_measurements, config, seed=3)
+            assert err.mean() < xy_errors(clean.estimates, drive_and_measurements[0].poses).mean() + 0.5
 
 
 class TestRecovery:

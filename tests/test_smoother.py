@@ -9,6 +9,7 @@ from estimation_helpers import faulted, head, measurement_xy_errors, scenario, x
 
 from rslpf.errors import ConfigError
 from rslpf.geometry import wrap_angle
+from rslpf.gnss_bias import GnssBias
 from rslpf.measurement import Measurement
 from rslpf.smoother import (
     PoseGraphSmoother,
@@ -122,13 +123,15 @@ class TestSmoother:
         assert run.counts[key] == low
         assert xy_errors(run.estimates, drive.poses).mean() < 1.5
 
-    def test_faults_are_skipped_and_reported(self, drive_and_measurements) -> None:
+    @pytest.mark.parametrize("gnss", [WEAK_GNSS, dict(gnss_bias=GnssBias(2.5, 30.0), gnss_sigma_scale=5.0)],
+                             ids=["weak_gnss", "gnss_bias"])  # fmt: skip
+    def test_faults_are_skipped_and_reported(self, drive_and_measurements, gnss: dict) -> None:
         drive, meas, where = faulted(*drive_and_measurements)
         m = meas[20]
         meas[20] = Measurement(m.prior_pose, m.grid_x, m.grid_y, m.log_surface, m.headings,
                                np.full(m.headings.size, np.nan))  # fmt: skip
         with np.errstate(invalid="ignore"):
-            run = smooth_drive(drive, meas, SmootherConfig(**WEAK_GNSS), incremental=True)
+            run = smooth_drive(drive, meas, SmootherConfig(**gnss), incremental=True)
         assert np.all(np.isfinite(run.estimates)) and np.all(np.isfinite(run.covariances))
         assert run.counts["odometry_missing"] == len(where["nan_odometry"])
         assert run.counts["odometry_spike"] == len(where["spike"])
