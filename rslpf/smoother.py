@@ -13,8 +13,8 @@ graph; the robust kernel then only applies to GNSS. GNSS fixes are position-only
 (PoseTranslationPrior2D: a world-frame error, isotropic noise) or, with ``gnss_bias``, factors
 through a Gauss-Markov bias variable per fix (``rslpf.gnss_bias``), so that the receiver's
 slowly wandering error is not averaged into the trajectory as if each fix were independent
-of the last. Measurements below a quality
-threshold are down-weighted (covariance inflated) or skipped, and counted.
+of the last. Measurements below a quality threshold are down-weighted (covariance inflated) or
+skipped, and counted.
 
 With ``map_alignment`` the graph has one more Pose2 variable, the map's georeferencing error A
 (``rslpf.map_alignment``; prior about identity with the config's sigmas), and every
@@ -207,7 +207,6 @@ class PoseGraphSmoother:
         self.bias_keys: dict[int, int] = {}  # frame -> its GNSS bias variable
         self._time_s = 0.0  # since the first frame (s)
         self._last_bias: tuple[int, float] | None = None  # key and time of the latest fix's bias
-        self._bias_guess = np.zeros(2)
         if incremental:
             params = gtsam.ISAM2Params()
             params.setRelinearizeThreshold(self.config.isam_relinearize_threshold)
@@ -335,20 +334,17 @@ class PoseGraphSmoother:
             self._add(gtsam.PoseTranslationPrior2D(i, fix, self._robust_gnss(noise)))
             return
         key = gtsam.symbol("b", i)
-        guess = np.zeros(2)
         if self._last_bias is not None:
-            gap = self._time_s - self._last_bias[1]
-            phi, q = bias.link(gap)
+            phi, q = bias.link(self._time_s - self._last_bias[1])
             self._add(gauss_markov_factor(self._last_bias[0], key, phi, q))
-            guess = phi * self._bias_guess
         else:
             self._add(gtsam.PriorFactorPoint2(key, np.zeros(2), gtsam.noiseModel.Isotropic.Sigma(2, bias.sigma_m)))
         white = bias.white_sigma(sigma) * cfg.gnss_sigma_scale
         self._add(biased_fix_factor(i, key, fix, self._robust_gnss(gtsam.noiseModel.Isotropic.Sigma(2, white))))
-        self.initial.insert(key, guess)
+        self.initial.insert(key, np.zeros(2))  # the factors are linear in the bias
         if self.incremental:
-            self._new_values.insert(key, guess)
-        self._last_bias, self._bias_guess = (key, self._time_s), guess
+            self._new_values.insert(key, np.zeros(2))
+        self._last_bias = (key, self._time_s)
         self.bias_keys[i] = key
 
     def gnss_biases(self) -> dict[int, np.ndarray]:
