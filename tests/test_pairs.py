@@ -7,7 +7,7 @@ import pytest
 
 from rslpf.data.drive import Drive
 from rslpf.data.pairs import PairBank, PairConfig, PairDataset, make_pairs
-from rslpf.errors import DataFormatError
+from rslpf.errors import ConfigError, DataFormatError
 from rslpf.geometry import RasterGeoref, inverse, transform_points
 from rslpf.maps import SatelliteMap
 from rslpf.radar import RadarScan
@@ -76,6 +76,27 @@ class TestPairs:
             np.testing.assert_allclose(centroid(shifted, peak(sat)), centroid(sat, peak(sat)), atol=0.35)
             assert np.abs(p["offset"]).max() <= cfg.max_offset_m
             assert abs(p["prior_heading"] - p["true_heading"]) <= cfg.max_heading_offset
+
+    def test_map_frame_labels_take_out_the_maps_georeferencing_error(self) -> None:
+        """A map whose content sits 3 m east and 2 m south of where its georeference says, as its
+        meta records: with map-frame labels the shifted target still overlays the crop; with
+        world-frame labels it is off by that error."""
+        shift = np.array([3.0, -2.0])
+        base = landmark_map()
+        g = base.georef
+        # content moved by the error: a world point p shows where the georeference puts p + shift
+        moved = np.roll(base.image, (int(-shift[1] / g.resolution), int(shift[0] / g.resolution)), axis=(0, 1))
+        meta = {"georef_error": {"dx_m": shift[0], "dy_m": shift[1], "dtheta_rad": 0.0, "centre_xy": [500.0, 500.0]}}
+        drive = landmark_drive()
+        drive = Drive(**{**drive.__dict__, "satellite": SatelliteMap(moved, g, source="shifted", meta=meta)})
+        for frame, expected_px in (("map", 0.0), ("world", np.hypot(*shift))):
+            cfg = PairConfig(size=96, resolution=1.0, pairs_per_scan=3, motion_compensation=False, label_frame=frame)
+            for p in make_pairs(drive, 0, np.random.default_rng(3), cfg):
+                sat, shifted = p["satellite"][0], p["target_shifted"]
+                miss = centroid(shifted, peak(sat), radius=8) - centroid(sat, peak(sat))
+                assert np.hypot(*miss) == pytest.approx(expected_px, abs=0.5)
+        with pytest.raises(ConfigError):
+            PairConfig(label_frame="body")
 
     def test_bank_round_trip(self, tmp_path) -> None:
         cfg = PairConfig(size=64, resolution=1.0, pairs_per_scan=2, motion_compensation=False)

@@ -24,7 +24,7 @@ import numpy as np
 from ..cache import atomic_path
 from ..cli import cli_main
 from ..errors import RslpfError
-from .pairs import PairBank, PairConfig
+from .pairs import LABEL_FRAMES, PairBank, PairConfig
 
 __all__ = ["world_names", "build_bank", "main"]
 
@@ -105,6 +105,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--pairs-per-scan", type=int, default=3)
     p.add_argument("--net", default="cpu", help="net config whose image size and resolution the pairs use")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--label-frame", choices=LABEL_FRAMES, default="world",
+                   help="offsets against the true pose (world; the shipped weights' banks) or against the pose "
+                        "as the map shows it, its simulated georeferencing error taken out (map)")
     p.add_argument("--workers", type=int, default=1)
     a = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
@@ -112,7 +115,8 @@ def main(argv: list[str] | None = None) -> int:
 
     net = resolve_net_config(a.net)
     config = replace(
-        PairConfig(), size=net.image_size, resolution=net.resolution, pairs_per_scan=a.pairs_per_scan
+        PairConfig(), size=net.image_size, resolution=net.resolution, pairs_per_scan=a.pairs_per_scan,
+        label_frame=a.label_frame,
     )
     names = world_names(a.split, a.worlds, a.length, a.highway_share, a.first_world)
     t0 = time.perf_counter()

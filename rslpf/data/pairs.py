@@ -10,6 +10,12 @@ For a frame with true pose (x, y, theta) one pair holds:
 - ``target_shifted`` I: I_R* translated by d into the crop's frame (zero-filled, never
   re-simulated): the true vehicle position lies at crop pixel c + (-d_y, d_x) / res.
 
+With ``label_frame="map"`` the true pose is first taken into the map's frame by the map's
+recorded georeferencing error (``meta["georef_error"]``, simulated maps): the offset and the
+headings are then where the map shows the vehicle, which is what the network can see. With
+``"world"`` (the shipped weights' banks) each training map's own error of metres is label noise
+that is constant within a world, and the network can learn it world by world.
+
 Simulating scans is the slow part, so several pairs (different offsets) share a scan, and a
 bank of pairs is generated once and cached as uint8 arrays (``PairBank``).
 """
@@ -29,13 +35,16 @@ import torch
 from torch.utils.data import Dataset
 
 from ..cache import atomic_path
-from ..errors import DataFormatError
+from ..errors import ConfigError, DataFormatError
+from ..map_alignment import known_map_alignment
 from ..radar import polar_to_cartesian, rotate_north_up
 from .drive import Drive
 
 __all__ = ["PairConfig", "make_pairs", "cartesian_radar", "shift_image", "PairBank", "PairDataset"]
 
 log = logging.getLogger(__name__)
+
+LABEL_FRAMES = ("world", "map")
 
 
 @dataclass(frozen=True)
@@ -48,6 +57,11 @@ class PairConfig:
     max_heading_offset: float = float(np.pi / 8)
     pairs_per_scan: int = 3
     motion_compensation: bool = True
+    label_frame: str = "world"  # "world" or "map" (see the module docstring)
+
+    def __post_init__(self) -> None:
+        if self.label_frame not in LABEL_FRAMES:
+            raise ConfigError(f"PairConfig: label_frame must be one of {LABEL_FRAMES}, got {self.label_frame!r}")
 
 
 def cartesian_radar(drive: Drive, frame: int, size: int, resolution: float, motion: bool = True) -> np.ndarray:
@@ -85,6 +99,10 @@ def make_pairs(drive: Drive, frame: int, rng: np.random.Generator, config: PairC
     if drive.satellite is None:
         raise DataFormatError(f"{drive.name}: training pairs need a satellite map")
     pose = drive.poses[frame]
+    if config.label_frame == "map":
+        alignment = known_map_alignment(drive.satellite)
+        if alignment is not None:
+            pose = alignment.to_map(pose)
     radar = cartesian_radar(drive, frame, config.size, config.resolution, config.motion_compensation)
     rotated = rotate_north_up(radar, float(pose[2]))
     out = []
