@@ -144,6 +144,19 @@ def hardware_peaks(cfg: SpeedConfig, device: torch.device) -> dict:
     return out
 
 
+def best_peaks(*runs: dict) -> dict:
+    """Per benchmark, the run with the shortest time: a shared machine's peak is what it
+    reaches when nothing slows it down, so it is measured at the start and at the end."""
+    return {k: min((r[k] for r in runs), key=lambda t: t["min_ms"]) for k in runs[0]}
+
+
+def with_peak_fractions(nets: dict, conv_gflops: float) -> None:
+    """Add each stage's share of the convolution peak (GFLOP/s over GFLOP/s)."""
+    for net in nets.values():
+        for stage in net["stages"].values():
+            stage["fraction_of_conv_peak"] = stage["gflops"] / conv_gflops
+
+
 def random_inputs(net: RSLNet, batch: int, seed: int, device: torch.device) -> tuple[torch.Tensor, ...]:
     gen = torch.Generator().manual_seed(seed)
     n, c = net.config.image_size, net.config.satellite_channels
@@ -151,8 +164,9 @@ def random_inputs(net: RSLNet, batch: int, seed: int, device: torch.device) -> t
             torch.zeros(batch, device=device))  # fmt: skip
 
 
-def net_stages(config: NetConfig, cfg: SpeedConfig, device: torch.device, conv_gflops: float) -> dict:
-    """Per-stage time and FLOPs of one localisation (batch 1) and the share of the conv peak."""
+def net_stages(config: NetConfig, cfg: SpeedConfig, device: torch.device) -> dict:
+    """Per-stage time and FLOPs of one localisation (batch 1); ``with_peak_fractions`` adds
+    each stage's share of the conv peak."""
     torch.manual_seed(cfg.seed)
     net = RSLNet(config).eval().to(device)
     radar, sat, theta0 = random_inputs(net, 1, cfg.seed, device)
@@ -163,23 +177,24 @@ def net_stages(config: NetConfig, cfg: SpeedConfig, device: torch.device, conv_g
             flops = count_flops(fn) + fft * passes.get(key, 0)
             t = measure(fn, cfg, device)
             achieved = flops / 1e9 / (t["min_ms"] * 1e-3)
-            stages[key] = {"label": label, **t, "gflop": flops / 1e9, "gflops": achieved,
-                           "fraction_of_conv_peak": achieved / conv_gflops}  # fmt: skip
+            stages[key] = {"label": label, **t, "gflop": flops / 1e9, "gflops": achieved}
         out = net(radar, sat, theta0)
     return {"net_config": config.to_dict(), "parameters": net.parameter_counts(), "stages": stages,
             "estimators": estimator_updates(net, out, cfg, (cfg.particles[0] if cfg.quick else 2000,))}  # fmt: skip
 
 
 def estimator_updates(net: RSLNet, out, cfg: SpeedConfig, particles: tuple[int, ...]) -> dict:
-    """The particle filter's predict and update (with this net's Measurement, N particles)."""
-    from rslpf.filter import ParticleFilter, ParticleFilterConfig
+    """The particle filter's predict and update (with this net's Measurement, N particles), in
+    the config ``python -m rslpf.run`` uses (GNSS bias model and map alignment on)."""
+    from rslpf.filter import ParticleFilter
+    from rslpf.run import RunConfig, estimator_configs
     from rslpf.sensor import SensorModel
 
     m = SensorModel(net).measurements_from_output(out, np.zeros((1, 3)), {})[0]
     rows = {}
     for n in particles:
         rng = np.random.default_rng(cfg.seed)
-        pf = ParticleFilter(ParticleFilterConfig(n_particles=n))
+        pf = ParticleFilter(estimator_configs(RunConfig("robotcar_01", "", particles=n))[0])
         pf.initialise(np.zeros(2), 5.0, 0.0, 0.1, rng)
         reps = max(cfg.repeats * 3, 5)
         rows[str(n)] = {
@@ -194,28 +209,36 @@ def _us_to_ms(t: tuple[float, float]) -> dict[str, float]:
 
 
 def smoother_updates(cfg: SpeedConfig) -> dict:
-    """ms per frame of the smoother: iSAM2 add_frame (median, and over the last quarter of the
-    drive, where the graph is largest) and batch Levenberg-Marquardt over a synthetic drive."""
-    from rslpf.smoother import PoseGraphSmoother, smooth_drive
+    """ms per frame of the smoother over a synthetic drive, in the config ``python -m rslpf.run``
+    uses (GNSS bias model and map alignment) and without them (each fix an independent prior):
+    iSAM2 add_frame (median, and over the last quarter of the drive, where the graph is largest)
+    and batch Levenberg-Marquardt."""
+    from rslpf.run import RunConfig, estimator_configs
+    from rslpf.smoother import PoseGraphSmoother, SmootherConfig, smooth_drive
     from rslpf.synthetic import SyntheticDriveConfig, SyntheticSensorConfig, synthetic_drive, synthetic_measurements
 
     rng = np.random.default_rng(cfg.seed)
     n = 40 if cfg.quick else cfg.smoother_frames
     drive = synthetic_drive(SyntheticDriveConfig(n_frames=n), rng)
     meas = synthetic_measurements(drive.poses, SyntheticSensorConfig(), rng)
-    sm = PoseGraphSmoother(incremental=True)
     dts = np.diff(drive.timestamps.astype(np.float64)) * 1e-6
-    per = []
-    for i in range(n):
+    configs = {"pipeline": estimator_configs(RunConfig("robotcar_01", ""))[1], "plain": SmootherConfig()}
+    res: dict = {"frames": n}
+    for name, config in configs.items():
+        sm = PoseGraphSmoother(config, incremental=True)
+        per = []
+        for i in range(n):
+            t0 = time.perf_counter()
+            sm.add_frame(drive.odometry[i], meas[i], drive.gnss[i], float(drive.gnss_sigma[i]),
+                         dts[i - 1] if i else None, drive.poses[0] if i == 0 else None)  # fmt: skip
+            per.append(1e3 * (time.perf_counter() - t0))
         t0 = time.perf_counter()
-        sm.add_frame(drive.odometry[i], meas[i], drive.gnss[i], float(drive.gnss_sigma[i]), dts[i - 1] if i else None,
-                     drive.poses[0] if i == 0 else None)  # fmt: skip
-        per.append(1e3 * (time.perf_counter() - t0))
-    t0 = time.perf_counter()
-    smooth_drive(drive, meas, covariances=False)
-    batch = 1e3 * (time.perf_counter() - t0)
-    return {"frames": n, "isam2_add_frame": timing(per), "isam2_last_quarter": timing(per[-max(1, n // 4):]),
-            "batch_lm_per_frame_ms": batch / n}  # fmt: skip
+        smooth_drive(drive, meas, config, covariances=False)
+        batch = 1e3 * (time.perf_counter() - t0)
+        res[name] = {"config": asdict(config), "isam2_add_frame": timing(per),
+                     "isam2_last_quarter": timing(per[-max(1, n // 4):]),
+                     "batch_lm_per_frame_ms": batch / n}  # fmt: skip
+    return res
 
 
 def scaled_config(config: NetConfig, size_factor: float = 1.0, range_factor: float = 1.0) -> NetConfig:
@@ -377,7 +400,8 @@ def speed_markdown(res: dict) -> str:
              f"Min over {res['config']['repeats']} runs after {res['config']['warmup']} warm-up runs (fewer for "
              f"calls slower than {res['config']['seconds_per_measurement'] / res['config']['repeats']:.2g} s)"
              + (" (**quick run**: few repeats, not for quoting)" if res["config"]["quick"] else "") + ".", "",
-             f"What the hardware reaches, measured in this run: matrix product {mm:.1f} GFLOP/s "
+             f"What the hardware reaches, measured in this run (the better of a measurement at its start and one "
+             f"at its end): matrix product {mm:.1f} GFLOP/s "
              f"({hw['matmul']['shape']}; in bfloat16 {hw['matmul_bf16']['gflops']:.1f}), 3 x 3 convolution "
              f"{conv:.1f} GFLOP/s ({hw['conv3x3']['shape']}).", ""]  # fmt: skip
     for name, r in res["nets"].items():
@@ -392,12 +416,15 @@ def speed_markdown(res: dict) -> str:
         lines += [f"## Net config `{name}` ({r['net_config']['image_size']} px at {r['net_config']['resolution']} "
                   f"m/px, {r['parameters']['total']:,} parameters)", "",
                   markdown_table(["stage", "min ms", "median ms", "GFLOP", "GFLOP/s", "% of conv peak"], rows), ""]
-    sm = res["smoother"]
-    isam, last = sm["isam2_add_frame"], sm["isam2_last_quarter"]
-    lines += ["## Smoother", "", markdown_table(["update", "ms per frame (min)", "median"], [
-        [f"iSAM2 add_frame ({sm['frames']} frames)", isam["min_ms"], isam["median_ms"]],
-        ["iSAM2 add_frame, last quarter", last["min_ms"], last["median_ms"]],
-        ["batch Levenberg-Marquardt, whole drive / frames", sm["batch_lm_per_frame_ms"], None]]), ""]  # fmt: skip
+    sm, rows = res["smoother"], []
+    for name, label in (("pipeline", "as rslpf.run (GNSS bias, map alignment)"), ("plain", "fixes as priors")):
+        r = sm[name]
+        rows += [[f"{label}: iSAM2 add_frame ({sm['frames']} frames)", r["isam2_add_frame"]["min_ms"],
+                  r["isam2_add_frame"]["median_ms"]],
+                 [f"{label}: iSAM2 add_frame, last quarter", r["isam2_last_quarter"]["min_ms"],
+                  r["isam2_last_quarter"]["median_ms"]],
+                 [f"{label}: batch Levenberg-Marquardt, whole drive / frames", r["batch_lm_per_frame_ms"], None]]
+    lines += ["## Smoother", "", markdown_table(["update", "ms per frame (min)", "median"], rows), ""]
     sc, base = res["scaling"], res["config"]["configs"][0]
     lines += [f"## Scaling (`{base}`)", "", "Heading search range (1 degree steps):", "",
               markdown_table(["range (°)", "headings", "h min ms", "full pass min ms"],
@@ -466,7 +493,7 @@ def run_speed(cfg: SpeedConfig) -> dict:
            "hardware": hw, "nets": {}}  # fmt: skip
     for name, config in configs.items():
         print(f"stages of {name} ...", file=sys.stderr)
-        res["nets"][name] = net_stages(config, cfg, device, hw["conv3x3"]["gflops"])
+        res["nets"][name] = net_stages(config, cfg, device)
     first = configs[cfg.configs[0]]
     print("smoother, scaling, optimisations ...", file=sys.stderr)
     res["smoother"] = smoother_updates(cfg)
@@ -476,6 +503,8 @@ def run_speed(cfg: SpeedConfig) -> dict:
         print("onnxruntime ...", file=sys.stderr)
         torch.manual_seed(cfg.seed)
         res["onnxruntime"] = onnx_runtime_rows(RSLNet(first), lambda fn: measure(fn, cfg, device), cfg.threads)
+    res["hardware"] = best_peaks(hw, hardware_peaks(cfg, device))
+    with_peak_fractions(res["nets"], res["hardware"]["conv3x3"]["gflops"])
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "speed.json").write_text(json.dumps(json_ready(res), indent=2))

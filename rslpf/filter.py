@@ -58,7 +58,9 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-_UNKNOWN_GAP_S = 1e6  # a time step of unknown length counts as long: the GNSS bias model forgets
+# An unknown time step jumps the clock so far that GnssBias.link forgets the bias, as the smoother's
+# chain break does.
+_UNKNOWN_GAP_S = 1e6
 
 _CHI2_2DOF_99 = 9.21  # chi-square, 2 dof, 99%
 

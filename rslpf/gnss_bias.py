@@ -26,8 +26,7 @@ import numpy as np
 
 from .errors import ConfigError, ShapeError
 
-__all__ = ["GnssBias", "biased_fix_error", "biased_fix_factor", "gauss_markov_error", "gauss_markov_factor",
-           "gauss_markov_link", "white_sigma"]  # fmt: skip
+__all__ = ["GnssBias", "biased_fix_error", "biased_fix_factor", "gauss_markov_error", "gauss_markov_factor"]
 
 
 @dataclass(frozen=True)
@@ -43,13 +42,21 @@ class GnssBias:
         if not (self.sigma_m > 0 and self.tau_s > 0):
             raise ConfigError(f"GnssBias: sigma_m and tau_s must be positive, got {self}")
 
-    def link(self, dt_s: float) -> tuple[float, float]:
-        """(phi, sigma of the driving noise) over a gap of ``dt_s`` s (:func:`gauss_markov_link`)."""
-        return gauss_markov_link(dt_s, self.tau_s, self.sigma_m)
+    def link(self, dt_s: float | None) -> tuple[float, float]:
+        """(phi, sigma of the driving noise q) of the bias over a gap of ``dt_s`` s >= 0. A gap
+        of unknown length (None, NaN or inf) forgets the bias: (0, sigma_m), the stationary prior."""
+        if dt_s is None or not np.isfinite(dt_s):
+            return 0.0, self.sigma_m
+        if dt_s < 0:
+            raise ConfigError(f"GnssBias.link: the gap must be >= 0 s, got {dt_s}")
+        phi = math.exp(-dt_s / self.tau_s)
+        return phi, self.sigma_m * math.sqrt(max(1.0 - phi * phi, 1e-12))
 
-    def white_sigma(self, reported_sigma: float) -> float:
-        """The white part of a fix's error (m), :func:`white_sigma`."""
-        return white_sigma(reported_sigma, self.sigma_m)
+    def white_sigma(self, reported_sigma: float, floor_share: float = 0.5) -> float:
+        """The white part of a fix's error (m): a receiver's reported sigma covers bias and
+        noise together, so the bias's share is taken out, keeping at least ``floor_share`` of it."""
+        white_sq = reported_sigma**2 - self.sigma_m**2
+        return float(max(math.sqrt(max(white_sq, 0.0)), floor_share * reported_sigma))
 
 
 def biased_fix_error(pose: np.ndarray, bias: np.ndarray, fix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -80,15 +87,6 @@ def biased_fix_factor(
     return gtsam.CustomFactor(noise, [pose_key, bias_key], error)
 
 
-def gauss_markov_link(dt_s: float, tau_s: float, sigma_m: float) -> tuple[float, float]:
-    """(phi, sigma of the driving noise q) of a Gauss-Markov bias over a gap of ``dt_s`` s."""
-    if tau_s <= 0 or sigma_m <= 0 or not np.isfinite(dt_s) or dt_s < 0:
-        raise ConfigError(f"gauss_markov_link: need tau, sigma > 0 and a finite gap >= 0; "
-                          f"got {tau_s}, {sigma_m}, {dt_s}")
-    phi = math.exp(-dt_s / tau_s)
-    return phi, sigma_m * math.sqrt(max(1.0 - phi * phi, 1e-12))
-
-
 def gauss_markov_error(previous: np.ndarray, current: np.ndarray, phi: float) -> np.ndarray:
     """Residual current - phi previous (2,) m; its Jacobians are -phi I and I."""
     return np.asarray(current, np.float64) - phi * np.asarray(previous, np.float64)
@@ -105,10 +103,3 @@ def gauss_markov_factor(previous_key: int, current_key: int, phi: float, sigma_m
         return gauss_markov_error(values.atPoint2(k[0]), values.atPoint2(k[1]), phi)
 
     return gtsam.CustomFactor(gtsam.noiseModel.Isotropic.Sigma(2, sigma_m), [previous_key, current_key], error)
-
-
-def white_sigma(reported_sigma: float, bias_sigma_m: float, floor_share: float = 0.5) -> float:
-    """The white part of a fix's error (m): a receiver's reported sigma covers bias and noise
-    together, so the bias's share is taken out, keeping at least ``floor_share`` of it."""
-    white_sq = reported_sigma**2 - bias_sigma_m**2
-    return float(max(math.sqrt(max(white_sq, 0.0)), floor_share * reported_sigma))

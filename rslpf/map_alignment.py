@@ -161,25 +161,18 @@ class OnlineMapAlignment:
         return MapAlignment(np.zeros(2) if self.pivot is None else self.pivot, t[:2].copy(), float(t[2]))
 
     def _bias_moved(self, time_s: float | None) -> tuple[np.ndarray, np.ndarray]:
-        """Mean and covariance of the whole state with the bias moved to ``time_s`` (its
-        stationary prior, uncorrelated with the rest, when the time since the last pair is
-        unknown)."""
+        """Mean and covariance of the whole state with the bias moved to ``time_s`` by its
+        Gauss-Markov model (forgotten, as ``GnssBias.link`` does, when the time since the last
+        pair is unknown)."""
         bias = self.config.gnss_bias
-        mean, cov = self._mean.copy(), self._cov.copy()
-        if bias is None or self._time_s is None:
-            return mean, cov
-        if time_s is None or not np.isfinite(time_s) or time_s < self._time_s:
-            mean[3:] = 0.0
-            cov[3:, :] = 0.0
-            cov[:, 3:] = 0.0
-            cov[3:, 3:] = bias.sigma_m**2 * np.eye(2)
-            return mean, cov
-        phi, q = bias.link(time_s - self._time_s)
-        f = np.diag([1.0, 1.0, 1.0, phi, phi])
-        mean = f @ mean
-        cov = f @ cov @ f.T
+        if bias is None:
+            return self._mean.copy(), self._cov.copy()
+        known = self._time_s is not None and time_s is not None and np.isfinite(time_s) and time_s >= self._time_s
+        phi, q = bias.link(time_s - self._time_s if known else None)
+        f = np.array([1.0, 1.0, 1.0, phi, phi])
+        cov = f[:, None] * self._cov * f[None, :]
         cov[3:, 3:] += q * q * np.eye(2)
-        return mean, cov
+        return f * self._mean, cov
 
     def gnss_bias(self, time_s: float | None) -> tuple[np.ndarray, np.ndarray] | None:
         """The fixes' bias (2,) m and its covariance (2, 2) at ``time_s`` s from the pairs

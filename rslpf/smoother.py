@@ -209,7 +209,7 @@ class PoseGraphSmoother:
         self._last_bias: tuple[int, float] | None = None  # key and time of the latest fix's bias
         if incremental:
             params = gtsam.ISAM2Params()
-            params.setRelinearizeThreshold(self.config.isam_relinearize_threshold)
+            params.setRelinearizeThreshold(_relinearize_thresholds(self.config.isam_relinearize_threshold))
             params.relinearizeSkip = 1
             self.isam = gtsam.ISAM2(params)
             self._new_graph = gtsam.NonlinearFactorGraph()
@@ -285,7 +285,7 @@ class PoseGraphSmoother:
         if i > 0 and dt_s is not None and np.isfinite(dt_s) and dt_s > 0:
             self._time_s += float(dt_s)
         elif i > 0:
-            self._last_bias = None  # a gap of unknown length: the bias starts afresh
+            self._last_bias = None  # a gap of unknown length forgets the bias (GnssBias.link): a new chain
         m_status = self._add_measurement(i, measurement, m_ok)
         g_status = "unused"
         if cfg.use_gnss:
@@ -474,6 +474,17 @@ class SmootherRun:
     config: SmootherConfig
     secondary_peak_frames: list[int] = field(default_factory=list)
     map_alignment: MapAlignment | None = None
+
+
+def _relinearize_thresholds(threshold: float) -> gtsam.ISAM2ThresholdMap:
+    """iSAM2's relinearisation thresholds per variable type: ``threshold`` for the poses
+    (integer keys) and the map alignment ("a"); never for the GNSS biases ("b"), in which every
+    factor is linear, so that relinearising them would only cost time."""
+    thresholds = gtsam.ISAM2ThresholdMap()
+    thresholds.insert(("\x00", np.full(3, threshold)))
+    thresholds.insert(("a", np.full(3, threshold)))
+    thresholds.insert(("b", np.full(2, np.inf)))
+    return thresholds
 
 
 def smooth_drive(

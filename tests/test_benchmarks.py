@@ -182,7 +182,10 @@ class TestSpeed:
         assert {"inference_mode", "no_grad", "channels_last", "bfloat16_autocast", "batch_4",
                 "headings_one_by_one"} <= set(res["optimisations"])  # fmt: skip
         assert res["optimisations"]["inference_mode"]["speedup"] == pytest.approx(1.0)
-        assert {"isam2_add_frame", "batch_lm_per_frame_ms"} <= set(res["smoother"])
+        sm = res["smoother"]
+        for name in ("pipeline", "plain"):
+            assert {"isam2_add_frame", "batch_lm_per_frame_ms"} <= set(sm[name])
+        assert sm["pipeline"]["config"]["gnss_bias"] is not None and sm["plain"]["config"]["gnss_bias"] is None
         assert "# Speed" in (tmp_path / "speed.md").read_text()
 
     def test_onnx_runtime_matches_torch_or_says_why_not(self) -> None:

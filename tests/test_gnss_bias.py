@@ -18,8 +18,6 @@ from rslpf.gnss_bias import (
     biased_fix_error,
     biased_fix_factor,
     gauss_markov_factor,
-    gauss_markov_link,
-    white_sigma,
 )
 from rslpf.map_alignment import MapAlignmentConfig, OnlineMapAlignment
 from rslpf.smoother import SmootherConfig, smooth_drive
@@ -60,18 +58,21 @@ class TestFactors:
             biased_fix_error(np.zeros(2), np.zeros(2), np.zeros(2))
 
     def test_gauss_markov_link_keeps_the_variance_stationary(self) -> None:
-        phi, q = gauss_markov_link(10.0, 40.0, 1.5)
+        bias = GnssBias(sigma_m=1.5, tau_s=40.0)
+        phi, q = bias.link(10.0)
         assert phi == pytest.approx(math.exp(-0.25))
         assert phi**2 * 1.5**2 + q**2 == pytest.approx(1.5**2)
-        assert gauss_markov_link(1e6, 40.0, 1.5) == pytest.approx((0.0, 1.5))
+        assert bias.link(1e6) == pytest.approx((0.0, 1.5))
+        for unknown in (None, math.nan, math.inf):  # an unknown gap forgets the bias
+            assert bias.link(unknown) == (0.0, 1.5)
         with pytest.raises(ConfigError):
-            gauss_markov_link(-1.0, 40.0, 1.5)
+            bias.link(-1.0)
         with pytest.raises(ConfigError):
             GnssBias(sigma_m=0.0)
 
     def test_white_sigma_takes_out_the_bias_share_with_a_floor(self) -> None:
-        assert white_sigma(math.hypot(1.0, 1.5), 1.5) == pytest.approx(1.0)
-        assert white_sigma(1.0, 1.5) == pytest.approx(0.5)  # reported less than the bias: the floor
+        assert GnssBias(sigma_m=1.5).white_sigma(math.hypot(1.0, 1.5)) == pytest.approx(1.0)
+        assert GnssBias(sigma_m=1.5).white_sigma(1.0) == pytest.approx(0.5)  # reported less than the bias: the floor
 
     def test_factors_in_a_graph_split_a_constant_offset_by_the_priors(self) -> None:
         """A pose known to 0.1 m, two fixes 2 m east of it: the biases take the offset."""
@@ -79,7 +80,7 @@ class TestFactors:
         graph.add(gtsam.PriorFactorPose2(0, gtsam.Pose2(0, 0, 0.3), gtsam.noiseModel.Isotropic.Sigma(3, 0.1)))
         b0, b1 = gtsam.symbol("b", 0), gtsam.symbol("b", 1)
         graph.add(gtsam.PriorFactorPoint2(b0, np.zeros(2), gtsam.noiseModel.Isotropic.Sigma(2, 3.0)))
-        phi, q = gauss_markov_link(1.0, 40.0, 3.0)
+        phi, q = GnssBias(sigma_m=3.0, tau_s=40.0).link(1.0)
         graph.add(gauss_markov_factor(b0, b1, phi, q))
         for key in (b0, b1):
             graph.add(biased_fix_factor(0, key, np.array([2.0, 0.0]), gtsam.noiseModel.Isotropic.Sigma(2, 0.2)))

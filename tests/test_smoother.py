@@ -94,11 +94,14 @@ class TestSmoother:
         eig = np.linalg.eigvalsh(run.covariances)
         assert np.all(eig > 0)
 
-    def test_batch_and_incremental_agree(self, drive_and_measurements) -> None:
+    @pytest.mark.parametrize("config", [SmootherConfig(), SmootherConfig(gnss_bias=GnssBias(), gnss_sigma_scale=5.0)],
+                             ids=["fixes_as_priors", "gnss_bias"])  # fmt: skip
+    def test_batch_and_incremental_agree(self, drive_and_measurements, config: SmootherConfig) -> None:
+        """iSAM2 (biases never relinearised: their factors are linear) matches batch LM."""
         drive, meas = drive_and_measurements
         d = head(drive, 60)
-        batch = smooth_drive(d, meas[:60], SmootherConfig())
-        inc = smooth_drive(d, meas[:60], SmootherConfig(), incremental=True)
+        batch = smooth_drive(d, meas[:60], config)
+        inc = smooth_drive(d, meas[:60], config, incremental=True)
         np.testing.assert_allclose(inc.estimates[:, :2], batch.estimates[:, :2], atol=0.05)
         np.testing.assert_allclose(inc.covariances, batch.covariances, rtol=0.05, atol=1e-4)
 
