@@ -77,6 +77,7 @@ class SpeedConfig:
     image_size_factors: tuple[float, ...] = (0.5, 0.75, 1.0, 1.25, 1.5)  # times the config's size
     particles: tuple[int, ...] = (500, 2000, 8000, 32000)
     smoother_frames: int = 200
+    smoother_lag_s: float = 10.0  # the fixed-lag smoother's window (s) in the smoother rows
     seconds_per_measurement: float = 5.0
     seed: int = 0
     device: str = "cpu"
@@ -222,7 +223,9 @@ def smoother_updates(cfg: SpeedConfig) -> dict:
     drive = synthetic_drive(SyntheticDriveConfig(n_frames=n), rng)
     meas = synthetic_measurements(drive.poses, SyntheticSensorConfig(), rng)
     dts = np.diff(drive.timestamps.astype(np.float64)) * 1e-6
-    configs = {"pipeline": estimator_configs(RunConfig("robotcar_01", ""))[1], "plain": SmootherConfig()}
+    pipeline = estimator_configs(RunConfig("robotcar_01", ""))[1]
+    configs = {"pipeline": pipeline, "pipeline_lag": replace(pipeline, fixed_lag_s=cfg.smoother_lag_s),
+               "plain": SmootherConfig()}  # fmt: skip
     res: dict = {"frames": n}
     for name, config in configs.items():
         sm = PoseGraphSmoother(config, incremental=True)
@@ -232,12 +235,12 @@ def smoother_updates(cfg: SpeedConfig) -> dict:
             sm.add_frame(drive.odometry[i], meas[i], drive.gnss[i], float(drive.gnss_sigma[i]),
                          dts[i - 1] if i else None, drive.poses[0] if i == 0 else None)  # fmt: skip
             per.append(1e3 * (time.perf_counter() - t0))
-        t0 = time.perf_counter()
-        smooth_drive(drive, meas, config, covariances=False)
-        batch = 1e3 * (time.perf_counter() - t0)
         res[name] = {"config": asdict(config), "isam2_add_frame": timing(per),
-                     "isam2_last_quarter": timing(per[-max(1, n // 4):]),
-                     "batch_lm_per_frame_ms": batch / n}  # fmt: skip
+                     "isam2_last_quarter": timing(per[-max(1, n // 4):])}  # fmt: skip
+        if config.fixed_lag_s is None:  # batch ignores the lag
+            t0 = time.perf_counter()
+            smooth_drive(drive, meas, config, covariances=False)
+            res[name]["batch_lm_per_frame_ms"] = 1e3 * (time.perf_counter() - t0) / n
     return res
 
 
@@ -417,13 +420,16 @@ def speed_markdown(res: dict) -> str:
                   f"m/px, {r['parameters']['total']:,} parameters)", "",
                   markdown_table(["stage", "min ms", "median ms", "GFLOP", "GFLOP/s", "% of conv peak"], rows), ""]
     sm, rows = res["smoother"], []
-    for name, label in (("pipeline", "as rslpf.run (GNSS bias, map alignment)"), ("plain", "fixes as priors")):
-        r = sm[name]
-        rows += [[f"{label}: iSAM2 add_frame ({sm['frames']} frames)", r["isam2_add_frame"]["min_ms"],
+    lag = res["config"]["smoother_lag_s"]
+    for name, label in (("pipeline", "as rslpf.run (GNSS bias, map alignment)"),
+                        ("pipeline_lag", f"the same, fixed lag {lag:g} s"), ("plain", "fixes as priors")):  # fmt: skip
+        r, online = sm[name], "fixed-lag add_frame" if name == "pipeline_lag" else "iSAM2 add_frame"
+        rows += [[f"{label}: {online} ({sm['frames']} frames)", r["isam2_add_frame"]["min_ms"],
                   r["isam2_add_frame"]["median_ms"]],
-                 [f"{label}: iSAM2 add_frame, last quarter", r["isam2_last_quarter"]["min_ms"],
-                  r["isam2_last_quarter"]["median_ms"]],
-                 [f"{label}: batch Levenberg-Marquardt, whole drive / frames", r["batch_lm_per_frame_ms"], None]]
+                 [f"{label}: {online}, last quarter", r["isam2_last_quarter"]["min_ms"],
+                  r["isam2_last_quarter"]["median_ms"]]]  # fmt: skip
+        if "batch_lm_per_frame_ms" in r:
+            rows.append([f"{label}: batch Levenberg-Marquardt, whole drive / frames", r["batch_lm_per_frame_ms"], None])
     lines += ["## Smoother", "", markdown_table(["update", "ms per frame (min)", "median"], rows), ""]
     sc, base = res["scaling"], res["config"]["configs"][0]
     lines += [f"## Scaling (`{base}`)", "", "Heading search range (1 degree steps):", "",

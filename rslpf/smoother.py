@@ -22,7 +22,8 @@ measurement factor sees the pose in the map's frame, o + A (x - o), while GNSS a
 stay in the world frame: GNSS anchors the world, RSL-Net the map, and A is what reconciles them.
 
 Batch mode optimises the whole drive with Levenberg-Marquardt (gtsam.Marginals for
-covariances); incremental mode updates iSAM2 at every ``add_frame``.
+covariances); incremental mode updates iSAM2 at every ``add_frame`` (with ``fixed_lag_s``, a
+fixed-lag smoother whose updates stay bounded on a long drive).
 """
 
 from __future__ import annotations
@@ -91,6 +92,10 @@ class SmootherConfig:
         well-posed even if every measurement is skipped.
     map_alignment: estimate the map's georeferencing error as a graph variable, with the prior
         sigmas of this config (its online-only fields are unused here); max-mixture factors only.
+    fixed_lag_s: incremental mode only: keep the frames of the last ``fixed_lag_s`` seconds in
+        the smoother and marginalise older ones (gtsam.IncrementalFixedLagSmoother), so that an
+        update's cost stays bounded on a long drive; a frame that leaves keeps its last estimate.
+        None: the whole drive stays (iSAM2), whose updates grow with it.
     """
 
     motion: MotionNoise = field(default_factory=MotionNoise)
@@ -114,6 +119,7 @@ class SmootherConfig:
     isam_relinearize_threshold: float = 0.01
     isam_extra_updates: int = 1
     map_alignment: MapAlignmentConfig | None = None
+    fixed_lag_s: float | None = None
 
     def __post_init__(self) -> None:
         if self.kernel not in KERNELS:
@@ -131,6 +137,8 @@ class SmootherConfig:
             raise ConfigError("SmootherConfig: map_alignment needs measurement_factor='max_mixture'")
         if not 0 < self.likelihood_exponent <= 1:
             raise ConfigError("SmootherConfig: likelihood_exponent must lie in (0, 1]")
+        if self.fixed_lag_s is not None and not self.fixed_lag_s > 0:
+            raise ConfigError(f"SmootherConfig: fixed_lag_s must be positive or None, got {self.fixed_lag_s}")
         if (
             (self.kernel_width is not None and self.kernel_width <= 0)
             or self.gnss_sigma_scale <= 0
@@ -207,11 +215,15 @@ class PoseGraphSmoother:
         self.bias_keys: dict[int, int] = {}  # frame -> its GNSS bias variable
         self._time_s = 0.0  # since the first frame (s)
         self._last_bias: tuple[int, float] | None = None  # key and time of the latest fix's bias
+        self._lagged = incremental and self.config.fixed_lag_s is not None
+        self._settled = gtsam.Values()  # fixed lag: the last estimate of each variable that left
+        self._settled_covariances: dict[int, np.ndarray] = {}  # and of each pose (body frame)
         if incremental:
             params = gtsam.ISAM2Params()
             params.setRelinearizeThreshold(_relinearize_thresholds(self.config.isam_relinearize_threshold))
             params.relinearizeSkip = 1
-            self.isam = gtsam.ISAM2(params)
+            self.isam = (gtsam.IncrementalFixedLagSmoother(self.config.fixed_lag_s, params) if self._lagged
+                         else gtsam.ISAM2(params))  # fmt: skip
             self._new_graph = gtsam.NonlinearFactorGraph()
             self._new_values = gtsam.Values()
 
@@ -300,15 +312,44 @@ class PoseGraphSmoother:
         self._solution = None
         if self.incremental:
             self._new_values.insert(i, _pose2(guess))
-            self.isam.update(self._new_graph, self._new_values)
-            for _ in range(cfg.isam_extra_updates):
-                self.isam.update()
-            self._new_graph = gtsam.NonlinearFactorGraph()
-            self._new_values = gtsam.Values()
+            self._update_incremental()
             self._last_guess = _array(self.isam.calculateEstimatePose2(i))
         record = SmootherFrameLog(i, odo_status, m_status, g_status)
         self.log.append(record)
         return record
+
+    def _update_incremental(self) -> None:
+        """Hand the new factors and values to iSAM2, or to the fixed-lag smoother with this
+        frame's time on every new variable and on the alignment (which never leaves)."""
+        if not self._lagged:
+            self.isam.update(self._new_graph, self._new_values)
+            for _ in range(self.config.isam_extra_updates):
+                self.isam.update()
+        else:
+            now = self._time_s
+            self._settle(now - float(self.config.fixed_lag_s))
+            stamps = {int(k): now for k in self._new_values.keys()}
+            if self.alignment_key is not None:
+                stamps[self.alignment_key] = now
+            self.isam.update(self._new_graph, self._new_values, stamps)
+            for _ in range(self.config.isam_extra_updates):
+                self.isam.update()
+        self._new_graph = gtsam.NonlinearFactorGraph()
+        self._new_values = gtsam.Values()
+
+    def _settle(self, before_s: float) -> None:
+        """Keep the estimate (and a pose's covariance) of every variable that the next update
+        marginalises: those stamped before ``before_s``."""
+        leaving = [k for k, t in self.isam.timestamps().items() if t < before_s]
+        if not leaving:
+            return
+        values = self.isam.calculateEstimate()
+        for k in leaving:
+            if gtsam.Symbol(k).chr() == ord("b"):
+                self._settled.insert(k, values.atPoint2(k))
+            else:
+                self._settled.insert(k, values.atPose2(k))
+                self._settled_covariances[k] = self.isam.marginalCovariance(k)
 
     def _add_alignment_variable(self, pivot: np.ndarray) -> None:
         a = self.config.map_alignment
@@ -334,6 +375,8 @@ class PoseGraphSmoother:
             self._add(gtsam.PoseTranslationPrior2D(i, fix, self._robust_gnss(noise)))
             return
         key = gtsam.symbol("b", i)
+        if self._last_bias is not None and self._settled.exists(self._last_bias[0]):
+            self._last_bias = None  # marginalised by the fixed lag: a new chain, as after a gap of unknown length
         if self._last_bias is not None:
             phi, q = bias.link(self._time_s - self._last_bias[1])
             self._add(gauss_markov_factor(self._last_bias[0], key, phi, q))
@@ -402,7 +445,8 @@ class PoseGraphSmoother:
         if self._solution is not None:
             return self._solution
         if self.incremental:
-            self._solution = self.isam.calculateEstimate()
+            self._solution = gtsam.Values(self._settled)
+            self._solution.insert(self.isam.calculateEstimate())
         else:
             params = gtsam.LevenbergMarquardtParams()
             params.setMaxIterations(self.config.lm_max_iterations)
@@ -421,7 +465,8 @@ class PoseGraphSmoother:
         if not covariances:
             return poses, None
         if self.incremental:
-            body = [self.isam.marginalCovariance(i) for i in range(len(self))]
+            body = [self._settled_covariances[i] if i in self._settled_covariances else self.isam.marginalCovariance(i)
+                    for i in range(len(self))]  # fmt: skip
         else:
             marginals = gtsam.Marginals(self.graph, values)
             body = [marginals.marginalCovariance(i) for i in range(len(self))]

@@ -185,6 +185,7 @@ class TestSpeed:
         sm = res["smoother"]
         for name in ("pipeline", "plain"):
             assert {"isam2_add_frame", "batch_lm_per_frame_ms"} <= set(sm[name])
+        assert sm["pipeline_lag"]["config"]["fixed_lag_s"] == 10.0 and "isam2_add_frame" in sm["pipeline_lag"]
         assert sm["pipeline"]["config"]["gnss_bias"] is not None and sm["plain"]["config"]["gnss_bias"] is None
         assert "# Speed" in (tmp_path / "speed.md").read_text()
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import gtsam
 import numpy as np
 import pytest
@@ -160,3 +162,49 @@ class TestSmoother:
             SmootherConfig(kernel="tukey-ish")
         with pytest.raises(ConfigError):
             PoseGraphSmoother().estimate()
+
+
+class TestFixedLag:
+    """``fixed_lag_s``: gtsam.IncrementalFixedLagSmoother keeps the last seconds only."""
+
+    CONFIG = SmootherConfig(gnss_bias=GnssBias(2.5, 30.0), gnss_sigma_scale=5.0)
+
+    def test_a_lag_longer_than_the_drive_is_plain_isam2(self, drive_and_measurements) -> None:
+        drive, meas = drive_and_measurements
+        d = head(drive, 60)
+        plain = smooth_drive(d, meas[:60], self.CONFIG, incremental=True)
+        lagged = smooth_drive(d, meas[:60], replace(self.CONFIG, fixed_lag_s=1e3), incremental=True)
+        np.testing.assert_allclose(lagged.estimates, plain.estimates, atol=1e-6)
+        np.testing.assert_allclose(lagged.covariances, plain.covariances, rtol=1e-4, atol=1e-8)
+
+    def test_the_window_stays_bounded_and_left_frames_keep_estimates(self, drive_and_measurements) -> None:
+        drive, meas = drive_and_measurements
+        lag_s = 5.0  # 20 frames at 4 Hz
+        sm = PoseGraphSmoother(replace(self.CONFIG, fixed_lag_s=lag_s), incremental=True)
+        dts = np.diff(drive.timestamps.astype(np.float64)) * 1e-6
+        sizes = []
+        for i in range(len(drive)):
+            sm.add_frame(drive.odometry[i], meas[i], drive.gnss[i], float(drive.gnss_sigma[i]),
+                         dts[i - 1] if i else None)  # fmt: skip
+            sizes.append(len(sm.isam.timestamps()))
+        assert max(sizes) <= 2 * (lag_s * 4 + 2)  # a pose and a bias per frame in the window
+        poses, covs = sm.estimate()
+        assert np.all(np.isfinite(poses)) and np.all(np.isfinite(covs))
+        err = xy_errors(poses, drive.poses)
+        gnss_err = np.hypot(*(drive.gnss - drive.poses[:, :2]).T)
+        per_frame = measurement_xy_errors(meas, drive.poses)
+        print(f"\nfixed lag 5 s: mean |e_xy| {err.mean():.2f} m; GNSS {gnss_err.mean():.2f}; measurements "
+              f"{np.nanmean(per_frame):.2f}; window {max(sizes)} variables")  # fmt: skip
+        assert err.mean() < min(gnss_err.mean(), 0.5 * np.nanmean(per_frame))
+        assert len(sm.gnss_biases()) == len(drive)
+
+    def test_faults_and_an_outage_longer_than_the_lag(self, drive_and_measurements) -> None:
+        drive, meas, where = faulted(*drive_and_measurements)  # a 15 s GNSS outage
+        run = smooth_drive(drive, meas, replace(self.CONFIG, fixed_lag_s=5.0), incremental=True)
+        assert np.all(np.isfinite(run.estimates)) and np.all(np.isfinite(run.covariances))
+        assert run.counts["gnss_outage"] == len(where["gnss_outage"])
+        assert xy_errors(run.estimates, drive.poses).mean() < 2.0
+
+    def test_lag_must_be_positive(self) -> None:
+        with pytest.raises(ConfigError):
+            SmootherConfig(fixed_lag_s=0.0)
