@@ -318,6 +318,13 @@ class PoseGraphSmoother:
         self.log.append(record)
         return record
 
+    def online_estimate(self) -> np.ndarray:
+        """Incremental mode: the newest frame's pose (3,), world frame, right after its update
+        (what an online user gets; later frames still move it)."""
+        if not self.incremental or self._last_guess is None:
+            raise ConfigError("PoseGraphSmoother.online_estimate: incremental mode, after the first add_frame")
+        return self._last_guess.copy()
+
     def _update_incremental(self) -> None:
         """Hand the new factors and values to iSAM2, or to the fixed-lag smoother with this
         frame's time on every new variable and on the alignment (which never leaves)."""

@@ -25,6 +25,7 @@ BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 sys.path.insert(0, str(BENCHMARKS))
 
 import compare  # noqa: E402
+import fixed_lag  # noqa: E402
 import heading_search  # noqa: E402
 import speed  # noqa: E402
 
@@ -233,3 +234,14 @@ class TestHeadingSearch:
         for name, (e_theta, e_xy) in rows.items():
             assert 0 <= e_theta <= np.degrees(TINY.heading_range_rad) + 2.0, name
             assert 0 <= e_xy <= np.hypot(3.0, 2.0) + 2 * TINY.correlation.search_radius_m, name
+
+
+class TestFixedLag:
+    def test_rows_and_main(self, tmp_path: Path, capsys) -> None:
+        assert fixed_lag.main(["--frames", "80", "--lags", "3", "100", "--json", str(tmp_path / "lag.json")]) == 0
+        res = json.loads((tmp_path / "lag.json").read_text())
+        assert [r["lag_s"] for r in res["lags"]] == [3.0, 100.0]
+        short, whole = res["lags"]
+        assert whole["fixed_lag"] == pytest.approx(res["batch"], abs=0.05)  # a lag longer than the drive
+        assert np.isfinite([short["fixed_lag"], short["online"]]).all() and short["ms_per_frame"] > 0
+        assert "batch, whole drive" in capsys.readouterr().out

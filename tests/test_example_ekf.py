@@ -2,32 +2,22 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from estimation_helpers import FAULTS, faulted, measurement_xy_errors, scenario, xy_errors
-
-SCRIPT = Path(__file__).resolve().parents[1] / "examples" / "ekf_filterpy.py"
+from example_helpers import example_help, load_example
 
 
 @pytest.fixture(scope="module")
 def example():
-    spec = importlib.util.spec_from_file_location("ekf_filterpy", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    assert spec.loader is not None
-    sys.modules["ekf_filterpy"] = module  # dataclasses look their module up while it loads
-    spec.loader.exec_module(module)
-    return module
+    return load_example("ekf_filterpy")
 
 
 def test_help_runs_as_a_script() -> None:
-    out = subprocess.run([sys.executable, str(SCRIPT), "--help"], capture_output=True, text=True, timeout=60)
-    assert out.returncode == 0 and "--frames" in out.stdout
+    assert "--frames" in example_help("ekf_filterpy")
 
 
 def test_main_writes_json(example, tmp_path: Path, capsys) -> None:

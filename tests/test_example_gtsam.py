@@ -2,28 +2,19 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import gtsam
 import numpy as np
 import pytest
 from estimation_helpers import FAULTS, faulted, measurement_xy_errors, xy_errors
-
-SCRIPT = Path(__file__).resolve().parents[1] / "examples" / "gtsam_own_graph.py"
+from example_helpers import example_help, load_example
 
 
 @pytest.fixture(scope="module")
 def example():
-    spec = importlib.util.spec_from_file_location("gtsam_own_graph", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    assert spec.loader is not None
-    sys.modules["gtsam_own_graph"] = module  # dataclasses look their module up while it loads
-    spec.loader.exec_module(module)
-    return module
+    return load_example("gtsam_own_graph")
 
 
 @pytest.fixture(scope="module")
@@ -33,8 +24,7 @@ def biased_scenario(example):
 
 
 def test_help_runs_as_a_script() -> None:
-    out = subprocess.run([sys.executable, str(SCRIPT), "--help"], capture_output=True, text=True, timeout=60)
-    assert out.returncode == 0 and "--independent-fixes" in out.stdout
+    assert "--independent-fixes" in example_help("gtsam_own_graph")
 
 
 def test_main_writes_json(example, tmp_path: Path, capsys) -> None:
