@@ -1,10 +1,12 @@
 """Is the simulated world hard enough? The Canny edges + cost volume matcher on simulated pairs.
 
-Tunes the classical matcher honestly on a VALIDATION world (a small grid over blur, edge
-quantiles and edge spreading), then scores it on every k-th frame of the urban test drive at
-the paper's default offsets (prior = truth + U(+-21.66 m) in x and y, U(+-pi/8) in heading;
-256 px at 0.8665 m/px). Prints mean e_xy for the prior alone and for the matcher. If the
-matcher gets under 8 m, the simulated radar is too much like the satellite image.
+Tunes the classical matcher honestly on VALIDATION worlds of both kinds, an urban and a
+highway one (a grid over blur, edge quantiles, edge spreading and the working resolution at
+the paper's ground extent of 222 m; the score is the mean of the two worlds' mean e_xy), then
+scores it on every k-th frame of a test drive at the paper's default offsets (prior = truth +
+U(+-21.66 m) in x and y, U(+-pi/8) in heading). Prints mean e_xy for the prior alone and for the
+matcher. If the matcher gets under 8 m, the simulated radar is too much like the satellite image.
+``benchmarks/compare.py`` reads the chosen config and geometry from the JSON this writes.
 
     python benchmarks/canny_cv_check.py [--drive robotcar_01] [--every 5] [--frames 200]
 """
@@ -26,16 +28,23 @@ from rslpf.data.pairs import cartesian_radar
 from rslpf.evaluate import draw_priors
 from rslpf.metrics import summarise
 
-SIZE, RES = 256, 0.8665
+EXTENT_M = 256 * 0.8665  # the paper's crop: 256 px at 0.8665 m/px
+RESOLUTIONS = (0.8665, 1.3)  # working resolutions tried (m/px), at that extent
 
 
-def run(drive, frames: np.ndarray, priors: np.ndarray, config: CannyCVConfig) -> np.ndarray:
+def size_for(resolution: float) -> int:
+    """Crop size (px, even) covering EXTENT_M at ``resolution`` m/px."""
+    return int(round(EXTENT_M / resolution / 2)) * 2
+
+
+def run(drive, frames: np.ndarray, priors: np.ndarray, config: CannyCVConfig, resolution: float) -> np.ndarray:
     """Estimated poses (F, 3) for the given frames and priors."""
     est = np.full((frames.size, 3), np.nan)
+    size = size_for(resolution)
     for k, (f, prior) in enumerate(zip(frames, priors, strict=True)):
-        radar = cartesian_radar(drive, int(f), SIZE, RES)
-        crop = drive.satellite.crop(prior[:2], SIZE, RES, allow_partial=True).image
-        r = localise(radar, crop, float(prior[2]), RES, config)
+        radar = cartesian_radar(drive, int(f), size, resolution)
+        crop = drive.satellite.crop(prior[:2], size, resolution, allow_partial=True).image
+        r = localise(radar, crop, float(prior[2]), resolution, config)
         est[k] = [prior[0] + r.offset[0], prior[1] + r.offset[1], r.heading]
     return est
 
@@ -51,33 +60,38 @@ def main() -> None:
     a = p.parse_args()
     rng = np.random.default_rng(a.seed)
 
-    val = load_drive(f"urban:{VAL_SEEDS[0]}:1500")
-    vf = np.linspace(0, len(val) - 1, a.tune_frames).round().astype(int)
-    vp = draw_priors(val.poses[vf], rng, 21.66, np.pi / 8)
-    grid = itertools.product((0.8, 1.5), ((0.6, 0.85), (0.8, 0.95)), (1.0, 2.5))
-    best, best_cfg = np.inf, CannyCVConfig()
+    worlds = []
+    for name in (f"urban:{VAL_SEEDS[0]}:1500", f"highway:{VAL_SEEDS[2]}"):
+        val = load_drive(name)
+        vf = np.linspace(0, len(val) - 1, a.tune_frames).round().astype(int)
+        worlds.append((val, vf, draw_priors(val.poses[vf], rng, 21.66, np.pi / 8)))
+    grid = itertools.product(RESOLUTIONS, (0.8, 1.5), ((0.6, 0.85), (0.8, 0.95)), (1.0, 2.5))
+    best, best_cfg, best_res, tuning = np.inf, CannyCVConfig(), RESOLUTIONS[0], []
     t0 = time.perf_counter()
-    for blur, (lo, hi), spread in grid:
+    for res, blur, (lo, hi), spread in grid:
         cfg = replace(
             CannyCVConfig(), blur_sigma_px=blur, low_quantile=lo, high_quantile=hi, spread_sigma_px=spread
         )
-        e = summarise(run(val, vf, vp, cfg), val.poses[vf])["e_xy_mean"]
-        print(
-            f"tune on {val.name}: blur {blur}, quantiles ({lo}, {hi}), spread {spread}: e_xy mean {e:.2f} m"
-        )
+        per_world = [summarise(run(val, vf, vp, cfg, res), val.poses[vf])["e_xy_mean"] for val, vf, vp in worlds]
+        e = float(np.mean(per_world))
+        names = [w[0].name for w in worlds]
+        tuning.append(dict(resolution=res, config=asdict(cfg), e_xy_mean=dict(zip(names, per_world, strict=True))))
+        print(f"tune: {res} m/px, blur {blur}, quantiles ({lo}, {hi}), spread {spread}: e_xy mean "
+              + ", ".join(f"{w[0].name} {v:.2f}" for w, v in zip(worlds, per_world, strict=True))
+              + f" m; score {e:.2f}")  # fmt: skip
         if e < best:
-            best, best_cfg = e, cfg
-    print(f"tuning took {time.perf_counter() - t0:.0f} s; chosen {best_cfg}")
+            best, best_cfg, best_res = e, cfg, res
+    print(f"tuning took {time.perf_counter() - t0:.0f} s; chosen {best_res} m/px, {best_cfg}")
 
     drive = load_drive(a.drive)
     frames = np.arange(0, len(drive), a.every)[: a.frames]
     priors = draw_priors(drive.poses[frames], rng, 21.66, np.pi / 8)
     t0 = time.perf_counter()
-    est = run(drive, frames, priors, best_cfg)
+    est = run(drive, frames, priors, best_cfg, best_res)
     ms = 1e3 * (time.perf_counter() - t0) / frames.size
     gt = drive.poses[frames]
     prior_m, canny_m = summarise(priors, gt), summarise(est, gt)
-    print(f"\n{drive.name}: {frames.size} frames (every {a.every}th), {SIZE} px at {RES} m/px")
+    print(f"\n{drive.name}: {frames.size} frames (every {a.every}th), {size_for(best_res)} px at {best_res} m/px")
     for name, m in (("prior alone", prior_m), ("Canny + CV", canny_m)):
         print(f"  {name:<12} e_xy mean {m['e_xy_mean']:6.2f} m, median {m['e_xy_median']:6.2f} m, "
               f"e_x {m['e_x_mean']:5.2f} m, e_y {m['e_y_mean']:5.2f} m, "
@@ -89,8 +103,9 @@ def main() -> None:
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(dict(drive=drive.name, frames=int(frames.size), every=a.every, seed=a.seed,
-                                   config=asdict(best_cfg), tuned_on=val.name, prior=prior_m, canny_cv=canny_m,
-                                   ms_per_frame=ms), indent=2))  # fmt: skip
+                                   config=asdict(best_cfg), size=size_for(best_res), resolution=best_res,
+                                   tuned_on=[w[0].name for w in worlds], tuning=tuning, prior=prior_m,
+                                   canny_cv=canny_m, ms_per_frame=ms), indent=2))  # fmt: skip
 
 
 if __name__ == "__main__":

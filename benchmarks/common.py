@@ -357,7 +357,8 @@ def results_markdown(results: dict) -> str:
         f"run_pipeline, prior = GNSS, {cfg['particles']} particles) are scored at the same frames."
         + (" **Quick run** (a few frames per drive): not for quoting." if cfg["quick"] else ""), "",
         f"RSL-Net weights: `{(c['rslnet_weights'] or {}).get('path')}` (net config {c['rslnet_net']}); "
-        f"Canny + CV settings: {c['canny_cv_source']}.", "",
+        f"Canny + CV settings: {c['canny_cv_source']}, on {c.get('canny_cv_size')} px crops at "
+        f"{c.get('canny_cv_resolution')} m/px.", "",
         "## Mean errors", "", table_one(results), "",
     ]  # fmt: skip
     for name, d in results["drives"].items():

@@ -126,16 +126,29 @@ def slug(name: str) -> str:
 
 
 # -- methods ----------------------------------------------------------------------------------
-def canny_settings(cfg: CompareConfig) -> tuple[CannyCVConfig, str]:
-    """The tuned CannyCVConfig from canny_cv_check's JSON, or the defaults (and where from)."""
+@dataclass(frozen=True)
+class CannySettings:
+    """Canny + CV's tuning, the crop it works on (px, m/px) and where they came from."""
+
+    config: CannyCVConfig
+    size: int
+    resolution: float
+    source: str
+
+
+def canny_settings(cfg: CompareConfig) -> CannySettings:
+    """The tuned config and geometry from canny_cv_check's JSON, or the defaults (and the
+    paper's geometry, ``cfg.canny_size`` at ``cfg.canny_resolution``)."""
     path = Path(cfg.canny_config)
     if not path.is_file():
         log.warning("%s absent (run benchmarks/canny_cv_check.py): Canny + CV uses its defaults", path)
-        return CannyCVConfig(), "defaults"
+        return CannySettings(CannyCVConfig(), cfg.canny_size, cfg.canny_resolution, "defaults")
     try:
         data = json.loads(path.read_text())
-        return CannyCVConfig(**data["config"]), f"{path} (tuned on {data.get('tuned_on')})"
-    except (json.JSONDecodeError, KeyError, TypeError) as exc:
+        return CannySettings(CannyCVConfig(**data["config"]), int(data.get("size", cfg.canny_size)),
+                             float(data.get("resolution", cfg.canny_resolution)),
+                             f"{path} (tuned on {data.get('tuned_on')})")  # fmt: skip
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
         raise ConfigError(f"{path}: not a canny_cv_check result ({exc})") from exc
 
 
@@ -265,7 +278,7 @@ def drive_figures(drive: Drive, frames: np.ndarray, rows: dict, preds: dict, out
 
 # -- the two passes over one drive --------------------------------------------------------------
 def evaluate_drive(
-    drive: Drive, frames: np.ndarray, priors: np.ndarray, methods: list[Method], sensor, canny_config,
+    drive: Drive, frames: np.ndarray, priors: np.ndarray, methods: list[Method], sensor, canny: CannySettings,
     cfg: CompareConfig, out: Path,
 ) -> dict:  # fmt: skip
     """Pass 1 (predictions, cached) and pass 2 (scores, figures) for one drive."""
@@ -284,8 +297,9 @@ def evaluate_drive(
             extra = dict(calibration=asdict(mode.calibration), heading_mode=mode.heading_mode.key)
             compute = partial(predict, drive, mode, frames, priors, cfg.batch_size)
         elif m.kind == "canny_cv":
-            extra = dict(canny=asdict(canny_config), size=cfg.canny_size, resolution=cfg.canny_resolution)
-            compute = partial(predict_canny, drive, frames, priors, cfg.canny_size, cfg.canny_resolution, canny_config)
+            c = canny
+            extra = dict(canny=asdict(c.config), size=c.size, resolution=c.resolution)
+            compute = partial(predict_canny, drive, frames, priors, c.size, c.resolution, c.config)
         else:
             extra = {}
             compute = partial(predict_learned, drive, frames, priors, m.weights, cfg.batch_size, cfg.device)
@@ -372,11 +386,12 @@ def _run_compare(cfg: CompareConfig, loader: Callable[[str], Drive] | None) -> d
     weights = rslnet_weights(cfg)
     sensor = SensorModel.pretrained(weights, device=cfg.device)
     methods = resolve_methods(cfg, weights, sensor.config.to_dict())
-    canny_config, canny_source = canny_settings(cfg)
+    canny = canny_settings(cfg)
     resolved = dict(
         config=asdict(cfg), rslnet_weights=file_identity(weights), rslnet_net=sensor.config.name,
-        rslnet_meta={k: v for k, v in sensor.meta.items() if k != "history"}, canny_cv=asdict(canny_config),
-        canny_cv_source=canny_source, methods={m.name: m.weights for m in methods if m.kind == "learned"},
+        rslnet_meta={k: v for k, v in sensor.meta.items() if k != "history"}, canny_cv=asdict(canny.config),
+        canny_cv_size=canny.size, canny_cv_resolution=canny.resolution, canny_cv_source=canny.source,
+        methods={m.name: m.weights for m in methods if m.kind == "learned"},
         torch_threads=torch.get_num_threads(), prior_seed=cfg.seed,
     )  # fmt: skip
     (out / "config.json").write_text(json.dumps(json_ready(resolved), indent=2))
@@ -391,7 +406,7 @@ def _run_compare(cfg: CompareConfig, loader: Callable[[str], Drive] | None) -> d
         frames = np.arange(0, len(drive), cfg.every)
         priors = draw_priors(drive.poses[frames], np.random.default_rng(cfg.seed), cfg.max_offset_m,
                              cfg.max_heading_offset_rad)  # fmt: skip
-        results["drives"][drive.name] = evaluate_drive(drive, frames, priors, methods, sensor, canny_config, cfg, out)
+        results["drives"][drive.name] = evaluate_drive(drive, frames, priors, methods, sensor, canny, cfg, out)
     (out / "results.json").write_text(json.dumps(json_ready(results), indent=2))
     (out / "results.md").write_text(results_markdown(results))
     return results

@@ -24,6 +24,7 @@ from rslpf.net.rslnet import RSLNet
 BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 sys.path.insert(0, str(BENCHMARKS))
 
+import canny_cv_check  # noqa: E402
 import compare  # noqa: E402
 import fixed_lag  # noqa: E402
 import heading_search  # noqa: E402
@@ -125,7 +126,8 @@ class TestCompare:
         pc = PairConfig(size=TINY.image_size, resolution=TINY.resolution, pairs_per_scan=2, motion_compensation=False)
         bank = PairBank.build([three_frame_drive()], 2, tmp_path / "bank.npz", pc, seed=5, progress=False)
         canny = tmp_path / "canny_cv_check.json"
-        tuned = {"config": {"blur_sigma_px": 0.8, "spread_sigma_px": 2.5}, "tuned_on": "urban:2000"}
+        tuned = {"config": {"blur_sigma_px": 0.8, "spread_sigma_px": 2.5}, "size": 48, "resolution": 1.25,
+                 "tuned_on": "urban:2000"}  # fmt: skip
         canny.write_text(json.dumps(tuned))
         cfg = replace(tiny_config(weights, tmp_path / "out"), methods=("canny_cv", "rs_regression"), pipeline=False,
                       baseline_dir=str(tmp_path / "none"), train_missing=True, train_bank=str(bank.path),
@@ -136,6 +138,7 @@ class TestCompare:
         assert rows["rs_regression"]["status"] == "ok" and rows["rs_regression"]["weights"] == str(trained)
         config = json.loads((tmp_path / "out" / "config.json").read_text())
         assert config["canny_cv"]["blur_sigma_px"] == 0.8 and "urban:2000" in config["canny_cv_source"]
+        assert (config["canny_cv_size"], config["canny_cv_resolution"]) == (48, 1.25)
         # without --train-missing the trained weights are found again
         again = run(replace(cfg, train_missing=False))["drives"]["landmarks"]["rows"]
         assert again["rs_regression"]["cached"] is True
@@ -245,3 +248,21 @@ class TestFixedLag:
         assert whole["fixed_lag"] == pytest.approx(res["batch"], abs=0.05)  # a lag longer than the drive
         assert np.isfinite([short["fixed_lag"], short["online"]]).all() and short["ms_per_frame"] > 0
         assert "batch, whole drive" in capsys.readouterr().out
+
+
+class TestCannyCheck:
+    def test_geometry_keeps_the_papers_extent(self) -> None:
+        assert canny_cv_check.size_for(0.8665) == 256 and canny_cv_check.size_for(1.3) == 170
+
+    def test_run_registers_the_landmark_drive(self) -> None:
+        """Landmark world, prior 6 m and 5 degrees off: the matcher at either working resolution
+        brings the pose back to within a few metres."""
+        from rslpf.baselines.canny_cv import CannyCVConfig
+
+        drive = three_frame_drive()
+        frames = np.array([0, 2])
+        priors = drive.poses[frames] + np.array([6.0, -4.0, np.radians(5.0)])
+        for res in canny_cv_check.RESOLUTIONS:
+            est = canny_cv_check.run(drive, frames, priors, CannyCVConfig(), res)
+            err = np.hypot(*(est[:, :2] - drive.poses[frames, :2]).T)
+            assert est.shape == (2, 3) and np.all(err < 3.0), (res, err)
