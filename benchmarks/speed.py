@@ -211,9 +211,9 @@ def _us_to_ms(t: tuple[float, float]) -> dict[str, float]:
 
 def smoother_updates(cfg: SpeedConfig) -> dict:
     """ms per frame of the smoother over a synthetic drive, in the config ``python -m rslpf.run``
-    uses (GNSS bias model and map alignment) and without them (each fix an independent prior):
-    iSAM2 add_frame (median, and over the last quarter of the drive, where the graph is largest)
-    and batch Levenberg-Marquardt."""
+    uses (GNSS bias model and map alignment), the same with a fixed lag of ``smoother_lag_s``, and
+    without bias and alignment (each fix an independent prior): incremental add_frame (median, and
+    over the last quarter of the drive, where the graph is largest) and batch Levenberg-Marquardt."""
     from rslpf.run import RunConfig, estimator_configs
     from rslpf.smoother import PoseGraphSmoother, SmootherConfig, smooth_drive
     from rslpf.synthetic import SyntheticDriveConfig, SyntheticSensorConfig, synthetic_drive, synthetic_measurements

@@ -328,19 +328,15 @@ class PoseGraphSmoother:
     def _update_incremental(self) -> None:
         """Hand the new factors and values to iSAM2, or to the fixed-lag smoother with this
         frame's time on every new variable and on the alignment (which never leaves)."""
-        if not self._lagged:
-            self.isam.update(self._new_graph, self._new_values)
-            for _ in range(self.config.isam_extra_updates):
-                self.isam.update()
-        else:
+        stamps: tuple[dict[int, float], ...] = ()
+        if self._lagged:
             now = self._time_s
             self._settle(now - float(self.config.fixed_lag_s))
-            stamps = {int(k): now for k in self._new_values.keys()}
-            if self.alignment_key is not None:
-                stamps[self.alignment_key] = now
-            self.isam.update(self._new_graph, self._new_values, stamps)
-            for _ in range(self.config.isam_extra_updates):
-                self.isam.update()
+            keys = [*self._new_values.keys(), *([] if self.alignment_key is None else [self.alignment_key])]
+            stamps = ({int(k): now for k in keys},)
+        self.isam.update(self._new_graph, self._new_values, *stamps)
+        for _ in range(self.config.isam_extra_updates):
+            self.isam.update()
         self._new_graph = gtsam.NonlinearFactorGraph()
         self._new_values = gtsam.Values()
 
