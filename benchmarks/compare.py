@@ -297,9 +297,8 @@ def evaluate_drive(
             extra = dict(calibration=asdict(mode.calibration), heading_mode=mode.heading_mode.key)
             compute = partial(predict, drive, mode, frames, priors, cfg.batch_size)
         elif m.kind == "canny_cv":
-            c = canny
-            extra = dict(canny=asdict(c.config), size=c.size, resolution=c.resolution)
-            compute = partial(predict_canny, drive, frames, priors, c.size, c.resolution, c.config)
+            extra = dict(canny=asdict(canny.config), size=canny.size, resolution=canny.resolution)
+            compute = partial(predict_canny, drive, frames, priors, canny.size, canny.resolution, canny.config)
         else:
             extra = {}
             compute = partial(predict_learned, drive, frames, priors, m.weights, cfg.batch_size, cfg.device)

@@ -343,15 +343,11 @@ class PoseGraphSmoother:
     def _settle(self, before_s: float) -> None:
         """Keep the estimate (and a pose's covariance) of every variable that the next update
         marginalises: those stamped before ``before_s``."""
-        leaving = [k for k, t in self.isam.timestamps().items() if t < before_s]
-        if not leaving:
-            return
-        values = self.isam.calculateEstimate()
-        for k in leaving:
+        for k in [k for k, t in self.isam.timestamps().items() if t < before_s]:
             if gtsam.Symbol(k).chr() == ord("b"):
-                self._settled.insert(k, values.atPoint2(k))
+                self._settled.insert(k, self.isam.calculateEstimatePoint2(k))
             else:
-                self._settled.insert(k, values.atPose2(k))
+                self._settled.insert(k, self.isam.calculateEstimatePose2(k))
                 self._settled_covariances[k] = self.isam.marginalCovariance(k)
 
     def _add_alignment_variable(self, pivot: np.ndarray) -> None:
