@@ -2,7 +2,8 @@
 
 Tunes the classical matcher honestly on VALIDATION worlds of both kinds, an urban and a
 highway one (a grid over blur, edge quantiles, edge spreading and the working resolution at
-the paper's ground extent of 222 m; the score is the mean of the two worlds' mean e_xy), then
+the paper's ground extent of 222 m; the score is the mean of the two worlds' mean e_xy), searching
+the offsets RSL-Net searches (``--search-radius``; the benchmark's, not a tuning knob), then
 scores it on every k-th frame of a test drive at the paper's default offsets (prior = truth +
 U(+-21.66 m) in x and y, U(+-pi/8) in heading). Prints mean e_xy for the prior alone and for the
 matcher. If the matcher gets under 8 m, the simulated radar is too much like the satellite image.
@@ -16,17 +17,22 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import sys
 import time
 from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
 
-from rslpf.baselines.canny_cv import CannyCVConfig, localise
-from rslpf.data.drives import VAL_SEEDS, load_drive
-from rslpf.data.pairs import cartesian_radar
-from rslpf.evaluate import draw_priors
-from rslpf.metrics import summarise
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from common import network_inputs  # noqa: E402
+
+from rslpf.baselines.canny_cv import CannyCVConfig, localise  # noqa: E402
+from rslpf.data.drives import VAL_SEEDS, load_drive  # noqa: E402
+from rslpf.evaluate import draw_priors  # noqa: E402
+from rslpf.metrics import summarise  # noqa: E402
+from rslpf.net.config import get_config  # noqa: E402
 
 EXTENT_M = 256 * 0.8665  # the paper's crop: 256 px at 0.8665 m/px
 RESOLUTIONS = (0.8665, 1.3)  # working resolutions tried (m/px), at that extent
@@ -38,12 +44,13 @@ def size_for(resolution: float) -> int:
 
 
 def run(drive, frames: np.ndarray, priors: np.ndarray, config: CannyCVConfig, resolution: float) -> np.ndarray:
-    """Estimated poses (F, 3) for the given frames and priors."""
+    """Estimated poses (F, 3) for the given frames and priors, on the inputs compare.py gives the
+    matcher (motion-compensated radar, crops zero-filled off the map)."""
     est = np.full((frames.size, 3), np.nan)
     size = size_for(resolution)
     for k, (f, prior) in enumerate(zip(frames, priors, strict=True)):
-        radar = cartesian_radar(drive, int(f), size, resolution)
-        crop = drive.satellite.crop(prior[:2], size, resolution, allow_partial=True).image
+        radar, crop = network_inputs(drive, int(f), drive.scan(int(f)), prior[:2], size, resolution,
+                                     drive.satellite.channels, allow_partial=True)  # fmt: skip
         r = localise(radar, crop, float(prior[2]), resolution, config)
         est[k] = [prior[0] + r.offset[0], prior[1] + r.offset[1], r.heading]
     return est
@@ -56,6 +63,8 @@ def main() -> None:
     p.add_argument("--frames", type=int, default=200)
     p.add_argument("--tune-frames", type=int, default=30)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--search-radius", type=float, default=get_config("cpu").correlation.search_radius_m,
+                   help="search space |dx|, |dy| <= R (m); default RSL-Net's CPU default's, as compare.py uses")
     p.add_argument("--out", default="benchmarks/results/canny_cv_check.json")
     a = p.parse_args()
     rng = np.random.default_rng(a.seed)
@@ -66,11 +75,12 @@ def main() -> None:
         vf = np.linspace(0, len(val) - 1, a.tune_frames).round().astype(int)
         worlds.append((val, vf, draw_priors(val.poses[vf], rng, 21.66, np.pi / 8)))
     grid = itertools.product(RESOLUTIONS, (0.8, 1.5), ((0.6, 0.85), (0.8, 0.95)), (1.0, 2.5))
-    best, best_cfg, best_res, tuning = np.inf, CannyCVConfig(), RESOLUTIONS[0], []
+    base = replace(CannyCVConfig(), search_radius_m=a.search_radius)
+    best, best_cfg, best_res, tuning = np.inf, base, RESOLUTIONS[0], []
     t0 = time.perf_counter()
     for res, blur, (lo, hi), spread in grid:
         cfg = replace(
-            CannyCVConfig(), blur_sigma_px=blur, low_quantile=lo, high_quantile=hi, spread_sigma_px=spread
+            base, blur_sigma_px=blur, low_quantile=lo, high_quantile=hi, spread_sigma_px=spread
         )
         per_world = [summarise(run(val, vf, vp, cfg, res), val.poses[vf])["e_xy_mean"] for val, vf, vp in worlds]
         e = float(np.mean(per_world))

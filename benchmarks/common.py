@@ -192,7 +192,7 @@ def predict_canny(
     drive: Drive, frames: np.ndarray, priors: np.ndarray, size: int, resolution: float, config: CannyCVConfig
 ) -> dict[str, np.ndarray]:
     """Canny edges + cost volume (rslpf.baselines.canny_cv) at ``size`` px and ``resolution``
-    m/px; crops reaching off the map are zero-filled, as benchmarks/canny_cv_check.py does."""
+    m/px; crops reaching off the map are zero-filled (canny_cv_check.py tunes it on the same inputs)."""
     from rslpf.baselines.canny_cv import localise
 
     def inputs(scan: RadarScan, frame: int, prior: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -25,9 +25,10 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import sys
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from functools import partial
 from pathlib import Path
 
@@ -136,20 +137,27 @@ class CannySettings:
     source: str
 
 
-def canny_settings(cfg: CompareConfig) -> CannySettings:
+def canny_settings(cfg: CompareConfig, search_radius_m: float) -> CannySettings:
     """The tuned config and geometry from canny_cv_check's JSON, or the defaults (and the
-    paper's geometry, ``cfg.canny_size`` at ``cfg.canny_resolution``)."""
+    paper's geometry, ``cfg.canny_size`` at ``cfg.canny_resolution``). The matcher searches
+    ``search_radius_m`` (m), RSL-Net's search space, whatever the JSON says: every method is
+    compared over the same offsets."""
     path = Path(cfg.canny_config)
     if not path.is_file():
         log.warning("%s absent (run benchmarks/canny_cv_check.py): Canny + CV uses its defaults", path)
-        return CannySettings(CannyCVConfig(), cfg.canny_size, cfg.canny_resolution, "defaults")
-    try:
-        data = json.loads(path.read_text())
-        return CannySettings(CannyCVConfig(**data["config"]), int(data.get("size", cfg.canny_size)),
-                             float(data.get("resolution", cfg.canny_resolution)),
-                             f"{path} (tuned on {data.get('tuned_on')})")  # fmt: skip
-    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
-        raise ConfigError(f"{path}: not a canny_cv_check result ({exc})") from exc
+        config, size, resolution, source = CannyCVConfig(), cfg.canny_size, cfg.canny_resolution, "defaults"
+    else:
+        try:
+            data = json.loads(path.read_text())
+            config, size = CannyCVConfig(**data["config"]), int(data.get("size", cfg.canny_size))
+            resolution = float(data.get("resolution", cfg.canny_resolution))
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+            raise ConfigError(f"{path}: not a canny_cv_check result ({exc})") from exc
+        source = f"{path} (tuned on {data.get('tuned_on')})"
+    if not math.isclose(config.search_radius_m, search_radius_m):
+        log.warning("Canny + CV: searching RSL-Net's +-%.1f m (its settings say +-%.1f m)", search_radius_m,
+                    config.search_radius_m)  # fmt: skip
+    return CannySettings(replace(config, search_radius_m=search_radius_m), size, resolution, source)
 
 
 def train_baseline(method: str, cfg: CompareConfig, rslnet_weights: str, net_config: dict) -> str:
@@ -385,7 +393,7 @@ def _run_compare(cfg: CompareConfig, loader: Callable[[str], Drive] | None) -> d
     weights = rslnet_weights(cfg)
     sensor = SensorModel.pretrained(weights, device=cfg.device)
     methods = resolve_methods(cfg, weights, sensor.config.to_dict())
-    canny = canny_settings(cfg)
+    canny = canny_settings(cfg, sensor.config.correlation.search_radius_m)
     resolved = dict(
         config=asdict(cfg), rslnet_weights=file_identity(weights), rslnet_net=sensor.config.name,
         rslnet_meta={k: v for k, v in sensor.meta.items() if k != "history"}, canny_cv=asdict(canny.config),

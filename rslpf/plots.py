@@ -21,6 +21,7 @@ __all__ = [
     "ratio_figure",
     "histogram_figure",
     "show_image",
+    "curve_styles",
 ]
 
 
@@ -30,6 +31,17 @@ def _save(fig, path: str | Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def curve_styles(n: int) -> list[dict]:
+    """``n`` matplotlib line styles (color, ls), distinct for up to 20 curves: tab20's dark shades
+    solid first, then its light ones dashed (the default cycle repeats after 10)."""
+    palette = plt.get_cmap("tab20").colors
+    styles = []
+    for k in range(n):
+        light, shade = divmod(k % 20, 10)
+        styles.append(dict(color=palette[2 * shade + light], ls="--" if light else "-"))
+    return styles
 
 
 def _rgb(image: np.ndarray) -> np.ndarray:
@@ -116,8 +128,8 @@ def error_figure(
 ) -> Path:
     """Position error e_xy (m) over time for each method."""
     fig, ax = plt.subplots(figsize=(10, 4))
-    for name, e in errors.items():
-        ax.plot(times_s, e, lw=1.0, label=name)
+    for (name, e), style in zip(errors.items(), curve_styles(len(errors)), strict=True):
+        ax.plot(times_s, e, lw=1.0, label=name, **style)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("position error e_xy (m)")
     ax.set_yscale("symlog", linthresh=1.0)
@@ -131,14 +143,14 @@ def ratio_figure(
     thresholds: np.ndarray, ratios: Mapping[str, np.ndarray], path: str | Path, title: str = ""
 ) -> Path:
     """Share of frames with |e_x|, |e_y| < threshold and |e_theta| < 5 deg (the paper's Fig. 5)."""
-    fig, ax = plt.subplots(figsize=(5, 4))
-    for name, r in ratios.items():
-        ax.plot(thresholds, r, lw=1.5, label=name)
+    fig, ax = plt.subplots(figsize=(7.5, 4))
+    for (name, r), style in zip(ratios.items(), curve_styles(len(ratios)), strict=True):
+        ax.plot(thresholds, r, lw=1.5, label=name, **style)
     ax.set_xlabel("translation threshold (m)")
     ax.set_ylabel("ratio of frames")
     ax.set_ylim(0, 1.02)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     ax.set_title(title)
     return _save(fig, path)
 

@@ -40,3 +40,10 @@ def test_recovers_offset_and_heading() -> None:
     result = localise(radar, scene[None].repeat(3, 0), true_heading - 0.15, res, CannyCVConfig())
     np.testing.assert_allclose(result.offset, d, atol=1.5)
     assert abs(result.heading - true_heading) < np.radians(2.0)
+
+
+def test_default_search_space_is_rslnets() -> None:
+    """Compared over the same offsets as RSL-Net's CPU default (64 px at 1.3 m/px)."""
+    from rslpf.net.config import get_config
+
+    assert CannyCVConfig().search_radius_m == get_config("cpu").correlation.search_radius_m

@@ -139,6 +139,8 @@ class TestCompare:
         config = json.loads((tmp_path / "out" / "config.json").read_text())
         assert config["canny_cv"]["blur_sigma_px"] == 0.8 and "urban:2000" in config["canny_cv_source"]
         assert (config["canny_cv_size"], config["canny_cv_resolution"]) == (48, 1.25)
+        # the matcher searches RSL-Net's space, not its own default
+        assert config["canny_cv"]["search_radius_m"] == TINY.correlation.search_radius_m
         # without --train-missing the trained weights are found again
         again = run(replace(cfg, train_missing=False))["drives"]["landmarks"]["rows"]
         assert again["rs_regression"]["cached"] is True

@@ -33,7 +33,9 @@ class CannyCVConfig:
     spread_sigma_px: float = 1.5  # widening of edges before correlation
     heading_range: float = float(np.pi / 8)
     heading_step: float = float(np.radians(1.0))
-    search_radius_m: float = 40.0
+    # The search space is the benchmark's, not a tuning knob: RSL-Net's CPU default searches
+    # |dx|, |dy| <= 64 px at 1.3 m/px, and every method is compared over the same offsets.
+    search_radius_m: float = 83.2
     normalise: bool = True  # zero-mean edge maps (penalises shifts onto empty areas)
 
 
