@@ -2,9 +2,10 @@
 files that know what produced them, and Markdown tables.
 
 A prediction file (``.npz``) holds arrays plus a ``key`` (a JSON string): everything its
-numbers depend on (drive, frames, priors, weights file, method settings). A cached file is
-reused only when its key equals the one asked for, so a changed seed, frame set or weights
-file silently invalidates nothing: it is recomputed.
+numbers depend on (drive, frames, priors, weights file, method settings, and a digest of the
+code that computes them: the ``rslpf`` package and this file). A cached file is reused only
+when its key equals the one asked for, so a changed seed, frame set, weights file or line of
+that code silently invalidates nothing: it is recomputed.
 """
 
 from __future__ import annotations
@@ -16,11 +17,13 @@ import os
 import sys
 import time
 from collections.abc import Callable, Sequence
+from functools import cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+import rslpf
 from rslpf.baselines.canny_cv import CannyCVConfig
 from rslpf.data.drive import Drive
 from rslpf.errors import DataFormatError, OutsideMapError, ShapeError
@@ -29,6 +32,7 @@ from rslpf.radar import RadarScan, polar_to_cartesian
 
 __all__ = [
     "array_digest",
+    "code_digest",
     "file_identity",
     "save_predictions",
     "load_predictions",
@@ -57,6 +61,19 @@ def array_digest(*arrays: np.ndarray) -> str:
         a = np.ascontiguousarray(np.asarray(a, dtype=np.float64))
         h.update(str(a.shape).encode())
         h.update(a.tobytes())
+    return h.hexdigest()[:16]
+
+
+@cache
+def code_digest() -> str:
+    """A short SHA-1 of the sources predictions come from: every ``.py`` file of the ``rslpf``
+    package and this file (paths and bytes), computed once per process."""
+    package = Path(rslpf.__file__).resolve().parent
+    sources = [(str(p.relative_to(package)), p) for p in sorted(package.rglob("*.py"))]
+    h = hashlib.sha1()
+    for name, path in [*sources, ("benchmarks/common.py", Path(__file__))]:
+        h.update(name.encode())
+        h.update(path.read_bytes())
     return h.hexdigest()[:16]
 
 

@@ -40,6 +40,7 @@ from common import (  # noqa: E402
     LABELS,
     array_digest,
     cached,
+    code_digest,
     drive_table,
     file_identity,
     json_ready,
@@ -215,7 +216,7 @@ def method_key(method: Method, drive: Drive, frames: np.ndarray, priors: np.ndar
     """Everything a method's predictions on a drive depend on."""
     return dict(method=method.name, drive=drive.name, frames=len(drive), sim_version=drive.meta.get("sim_version"),
                 truth=array_digest(drive.poses), eval_frames=array_digest(frames), priors=array_digest(priors),
-                weights=file_identity(method.weights), **extra)  # fmt: skip
+                weights=file_identity(method.weights), code=code_digest(), **extra)  # fmt: skip
 
 
 def pipeline_config(drive: Drive, cfg: CompareConfig):
@@ -317,6 +318,7 @@ def evaluate_drive(
 
         key = dict(method="pipeline", drive=drive.name, frames=len(drive), truth=array_digest(drive.poses),
                    sim_version=drive.meta.get("sim_version"), weights=file_identity(rslnet_weights(cfg)),
+                   code=code_digest(),
                    calibration=asdict(sensor.calibration), heading_mode=sensor.heading_mode.key,
                    run={k: v for k, v in asdict(pipeline_config(drive, cfg)).items() if k != "out"},
                    estimators=[asdict(c) for c in estimator_configs(pipeline_config(drive, cfg))])  # fmt: skip
@@ -399,7 +401,7 @@ def _run_compare(cfg: CompareConfig, loader: Callable[[str], Drive] | None) -> d
         rslnet_meta={k: v for k, v in sensor.meta.items() if k != "history"}, canny_cv=asdict(canny.config),
         canny_cv_size=canny.size, canny_cv_resolution=canny.resolution, canny_cv_source=canny.source,
         methods={m.name: m.weights for m in methods if m.kind == "learned"},
-        torch_threads=torch.get_num_threads(), prior_seed=cfg.seed,
+        torch_threads=torch.get_num_threads(), prior_seed=cfg.seed, code_digest=code_digest(),
     )  # fmt: skip
     (out / "config.json").write_text(json.dumps(json_ready(resolved), indent=2))
     results: dict = {"config": resolved, "drives": {}}

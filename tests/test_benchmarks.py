@@ -70,7 +70,7 @@ def run(cfg: compare.CompareConfig) -> dict:
 
 
 class TestCompare:
-    def test_outputs_rows_and_cache(self, weights, tmp_path) -> None:
+    def test_outputs_rows_and_cache(self, weights, tmp_path, monkeypatch) -> None:
         cfg = tiny_config(weights, tmp_path)
         res = run(cfg)
         rows = res["drives"]["landmarks"]["rows"]
@@ -112,6 +112,12 @@ class TestCompare:
         assert all(r.get("cached", True) for r in again.values())  # (not-trained and prior rows have none)
         assert {p.name: p.stat().st_mtime_ns for p in pred_dir.iterdir()} == stamps
         assert again["rslnet"]["e_xy_mean"] == pytest.approx(rows["rslnet"]["e_xy_mean"])
+        # predictions made by other code (the rslpf package or common.py edited) are recomputed
+        assert json.loads(str(np.load(pred_dir / "pipeline.npz")["key"]))["code"] == compare.code_digest()
+        with monkeypatch.context() as m:
+            m.setattr(compare, "code_digest", lambda: "edited")
+            edited = run(replace(cfg, methods=("canny_cv",)))["drives"]["landmarks"]["rows"]
+        assert edited["canny_cv"]["cached"] is False and edited["smoother"]["cached"] is False
         # --overwrite recomputes; another seed (other priors) does too.
         fresh = run(replace(cfg, overwrite=True))["drives"]["landmarks"]["rows"]
         assert not any(r.get("cached", False) for r in fresh.values())

@@ -110,6 +110,16 @@ def test_deterministic_by_seed(street):
     np.testing.assert_array_equal(static(RadarSimulator(street), np.array([0.0, -1.5, 0.3]), 7).power, a.power)
 
 
+def test_scan_independent_of_what_was_cast_before(street):
+    """A scan is a function of the world, the poses and the seed alone: casting another scan
+    first (whose raster window also covers this one, at another origin) changes no pixel."""
+    pose = np.array([0.0, -1.5, 0.3])
+    fresh = static(RadarSimulator(street), pose, 7).power
+    sim = RadarSimulator(street)
+    static(sim, np.array([30.3, 10.1, 1.0]), 3)
+    np.testing.assert_array_equal(static(sim, pose, 7).power, fresh)
+
+
 def test_pole_geometry_and_handedness():
     """A pole at vehicle-frame (20, 10) (ahead, to the left) appears at azimuth phi with
     (r cos phi, -r sin phi) = (20, 10), range sqrt(500), and at the right Cartesian pixel."""

@@ -2,6 +2,9 @@
 
 #: Version of everything the simulator renders. Bump it on any change to what it renders:
 #: drive caches are keyed by it, and weights record the version they were trained on.
-SIM_VERSION = "1.1.0"
+SIM_VERSION = "1.1.1"
 # 1.1.0: the satellite image's georeferencing rotation is capped at 8 m of displacement
 #        (rslpf.sim.satellite); worlds up to ~2.2 km across render exactly as in 1.0.0.
+# 1.1.1: a scan no longer depends on the scans cast before it in the same process (the raster
+#        window's origin changed float32 rounding of the sampling positions, and a reused window
+#        could be sampled next to its edge): a few pixels of some 1.1.0 scans differ.

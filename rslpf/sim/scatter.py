@@ -62,6 +62,10 @@ STRUCTURE_SIGMA = 1.6
 REFLECTIVITY_SCALE = 50.0  # uint8 units per unit reflectivity: up to 5.1
 _SHIFT = 4  # cv2 sub-pixel bits for drawing
 _SUB = float(1 << _SHIFT)
+_REMAP_STEPS = 32  # cv2.remap's bilinear weights come in 1/32 px steps (INTER_TAB_SIZE)
+# A window is reused for a box only this far inside its edges: blurs and erosions near a
+# window's edge see its border, not the world.
+WINDOW_GUARD_M = 3.0
 
 
 @dataclass(frozen=True)
@@ -123,15 +127,28 @@ class ScatterWindow:
     georef: RasterGeoref
 
     def contains(self, x_min: float, y_min: float, x_max: float, y_max: float) -> bool:
+        """Whether the box (world m) lies inside the window, ``WINDOW_GUARD_M`` from its edges."""
         bx0, by0, bx1, by1 = self.georef.bounds
-        return bx0 <= x_min and by0 <= y_min and x_max <= bx1 and y_max <= by1
+        g = WINDOW_GUARD_M
+        return bx0 + g <= x_min and by0 + g <= y_min and x_max <= bx1 - g and y_max <= by1 - g
 
     def pixel_maps(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """float32 (col, row) maps for cv2.remap of world points x, y (m)."""
+        """float32 (col, row) maps for cv2.remap of world points x, y (m), the same sub-pixel
+        position of a world point whatever the window's origin."""
         g = self.georef
-        col = (x - g.x_left) * (1.0 / g.resolution) - 0.5
-        row = (g.y_top - y) * (1.0 / g.resolution) - 0.5
-        return col.astype(np.float32), row.astype(np.float32)
+        res = g.resolution
+        col = remap_coordinate(np.asarray(x, np.float64) / res - 0.5, round(g.x_left / res))
+        row = remap_coordinate(-np.asarray(y, np.float64) / res - 0.5, -round(g.y_top / res))
+        return col, row
+
+
+def remap_coordinate(u: np.ndarray, origin: int) -> np.ndarray:
+    """float32 remap coordinates u - origin of coordinates ``u`` (float64, px of a grid fixed in
+    the world), rounded to cv2.remap's 1/32 px so that the float32 value is exact: a world
+    point gets the same interpolation weights in every window (float32 rounding of u - origin
+    would depend on the origin)."""
+    steps = np.rint(np.asarray(u, np.float64) * _REMAP_STEPS) - origin * _REMAP_STEPS
+    return (steps / _REMAP_STEPS).astype(np.float32)
 
 
 def _line_material(line: LineFeature, beam_height: float) -> tuple[float, float, float]:
@@ -165,10 +182,10 @@ def clutter_texture(georef: RasterGeoref, seed: int, sigma: float = CLUTTER_SIGM
     u = ((key >> np.uint64(11)).astype(np.float64) + 0.5) / float(1 << 53)
     values = np.exp(sigma * ndtri(u) - 0.5 * sigma**2).astype(np.float32)
     res = georef.resolution
-    cols = (x0 + (np.arange(georef.width) + 0.5) * res) / lat - i0
-    rows = j1 - (y1 - (np.arange(georef.height) + 0.5) * res) / lat
-    map_x = np.broadcast_to(cols[None, :], (georef.height, georef.width)).astype(np.float32)
-    map_y = np.broadcast_to(rows[:, None], (georef.height, georef.width)).astype(np.float32)
+    cols = remap_coordinate((x0 + (np.arange(georef.width) + 0.5) * res) / lat, i0)
+    rows = remap_coordinate(-(y1 - (np.arange(georef.height) + 0.5) * res) / lat, -j1)
+    map_x = np.ascontiguousarray(np.broadcast_to(cols[None, :], (georef.height, georef.width)))
+    map_y = np.ascontiguousarray(np.broadcast_to(rows[:, None], (georef.height, georef.width)))
     return cv2.remap(values, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
 
