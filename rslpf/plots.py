@@ -37,11 +37,8 @@ def curve_styles(n: int) -> list[dict]:
     """``n`` matplotlib line styles (color, ls), distinct for up to 20 curves: tab20's dark shades
     solid first, then its light ones dashed (the default cycle repeats after 10)."""
     palette = plt.get_cmap("tab20").colors
-    styles = []
-    for k in range(n):
-        light, shade = divmod(k % 20, 10)
-        styles.append(dict(color=palette[2 * shade + light], ls="--" if light else "-"))
-    return styles
+    order = [divmod(k % 20, 10) for k in range(n)]  # (light, shade)
+    return [dict(color=palette[2 * shade + light], ls="--" if light else "-") for light, shade in order]
 
 
 def _rgb(image: np.ndarray) -> np.ndarray:

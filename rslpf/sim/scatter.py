@@ -45,6 +45,8 @@ __all__ = [
     "HEIGHT_SCALE",
     "GROUND_SCALE",
     "clutter_texture",
+    "remap_coordinate",
+    "WINDOW_GUARD_M",
     "ScatterWindow",
     "ScatterRaster",
 ]
