@@ -49,8 +49,9 @@ def run(drive, frames: np.ndarray, priors: np.ndarray, config: CannyCVConfig, re
     est = np.full((frames.size, 3), np.nan)
     size = size_for(resolution)
     for k, (f, prior) in enumerate(zip(frames, priors, strict=True)):
-        radar, crop = network_inputs(drive, int(f), drive.scan(int(f)), prior[:2], size, resolution,
-                                     drive.satellite.channels, allow_partial=True)  # fmt: skip
+        radar, crop = network_inputs(
+            drive, int(f), drive.scan(int(f)), prior[:2], size, resolution, drive.satellite.channels, allow_partial=True
+        )
         r = localise(radar, crop, float(prior[2]), resolution, config)
         est[k] = [prior[0] + r.offset[0], prior[1] + r.offset[1], r.heading]
     return est
@@ -63,8 +64,12 @@ def main() -> None:
     p.add_argument("--frames", type=int, default=200)
     p.add_argument("--tune-frames", type=int, default=30)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--search-radius", type=float, default=get_config("cpu").correlation.search_radius_m,
-                   help="search space |dx|, |dy| <= R (m); default RSL-Net's CPU default's, as compare.py uses")
+    p.add_argument(
+        "--search-radius",
+        type=float,
+        default=get_config("cpu").correlation.search_radius_m,
+        help="search space |dx|, |dy| <= R (m); default RSL-Net's CPU default's, as compare.py uses",
+    )
     p.add_argument("--out", default="benchmarks/results/canny_cv_check.json")
     a = p.parse_args()
     rng = np.random.default_rng(a.seed)
@@ -79,16 +84,16 @@ def main() -> None:
     best, best_cfg, best_res, tuning = np.inf, base, RESOLUTIONS[0], []
     t0 = time.perf_counter()
     for res, blur, (lo, hi), spread in grid:
-        cfg = replace(
-            base, blur_sigma_px=blur, low_quantile=lo, high_quantile=hi, spread_sigma_px=spread
-        )
+        cfg = replace(base, blur_sigma_px=blur, low_quantile=lo, high_quantile=hi, spread_sigma_px=spread)
         per_world = [summarise(run(val, vf, vp, cfg, res), val.poses[vf])["e_xy_mean"] for val, vf, vp in worlds]
         e = float(np.mean(per_world))
         names = [w[0].name for w in worlds]
         tuning.append(dict(resolution=res, config=asdict(cfg), e_xy_mean=dict(zip(names, per_world, strict=True))))
-        print(f"tune: {res} m/px, blur {blur}, quantiles ({lo}, {hi}), spread {spread}: e_xy mean "
-              + ", ".join(f"{w[0].name} {v:.2f}" for w, v in zip(worlds, per_world, strict=True))
-              + f" m; score {e:.2f}")  # fmt: skip
+        print(
+            f"tune: {res} m/px, blur {blur}, quantiles ({lo}, {hi}), spread {spread}: e_xy mean "
+            + ", ".join(f"{w[0].name} {v:.2f}" for w, v in zip(worlds, per_world, strict=True))
+            + f" m; score {e:.2f}"
+        )
         if e < best:
             best, best_cfg, best_res = e, cfg, res
     print(f"tuning took {time.perf_counter() - t0:.0f} s; chosen {best_res} m/px, {best_cfg}")
@@ -103,19 +108,34 @@ def main() -> None:
     prior_m, canny_m = summarise(priors, gt), summarise(est, gt)
     print(f"\n{drive.name}: {frames.size} frames (every {a.every}th), {size_for(best_res)} px at {best_res} m/px")
     for name, m in (("prior alone", prior_m), ("Canny + CV", canny_m)):
-        print(f"  {name:<12} e_xy mean {m['e_xy_mean']:6.2f} m, median {m['e_xy_median']:6.2f} m, "
-              f"e_x {m['e_x_mean']:5.2f} m, e_y {m['e_y_mean']:5.2f} m, "
-              f"e_theta {m['e_theta_mean_deg']:5.2f} deg")  # fmt: skip
-    verdict = (
-        "too easy: make the radar more realistic" if canny_m["e_xy_mean"] < 8.0 else "hard enough (>= 8 m)"
-    )
+        print(
+            f"  {name:<12} e_xy mean {m['e_xy_mean']:6.2f} m, median {m['e_xy_median']:6.2f} m, "
+            f"e_x {m['e_x_mean']:5.2f} m, e_y {m['e_y_mean']:5.2f} m, "
+            f"e_theta {m['e_theta_mean_deg']:5.2f} deg"
+        )
+    verdict = "too easy: make the radar more realistic" if canny_m["e_xy_mean"] < 8.0 else "hard enough (>= 8 m)"
     print(f"  {ms:.0f} ms per frame; verdict: {verdict}")
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(dict(drive=drive.name, frames=int(frames.size), every=a.every, seed=a.seed,
-                                   config=asdict(best_cfg), size=size_for(best_res), resolution=best_res,
-                                   tuned_on=[w[0].name for w in worlds], tuning=tuning, prior=prior_m,
-                                   canny_cv=canny_m, ms_per_frame=ms), indent=2))  # fmt: skip
+    out.write_text(
+        json.dumps(
+            dict(
+                drive=drive.name,
+                frames=int(frames.size),
+                every=a.every,
+                seed=a.seed,
+                config=asdict(best_cfg),
+                size=size_for(best_res),
+                resolution=best_res,
+                tuned_on=[w[0].name for w in worlds],
+                tuning=tuning,
+                prior=prior_m,
+                canny_cv=canny_m,
+                ms_per_frame=ms,
+            ),
+            indent=2,
+        )
+    )
 
 
 if __name__ == "__main__":

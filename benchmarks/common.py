@@ -129,9 +129,7 @@ def load_predictions(path: str | Path, key: dict[str, Any] | None = None) -> dic
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
     except (OSError, ValueError) as exc:
-        raise DataFormatError(
-            f"{path}: not a readable prediction file ({exc}); delete it or use --overwrite"
-        ) from exc
+        raise DataFormatError(f"{path}: not a readable prediction file ({exc}); delete it or use --overwrite") from exc
     stored = str(arrays.pop("key", ""))
     if key is not None and stored != _key_text(key):
         log.info("%s: made for other settings; recomputing", path)
@@ -227,9 +225,13 @@ def predict_canny(
 
 
 def predict_learned(
-    drive: Drive, frames: np.ndarray, priors: np.ndarray, weights: str | Path, batch_size: int = 4,
+    drive: Drive,
+    frames: np.ndarray,
+    priors: np.ndarray,
+    weights: str | Path,
+    batch_size: int = 4,
     device: str = "cpu",
-) -> dict[str, np.ndarray]:  # fmt: skip
+) -> dict[str, np.ndarray]:
     """A learned comparison method (rslpf.baselines.registry weights): pose = prior + its offset
     d (east, north), and its heading; inputs at the method's own net geometry."""
     import torch
@@ -266,7 +268,6 @@ def cached(
             return pred, True
     save_predictions(path, compute(), key)
     return load_predictions(path, key), False
-
 
 
 def markdown_table(header: Sequence[str], rows: Sequence[Sequence[Any]], digits: int = 2) -> str:
@@ -345,9 +346,23 @@ def table_one(results: dict) -> str:
 
 def drive_table(drive_result: dict) -> str:
     """Means, medians, e_xy figures and ms per frame of every method on one drive."""
-    header = ["method", "e_θ mean (°)", "e_x mean (m)", "e_y mean (m)", "e_θ median", "e_x median",
-              "e_y median", "e_xy mean (m)", "e_xy median", "e_xy max", "≤ 5 m", "e_xy mean / median, map's frame",
-              "ms / frame", "frames", "missing"]  # fmt: skip
+    header = [
+        "method",
+        "e_θ mean (°)",
+        "e_x mean (m)",
+        "e_y mean (m)",
+        "e_θ median",
+        "e_x median",
+        "e_y median",
+        "e_xy mean (m)",
+        "e_xy median",
+        "e_xy max",
+        "≤ 5 m",
+        "e_xy mean / median, map's frame",
+        "ms / frame",
+        "frames",
+        "missing",
+    ]
     rows = []
     for r in drive_result["rows"].values():
         if r["status"] != "ok":
@@ -355,10 +370,25 @@ def drive_table(drive_result: dict) -> str:
             continue
         mf = r.get("map_frame")
         in_map = f"{mf['e_xy_mean']:.2f} / {mf['e_xy_median']:.2f}" if mf else "-"
-        rows.append([r["label"], r["e_theta_mean_deg"], r["e_x_mean"], r["e_y_mean"], r["e_theta_median_deg"],
-                     r["e_x_median"], r["e_y_median"], r["e_xy_mean"], r["e_xy_median"], r["e_xy_max"],
-                     r["within_5m"], in_map, r.get("ms_per_localisation"), r["frames"],
-                     r["frames_missing"]])  # fmt: skip
+        rows.append(
+            [
+                r["label"],
+                r["e_theta_mean_deg"],
+                r["e_x_mean"],
+                r["e_y_mean"],
+                r["e_theta_median_deg"],
+                r["e_x_median"],
+                r["e_y_median"],
+                r["e_xy_mean"],
+                r["e_xy_median"],
+                r["e_xy_max"],
+                r["within_5m"],
+                in_map,
+                r.get("ms_per_localisation"),
+                r["frames"],
+                r["frames_missing"],
+            ]
+        )
     return markdown_table(header, rows)
 
 
@@ -366,29 +396,47 @@ def results_markdown(results: dict) -> str:
     c = results["config"]
     cfg = c["config"]
     lines = [
-        "# Comparison (Table I)", "",
+        "# Comparison (Table I)",
+        "",
         f"Every {nth(cfg['every'])}; each per-frame method got the same prior: truth + U(±{cfg['max_offset_m']} m) "
         f"in x and y, U(±{np.degrees(cfg['max_heading_offset_rad']):.1f}°) in heading, seed {cfg['seed']} "
         f"(rslpf.evaluate.draw_priors). Errors in the true vehicle frame (e_x longitudinal, e_y lateral), means "
         f"of absolute values. GNSS alone, odometry alone, the particle filter and the smoother (rslpf.run."
         f"run_pipeline, prior = GNSS, {cfg['particles']} particles) are scored at the same frames."
-        + (" **Quick run** (a few frames per drive): not for quoting." if cfg["quick"] else ""), "",
+        + (" **Quick run** (a few frames per drive): not for quoting." if cfg["quick"] else ""),
+        "",
         f"RSL-Net weights: `{(c['rslnet_weights'] or {}).get('path')}` (net config {c['rslnet_net']}); "
         f"Canny + CV settings: {c['canny_cv_source']}, on {c.get('canny_cv_size')} px crops at "
-        f"{c.get('canny_cv_resolution')} m/px.", "",
-        "## Mean errors", "", table_one(results), "",
-    ]  # fmt: skip
+        f"{c.get('canny_cv_resolution')} m/px.",
+        "",
+        "## Mean errors",
+        "",
+        table_one(results),
+        "",
+    ]
     for name, d in results["drives"].items():
-        lines += [f"## {name}", "", f"{d['frames']} of {d['drive_frames']} frames (every {nth(d['every'])}, "
-                  f"{d['length_m']:.0f} m).", "", drive_table(d), ""]  # fmt: skip
+        lines += [
+            f"## {name}",
+            "",
+            f"{d['frames']} of {d['drive_frames']} frames (every {nth(d['every'])}, {d['length_m']:.0f} m).",
+            "",
+            drive_table(d),
+            "",
+        ]
     lines += [
         "e_xy, map's frame: a per-frame method's error against the truth as the simulated map shows it (the map's "
-        "georeferencing error, which no per-frame method can know, taken out; rslpf.map_alignment).", "",
+        "georeferencing error, which no per-frame method can know, taken out; rslpf.map_alignment).",
+        "",
         "ms / frame: per-frame methods, input preparation and localisation (not simulating or loading the scan); "
         "particle filter, the whole filter step including RSL-Net; smoother, its optimisation alone (its "
-        f"measurements come from the filter's run). Threads: {c['torch_threads']}.", "",
-        "## The paper's Table I (real data, for reference)", "",
-        markdown_table(["method", "RobotCar e_θ", "e_x", "e_y", "Highway e_θ", "e_x", "e_y"],
-                       [[k, *v] for k, v in PAPER_TABLE_I.items()]), "",
-    ]  # fmt: skip
+        f"measurements come from the filter's run). Threads: {c['torch_threads']}.",
+        "",
+        "## The paper's Table I (real data, for reference)",
+        "",
+        markdown_table(
+            ["method", "RobotCar e_θ", "e_x", "e_y", "Highway e_θ", "e_x", "e_y"],
+            [[k, *v] for k, v in PAPER_TABLE_I.items()],
+        ),
+        "",
+    ]
     return "\n".join(lines)

@@ -156,8 +156,11 @@ def canny_settings(cfg: CompareConfig, search_radius_m: float) -> CannySettings:
             raise ConfigError(f"{path}: not a canny_cv_check result ({exc})") from exc
         source = f"{path} (tuned on {data.get('tuned_on')})"
     if not math.isclose(config.search_radius_m, search_radius_m):
-        log.warning("Canny + CV: searching RSL-Net's +-%.1f m (its settings say +-%.1f m)", search_radius_m,
-                    config.search_radius_m)  # fmt: skip
+        log.warning(
+            "Canny + CV: searching RSL-Net's +-%.1f m (its settings say +-%.1f m)",
+            search_radius_m,
+            config.search_radius_m,
+        )
     return CannySettings(replace(config, search_radius_m=search_radius_m), size, resolution, source)
 
 
@@ -175,11 +178,18 @@ def train_baseline(method: str, cfg: CompareConfig, rslnet_weights: str, net_con
     net_json.write_text(json.dumps(net_config, indent=2))
     uses_rslnet = bool(METHODS[method].rslnet_modules)
     tcfg = BaselineTrainConfig(
-        method=method, train_bank=cfg.train_bank, val_bank=cfg.val_bank, out=str(folder / method),
-        net=None if uses_rslnet else str(net_json), init_from=rslnet_weights if uses_rslnet else None,
-        device=cfg.device, seed=cfg.seed, steps=(cfg.train_steps,), minutes=(cfg.train_minutes,),
+        method=method,
+        train_bank=cfg.train_bank,
+        val_bank=cfg.val_bank,
+        out=str(folder / method),
+        net=None if uses_rslnet else str(net_json),
+        init_from=rslnet_weights if uses_rslnet else None,
+        device=cfg.device,
+        seed=cfg.seed,
+        steps=(cfg.train_steps,),
+        minutes=(cfg.train_minutes,),
         threads=cfg.threads,
-    )  # fmt: skip
+    )
     print(f"training {method} into {tcfg.out} ({cfg.train_steps} steps, {cfg.train_minutes:g} min)", file=sys.stderr)
     return str(BaselineTrainer(tcfg).run()["weights"])
 
@@ -214,9 +224,18 @@ def resolve_methods(cfg: CompareConfig, rslnet_weights: str, net_config: dict) -
 # -- pass 1: predictions ----------------------------------------------------------------------
 def method_key(method: Method, drive: Drive, frames: np.ndarray, priors: np.ndarray, extra: dict) -> dict:
     """Everything a method's predictions on a drive depend on."""
-    return dict(method=method.name, drive=drive.name, frames=len(drive), sim_version=drive.meta.get("sim_version"),
-                truth=array_digest(drive.poses), eval_frames=array_digest(frames), priors=array_digest(priors),
-                weights=file_identity(method.weights), code=code_digest(), **extra)  # fmt: skip
+    return dict(
+        method=method.name,
+        drive=drive.name,
+        frames=len(drive),
+        sim_version=drive.meta.get("sim_version"),
+        truth=array_digest(drive.poses),
+        eval_frames=array_digest(frames),
+        priors=array_digest(priors),
+        weights=file_identity(method.weights),
+        code=code_digest(),
+        **extra,
+    )
 
 
 def pipeline_config(drive: Drive, cfg: CompareConfig):
@@ -224,8 +243,16 @@ def pipeline_config(drive: Drive, cfg: CompareConfig):
     every default included, are part of the pipeline's cache key)."""
     from rslpf.run import RunConfig
 
-    return RunConfig(drive=drive.name, out=cfg.out, every=cfg.pipeline_every, particles=cfg.particles,
-                     device=cfg.device, weights=cfg.weights, seed=cfg.seed, per_frame=False)  # fmt: skip
+    return RunConfig(
+        drive=drive.name,
+        out=cfg.out,
+        every=cfg.pipeline_every,
+        particles=cfg.particles,
+        device=cfg.device,
+        weights=cfg.weights,
+        seed=cfg.seed,
+        per_frame=False,
+    )
 
 
 def pipeline_predictions(drive: Drive, sensor, cfg: CompareConfig) -> dict[str, np.ndarray]:
@@ -252,8 +279,9 @@ def argmax_sensor(sensor):
 
     if sensor.heading_mode.key == "argmax":
         return sensor
-    return SensorModel(sensor.model, stored_calibration(sensor.meta, "argmax"), sensor.meta, sensor.channels_last,
-                       "argmax")
+    return SensorModel(
+        sensor.model, stored_calibration(sensor.meta, "argmax"), sensor.meta, sensor.channels_last, "argmax"
+    )
 
 
 # -- pass 2: scores ---------------------------------------------------------------------------
@@ -271,8 +299,11 @@ def drive_figures(drive: Drive, frames: np.ndarray, rows: dict, preds: dict, out
 
     s, paths = slug(drive.name), []
     ratios = {r["label"]: np.array(r["ratio_under_threshold"]) for r in rows.values() if r.get("ratio_under_threshold")}
-    paths.append(ratio_figure(THRESHOLDS_M, ratios, out / f"ratio_{s}.png",
-                              f"{drive.name}: |e_x|, |e_y| < t and |e_theta| < 5 deg"))  # fmt: skip
+    paths.append(
+        ratio_figure(
+            THRESHOLDS_M, ratios, out / f"ratio_{s}.png", f"{drive.name}: |e_x|, |e_y| < t and |e_theta| < 5 deg"
+        )
+    )
     if "rslnet" in preds:
         e = pose_errors(preds["rslnet"]["estimate"], drive.poses[frames])[:, :3].copy()
         e[:, 2] = np.degrees(e[:, 2])
@@ -287,15 +318,23 @@ def drive_figures(drive: Drive, frames: np.ndarray, rows: dict, preds: dict, out
 
 # -- the two passes over one drive --------------------------------------------------------------
 def evaluate_drive(
-    drive: Drive, frames: np.ndarray, priors: np.ndarray, methods: list[Method], sensor, canny: CannySettings,
-    cfg: CompareConfig, out: Path,
-) -> dict:  # fmt: skip
+    drive: Drive,
+    frames: np.ndarray,
+    priors: np.ndarray,
+    methods: list[Method],
+    sensor,
+    canny: CannySettings,
+    cfg: CompareConfig,
+    out: Path,
+) -> dict:
     """Pass 1 (predictions, cached) and pass 2 (scores, figures) for one drive."""
     from rslpf.evaluate import predict
 
     pred_dir = out / "predictions" / slug(drive.name)
-    print(f"{drive.name}: {frames.size} of {len(drive)} frames (every {nth(cfg.every)}), prior seed {cfg.seed}",
-          file=sys.stderr)  # fmt: skip
+    print(
+        f"{drive.name}: {frames.size} of {len(drive)} frames (every {nth(cfg.every)}), prior seed {cfg.seed}",
+        file=sys.stderr,
+    )
     preds: dict[str, dict] = {}
     reused: dict[str, bool] = {}
     for m in methods:
@@ -316,12 +355,19 @@ def evaluate_drive(
     if cfg.pipeline:
         from rslpf.run import estimator_configs
 
-        key = dict(method="pipeline", drive=drive.name, frames=len(drive), truth=array_digest(drive.poses),
-                   sim_version=drive.meta.get("sim_version"), weights=file_identity(rslnet_weights(cfg)),
-                   code=code_digest(),
-                   calibration=asdict(sensor.calibration), heading_mode=sensor.heading_mode.key,
-                   run={k: v for k, v in asdict(pipeline_config(drive, cfg)).items() if k != "out"},
-                   estimators=[asdict(c) for c in estimator_configs(pipeline_config(drive, cfg))])  # fmt: skip
+        key = dict(
+            method="pipeline",
+            drive=drive.name,
+            frames=len(drive),
+            truth=array_digest(drive.poses),
+            sim_version=drive.meta.get("sim_version"),
+            weights=file_identity(rslnet_weights(cfg)),
+            code=code_digest(),
+            calibration=asdict(sensor.calibration),
+            heading_mode=sensor.heading_mode.key,
+            run={k: v for k, v in asdict(pipeline_config(drive, cfg)).items() if k != "out"},
+            estimators=[asdict(c) for c in estimator_configs(pipeline_config(drive, cfg))],
+        )
         preds["pipeline"], reused["pipeline"] = cached(
             pred_dir / "pipeline.npz", key, cfg.overwrite, partial(pipeline_predictions, drive, sensor, cfg)
         )
@@ -346,9 +392,14 @@ def evaluate_drive(
     if "rslnet" in preds:
         figures += example_frames(drive, sensor, preds["rslnet"], out, cfg.figures, prefix=f"frame_{slug(drive.name)}")
     return dict(
-        frames=int(frames.size), every=cfg.every, drive_frames=len(drive), length_m=drive.length_m,
-        prior_seed=cfg.seed, rows=rows, figures=[p.name for p in figures],
-    )  # fmt: skip
+        frames=int(frames.size),
+        every=cfg.every,
+        drive_frames=len(drive),
+        length_m=drive.length_m,
+        prior_seed=cfg.seed,
+        rows=rows,
+        figures=[p.name for p in figures],
+    )
 
 
 # -- the whole run ----------------------------------------------------------------------------
@@ -397,12 +448,19 @@ def _run_compare(cfg: CompareConfig, loader: Callable[[str], Drive] | None) -> d
     methods = resolve_methods(cfg, weights, sensor.config.to_dict())
     canny = canny_settings(cfg, sensor.config.correlation.search_radius_m)
     resolved = dict(
-        config=asdict(cfg), rslnet_weights=file_identity(weights), rslnet_net=sensor.config.name,
-        rslnet_meta={k: v for k, v in sensor.meta.items() if k != "history"}, canny_cv=asdict(canny.config),
-        canny_cv_size=canny.size, canny_cv_resolution=canny.resolution, canny_cv_source=canny.source,
+        config=asdict(cfg),
+        rslnet_weights=file_identity(weights),
+        rslnet_net=sensor.config.name,
+        rslnet_meta={k: v for k, v in sensor.meta.items() if k != "history"},
+        canny_cv=asdict(canny.config),
+        canny_cv_size=canny.size,
+        canny_cv_resolution=canny.resolution,
+        canny_cv_source=canny.source,
         methods={m.name: m.weights for m in methods if m.kind == "learned"},
-        torch_threads=torch.get_num_threads(), prior_seed=cfg.seed, code_digest=code_digest(),
-    )  # fmt: skip
+        torch_threads=torch.get_num_threads(),
+        prior_seed=cfg.seed,
+        code_digest=code_digest(),
+    )
     (out / "config.json").write_text(json.dumps(json_ready(resolved), indent=2))
     results: dict = {"config": resolved, "drives": {}}
     for name in cfg.drives:
@@ -413,8 +471,9 @@ def _run_compare(cfg: CompareConfig, loader: Callable[[str], Drive] | None) -> d
         if limit:  # the stretch of the drive the evaluated frames span (the pipeline runs on it too)
             drive, _ = subsample_drive(drive, 1, limit * cfg.every)
         frames = np.arange(0, len(drive), cfg.every)
-        priors = draw_priors(drive.poses[frames], np.random.default_rng(cfg.seed), cfg.max_offset_m,
-                             cfg.max_heading_offset_rad)  # fmt: skip
+        priors = draw_priors(
+            drive.poses[frames], np.random.default_rng(cfg.seed), cfg.max_offset_m, cfg.max_heading_offset_rad
+        )
         results["drives"][drive.name] = evaluate_drive(drive, frames, priors, methods, sensor, canny, cfg, out)
     (out / "results.json").write_text(json.dumps(json_ready(results), indent=2))
     (out / "results.md").write_text(results_markdown(results))
@@ -422,15 +481,25 @@ def _run_compare(cfg: CompareConfig, loader: Callable[[str], Drive] | None) -> d
 
 
 def parse_args(argv: list[str] | None = None) -> CompareConfig:
-    p = argparse.ArgumentParser(prog="python benchmarks/compare.py", description=__doc__.split("\n\n")[0],
-                                epilog="Outputs and caching: see the module docstring.")  # fmt: skip
-    p.add_argument("--drives", nargs="+", default=["robotcar_01", "highway_01"],
-                   help="built-in names, urban:SEED[:LENGTH_M], highway:SEED[:LENGTH_M] or folders")
+    p = argparse.ArgumentParser(
+        prog="python benchmarks/compare.py",
+        description=__doc__.split("\n\n")[0],
+        epilog="Outputs and caching: see the module docstring.",
+    )
+    p.add_argument(
+        "--drives",
+        nargs="+",
+        default=["robotcar_01", "highway_01"],
+        help="built-in names, urban:SEED[:LENGTH_M], highway:SEED[:LENGTH_M] or folders",
+    )
     p.add_argument("--every", type=int, default=5, help="evaluate every K-th frame (the paper: 5)")
     p.add_argument("--frames", type=int, default=0, help="at most N evaluated frames per drive (0: all)")
-    p.add_argument("--quick", action="store_true",
-                   help="first look / CI: the first --quick-frames evaluated frames of each drive (and the "
-                        "pipeline on that stretch only); output into benchmarks/results/quick by default")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="first look / CI: the first --quick-frames evaluated frames of each drive (and the "
+        "pipeline on that stretch only); output into benchmarks/results/quick by default",
+    )
     p.add_argument("--quick-frames", type=int, default=20)
     p.add_argument("--seed", type=int, default=0, help="seed of the priors (the same for every method)")
     p.add_argument("--max-offset", type=float, default=21.66, help="prior position offset bound (m)")
@@ -443,8 +512,11 @@ def parse_args(argv: list[str] | None = None) -> CompareConfig:
     p.add_argument("--val-bank", default=None, help="validation pair bank for --train-missing")
     p.add_argument("--train-steps", type=int, default=3000)
     p.add_argument("--train-minutes", type=float, default=30.0)
-    p.add_argument("--canny-config", default=str(RESULTS / "canny_cv_check.json"),
-                   help="canny_cv_check.py's JSON with the tuned matcher settings")
+    p.add_argument(
+        "--canny-config",
+        default=str(RESULTS / "canny_cv_check.json"),
+        help="canny_cv_check.py's JSON with the tuned matcher settings",
+    )
     p.add_argument("--no-pipeline", action="store_true", help="skip GNSS/odometry/filter/smoother rows")
     p.add_argument("--pipeline-every", type=int, default=1, help="run the filter on every K-th frame")
     p.add_argument("--particles", type=int, default=2000)
@@ -453,8 +525,13 @@ def parse_args(argv: list[str] | None = None) -> CompareConfig:
     p.add_argument("--device", default="cpu")
     p.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
     p.add_argument("--scan-cache-mb", type=float, default=300.0, help="PNG scan cache per simulated drive")
-    p.add_argument("--satellite", action="append", default=[], metavar="DRIVE=IMAGERY",
-                   help="overhead imagery of a real drive folder (repeatable)")
+    p.add_argument(
+        "--satellite",
+        action="append",
+        default=[],
+        metavar="DRIVE=IMAGERY",
+        help="overhead imagery of a real drive folder (repeatable)",
+    )
     p.add_argument("--out", default=None, help="output folder (default benchmarks/results[/quick])")
     a = p.parse_args(argv)
     satellites = []
@@ -465,14 +542,34 @@ def parse_args(argv: list[str] | None = None) -> CompareConfig:
         satellites.append((name, path))
     out = a.out or str(RESULTS / "quick" if a.quick else RESULTS)
     return CompareConfig(
-        drives=tuple(a.drives), out=out, every=a.every, frames=a.frames, quick=a.quick, quick_frames=a.quick_frames,
-        seed=a.seed, max_offset_m=a.max_offset, weights=a.weights, baseline_dir=a.baseline_dir,
-        methods=tuple(a.methods), overwrite=a.overwrite, train_missing=a.train_missing, train_bank=a.train_bank,
-        val_bank=a.val_bank, train_steps=a.train_steps, train_minutes=a.train_minutes, canny_config=a.canny_config,
-        pipeline=not a.no_pipeline, pipeline_every=a.pipeline_every, particles=a.particles, figures=a.figures,
-        batch_size=a.batch_size, device=a.device, threads=a.threads, scan_cache_mb=a.scan_cache_mb,
+        drives=tuple(a.drives),
+        out=out,
+        every=a.every,
+        frames=a.frames,
+        quick=a.quick,
+        quick_frames=a.quick_frames,
+        seed=a.seed,
+        max_offset_m=a.max_offset,
+        weights=a.weights,
+        baseline_dir=a.baseline_dir,
+        methods=tuple(a.methods),
+        overwrite=a.overwrite,
+        train_missing=a.train_missing,
+        train_bank=a.train_bank,
+        val_bank=a.val_bank,
+        train_steps=a.train_steps,
+        train_minutes=a.train_minutes,
+        canny_config=a.canny_config,
+        pipeline=not a.no_pipeline,
+        pipeline_every=a.pipeline_every,
+        particles=a.particles,
+        figures=a.figures,
+        batch_size=a.batch_size,
+        device=a.device,
+        threads=a.threads,
+        scan_cache_mb=a.scan_cache_mb,
         satellites=tuple(satellites),
-    )  # fmt: skip
+    )
 
 
 @cli_main

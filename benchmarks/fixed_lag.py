@@ -48,13 +48,20 @@ def fixed_lag_rows(frames: int, lags_s: tuple[float, ...], seed: int, config: Sm
         sm, online = PoseGraphSmoother(replace(config, fixed_lag_s=lag), incremental=True), []
         t0 = time.perf_counter()
         for i in range(frames):
-            sm.add_frame(drive.odometry[i], meas[i], drive.gnss[i], float(drive.gnss_sigma[i]),
-                         dts[i - 1] if i else None)  # fmt: skip
+            sm.add_frame(
+                drive.odometry[i], meas[i], drive.gnss[i], float(drive.gnss_sigma[i]), dts[i - 1] if i else None
+            )
             online.append(sm.online_estimate())
         ms = 1e3 * (time.perf_counter() - t0) / frames
         settled, _ = sm.estimate(covariances=False)
-        out["lags"].append({"lag_s": lag, "online": mean_xy_error(np.array(online), drive.poses),
-                            "fixed_lag": mean_xy_error(settled, drive.poses), "ms_per_frame": ms})  # fmt: skip
+        out["lags"].append(
+            {
+                "lag_s": lag,
+                "online": mean_xy_error(np.array(online), drive.poses),
+                "fixed_lag": mean_xy_error(settled, drive.poses),
+                "ms_per_frame": ms,
+            }
+        )
     return out
 
 
@@ -71,8 +78,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{res['frames']} synthetic frames, rslpf.run's smoother config; mean e_xy (m)")
     print(f"batch, whole drive: {res['batch']:.2f}")
     for r in res["lags"]:
-        print(f"lag {r['lag_s']:g} s: fixed-lag {r['fixed_lag']:.2f}, online {r['online']:.2f}, "
-              f"{r['ms_per_frame']:.1f} ms per frame")  # fmt: skip
+        print(
+            f"lag {r['lag_s']:g} s: fixed-lag {r['fixed_lag']:.2f}, online {r['online']:.2f}, "
+            f"{r['ms_per_frame']:.1f} ms per frame"
+        )
     if args.json is not None:
         args.json.write_text(json.dumps(res, indent=2))
     return 0

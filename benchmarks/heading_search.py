@@ -116,11 +116,17 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'strategy':<42}{'e_theta mean':>13}{'median':>8}{'e_xy mean':>11}{'median':>8}")
     for name, errs in rows.items():
         e = np.array(errs)
-        table[name] = dict(e_theta_mean_deg=float(e[:, 0].mean()), e_theta_median_deg=float(np.median(e[:, 0])),
-                           e_xy_mean=float(e[:, 1].mean()), e_xy_median=float(np.median(e[:, 1])))  # fmt: skip
+        table[name] = dict(
+            e_theta_mean_deg=float(e[:, 0].mean()),
+            e_theta_median_deg=float(np.median(e[:, 0])),
+            e_xy_mean=float(e[:, 1].mean()),
+            e_xy_median=float(np.median(e[:, 1])),
+        )
         t = table[name]
-        print(f"{name:<42}{t['e_theta_mean_deg']:>13.2f}{t['e_theta_median_deg']:>8.2f}{t['e_xy_mean']:>11.2f}"
-              f"{t['e_xy_median']:>8.2f}")
+        print(
+            f"{name:<42}{t['e_theta_mean_deg']:>13.2f}{t['e_theta_median_deg']:>8.2f}{t['e_xy_mean']:>11.2f}"
+            f"{t['e_xy_median']:>8.2f}"
+        )
     if a.out:
         Path(a.out).write_text(json.dumps(dict(pairs=int(idx.size), weights=a.weights, table=table), indent=2))
     return 0

@@ -48,16 +48,29 @@ from rslpf.net.rslnet import RSLNet  # noqa: E402
 
 log = logging.getLogger("speed")
 RESULTS = Path(__file__).resolve().parent / "results"
-STAGES = ("rotation_selector", "generator", "embeddings", "correlation", "full_forward", "full_forward_rescored",
-          "full_forward_volume")
+STAGES = (
+    "rotation_selector",
+    "generator",
+    "embeddings",
+    "correlation",
+    "full_forward",
+    "full_forward_rescored",
+    "full_forward_volume",
+)
 
 
 def fft_passes(config: NetConfig) -> dict[str, int]:
     """FFT correlations per stage (not counted by the FLOP counter): one per pass, plus one per
     grid heading in the embedding volume."""
     k = DEFAULT_HEADING_MODE.passes
-    return {"correlation": 1, "full_forward": 1, "full_forward_rescored": k,
-            "full_forward_volume": k + config.num_headings}
+    return {
+        "correlation": 1,
+        "full_forward": 1,
+        "full_forward_rescored": k,
+        "full_forward_volume": k + config.num_headings,
+    }
+
+
 ODOMETRY = np.array([2.0, 0.0, 0.01])  # one frame's motion for the filter's predict (m, m, rad)
 
 
@@ -161,8 +174,11 @@ def with_peak_fractions(nets: dict, conv_gflops: float) -> None:
 def random_inputs(net: RSLNet, batch: int, seed: int, device: torch.device) -> tuple[torch.Tensor, ...]:
     gen = torch.Generator().manual_seed(seed)
     n, c = net.config.image_size, net.config.satellite_channels
-    return (torch.rand(batch, 1, n, n, generator=gen).to(device), torch.rand(batch, c, n, n, generator=gen).to(device),
-            torch.zeros(batch, device=device))  # fmt: skip
+    return (
+        torch.rand(batch, 1, n, n, generator=gen).to(device),
+        torch.rand(batch, c, n, n, generator=gen).to(device),
+        torch.zeros(batch, device=device),
+    )
 
 
 def net_stages(config: NetConfig, cfg: SpeedConfig, device: torch.device) -> dict:
@@ -180,8 +196,12 @@ def net_stages(config: NetConfig, cfg: SpeedConfig, device: torch.device) -> dic
             achieved = flops / 1e9 / (t["min_ms"] * 1e-3)
             stages[key] = {"label": label, **t, "gflop": flops / 1e9, "gflops": achieved}
         out = net(radar, sat, theta0)
-    return {"net_config": config.to_dict(), "parameters": net.parameter_counts(), "stages": stages,
-            "estimators": estimator_updates(net, out, cfg, (cfg.particles[0] if cfg.quick else 2000,))}  # fmt: skip
+    return {
+        "net_config": config.to_dict(),
+        "parameters": net.parameter_counts(),
+        "stages": stages,
+        "estimators": estimator_updates(net, out, cfg, (cfg.particles[0] if cfg.quick else 2000,)),
+    }
 
 
 def estimator_updates(net: RSLNet, out, cfg: SpeedConfig, particles: tuple[int, ...]) -> dict:
@@ -224,19 +244,31 @@ def smoother_updates(cfg: SpeedConfig) -> dict:
     meas = synthetic_measurements(drive.poses, SyntheticSensorConfig(), rng)
     dts = np.diff(drive.timestamps.astype(np.float64)) * 1e-6
     pipeline = estimator_configs(RunConfig("robotcar_01", ""))[1]
-    configs = {"pipeline": pipeline, "pipeline_lag": replace(pipeline, fixed_lag_s=cfg.smoother_lag_s),
-               "plain": SmootherConfig()}  # fmt: skip
+    configs = {
+        "pipeline": pipeline,
+        "pipeline_lag": replace(pipeline, fixed_lag_s=cfg.smoother_lag_s),
+        "plain": SmootherConfig(),
+    }
     res: dict = {"frames": n}
     for name, config in configs.items():
         sm = PoseGraphSmoother(config, incremental=True)
         per = []
         for i in range(n):
             t0 = time.perf_counter()
-            sm.add_frame(drive.odometry[i], meas[i], drive.gnss[i], float(drive.gnss_sigma[i]),
-                         dts[i - 1] if i else None, drive.poses[0] if i == 0 else None)  # fmt: skip
+            sm.add_frame(
+                drive.odometry[i],
+                meas[i],
+                drive.gnss[i],
+                float(drive.gnss_sigma[i]),
+                dts[i - 1] if i else None,
+                drive.poses[0] if i == 0 else None,
+            )
             per.append(1e3 * (time.perf_counter() - t0))
-        res[name] = {"config": asdict(config), "isam2_add_frame": timing(per),
-                     "isam2_last_quarter": timing(per[-max(1, n // 4):])}  # fmt: skip
+        res[name] = {
+            "config": asdict(config),
+            "isam2_add_frame": timing(per),
+            "isam2_last_quarter": timing(per[-max(1, n // 4) :]),
+        }
         if config.fixed_lag_s is None:  # batch ignores the lag
             t0 = time.perf_counter()
             smooth_drive(drive, meas, config, covariances=False)
@@ -274,13 +306,24 @@ def scaling(config: NetConfig, cfg: SpeedConfig, device: torch.device) -> dict:
     heading = []
     for f in cfg.heading_range_factors:
         c = scaled_config(config, range_factor=f)
-        heading.append({"range_deg": float(np.degrees(c.heading_range_rad)), "headings": c.num_headings,
-                        **forward_ms(c, cfg, device)})  # fmt: skip
+        heading.append(
+            {
+                "range_deg": float(np.degrees(c.heading_range_rad)),
+                "headings": c.num_headings,
+                **forward_ms(c, cfg, device),
+            }
+        )
     size = []
     for f in cfg.image_size_factors:
         c = scaled_config(config, size_factor=f)
-        size.append({"image_size": c.image_size, "rotation_input_size": c.rotation_input_size,
-                     "search_radius_px": c.search_radius_px, **forward_ms(c, cfg, device)})  # fmt: skip
+        size.append(
+            {
+                "image_size": c.image_size,
+                "rotation_input_size": c.rotation_input_size,
+                "search_radius_px": c.search_radius_px,
+                **forward_ms(c, cfg, device),
+            }
+        )
     torch.manual_seed(cfg.seed)
     net = RSLNet(config).eval().to(device)
     with torch.inference_mode():
@@ -360,12 +403,20 @@ def optimisations(config: NetConfig, cfg: SpeedConfig, device: torch.device) -> 
         with torch.inference_mode():
             batched = measure(lambda: net.rotation(radar, sat, theta0), cfg, device)
             looped = measure(loop, cfg, device)
-        return {**looped, "note": f"rotation selector only, {grid.numel()} calls of one heading",
-                "batched_min_ms": batched["min_ms"]}  # fmt: skip
+        return {
+            **looped,
+            "note": f"rotation selector only, {grid.numel()} calls of one heading",
+            "batched_min_ms": batched["min_ms"],
+        }
 
-    for name, run in (("no_grad", no_grad), ("channels_last", channels_last), ("bfloat16_autocast", bfloat16),
-                      ("threads_1", one_thread), ("batch_4", batch_of_4),
-                      ("headings_one_by_one", headings_one_by_one)):  # fmt: skip
+    for name, run in (
+        ("no_grad", no_grad),
+        ("channels_last", channels_last),
+        ("bfloat16_autocast", bfloat16),
+        ("threads_1", one_thread),
+        ("batch_4", batch_of_4),
+        ("headings_one_by_one", headings_one_by_one),
+    ):
         attempt(name, run)
     if cfg.compile:
         attempt("torch_compile", lambda: compiled(net, radar, sat, theta0, ref, cfg, device))
@@ -395,67 +446,150 @@ def speed_markdown(res: dict) -> str:
     m, hw = res["machine"], res["hardware"]
     conv, mm = hw["conv3x3"]["gflops"], hw["matmul"]["gflops"]
     busy = m["load_average_1min"] > 0.5 * (m["cores"] or 1)
-    lines = ["# Speed", ""] + ([f"**Warning: the machine was busy (load average {m['load_average_1min']:.1f} on "
-                                f"{m['cores']} cores): other processes share the cores, so these timings "
-                                "(multi-threaded ones above all) are not the hardware's.**", ""] if busy else []) + [
-             f"{m['cpu']} ({m['cores']} cores, load average {m['load_average_1min']:.1f} at the start), torch "
-             f"{m['torch']}, {m['threads']} threads, device {m['device']}. "
-             f"Min over {res['config']['repeats']} runs after {res['config']['warmup']} warm-up runs (fewer for "
-             f"calls slower than {res['config']['seconds_per_measurement'] / res['config']['repeats']:.2g} s)"
-             + (" (**quick run**: few repeats, not for quoting)" if res["config"]["quick"] else "") + ".", "",
-             f"What the hardware reaches, measured in this run (the better of a measurement at its start and one "
-             f"at its end): matrix product {mm:.1f} GFLOP/s "
-             f"({hw['matmul']['shape']}; in bfloat16 {hw['matmul_bf16']['gflops']:.1f}), 3 x 3 convolution "
-             f"{conv:.1f} GFLOP/s ({hw['conv3x3']['shape']}).", ""]  # fmt: skip
+    lines = (
+        ["# Speed", ""]
+        + (
+            [
+                f"**Warning: the machine was busy (load average {m['load_average_1min']:.1f} on "
+                f"{m['cores']} cores): other processes share the cores, so these timings "
+                "(multi-threaded ones above all) are not the hardware's.**",
+                "",
+            ]
+            if busy
+            else []
+        )
+        + [
+            f"{m['cpu']} ({m['cores']} cores, load average {m['load_average_1min']:.1f} at the start), torch "
+            f"{m['torch']}, {m['threads']} threads, device {m['device']}. "
+            f"Min over {res['config']['repeats']} runs after {res['config']['warmup']} warm-up runs (fewer for "
+            f"calls slower than {res['config']['seconds_per_measurement'] / res['config']['repeats']:.2g} s)"
+            + (" (**quick run**: few repeats, not for quoting)" if res["config"]["quick"] else "")
+            + ".",
+            "",
+            f"What the hardware reaches, measured in this run (the better of a measurement at its start and one "
+            f"at its end): matrix product {mm:.1f} GFLOP/s "
+            f"({hw['matmul']['shape']}; in bfloat16 {hw['matmul_bf16']['gflops']:.1f}), 3 x 3 convolution "
+            f"{conv:.1f} GFLOP/s ({hw['conv3x3']['shape']}).",
+            "",
+        ]
+    )
     for name, r in res["nets"].items():
-        rows = [[s["label"], s["min_ms"], s["median_ms"], s["gflop"], s["gflops"], 100 * s["fraction_of_conv_peak"]]
-                for s in r["stages"].values()]  # fmt: skip
+        rows = [
+            [s["label"], s["min_ms"], s["median_ms"], s["gflop"], s["gflops"], 100 * s["fraction_of_conv_peak"]]
+            for s in r["stages"].values()
+        ]
         est = r["estimators"]
         for n, f in est["filter"].items():
-            rows += [[f"particle filter predict ({n} particles)", f["predict"]["min_ms"], f["predict"]["median_ms"],
-                      None, None, None],
-                     [f"particle filter update ({n} particles, {est['surface_cells']} cells, {est['headings']} "
-                      "headings)", f["update"]["min_ms"], f["update"]["median_ms"], None, None, None]]  # fmt: skip
-        lines += [f"## Net config `{name}` ({r['net_config']['image_size']} px at {r['net_config']['resolution']} "
-                  f"m/px, {r['parameters']['total']:,} parameters)", "",
-                  markdown_table(["stage", "min ms", "median ms", "GFLOP", "GFLOP/s", "% of conv peak"], rows), ""]
+            rows += [
+                [
+                    f"particle filter predict ({n} particles)",
+                    f["predict"]["min_ms"],
+                    f["predict"]["median_ms"],
+                    None,
+                    None,
+                    None,
+                ],
+                [
+                    f"particle filter update ({n} particles, {est['surface_cells']} cells, {est['headings']} headings)",
+                    f["update"]["min_ms"],
+                    f["update"]["median_ms"],
+                    None,
+                    None,
+                    None,
+                ],
+            ]
+        lines += [
+            f"## Net config `{name}` ({r['net_config']['image_size']} px at {r['net_config']['resolution']} "
+            f"m/px, {r['parameters']['total']:,} parameters)",
+            "",
+            markdown_table(["stage", "min ms", "median ms", "GFLOP", "GFLOP/s", "% of conv peak"], rows),
+            "",
+        ]
     sm, rows = res["smoother"], []
     lag = res["config"]["smoother_lag_s"]
-    for name, label in (("pipeline", "as rslpf.run (GNSS bias, map alignment)"),
-                        ("pipeline_lag", f"the same, fixed lag {lag:g} s"), ("plain", "fixes as priors")):  # fmt: skip
+    for name, label in (
+        ("pipeline", "as rslpf.run (GNSS bias, map alignment)"),
+        ("pipeline_lag", f"the same, fixed lag {lag:g} s"),
+        ("plain", "fixes as priors"),
+    ):
         r, online = sm[name], "fixed-lag add_frame" if name == "pipeline_lag" else "iSAM2 add_frame"
-        rows += [[f"{label}: {online} ({sm['frames']} frames)", r["isam2_add_frame"]["min_ms"],
-                  r["isam2_add_frame"]["median_ms"]],
-                 [f"{label}: {online}, last quarter", r["isam2_last_quarter"]["min_ms"],
-                  r["isam2_last_quarter"]["median_ms"]]]  # fmt: skip
+        rows += [
+            [
+                f"{label}: {online} ({sm['frames']} frames)",
+                r["isam2_add_frame"]["min_ms"],
+                r["isam2_add_frame"]["median_ms"],
+            ],
+            [
+                f"{label}: {online}, last quarter",
+                r["isam2_last_quarter"]["min_ms"],
+                r["isam2_last_quarter"]["median_ms"],
+            ],
+        ]
         if "batch_lm_per_frame_ms" in r:
             rows.append([f"{label}: batch Levenberg-Marquardt, whole drive / frames", r["batch_lm_per_frame_ms"], None])
     lines += ["## Smoother", "", markdown_table(["update", "ms per frame (min)", "median"], rows), ""]
     sc, base = res["scaling"], res["config"]["configs"][0]
-    lines += [f"## Scaling (`{base}`)", "", "Heading search range (1 degree steps):", "",
-              markdown_table(["range (°)", "headings", "h min ms", "full pass min ms"],
-                             [[r["range_deg"], r["headings"], r["rotation_selector"]["min_ms"],
-                               r["full_forward"]["min_ms"]] for r in sc["heading_range"]]), "",
-              "Image size (selector input and search radius in pixels scaled alike):", "",
-              markdown_table(["image px", "h input px", "search radius px", "h min ms", "full pass min ms"],
-                             [[r["image_size"], r["rotation_input_size"], r["search_radius_px"],
-                               r["rotation_selector"]["min_ms"], r["full_forward"]["min_ms"]]
-                              for r in sc["image_size"]]), "",
-              "Particles:", "",
-              markdown_table(["particles", "predict min ms", "update min ms"],
-                             [[r["particles"], r["predict"]["min_ms"], r["update"]["min_ms"]]
-                              for r in sc["particles"]], digits=3), ""]  # fmt: skip
+    lines += [
+        f"## Scaling (`{base}`)",
+        "",
+        "Heading search range (1 degree steps):",
+        "",
+        markdown_table(
+            ["range (°)", "headings", "h min ms", "full pass min ms"],
+            [
+                [r["range_deg"], r["headings"], r["rotation_selector"]["min_ms"], r["full_forward"]["min_ms"]]
+                for r in sc["heading_range"]
+            ],
+        ),
+        "",
+        "Image size (selector input and search radius in pixels scaled alike):",
+        "",
+        markdown_table(
+            ["image px", "h input px", "search radius px", "h min ms", "full pass min ms"],
+            [
+                [
+                    r["image_size"],
+                    r["rotation_input_size"],
+                    r["search_radius_px"],
+                    r["rotation_selector"]["min_ms"],
+                    r["full_forward"]["min_ms"],
+                ]
+                for r in sc["image_size"]
+            ],
+        ),
+        "",
+        "Particles:",
+        "",
+        markdown_table(
+            ["particles", "predict min ms", "update min ms"],
+            [[r["particles"], r["predict"]["min_ms"], r["update"]["min_ms"]] for r in sc["particles"]],
+            digits=3,
+        ),
+        "",
+    ]
     rows = []
     for name, r in res["optimisations"].items():
         if "error" in r:
             rows.append([name, "failed", None, None, r["error"][:120]])
             continue
         diff = r.get("max_abs_diff_surface")
-        rows.append([name, r["min_ms"], r.get("speedup"), diff, r.get("note", "") +
-                     (f" compile {r['compile_s']:.0f} s" if "compile_s" in r else "")])  # fmt: skip
-    lines += [f"## What makes inference faster (`{base}`, full pass)", "",
-              markdown_table(["setting", "min ms", "speed-up", "max |Δ surface|", "note"], rows, digits=3), "",
-              f"Verdict: {verdict(res['optimisations'])}", ""]  # fmt: skip
+        rows.append(
+            [
+                name,
+                r["min_ms"],
+                r.get("speedup"),
+                diff,
+                r.get("note", "") + (f" compile {r['compile_s']:.0f} s" if "compile_s" in r else ""),
+            ]
+        )
+    lines += [
+        f"## What makes inference faster (`{base}`, full pass)",
+        "",
+        markdown_table(["setting", "min ms", "speed-up", "max |Δ surface|", "note"], rows, digits=3),
+        "",
+        f"Verdict: {verdict(res['optimisations'])}",
+        "",
+    ]
     lines += onnx_markdown(res.get("onnxruntime"), base)
     return "\n".join(lines)
 
@@ -467,18 +601,29 @@ def onnx_markdown(rows: dict | None, base: str) -> list[str]:
     head = [f"## ONNX Runtime against PyTorch (`{base}`, the convolutional networks)", ""]
     if "error" in rows:
         return [*head, f"Not measured: {rows['error']}.", ""]
-    table = [[name, r["torch_min_ms"], r["onnxruntime_min_ms"], r["speedup"], r.get("max_abs_diff")]
-             for name, r in rows.items()]  # fmt: skip
-    return [*head, "PyTorch in inference_mode with channels_last; ONNX Runtime's CPU provider, all graph "
-            "optimisations, the same threads. Warps, softmax and the FFT correlation stay in PyTorch.", "",
-            markdown_table(["network", "torch min ms", "onnxruntime min ms", "speed-up", "max |Δ output|"], table,
-                           digits=3), ""]  # fmt: skip
+    table = [
+        [name, r["torch_min_ms"], r["onnxruntime_min_ms"], r["speedup"], r.get("max_abs_diff")]
+        for name, r in rows.items()
+    ]
+    return [
+        *head,
+        "PyTorch in inference_mode with channels_last; ONNX Runtime's CPU provider, all graph "
+        "optimisations, the same threads. Warps, softmax and the FFT correlation stay in PyTorch.",
+        "",
+        markdown_table(
+            ["network", "torch min ms", "onnxruntime min ms", "speed-up", "max |Δ output|"], table, digits=3
+        ),
+        "",
+    ]
 
 
 def verdict(rows: dict) -> str:
     """One sentence naming the settings that beat float32 inference_mode by more than 5%."""
-    helps = [f"{k} ({r['speedup']:.2f}x)" for k, r in rows.items()
-             if r.get("speedup", 0) > 1.05 and k not in ("inference_mode", "threads_1")]  # fmt: skip
+    helps = [
+        f"{k} ({r['speedup']:.2f}x)"
+        for k, r in rows.items()
+        if r.get("speedup", 0) > 1.05 and k not in ("inference_mode", "threads_1")
+    ]
     return ("helps: " + ", ".join(helps)) if helps else "nothing beat float32 inference_mode by more than 5%."
 
 
@@ -489,14 +634,31 @@ def run_speed(cfg: SpeedConfig) -> dict:
     device = torch.device(cfg.device)
     configs = {name: resolve_net_config(name) for name in cfg.configs}
     hw = hardware_peaks(cfg, device)
-    cpu = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
-                if ln.startswith("model name")), platform.processor()) if Path("/proc/cpuinfo").is_file() \
-        else platform.processor()  # fmt: skip
-    res = {"config": asdict(cfg),
-           "machine": {"cpu": cpu, "cores": os.cpu_count(), "threads": torch.get_num_threads(),
-                       "torch": torch.__version__, "device": str(device),
-                       "load_average_1min": os.getloadavg()[0]},
-           "hardware": hw, "nets": {}}  # fmt: skip
+    cpu = (
+        next(
+            (
+                ln.split(":", 1)[1].strip()
+                for ln in Path("/proc/cpuinfo").read_text().splitlines()
+                if ln.startswith("model name")
+            ),
+            platform.processor(),
+        )
+        if Path("/proc/cpuinfo").is_file()
+        else platform.processor()
+    )
+    res = {
+        "config": asdict(cfg),
+        "machine": {
+            "cpu": cpu,
+            "cores": os.cpu_count(),
+            "threads": torch.get_num_threads(),
+            "torch": torch.__version__,
+            "device": str(device),
+            "load_average_1min": os.getloadavg()[0],
+        },
+        "hardware": hw,
+        "nets": {},
+    }
     for name, config in configs.items():
         print(f"stages of {name} ...", file=sys.stderr)
         res["nets"][name] = net_stages(config, cfg, device)
@@ -520,8 +682,12 @@ def run_speed(cfg: SpeedConfig) -> dict:
 
 def parse_args(argv: list[str] | None = None) -> SpeedConfig:
     p = argparse.ArgumentParser(prog="python benchmarks/speed.py", description=__doc__.split("\n\n")[0])
-    p.add_argument("--configs", nargs="+", default=None,
-                   help="net configs: cpu, paper or NetConfig JSON files (default cpu paper; --quick: cpu)")
+    p.add_argument(
+        "--configs",
+        nargs="+",
+        default=None,
+        help="net configs: cpu, paper or NetConfig JSON files (default cpu paper; --quick: cpu)",
+    )
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--repeats", type=int, default=None, help="timed runs per measurement (default 10; quick 2)")
     p.add_argument("--warmup", type=int, default=None, help="untimed runs first (default 3; quick 1)")
@@ -532,15 +698,32 @@ def parse_args(argv: list[str] | None = None) -> SpeedConfig:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=str(RESULTS), help="folder for speed.md and speed.json")
     a = p.parse_args(argv)
-    cfg = SpeedConfig(out=a.out, threads=a.threads, quick=a.quick, compile=not (a.no_compile or a.quick),
-                      onnx=not (a.no_onnx or a.quick), seed=a.seed, device=a.device)  # fmt: skip
+    cfg = SpeedConfig(
+        out=a.out,
+        threads=a.threads,
+        quick=a.quick,
+        compile=not (a.no_compile or a.quick),
+        onnx=not (a.no_onnx or a.quick),
+        seed=a.seed,
+        device=a.device,
+    )
     if a.quick:
-        cfg = replace(cfg, configs=("cpu",), repeats=2, warmup=1, heading_range_factors=(0.5, 1.0),
-                      image_size_factors=(0.75, 1.0), particles=(500, 2000))  # fmt: skip
+        cfg = replace(
+            cfg,
+            configs=("cpu",),
+            repeats=2,
+            warmup=1,
+            heading_range_factors=(0.5, 1.0),
+            image_size_factors=(0.75, 1.0),
+            particles=(500, 2000),
+        )
     if a.configs:
         cfg = replace(cfg, configs=tuple(a.configs))
-    return replace(cfg, repeats=a.repeats if a.repeats is not None else cfg.repeats,
-                   warmup=a.warmup if a.warmup is not None else cfg.warmup)  # fmt: skip
+    return replace(
+        cfg,
+        repeats=a.repeats if a.repeats is not None else cfg.repeats,
+        warmup=a.warmup if a.warmup is not None else cfg.warmup,
+    )
 
 
 @cli_main

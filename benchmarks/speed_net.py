@@ -30,6 +30,7 @@ from rslpf.net.rslnet import RSLNet
 
 RESCORED = HeadingMode(DEFAULT_HEADING_MODE.candidates)  # the default's candidates without the volume
 
+
 def _parse_value(text: str) -> object:
     try:
         return json.loads(text)
@@ -76,26 +77,38 @@ def stage_calls(
     synth = net.generator(rot.rotated, sat)
     ea, eb = net.embed_a(synth), net.embed_b(rot.rotated)
     return [
-        ("rotation_selector",
-         f"rotation selector h ({config.num_headings} headings @ {config.rotation_input_size} px)",
-         lambda: net.rotation(radar, sat, theta0)),
+        (
+            "rotation_selector",
+            f"rotation selector h ({config.num_headings} headings @ {config.rotation_input_size} px)",
+            lambda: net.rotation(radar, sat, theta0),
+        ),
         ("generator", "generator g", lambda: net.generator(rot.rotated, sat)),
         ("embeddings", "embeddings e_A + e_B", lambda: (net.embed_a(synth), net.embed_b(rot.rotated))),
-        ("correlation", f"correlation p ({2 * config.search_radius_px + 1}^2 cells)",
-         lambda: net.correlation(ea, eb)),
+        ("correlation", f"correlation p ({2 * config.search_radius_px + 1}^2 cells)", lambda: net.correlation(ea, eb)),
         ("full_forward", "full forward", lambda: net(radar, sat, theta0)),
-        ("full_forward_rescored", f"full forward, {RESCORED.describe()}",
-         lambda: net(radar, sat, theta0, heading_mode=RESCORED)),
-        ("full_forward_volume", f"full forward, {DEFAULT_HEADING_MODE.describe()} (shipped default)",
-         lambda: net(radar, sat, theta0, heading_mode=DEFAULT_HEADING_MODE)),
+        (
+            "full_forward_rescored",
+            f"full forward, {RESCORED.describe()}",
+            lambda: net(radar, sat, theta0, heading_mode=RESCORED),
+        ),
+        (
+            "full_forward_volume",
+            f"full forward, {DEFAULT_HEADING_MODE.describe()} (shipped default)",
+            lambda: net(radar, sat, theta0, heading_mode=DEFAULT_HEADING_MODE),
+        ),
     ]
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", default="cpu", choices=CONFIG_NAMES)
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="override a config field, e.g. rotation.input_size=64 (repeatable)")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config field, e.g. rotation.input_size=64 (repeatable)",
+    )
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--batch", type=int, default=1)
     ap.add_argument("--repeats", type=int, default=10)
@@ -129,8 +142,10 @@ def main(argv: list[str] | None = None) -> int:
             rows.append((name, time_ms(fn, args.warmup, args.repeats, sync)))
 
     print(json.dumps(dataclasses.asdict(config)))
-    print(f"device={device} threads={args.threads} batch={b} channels_last={args.channels_last} "
-          f"image={n}px@{config.resolution}m/px fov={n * config.resolution:.1f}m")
+    print(
+        f"device={device} threads={args.threads} batch={b} channels_last={args.channels_last} "
+        f"image={n}px@{config.resolution}m/px fov={n * config.resolution:.1f}m"
+    )
     print(f"{'stage':<48} {'min ms':>8} {'median ms':>10}")
     for name, ms in rows:
         print(f"{name:<48} {min(ms):8.1f} {statistics.median(ms):10.1f}")

@@ -84,11 +84,13 @@ def onnx_runtime_rows(net: RSLNet, timer: Callable[[Callable[[], object]], dict]
             t_ort = timer(lambda s=session, f=feed: s.run(None, f))
             del session
             rows[name] = {
-                "torch_min_ms": t_torch["min_ms"], "torch_median_ms": t_torch["median_ms"],
-                "onnxruntime_min_ms": t_ort["min_ms"], "onnxruntime_median_ms": t_ort["median_ms"],
+                "torch_min_ms": t_torch["min_ms"],
+                "torch_median_ms": t_torch["median_ms"],
+                "onnxruntime_min_ms": t_ort["min_ms"],
+                "onnxruntime_median_ms": t_ort["median_ms"],
                 "speedup": t_torch["min_ms"] / t_ort["min_ms"],
                 "max_abs_diff": float((torch.from_numpy(out) - ref).abs().max()),
-            }  # fmt: skip
+            }
     total_torch = sum(r["torch_min_ms"] for r in rows.values())
     total_ort = sum(r["onnxruntime_min_ms"] for r in rows.values())
     rows["sum"] = {"torch_min_ms": total_torch, "onnxruntime_min_ms": total_ort, "speedup": total_torch / total_ort}

@@ -75,9 +75,7 @@ def ekf_predict(ekf: ExtendedKalmanFilter, delta: np.ndarray, q_vehicle: np.ndar
     """x <- x * delta (SE(2)); P <- F P F^T + G Q G^T with Q in the previous vehicle frame."""
     x = ekf.x[:, 0]
     c, s = np.cos(x[2]), np.sin(x[2])
-    f = np.array(
-        [[1.0, 0.0, -s * delta[0] - c * delta[1]], [0.0, 1.0, c * delta[0] - s * delta[1]], [0, 0, 1]]
-    )
+    f = np.array([[1.0, 0.0, -s * delta[0] - c * delta[1]], [0.0, 1.0, c * delta[0] - s * delta[1]], [0, 0, 1]])
     g = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     ekf.x = compose(x, delta)[:, None]
     ekf.P = f @ ekf.P @ f.T + g @ q_vehicle @ g.T
@@ -96,8 +94,14 @@ def run_ekf(drive: Drive, measurements: list[Measurement | None], config: EkfCon
     dts = np.diff(drive.timestamps.astype(np.float64)) * 1e-6
     resolver = MotionResolver(config.motion)
     est, cov = np.full((n, 3), np.nan), np.full((n, 3, 3), np.nan)
-    counts = {"odometry_missing": 0, "odometry_spike": 0, "measurement_none": 0, "measurement_nan": 0,
-              "measurement_rejected": 0, "resets": 0}  # fmt: skip
+    counts = {
+        "odometry_missing": 0,
+        "odometry_spike": 0,
+        "measurement_none": 0,
+        "measurement_nan": 0,
+        "measurement_rejected": 0,
+        "resets": 0,
+    }
     ekf: ExtendedKalmanFilter | None = None
     rejected_in_a_row = 0
     for i in range(n):
@@ -124,8 +128,13 @@ def run_ekf(drive: Drive, measurements: list[Measurement | None], config: EkfCon
                 y = _residual(z, ekf.x[:, 0])
                 d2 = float(y @ np.linalg.solve(ekf.P + r, y))
                 if d2 <= gate:
-                    ekf.update(z[:, None], lambda x: np.eye(3), lambda x: x, R=r,
-                               residual=lambda a, b: _residual(a[:, 0], b[:, 0])[:, None])  # fmt: skip
+                    ekf.update(
+                        z[:, None],
+                        lambda x: np.eye(3),
+                        lambda x: x,
+                        R=r,
+                        residual=lambda a, b: _residual(a[:, 0], b[:, 0])[:, None],
+                    )
                     rejected_in_a_row = 0
                 else:
                     counts["measurement_rejected"] += 1
@@ -194,12 +203,17 @@ def main(argv: list[str] | None = None) -> int:
     rows = {"measurements": summarise(raw, drive.poses), "ekf": summarise(run.estimates, drive.poses)}
     print(f"{'':14s}{'e_xy mean':>10s}{'median':>8s}{'max':>8s}{'e_theta':>9s}")
     for name, s in rows.items():
-        print(f"{name:14s}{s['e_xy_mean']:10.2f}{s['e_xy_median']:8.2f}{s['e_xy_max']:8.2f}"
-              f"{s['e_theta_mean_deg']:9.2f}")  # fmt: skip
+        print(
+            f"{name:14s}{s['e_xy_mean']:10.2f}{s['e_xy_median']:8.2f}{s['e_xy_max']:8.2f}{s['e_theta_mean_deg']:9.2f}"
+        )
     print("skipped:", run.counts)
     if args.out is not None:
-        report = {"args": {k: str(v) for k, v in vars(args).items()}, "config": asdict(config),
-                  "results": rows, "counts": run.counts}  # fmt: skip
+        report = {
+            "args": {k: str(v) for k, v in vars(args).items()},
+            "config": asdict(config),
+            "results": rows,
+            "counts": run.counts,
+        }
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(report, indent=2))
     return 0

@@ -111,13 +111,26 @@ def build_graph(
     if len(measurements) != n:
         raise ShapeError(f"{drive.name}: {len(measurements)} measurements for {n} frames")
     graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-    counts = dict.fromkeys(("odometry_missing", "odometry_spike", "measurement", "measurement_none",
-                            "measurement_nan", "gnss", "gnss_outage"), 0)  # fmt: skip
+    counts = dict.fromkeys(
+        (
+            "odometry_missing",
+            "odometry_spike",
+            "measurement",
+            "measurement_none",
+            "measurement_nan",
+            "gnss",
+            "gnss_outage",
+        ),
+        0,
+    )
     guess = initial_guess(drive, measurements, config.motion)
     for i in range(n):
         values.insert(X(i), gtsam.Pose2(*guess[i]))
-    graph.add(gtsam.PriorFactorPose2(X(0), gtsam.Pose2(*guess[0]),
-                                     gtsam.noiseModel.Diagonal.Sigmas(np.array(config.first_pose_sigmas))))  # fmt: skip
+    graph.add(
+        gtsam.PriorFactorPose2(
+            X(0), gtsam.Pose2(*guess[0]), gtsam.noiseModel.Diagonal.Sigmas(np.array(config.first_pose_sigmas))
+        )
+    )
 
     resolver, dts = MotionResolver(config.motion), np.diff(drive.timestamps.astype(np.float64)) * 1e-6
     for i in range(1, n):
@@ -207,16 +220,18 @@ def main(argv: list[str] | None = None) -> int:
             bias = GnssBias()  # a standalone receiver's usual figures, as rslpf.run
         else:
             drive, measurements, bias = synthetic_inputs(args.frames, args.seed, args.outlier_rate)
-        config = GraphConfig(gnss_bias=None if args.independent_fixes else bias,
-                             gnss_sigma_scale=args.gnss_sigma_scale)  # fmt: skip
+        config = GraphConfig(gnss_bias=None if args.independent_fixes else bias, gnss_sigma_scale=args.gnss_sigma_scale)
         run = run_graph(drive, measurements, config)
     except RslpfError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     raw = np.array([m.pose if m is not None else np.full(3, np.nan) for m in measurements])
     gnss = np.column_stack([drive.gnss, drive.gnss_course()])
-    rows = {"gnss": summarise(gnss, drive.poses), "measurements": summarise(raw, drive.poses),
-            "graph": summarise(run.estimates, drive.poses)}  # fmt: skip
+    rows = {
+        "gnss": summarise(gnss, drive.poses),
+        "measurements": summarise(raw, drive.poses),
+        "graph": summarise(run.estimates, drive.poses),
+    }
     print(f"{'':14s}{'e_xy mean':>10s}{'median':>8s}{'max':>8s}{'e_theta':>9s}")
     for name, s in rows.items():
         values = (s["e_xy_mean"], s["e_xy_median"], s["e_xy_max"], s["e_theta_mean_deg"])
@@ -224,8 +239,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name:14s}" + "".join(f"{'-' if v is None else f'{v:.2f}':>{w}s}" for v, w in cells))
     print("factors:", run.counts)
     if args.out is not None:
-        report = {"args": {k: str(v) for k, v in vars(args).items()}, "config": asdict(config),
-                  "results": rows, "counts": run.counts}  # fmt: skip
+        report = {
+            "args": {k: str(v) for k, v in vars(args).items()},
+            "config": asdict(config),
+            "results": rows,
+            "counts": run.counts,
+        }
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(report, indent=2))
     return 0

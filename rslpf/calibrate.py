@@ -43,10 +43,14 @@ def collect(sensor: SensorModel, bank: PairBank, max_samples: int = 400, batch_s
         d_true += [it["offset"].numpy() for it in items]
         h_true += [float(it["true_heading"]) - p for it, p in zip(items, prior_h, strict=True)]
     return dict(
-        surface=np.concatenate(surf), log_alpha=np.concatenate(lalpha), deltas=np.concatenate(deltas),
-        grid_x=out.offsets_east.cpu().double().numpy(), grid_y=out.offsets_north.cpu().double().numpy()[::-1].copy(),
-        offset=np.array(d_true), delta=np.angle(np.exp(1j * np.array(h_true))),
-    )  # fmt: skip
+        surface=np.concatenate(surf),
+        log_alpha=np.concatenate(lalpha),
+        deltas=np.concatenate(deltas),
+        grid_x=out.offsets_east.cpu().double().numpy(),
+        grid_y=out.offsets_north.cpu().double().numpy()[::-1].copy(),
+        offset=np.array(d_true),
+        delta=np.angle(np.exp(1j * np.array(h_true))),
+    )
 
 
 def _log_softmax(x: np.ndarray, axis: tuple[int, ...]) -> np.ndarray:
@@ -91,8 +95,12 @@ def argmax_errors(data: dict) -> dict:
     i, j = np.unravel_index(flat, data["surface"].shape[1:])
     est = np.stack([data["grid_x"][j], data["grid_y"][i]], 1)
     e_xy = np.linalg.norm(est - data["offset"], axis=1)
-    return {"e_theta_mean_deg": float(e_theta.mean()), "e_theta_median_deg": float(np.median(e_theta)),
-            "e_xy_mean": float(e_xy.mean()), "e_xy_median": float(np.median(e_xy))}
+    return {
+        "e_theta_mean_deg": float(e_theta.mean()),
+        "e_theta_median_deg": float(np.median(e_theta)),
+        "e_xy_mean": float(e_xy.mean()),
+        "e_xy_median": float(np.median(e_xy)),
+    }
 
 
 def calibrate(sensor: SensorModel, bank: PairBank, max_samples: int = 400) -> tuple[Calibration, dict]:

@@ -49,9 +49,7 @@ class EvalConfig:
     heading_mode: str | None = None  # HeadingMode key; None: the weights' default
 
 
-def draw_priors(
-    truth: np.ndarray, rng: np.random.Generator, max_offset_m: float, max_heading: float
-) -> np.ndarray:
+def draw_priors(truth: np.ndarray, rng: np.random.Generator, max_offset_m: float, max_heading: float) -> np.ndarray:
     """Perturbed priors (F, 3): truth + U(-max, max) in world x and y, and in heading."""
     off = rng.uniform(-max_offset_m, max_offset_m, size=(truth.shape[0], 2))
     dth = rng.uniform(-max_heading, max_heading, size=truth.shape[0])
@@ -69,9 +67,7 @@ def frame_velocity(drive, i: int) -> np.ndarray | None:
     return velocity_from_odometry(drive.odometry[j], dt)
 
 
-def predict(
-    drive, sensor, frames: np.ndarray, priors: np.ndarray, batch_size: int = 4, progress: bool = True
-) -> dict:
+def predict(drive, sensor, frames: np.ndarray, priors: np.ndarray, batch_size: int = 4, progress: bool = True) -> dict:
     """Pass 1: run the sensor model on each frame; returns arrays keyed like predictions.npz."""
     from tqdm import tqdm
 
@@ -108,9 +104,7 @@ def predict(
             quality[k] = m.quality()
             ms[k] = 1e3 * (t2 - t1) / idx.size
             ms_data[k] = 1e3 * (t1 - t0) / idx.size
-    return dict(
-        frames=frames, priors=priors, estimate=est, soft=soft, quality=quality, ms=ms, ms_data=ms_data
-    )
+    return dict(frames=frames, priors=priors, estimate=est, soft=soft, quality=quality, ms=ms, ms_data=ms_data)
 
 
 def score(pred: dict, truth: np.ndarray, map_alignment: MapAlignment | None = None) -> dict:
@@ -121,8 +115,11 @@ def score(pred: dict, truth: np.ndarray, map_alignment: MapAlignment | None = No
     gt = truth[pred["frames"]]
     out = summarise(pred["estimate"], gt)
     if map_alignment is not None:
-        out["map_frame"] = {k: v for k, v in summarise(pred["estimate"], map_alignment.to_map(gt)).items()
-                            if k.startswith("e_") or k.startswith("within")}  # fmt: skip
+        out["map_frame"] = {
+            k: v
+            for k, v in summarise(pred["estimate"], map_alignment.to_map(gt)).items()
+            if k.startswith("e_") or k.startswith("within")
+        }
     out["soft_argmax"] = {k: v for k, v in summarise(pred["soft"], gt).items() if k.startswith("e_")}
     out["prior"] = {k: v for k, v in summarise(pred["priors"], gt).items() if k.startswith("e_")}
     ratios = ratio_under_threshold(pred["estimate"], gt, THRESHOLDS_M)
@@ -133,13 +130,9 @@ def score(pred: dict, truth: np.ndarray, map_alignment: MapAlignment | None = No
         out[f"ratio_xy_under_{t:g}m_theta_under_5deg"] = float(
             ratio_under_threshold(pred["estimate"], gt, np.array([t]))[0]
         )
-    out["ratio_theta_under_5deg"] = float(
-        np.mean(np.degrees(np.abs(np.nan_to_num(err[:, 2], nan=np.inf))) < 5.0)
-    )
+    out["ratio_theta_under_5deg"] = float(np.mean(np.degrees(np.abs(np.nan_to_num(err[:, 2], nan=np.inf))) < 5.0))
     out["ms_per_localisation"] = float(np.nanmean(pred["ms"])) if np.isfinite(pred["ms"]).any() else None
-    out["ms_per_frame_data"] = (
-        float(np.nanmean(pred["ms_data"])) if np.isfinite(pred["ms_data"]).any() else None
-    )
+    out["ms_per_frame_data"] = float(np.nanmean(pred["ms_data"])) if np.isfinite(pred["ms_data"]).any() else None
     return out
 
 
@@ -185,9 +178,7 @@ def figures(drive, sensor, pred: dict, out: Path, count: int, prefix: str = "fra
 
 def parse_args(argv: list[str] | None) -> EvalConfig:
     p = argparse.ArgumentParser(prog="python -m rslpf.evaluate", description=__doc__.split("\n\n")[0])
-    p.add_argument(
-        "--drive", default="robotcar_01", help="built-in name, urban:SEED, highway:SEED, or a folder"
-    )
+    p.add_argument("--drive", default="robotcar_01", help="built-in name, urban:SEED, highway:SEED, or a folder")
     p.add_argument("--out", default=None, help="output folder (default runs/eval-<drive>-<time>)")
     p.add_argument("--weights", default=None, help="checkpoint (default: the shipped weights)")
     p.add_argument("--every", type=int, default=5)
@@ -202,10 +193,19 @@ def parse_args(argv: list[str] | None) -> EvalConfig:
     a = p.parse_args(argv)
     out = a.out or f"runs/eval-{a.drive.replace(':', '_').replace('/', '_')}-{time.strftime('%Y%m%d-%H%M%S')}"
     return EvalConfig(
-        drive=a.drive, out=out, weights=a.weights, every=a.every, frames=a.frames, seed=a.seed,
-        max_offset_m=a.max_offset, figures=a.figures, device=a.device, satellite=a.satellite,
-        batch_size=a.batch_size, heading_mode=a.heading_mode,
-    )  # fmt: skip
+        drive=a.drive,
+        out=out,
+        weights=a.weights,
+        every=a.every,
+        frames=a.frames,
+        seed=a.seed,
+        max_offset_m=a.max_offset,
+        figures=a.figures,
+        device=a.device,
+        satellite=a.satellite,
+        batch_size=a.batch_size,
+        heading_mode=a.heading_mode,
+    )
 
 
 def format_table(rows: dict[str, dict]) -> str:
@@ -258,8 +258,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
     figures(drive, sensor, pred, out, cfg.figures)
-    print(f"{drive.name}: every {cfg.every}th frame, {metrics['frames']} frames, prior seed {cfg.seed}, "
-          f"{sensor.heading_mode.describe()}")
+    print(
+        f"{drive.name}: every {cfg.every}th frame, {metrics['frames']} frames, prior seed {cfg.seed}, "
+        f"{sensor.heading_mode.describe()}"
+    )
     prior = {**metrics["prior"], "within_2m": None, "within_5m": None}
     rows = {"prior (no localisation)": prior, "RSL-Net": metrics}
     if "map_frame" in metrics:

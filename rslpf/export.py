@@ -74,18 +74,32 @@ def _heading_modes(meta: dict) -> list[str]:
     """Per heading mode: validation errors of the argmax estimates, temperatures, coverage."""
     reports = meta.get("calibration_reports") or {"argmax": meta["calibration_report"]}
     default = HeadingMode.parse(meta.get("heading_mode", meta.get("heading_candidates", 0)))
-    lines = ["## Heading modes (validation worlds)", "",
-             f"Default: `{default.key}`, {default.describe()} (`SensorModel.pretrained(heading_mode=...)` picks "
-             "another).", "",
-             "| heading mode | e_theta mean / median (deg) | e_xy mean / median (m) | T_xy | T_theta |",
-             "|---|---|---|---|---|"]
+    lines = [
+        "## Heading modes (validation worlds)",
+        "",
+        f"Default: `{default.key}`, {default.describe()} (`SensorModel.pretrained(heading_mode=...)` picks another).",
+        "",
+        "| heading mode | e_theta mean / median (deg) | e_xy mean / median (m) | T_xy | T_theta |",
+        "|---|---|---|---|---|",
+    ]
     for k, r in reports.items():
-        errs = (f"{r['e_theta_mean_deg']:.2f} / {r['e_theta_median_deg']:.2f} | {r['e_xy_mean']:.2f} / "
-                f"{r['e_xy_median']:.2f}") if "e_xy_mean" in r else "- | -"
+        errs = (
+            (
+                f"{r['e_theta_mean_deg']:.2f} / {r['e_theta_median_deg']:.2f} | {r['e_xy_mean']:.2f} / "
+                f"{r['e_xy_median']:.2f}"
+            )
+            if "e_xy_mean" in r
+            else "- | -"
+        )
         temps = f"{r['temperature_xy']:.3f} | {r['temperature_theta']:.3f}"
         lines.append(f"| `{HeadingMode.parse(k).key}` | {errs} | {temps} |")
-    lines += ["", "Share of validation pairs whose truth lies in the highest-density region, before and after "
-              "the temperatures:", "", "| heading mode | | 68% region | 95% region |", "|---|---|---|---|"]
+    lines += [
+        "",
+        "Share of validation pairs whose truth lies in the highest-density region, before and after the temperatures:",
+        "",
+        "| heading mode | | 68% region | 95% region |",
+        "|---|---|---|---|",
+    ]
     for k, r in reports.items():
         for key, what in (("xy", "x, y"), ("theta", "heading")):
             for when in ("before", "after"):
@@ -105,15 +119,19 @@ def _stage_budget(stage: str, last: dict, train: dict) -> str:
 
 def _training_choices(train: dict) -> list[str]:
     """Where the run departs from the paper's plain recipe, in words."""
-    lines = [f"- headings per training sample: {train.get('train_headings', 11)} of the grid (the true one, "
-             "its near neighbours and random others)"]
+    lines = [
+        f"- headings per training sample: {train.get('train_headings', 11)} of the grid (the true one, "
+        "its near neighbours and random others)"
+    ]
     nll = train.get("rotation_nll_weight", 0.0)
     if nll:
         lines.append(f"- rotation stage: the paper's L1 loss plus {nll} x -log alpha at the true heading")
     scale = train.get("pretrained_lr_scale", 1.0)
     if scale == 0:
-        lines.append("- end to end: h and g frozen after their pre-training; e_A, e_B and the temperature "
-                     "learn from the translation L1 loss alone")
+        lines.append(
+            "- end to end: h and g frozen after their pre-training; e_A, e_B and the temperature "
+            "learn from the translation L1 loss alone"
+        )
     elif scale != 1:
         lines.append(f"- end to end: h and g at {scale} x the learning rate of e_A and e_B")
     return lines
@@ -129,9 +147,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--machine", default="2-core x86-64 CPU, no GPU")
     p.add_argument("--command", action="append", default=[], help="command that made the data/weights (repeat)")
     p.add_argument("--note", action="append", default=[], help="a line for the model card (repeat)")
-    p.add_argument("--heading-modes", nargs="+", default=[DEFAULT_HEADING_MODE.key],
-                   help="heading modes to calibrate (argmax, topK, argmax+volume, topK+volume); the first is "
-                        "the weights' default")
+    p.add_argument(
+        "--heading-modes",
+        nargs="+",
+        default=[DEFAULT_HEADING_MODE.key],
+        help="heading modes to calibrate (argmax, topK, argmax+volume, topK+volume); the first is the weights' default",
+    )
     a = p.parse_args(argv)
     run = Path(a.run)
     model, data = load_model(run / "checkpoint.pt")
@@ -143,14 +164,21 @@ def main(argv: list[str] | None = None) -> int:
     modes = list(dict.fromkeys(HeadingMode.parse(m).key for m in a.heading_modes))
     fitted = {k: calibrate(SensorModel(model, heading_mode=k), val) for k in modes}
     meta = dict(
-        name=a.name, sim_version=SIM_VERSION, net_config=model.config.to_dict(), train_config=train_cfg,
-        history=data["state"]["history"], heading_mode=modes[0],
+        name=a.name,
+        sim_version=SIM_VERSION,
+        net_config=model.config.to_dict(),
+        train_config=train_cfg,
+        history=data["state"]["history"],
+        heading_mode=modes[0],
         calibrations={k: asdict(c) for k, (c, _) in fitted.items()},
         calibration_reports={k: r for k, (_, r) in fitted.items()},
-        parameters=model.parameter_counts()["total"], machine=a.machine, commands=a.command, notes=a.note,
+        parameters=model.parameter_counts()["total"],
+        machine=a.machine,
+        commands=a.command,
+        notes=a.note,
         train_bank={k: banks["train_bank"].meta[k] for k in ("drives", "samples", "seed")},
         val_bank={k: banks["val_bank"].meta[k] for k in ("drives", "samples", "seed")},
-    )  # fmt: skip
+    )
     out = Path(a.out)
     export_weights(model, out, meta)
     (out.parent / "README.md").write_text(model_card(meta))

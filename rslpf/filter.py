@@ -170,15 +170,14 @@ class ParticleFilter:
         if not valid_fix(gnss_xy, gnss_sigma):
             raise ConfigError(f"ParticleFilter.initialise: invalid GNSS fix {gnss_xy} +- {gnss_sigma}")
         n = self.config.n_particles
-        self.particles = self._draw(
-            n, np.asarray(gnss_xy, np.float64), gnss_sigma, heading, heading_sigma, rng
-        )
+        self.particles = self._draw(n, np.asarray(gnss_xy, np.float64), gnss_sigma, heading, heading_sigma, rng)
         self.log_weights = np.full(n, -np.log(n))
         self._predicted = self._mean()
 
     @staticmethod
-    def _draw(n: int, xy: np.ndarray, sigma: float, heading: float, heading_sigma: float,
-              rng: np.random.Generator) -> np.ndarray:  # fmt: skip
+    def _draw(
+        n: int, xy: np.ndarray, sigma: float, heading: float, heading_sigma: float, rng: np.random.Generator
+    ) -> np.ndarray:
         out = np.empty((n, 3))
         out[:, :2] = xy[None, :] + sigma * rng.standard_normal((n, 2))
         if np.isfinite(heading) and np.isfinite(heading_sigma):
@@ -279,8 +278,9 @@ class ParticleFilter:
         if bias is not None:  # the fix less its bias as the alignment's model predicts it
             assert cfg.map_alignment is not None and cfg.map_alignment.gnss_bias is not None
             fix = fix - bias[0]
-            sigma_used = float(np.sqrt(cfg.map_alignment.gnss_bias.white_sigma(sigma_used) ** 2
-                                       + 0.5 * np.trace(bias[1])))  # fmt: skip
+            sigma_used = float(
+                np.sqrt(cfg.map_alignment.gnss_bias.white_sigma(sigma_used) ** 2 + 0.5 * np.trace(bias[1]))
+            )
         if cfg.gnss_gate and self._measurement_rejects_fix(fix):
             self._gnss_gated = True
             return self._skip("gnss_gated", "gated")
@@ -355,9 +355,7 @@ class ParticleFilter:
         if self._gnss_gated and self._radar_average.ratio >= self.config.recovery_ratio:
             self.counts["recovery_gnss_outlier"] += 1
             return 0
-        if self._recovery_prior is None and not (
-            self.config.recovery_from_measurement and self._last_measurement
-        ):
+        if self._recovery_prior is None and not (self.config.recovery_from_measurement and self._last_measurement):
             self.counts["recovery_without_prior"] += 1
             return 0
         return int(round(n * min(self.config.max_inject_fraction, 1.0 - ratio)))

@@ -78,8 +78,9 @@ def biased_fix_factor(
 
     def error(this: gtsam.CustomFactor, values: gtsam.Values, jacobians: list | None) -> np.ndarray:
         p = values.atPose2(this.keys()[0])
-        e, jac_pose, jac_bias = biased_fix_error(np.array([p.x(), p.y(), p.theta()]),
-                                                 values.atPoint2(this.keys()[1]), fix)  # fmt: skip
+        e, jac_pose, jac_bias = biased_fix_error(
+            np.array([p.x(), p.y(), p.theta()]), values.atPoint2(this.keys()[1]), fix
+        )
         if jacobians is not None:
             jacobians[0], jacobians[1] = jac_pose, jac_bias
         return e

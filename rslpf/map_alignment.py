@@ -32,8 +32,13 @@ from .gnss_bias import GnssBias
 from .maps import SatelliteMap
 from .measurement import Measurement
 
-__all__ = ["MapAlignment", "MapAlignmentConfig", "OnlineMapAlignment", "alignment_from_georef_error",
-           "known_map_alignment"]
+__all__ = [
+    "MapAlignment",
+    "MapAlignmentConfig",
+    "OnlineMapAlignment",
+    "alignment_from_georef_error",
+    "known_map_alignment",
+]
 
 
 @dataclass(frozen=True)
@@ -76,14 +81,18 @@ class MapAlignment:
         return MapAlignment(pivot, self.to_map(pivot) - pivot, self.rotation)
 
     def as_dict(self) -> dict:
-        return {"pivot": self.pivot.tolist(), "shift_m": self.shift.tolist(),
-                "rotation_deg": float(np.degrees(self.rotation))}  # fmt: skip
+        return {
+            "pivot": self.pivot.tolist(),
+            "shift_m": self.shift.tolist(),
+            "rotation_deg": float(np.degrees(self.rotation)),
+        }
 
 
 def alignment_from_georef_error(error: dict) -> MapAlignment:
     """The alignment a simulated map's ``meta["georef_error"]`` describes (rslpf.sim.satellite)."""
-    return MapAlignment(np.asarray(error["centre_xy"], np.float64), np.array([error["dx_m"], error["dy_m"]]),
-                        float(error["dtheta_rad"]))  # fmt: skip
+    return MapAlignment(
+        np.asarray(error["centre_xy"], np.float64), np.array([error["dx_m"], error["dy_m"]]), float(error["dtheta_rad"])
+    )
 
 
 def known_map_alignment(satellite_map: SatelliteMap | None) -> MapAlignment | None:
@@ -185,18 +194,34 @@ class OnlineMapAlignment:
         mean, cov = self._bias_moved(time_s)
         return mean[3:], cov[3:, 3:]
 
-    def add_measurement(self, measurement: Measurement | None, gnss_xy: np.ndarray | None,
-                        gnss_sigma: float | None, time_s: float | None = None) -> bool:  # fmt: skip
+    def add_measurement(
+        self,
+        measurement: Measurement | None,
+        gnss_xy: np.ndarray | None,
+        gnss_sigma: float | None,
+        time_s: float | None = None,
+    ) -> bool:
         """One frame's measurement mode (map frame) and GNSS fix (world) at ``time_s`` s (for
         the bias's model; None: unknown); False when either is missing or invalid, or the
         pair is gated."""
         if measurement is None or not valid_fix(gnss_xy, gnss_sigma) or not np.all(np.isfinite(measurement.pose)):
             return False
-        return self.add(measurement.pose[:2], measurement.covariance()[:2, :2], np.asarray(gnss_xy, np.float64),
-                        float(gnss_sigma), time_s)  # fmt: skip
+        return self.add(
+            measurement.pose[:2],
+            measurement.covariance()[:2, :2],
+            np.asarray(gnss_xy, np.float64),
+            float(gnss_sigma),
+            time_s,
+        )
 
-    def add(self, map_xy: np.ndarray, map_cov: np.ndarray, world_xy: np.ndarray, world_sigma: float,
-            time_s: float | None = None) -> bool:  # fmt: skip
+    def add(
+        self,
+        map_xy: np.ndarray,
+        map_cov: np.ndarray,
+        world_xy: np.ndarray,
+        world_sigma: float,
+        time_s: float | None = None,
+    ) -> bool:
         """One pair: a position in the map (2,) with covariance (2, 2) and the same instant's
         world position (2,) with per-axis sigma, at ``time_s`` s. Returns whether it was used
         (not gated)."""
@@ -204,8 +229,9 @@ class OnlineMapAlignment:
         cov = np.asarray(map_cov, np.float64)
         if z.shape != (2,) or g.shape != (2,) or cov.shape != (2, 2):
             raise ShapeError(f"OnlineMapAlignment.add: need (2,), (2, 2), (2,); got {z.shape}, {cov.shape}, {g.shape}")
-        if not (np.all(np.isfinite(z)) and np.all(np.isfinite(g)) and np.all(np.isfinite(cov))
-                and np.isfinite(world_sigma)):  # fmt: skip
+        if not (
+            np.all(np.isfinite(z)) and np.all(np.isfinite(g)) and np.all(np.isfinite(cov)) and np.isfinite(world_sigma)
+        ):
             return False
         c = self.config
         if self.pivot is None:

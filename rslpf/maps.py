@@ -46,9 +46,7 @@ class SatelliteMap:
     crs: str = "local"
     source: str = "in-memory"
     meta: dict = field(default_factory=dict, compare=False)
-    _pyramid: dict[float, tuple[np.ndarray, RasterGeoref]] = field(
-        default_factory=dict, repr=False, compare=False
-    )
+    _pyramid: dict[float, tuple[np.ndarray, RasterGeoref]] = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.image.ndim == 2:
@@ -142,9 +140,7 @@ class SatelliteMap:
         )
         if out.ndim == 2:
             out = out[..., None]
-        return SatelliteCrop(
-            np.ascontiguousarray(out.transpose(2, 0, 1)), res, (float(centre[0]), float(centre[1]))
-        )
+        return SatelliteCrop(np.ascontiguousarray(out.transpose(2, 0, 1)), res, (float(centre[0]), float(centre[1])))
 
     def centre_pixel(self, size: int) -> float:
         """Centre index of a crop of ``size`` pixels (for readers of the convention)."""

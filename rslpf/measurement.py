@@ -99,9 +99,15 @@ class Measurement:
         h = np.asarray(heading_scores, np.float64) / temperature_theta
         probs = np.exp(h - logsumexp(h))
         return Measurement(
-            as_poses(prior_pose).copy(), np.asarray(grid_x, np.float64), np.asarray(grid_y, np.float64),
-            log_surface, np.asarray(headings, np.float64), probs, floor, dict(extras or {}),
-        )  # fmt: skip
+            as_poses(prior_pose).copy(),
+            np.asarray(grid_x, np.float64),
+            np.asarray(grid_y, np.float64),
+            log_surface,
+            np.asarray(headings, np.float64),
+            probs,
+            floor,
+            dict(extras or {}),
+        )
 
     # -- geometry of the search space ----------------------------------------------------
     @property

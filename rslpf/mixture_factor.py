@@ -32,8 +32,14 @@ from .errors import ShapeError
 from .geometry import wrap_angle
 from .measurement import Measurement
 
-__all__ = ["MixtureComponents", "mixture_components", "max_mixture_error", "max_mixture_factor",
-           "aligned_max_mixture_error", "aligned_max_mixture_factor"]
+__all__ = [
+    "MixtureComponents",
+    "mixture_components",
+    "max_mixture_error",
+    "max_mixture_factor",
+    "aligned_max_mixture_error",
+    "aligned_max_mixture_factor",
+]
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
 
@@ -88,14 +94,20 @@ def mixture_components(
     peak_costs = a * (-np.log(weights) + _LOG_2PI + 0.5 * np.log(np.linalg.det(covs)))
     floor_cost = a * (-np.log(floor_weight) + np.log(measurement.search_area))
     var_th = (measurement.heading_variance() + min_sigma_theta**2) * inflation
-    heading_costs = a * np.array([
-        -np.log1p(-floor) + 0.5 * (_LOG_2PI + np.log(var_th)),
-        -np.log(floor) + np.log(measurement.heading_span),
-    ])  # fmt: skip
+    heading_costs = a * np.array(
+        [
+            -np.log1p(-floor) + 0.5 * (_LOG_2PI + np.log(var_th)),
+            -np.log(floor) + np.log(measurement.heading_span),
+        ]
+    )
     return MixtureComponents(
-        means=means, chol=np.linalg.cholesky(covs / a), costs=np.append(peak_costs, floor_cost),
-        heading=measurement.heading, heading_sigma=float(np.sqrt(var_th / a)), heading_costs=heading_costs,
-    )  # fmt: skip
+        means=means,
+        chol=np.linalg.cholesky(covs / a),
+        costs=np.append(peak_costs, floor_cost),
+        heading=measurement.heading,
+        heading_sigma=float(np.sqrt(var_th / a)),
+        heading_costs=heading_costs,
+    )
 
 
 def max_mixture_error(
@@ -115,12 +127,15 @@ def max_mixture_error(
     h = int(np.argmin(th_totals))
     h_min = float(comps.heading_costs.min())
     peak = k < comps.means.shape[0]
-    error = np.array([
-        white[k, 0] if peak else 0.0, white[k, 1] if peak else 0.0,
-        np.sqrt(2.0 * max(comps.costs[k] - c_min, 0.0)),
-        rth if h == 0 else 0.0,
-        np.sqrt(2.0 * max(comps.heading_costs[h] - h_min, 0.0)),
-    ])  # fmt: skip
+    error = np.array(
+        [
+            white[k, 0] if peak else 0.0,
+            white[k, 1] if peak else 0.0,
+            np.sqrt(2.0 * max(comps.costs[k] - c_min, 0.0)),
+            rth if h == 0 else 0.0,
+            np.sqrt(2.0 * max(comps.heading_costs[h] - h_min, 0.0)),
+        ]
+    )
     jac = None
     if jacobian:
         jac = np.zeros((5, 3))
@@ -154,8 +169,9 @@ def aligned_max_mixture_error(
     each, Pose2 tangents) with respect to x and A if asked."""
     local = gtsam.Pose2(pose.x() - pivot[0], pose.y() - pivot[1], pose.theta())
     seen = alignment.compose(local)
-    error, jac, _ = max_mixture_error(np.array([seen.x() + pivot[0], seen.y() + pivot[1], seen.theta()]), comps,
-                                      jacobian)  # fmt: skip
+    error, jac, _ = max_mixture_error(
+        np.array([seen.x() + pivot[0], seen.y() + pivot[1], seen.theta()]), comps, jacobian
+    )
     if not jacobian:
         return error, None
     # d(A x) / d(A) = Ad(x^-1) and d(A x) / d(x) = I (right perturbations); the pivot shifts
@@ -172,8 +188,9 @@ def aligned_max_mixture_factor(
 
     def error(this: gtsam.CustomFactor, values: gtsam.Values, jacobians: list | None) -> np.ndarray:
         keys = this.keys()
-        e, jac = aligned_max_mixture_error(values.atPose2(keys[0]), values.atPose2(keys[1]), pivot, comps,
-                                           jacobians is not None)  # fmt: skip
+        e, jac = aligned_max_mixture_error(
+            values.atPose2(keys[0]), values.atPose2(keys[1]), pivot, comps, jacobians is not None
+        )
         if jacobians is not None:
             jacobians[0], jacobians[1] = jac
         return e

@@ -110,8 +110,14 @@ def motion_compensate(
     padded = np.zeros((n_az + 1, n_bins + 1), np.float32)
     padded[:n_az, :n_bins] = scan.power
     padded[n_az, :n_bins] = scan.power[0]  # azimuth wrap for bilinear between A-1 and 0
-    power = cv2.remap(padded, map_x.astype(np.float32), u.astype(np.float32), cv2.INTER_LINEAR,
-                      borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+    power = cv2.remap(
+        padded,
+        map_x.astype(np.float32),
+        u.astype(np.float32),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=0.0,
+    )
     return RadarScan(
         timestamps=np.full(n_az, t_ref, np.int64),
         azimuths=scan.azimuths.copy(),

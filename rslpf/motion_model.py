@@ -65,8 +65,7 @@ class MotionNoise:
             raise ConfigError("MotionNoise: min_sigma_xy and min_sigma_theta must be > 0")
         if self.missing_motion not in ("constant_velocity", "default"):
             raise ConfigError(
-                f"MotionNoise: missing_motion must be 'constant_velocity' or 'default', "
-                f"got {self.missing_motion!r}"
+                f"MotionNoise: missing_motion must be 'constant_velocity' or 'default', got {self.missing_motion!r}"
             )
         if self.nominal_dt_s <= 0:
             raise ConfigError("MotionNoise: nominal_dt_s must be > 0")
@@ -117,9 +116,7 @@ class MotionResolver:
         else:
             delta = np.asarray(self.noise.default_motion, dtype=np.float64) * scale
         delta[2] = wrap_angle(delta[2])
-        return Motion(
-            delta, self.noise.missing_sigma_xy * scale, self.noise.missing_sigma_theta * scale, status
-        )
+        return Motion(delta, self.noise.missing_sigma_xy * scale, self.noise.missing_sigma_theta * scale, status)
 
 
 def decompose(delta: np.ndarray) -> tuple[float, float, float]:
@@ -146,9 +143,7 @@ def _wrap(angle: np.ndarray) -> np.ndarray:
     return np.where(out <= -np.pi, out + _TWO_PI, out)
 
 
-def sample_odometry(
-    poses: np.ndarray, motion: Motion, noise: MotionNoise, rng: np.random.Generator
-) -> np.ndarray:
+def sample_odometry(poses: np.ndarray, motion: Motion, noise: MotionNoise, rng: np.random.Generator) -> np.ndarray:
     """Move poses (N, 3) (world frame) by ``motion`` with sampled noise; returns (N, 3).
 
     The per-frame floors are folded into the model's terms (heading floor into rot2, the

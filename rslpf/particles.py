@@ -21,9 +21,7 @@ def logsumexp(a: np.ndarray) -> float:
     return top + float(np.log(np.exp(a - top).sum()))
 
 
-def resample_indices(
-    weights: np.ndarray, method: str, rng: np.random.Generator, n: int | None = None
-) -> np.ndarray:
+def resample_indices(weights: np.ndarray, method: str, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
     """Indices (n,) drawn from normalised ``weights`` (N,): systematic (one uniform offset),
     stratified (one uniform per stratum) or multinomial."""
     count = weights.size if n is None else n

@@ -51,9 +51,7 @@ def _rgb(image: np.ndarray) -> np.ndarray:
     return np.clip(img, 0, 1)
 
 
-def show_image(
-    ax, image: np.ndarray, title: str, cmap: str = "gray", robust: bool = False, vmax: float = 1.0
-) -> None:
+def show_image(ax, image: np.ndarray, title: str, cmap: str = "gray", robust: bool = False, vmax: float = 1.0) -> None:
     """imshow without axes; ``robust`` stretches to the 1st-99th percentiles (embeddings),
     otherwise [0, ``vmax``] is shown black to white."""
     img = np.asarray(image, dtype=np.float64)
@@ -120,9 +118,7 @@ def trajectory_figure(
     return _save(fig, path)
 
 
-def error_figure(
-    times_s: np.ndarray, errors: Mapping[str, np.ndarray], path: str | Path, title: str = ""
-) -> Path:
+def error_figure(times_s: np.ndarray, errors: Mapping[str, np.ndarray], path: str | Path, title: str = "") -> Path:
     """Position error e_xy (m) over time for each method."""
     fig, ax = plt.subplots(figsize=(10, 4))
     for (name, e), style in zip(errors.items(), curve_styles(len(errors)), strict=True):
@@ -136,9 +132,7 @@ def error_figure(
     return _save(fig, path)
 
 
-def ratio_figure(
-    thresholds: np.ndarray, ratios: Mapping[str, np.ndarray], path: str | Path, title: str = ""
-) -> Path:
+def ratio_figure(thresholds: np.ndarray, ratios: Mapping[str, np.ndarray], path: str | Path, title: str = "") -> Path:
     """Share of frames with |e_x|, |e_y| < threshold and |e_theta| < 5 deg (the paper's Fig. 5)."""
     fig, ax = plt.subplots(figsize=(7.5, 4))
     for (name, r), style in zip(ratios.items(), curve_styles(len(ratios)), strict=True):

@@ -90,10 +90,16 @@ def subsample_drive(drive: Drive, every: int = 1, frames: int = 0) -> tuple[Driv
             odo[k] = acc
     src = drive.scan_source
     sub = Drive(
-        name=drive.name, timestamps=drive.timestamps[idx], poses=drive.poses[idx], gnss=drive.gnss[idx],
-        gnss_sigma=drive.gnss_sigma[idx], odometry=odo, satellite=drive.satellite,
-        scan_source=None if src is None else (lambda i: src(int(idx[i]))), meta=dict(drive.meta, every=every),
-    )  # fmt: skip
+        name=drive.name,
+        timestamps=drive.timestamps[idx],
+        poses=drive.poses[idx],
+        gnss=drive.gnss[idx],
+        gnss_sigma=drive.gnss_sigma[idx],
+        odometry=odo,
+        satellite=drive.satellite,
+        scan_source=None if src is None else (lambda i: src(int(idx[i]))),
+        meta=dict(drive.meta, every=every),
+    )
     return sub, idx
 
 
@@ -167,9 +173,12 @@ def estimator_configs(cfg: RunConfig) -> tuple[ParticleFilterConfig, SmootherCon
     if gnss_exponent is None:
         gnss_exponent = 1.0 if alignment is not None and bias is not None else 0.5
     pf_config = ParticleFilterConfig(
-        n_particles=cfg.particles, gnss_exponent=gnss_exponent, likelihood_exponent=cfg.likelihood_exponent,
-        gnss_outlier_weight=cfg.gnss_outlier_weight, map_alignment=alignment,
-    )  # fmt: skip
+        n_particles=cfg.particles,
+        gnss_exponent=gnss_exponent,
+        likelihood_exponent=cfg.likelihood_exponent,
+        gnss_outlier_weight=cfg.gnss_outlier_weight,
+        map_alignment=alignment,
+    )
     smoother_config = SmootherConfig(measurement_factor=cfg.smoother_factor, map_alignment=alignment, gnss_bias=bias)
     if bias is not None:
         smoother_config = replace(smoother_config, gnss_sigma_scale=cfg.smoother_gnss_sigma_scale)
@@ -238,8 +247,11 @@ def alignment_report(drive: Drive, filtered: MapAlignment | None, smoothed: MapA
     if filtered is None and smoothed is None:
         return None
     pivot = (smoothed or filtered).pivot
-    out = {name: a.at_pivot(pivot).as_dict() for name, a in (("particle_filter", filtered), ("smoother", smoothed))
-           if a is not None}  # fmt: skip
+    out = {
+        name: a.at_pivot(pivot).as_dict()
+        for name, a in (("particle_filter", filtered), ("smoother", smoothed))
+        if a is not None
+    }
     known = known_map_alignment(drive.satellite)
     if known is not None:
         out["simulated_map_error"] = known.at_pivot(pivot).as_dict()
@@ -289,30 +301,61 @@ def parse_args(argv: list[str] | None) -> RunConfig:
     p.add_argument("--satellite", default=None, help="overhead imagery for a real drive folder")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-per-frame", action="store_true", help="skip the per-frame RSL-Net baseline")
-    p.add_argument("--gnss-exponent", type=float, default=None,
-                   help="GNSS likelihood weight in the filter (default: 1 with the GNSS bias model, else 0.5)")
-    p.add_argument("--gnss-bias", action=argparse.BooleanOptionalAction, default=RunConfig.gnss_bias,
-                   help="model the GNSS error as a wandering (Gauss-Markov) bias plus white noise")
+    p.add_argument(
+        "--gnss-exponent",
+        type=float,
+        default=None,
+        help="GNSS likelihood weight in the filter (default: 1 with the GNSS bias model, else 0.5)",
+    )
+    p.add_argument(
+        "--gnss-bias",
+        action=argparse.BooleanOptionalAction,
+        default=RunConfig.gnss_bias,
+        help="model the GNSS error as a wandering (Gauss-Markov) bias plus white noise",
+    )
     p.add_argument("--likelihood-exponent", type=float, default=0.5, help="RSL-Net likelihood tempering")
-    p.add_argument("--gnss-outlier-weight", type=float, default=RunConfig.gnss_outlier_weight,
-                   help="weight of the filter's wide GNSS component (multipath outliers); 0: a plain Gaussian")
-    p.add_argument("--map-alignment", action=argparse.BooleanOptionalAction, default=RunConfig.map_alignment,
-                   help="estimate the satellite map's georeferencing error (an SE(2) transform) in the filter "
-                        "and the smoother")
-    p.add_argument("--smoother-factor", default=RunConfig.smoother_factor, choices=MEASUREMENT_FACTORS,
-                   help="the smoother's measurement factor: the mode as a Gaussian, or a max-mixture of the "
-                        "surface's peaks and its floor")
+    p.add_argument(
+        "--gnss-outlier-weight",
+        type=float,
+        default=RunConfig.gnss_outlier_weight,
+        help="weight of the filter's wide GNSS component (multipath outliers); 0: a plain Gaussian",
+    )
+    p.add_argument(
+        "--map-alignment",
+        action=argparse.BooleanOptionalAction,
+        default=RunConfig.map_alignment,
+        help="estimate the satellite map's georeferencing error (an SE(2) transform) in the filter and the smoother",
+    )
+    p.add_argument(
+        "--smoother-factor",
+        default=RunConfig.smoother_factor,
+        choices=MEASUREMENT_FACTORS,
+        help="the smoother's measurement factor: the mode as a Gaussian, or a max-mixture of the "
+        "surface's peaks and its floor",
+    )
     p.add_argument("--heading-mode", default=None, help="RSL-Net's " + HEADING_MODE_HELP)
     p.add_argument("--out", default=None, help="output folder (default runs/<drive>-<time>)")
     a = p.parse_args(argv)
     out = a.out or f"runs/{a.drive.replace(':', '_').replace('/', '_')}-{time.strftime('%Y%m%d-%H%M%S')}"
     return RunConfig(
-        drive=a.drive, out=out, frames=a.frames, every=a.every, particles=a.particles, device=a.device,
-        weights=a.weights, satellite=a.satellite, seed=a.seed, per_frame=not a.no_per_frame,
-        gnss_exponent=a.gnss_exponent, likelihood_exponent=a.likelihood_exponent, smoother_factor=a.smoother_factor,
-        heading_mode=a.heading_mode, map_alignment=a.map_alignment, gnss_outlier_weight=a.gnss_outlier_weight,
+        drive=a.drive,
+        out=out,
+        frames=a.frames,
+        every=a.every,
+        particles=a.particles,
+        device=a.device,
+        weights=a.weights,
+        satellite=a.satellite,
+        seed=a.seed,
+        per_frame=not a.no_per_frame,
+        gnss_exponent=a.gnss_exponent,
+        likelihood_exponent=a.likelihood_exponent,
+        smoother_factor=a.smoother_factor,
+        heading_mode=a.heading_mode,
+        map_alignment=a.map_alignment,
+        gnss_outlier_weight=a.gnss_outlier_weight,
         gnss_bias=a.gnss_bias,
-    )  # fmt: skip
+    )
 
 
 @cli_main
@@ -336,15 +379,21 @@ def main(argv: list[str] | None = None) -> int:
     drive, _ = subsample_drive(full, cfg.every, cfg.frames)
     t_load = time.perf_counter() - t_load
     sensor = SensorModel.pretrained(cfg.weights, device=cfg.device, heading_mode=cfg.heading_mode)
-    print(f"{drive.name}: {len(drive)} frames, {drive.length_m:.0f} m, {drive.duration_s:.0f} s; weights "
-          f"{sensor.meta.get('name', cfg.weights or 'shipped')}, heading mode {sensor.heading_mode.key}",
-          file=sys.stderr)  # fmt: skip
+    print(
+        f"{drive.name}: {len(drive)} frames, {drive.length_m:.0f} m, {drive.duration_s:.0f} s; weights "
+        f"{sensor.meta.get('name', cfg.weights or 'shipped')}, heading mode {sensor.heading_mode.key}",
+        file=sys.stderr,
+    )
     res = run_pipeline(drive, sensor, cfg)
     tracks, tm = res["tracks"], res["timings"]
     metrics = score_tracks(drive, tracks, cfg.skip_first)
     n = len(drive)
     metrics.update(
-        drive=drive.name, frames=n, every=cfg.every, seed=cfg.seed, heading_mode=sensor.heading_mode.key,
+        drive=drive.name,
+        frames=n,
+        every=cfg.every,
+        seed=cfg.seed,
+        heading_mode=sensor.heading_mode.key,
         seconds_per_frame=(tm["filter_total_s"] - tm["data_s"] + tm["smoother_s"]) / n,
         seconds_per_frame_network=tm["filter_sensor_s"] / n,
         seconds_per_frame_data=tm["data_s"] / n,
@@ -356,7 +405,7 @@ def main(argv: list[str] | None = None) -> int:
         smoother_outlier_frames=len(res["smoother"].outlier_frames),
         smoother_secondary_peak_frames=len(res["smoother"].secondary_peak_frames),
         map_alignment=alignment_report(drive, res["filter"].map_alignment, res["smoother"].map_alignment),
-    )  # fmt: skip
+    )
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
     write_trajectory_csv(out / "trajectory.csv", drive, tracks)
     trajectory_figure(
@@ -366,14 +415,14 @@ def main(argv: list[str] | None = None) -> int:
         drive.name,
     )
     t = (drive.timestamps - drive.timestamps[0]) * 1e-6
-    error_figure(
-        t, {k: pose_errors(tracks[k], drive.poses)[:, 3] for k in METHODS}, out / "errors.png", drive.name
-    )
+    error_figure(t, {k: pose_errors(tracks[k], drive.poses)[:, 3] for k in METHODS}, out / "errors.png", drive.name)
     print(format_table({k: metrics[k] for k in METHODS}))
     spf, spd = metrics["seconds_per_frame"], metrics["seconds_per_frame_data"]
-    print(f"{n} frames; {spf * 1e3:.0f} ms per frame for network + estimators "
-          f"({1.0 / max(spf, 1e-9):.1f} frames/s), {spd * 1e3:.0f} ms per frame to simulate/load data; "
-          f"peak memory {metrics['peak_rss_mb']:.0f} MB")  # fmt: skip
+    print(
+        f"{n} frames; {spf * 1e3:.0f} ms per frame for network + estimators "
+        f"({1.0 / max(spf, 1e-9):.1f} frames/s), {spd * 1e3:.0f} ms per frame to simulate/load data; "
+        f"peak memory {metrics['peak_rss_mb']:.0f} MB"
+    )
     print(f"wrote {out}")
     return 0
 

@@ -26,8 +26,15 @@ from .net.rescore import HeadingMode
 from .net.rslnet import RSLNet, RSLNetOutput
 from .radar import CartesianImage, RadarScan, polar_to_cartesian
 
-__all__ = ["SensorModel", "Measurement", "DEFAULT_WEIGHTS", "Calibration", "HeadingMode", "stored_calibration",
-           "default_heading_mode"]
+__all__ = [
+    "SensorModel",
+    "Measurement",
+    "DEFAULT_WEIGHTS",
+    "Calibration",
+    "HeadingMode",
+    "stored_calibration",
+    "default_heading_mode",
+]
 
 log = logging.getLogger(__name__)
 
@@ -60,8 +67,11 @@ def stored_calibration(meta: dict, heading_mode: HeadingMode | str | int) -> Cal
     if cal is None:
         cal = meta.get("calibration") or {}
         if by_mode or (cal and mode != default_heading_mode(meta)):
-            log.warning("checkpoint has no calibration for heading mode %s; using %s", mode.key,
-                        "the stored one" if cal else "none")
+            log.warning(
+                "checkpoint has no calibration for heading mode %s; using %s",
+                mode.key,
+                "the stored one" if cal else "none",
+            )
     return Calibration(**{k: float(v) for k, v in cal.items() if k in Calibration.__dataclass_fields__})
 
 
@@ -167,10 +177,17 @@ class SensorModel:
         res = []
         for b, prior in enumerate(np.asarray(prior_poses, np.float64)):
             m = Measurement.from_scores(
-                prior, grid_x, grid_y, surf[b], prior[2] + deltas[b], np.log(np.maximum(alpha[b], 1e-300)),
-                cal.temperature_xy, cal.temperature_theta, cal.floor,
+                prior,
+                grid_x,
+                grid_y,
+                surf[b],
+                prior[2] + deltas[b],
+                np.log(np.maximum(alpha[b], 1e-300)),
+                cal.temperature_xy,
+                cal.temperature_theta,
+                cal.floor,
                 extras={**extras, "offset_soft_net": out.offset_soft[b].detach().cpu().numpy()},
-            )  # fmt: skip
+            )
             res.append(m)
         return res
 

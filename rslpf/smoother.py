@@ -130,9 +130,7 @@ class SmootherConfig:
                 f"got {self.measurement_factor!r}"
             )
         if self.low_quality not in ("inflate", "skip"):
-            raise ConfigError(
-                f"SmootherConfig: low_quality must be 'inflate' or 'skip', got {self.low_quality!r}"
-            )
+            raise ConfigError(f"SmootherConfig: low_quality must be 'inflate' or 'skip', got {self.low_quality!r}")
         if self.map_alignment is not None and self.measurement_factor != "max_mixture":
             raise ConfigError("SmootherConfig: map_alignment needs measurement_factor='max_mixture'")
         if not 0 < self.likelihood_exponent <= 1:
@@ -191,9 +189,11 @@ class PoseGraphSmoother:
     :meth:`add_frame` for every frame in order, then :meth:`estimate`."""
 
     def __init__(
-        self, config: SmootherConfig | None = None, incremental: bool = False,
+        self,
+        config: SmootherConfig | None = None,
+        incremental: bool = False,
         initial_alignment: MapAlignment | None = None,
-    ) -> None:  # fmt: skip
+    ) -> None:
         """``initial_alignment`` seeds the map alignment variable (e.g. the particle filter's
         online estimate; identity by default): max-mixture factors are not convex, and from
         identity the far frames of a long drive may be taken for the floor."""
@@ -222,8 +222,11 @@ class PoseGraphSmoother:
             params = gtsam.ISAM2Params()
             params.setRelinearizeThreshold(_relinearize_thresholds(self.config.isam_relinearize_threshold))
             params.relinearizeSkip = 1
-            self.isam = (gtsam.IncrementalFixedLagSmoother(self.config.fixed_lag_s, params) if self._lagged
-                         else gtsam.ISAM2(params))  # fmt: skip
+            self.isam = (
+                gtsam.IncrementalFixedLagSmoother(self.config.fixed_lag_s, params)
+                if self._lagged
+                else gtsam.ISAM2(params)
+            )
             self._new_graph = gtsam.NonlinearFactorGraph()
             self._new_values = gtsam.Values()
 
@@ -400,9 +403,7 @@ class PoseGraphSmoother:
     def _robust_gnss(self, noise: gtsam.noiseModel.Base) -> gtsam.noiseModel.Base:
         if self.config.kernel == "none":
             return noise
-        return gtsam.noiseModel.Robust.Create(
-            gtsam.noiseModel.mEstimator.Huber.Create(_KERNEL_WIDTH["huber"]), noise
-        )
+        return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(_KERNEL_WIDTH["huber"]), noise)
 
     def _add_measurement(self, i: int, measurement: Measurement | None, finite: bool) -> str:
         cfg = self.config
@@ -423,9 +424,14 @@ class PoseGraphSmoother:
         self.measurement_frames.append(i)
         if cfg.measurement_factor == "max_mixture":
             comps = mixture_components(
-                measurement, cfg.likelihood_exponent, cfg.min_sigma_xy, cfg.min_sigma_theta, inflation,
-                cfg.max_modes, cfg.mode_separation_m,
-            )  # fmt: skip
+                measurement,
+                cfg.likelihood_exponent,
+                cfg.min_sigma_xy,
+                cfg.min_sigma_theta,
+                inflation,
+                cfg.max_modes,
+                cfg.mode_separation_m,
+            )
             if self.alignment_key is None:
                 self._add(max_mixture_factor(i, comps))
             else:
@@ -464,8 +470,10 @@ class PoseGraphSmoother:
         if not covariances:
             return poses, None
         if self.incremental:
-            body = [self._settled_covariances[i] if i in self._settled_covariances else self.isam.marginalCovariance(i)
-                    for i in range(len(self))]  # fmt: skip
+            body = [
+                self._settled_covariances[i] if i in self._settled_covariances else self.isam.marginalCovariance(i)
+                for i in range(len(self))
+            ]
         else:
             marginals = gtsam.Marginals(self.graph, values)
             body = [marginals.marginalCovariance(i) for i in range(len(self))]
@@ -489,8 +497,9 @@ class PoseGraphSmoother:
         the covariance the graph used) of the estimate ``poses``: the ones the kernel rejected;
         for max-mixture factors, those whose position is explained by the floor."""
         seen = self._seen(poses)
-        out = [i for i, comps in self._mixtures.items()
-               if max_mixture_error(seen[i], comps)[2][0] == comps.means.shape[0]]  # fmt: skip
+        out = [
+            i for i, comps in self._mixtures.items() if max_mixture_error(seen[i], comps)[2][0] == comps.means.shape[0]
+        ]
         for i, (pose, cov) in self._measurements.items():
             d = pose - poses[i]
             d[2] = wrap_angle(d[2])
@@ -501,8 +510,11 @@ class PoseGraphSmoother:
     def secondary_peak_frames(self, poses: np.ndarray) -> list[int]:
         """Max-mixture frames whose estimate ``poses`` sits on a peak other than the global mode."""
         seen = self._seen(poses)
-        return sorted(i for i, comps in self._mixtures.items()
-                      if 0 < max_mixture_error(seen[i], comps)[2][0] < comps.means.shape[0])  # fmt: skip
+        return sorted(
+            i
+            for i, comps in self._mixtures.items()
+            if 0 < max_mixture_error(seen[i], comps)[2][0] < comps.means.shape[0]
+        )
 
 
 @dataclass(frozen=True)
@@ -549,9 +561,7 @@ def smooth_drive(
     if len(measurements) != n:
         raise ShapeError(f"{drive.name}: {len(measurements)} measurements for {n} frames")
     if initial_poses is not None and np.shape(initial_poses) != (n, 3):
-        raise ShapeError(
-            f"{drive.name}: initial_poses has shape {np.shape(initial_poses)}, expected ({n}, 3)"
-        )
+        raise ShapeError(f"{drive.name}: initial_poses has shape {np.shape(initial_poses)}, expected ({n}, 3)")
     config = config or SmootherConfig()
     if config.map_alignment is not None and initial_alignment is None:
         online = OnlineMapAlignment(config.map_alignment)
@@ -564,20 +574,26 @@ def smooth_drive(
     course = drive.gnss_course()
     for i in range(n):
         guess = None if initial_poses is None else initial_poses[i]
-        if (
-            i == 0
-            and guess is None
-            and measurements[0] is None
-            and valid_fix(drive.gnss[0], drive.gnss_sigma[0])
-        ):
+        if i == 0 and guess is None and measurements[0] is None and valid_fix(drive.gnss[0], drive.gnss_sigma[0]):
             guess = np.array([*drive.gnss[0], course[0] if np.isfinite(course[0]) else 0.0])
         smoother.add_frame(
-            drive.odometry[i], measurements[i], drive.gnss[i], float(drive.gnss_sigma[i]),
-            dts[i - 1] if i else None, guess,
-        )  # fmt: skip
+            drive.odometry[i],
+            measurements[i],
+            drive.gnss[i],
+            float(drive.gnss_sigma[i]),
+            dts[i - 1] if i else None,
+            guess,
+        )
     poses, covs = smoother.estimate(covariances)
-    run = SmootherRun(poses, covs, smoother.log, dict(smoother.counts), smoother.measurement_outliers(poses),
-                      smoother.config, smoother.secondary_peak_frames(poses), smoother.map_alignment())  # fmt: skip
-    log.info("%s: smoothed %d frames; %s; %d measurement outliers", drive.name, n, run.counts,
-             len(run.outlier_frames))  # fmt: skip
+    run = SmootherRun(
+        poses,
+        covs,
+        smoother.log,
+        dict(smoother.counts),
+        smoother.measurement_outliers(poses),
+        smoother.config,
+        smoother.secondary_peak_frames(poses),
+        smoother.map_alignment(),
+    )
+    log.info("%s: smoothed %d frames; %s; %d measurement outliers", drive.name, n, run.counts, len(run.outlier_frames))
     return run

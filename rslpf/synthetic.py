@@ -83,10 +83,15 @@ def synthetic_drive(config: SyntheticDriveConfig, rng: np.random.Generator) -> D
     gnss = poses[:, :2] + bias + config.gnss_white_m * rng.standard_normal((n, 2))
     sigma = np.full(n, float(np.hypot(config.gnss_bias_sigma_m, config.gnss_white_m)))
     return Drive(
-        name="synthetic", timestamps=np.arange(n, dtype=np.int64) * int(round(dt * 1e6)),
-        poses=poses, gnss=gnss, gnss_sigma=sigma, odometry=odometry, satellite=None,
+        name="synthetic",
+        timestamps=np.arange(n, dtype=np.int64) * int(round(dt * 1e6)),
+        poses=poses,
+        gnss=gnss,
+        gnss_sigma=sigma,
+        odometry=odometry,
+        satellite=None,
         meta={"kind": "synthetic", "config": config.__dict__.copy()},
-    )  # fmt: skip
+    )
 
 
 @dataclass(frozen=True)
@@ -173,9 +178,15 @@ class SyntheticSensor:
             gh = np.exp(-0.5 * (dth / c.peak_sigma_theta) ** 2)
             h_density += 0.95 * gh / (max(gh.sum(), 1e-300) * c.heading_step)
         return Measurement.from_scores(
-            prior, self.grid, self.grid, np.log(density), headings, np.log(h_density),
-            floor=c.floor, extras={"synthetic_kind": kind, "frame": int(i)},
-        )  # fmt: skip
+            prior,
+            self.grid,
+            self.grid,
+            np.log(density),
+            headings,
+            np.log(h_density),
+            floor=c.floor,
+            extras={"synthetic_kind": kind, "frame": int(i)},
+        )
 
 
 def synthetic_measurements(

@@ -170,10 +170,7 @@ class Trainer:
         self.train_set = PairDataset(PairBank.open(self.config.train_bank))
         self.val_set = PairDataset(PairBank(self.config.val_bank))
         bank_cfg = self.train_set.bank.config
-        if (
-            bank_cfg.size != self.net_config.image_size
-            or abs(bank_cfg.resolution - self.net_config.resolution) > 1e-9
-        ):
+        if bank_cfg.size != self.net_config.image_size or abs(bank_cfg.resolution - self.net_config.resolution) > 1e-9:
             raise RslpfError(
                 f"{self.config.train_bank}: bank images are {bank_cfg.size} px at {bank_cfg.resolution} m/px "
                 f"but net config {self.net_config.name!r} needs {self.net_config.image_size} px at "
@@ -197,7 +194,7 @@ class Trainer:
             if not isinstance(module, nn.Module):
                 raise RslpfError(f"--init-modules: RSL-Net has no module {name!r}")
             prefix = f"{name}."
-            part = {k[len(prefix):]: v.float() for k, v in state.items() if k.startswith(prefix)}
+            part = {k[len(prefix) :]: v.float() for k, v in state.items() if k.startswith(prefix)}
             try:
                 module.load_state_dict(part)
             except RuntimeError as exc:
@@ -241,9 +238,7 @@ class Trainer:
         if data.get("optimizer") is not None:
             self.optimizer.load_state_dict(data["optimizer"])
         self.gen.set_state(data["generator_state"])
-        log.info(
-            "resumed %s at stage %s step %d", path, STAGES[min(self.state["stage"], 2)], self.state["step"]
-        )
+        log.info("resumed %s at stage %s step %d", path, STAGES[min(self.state["stage"], 2)], self.state["step"])
         print(
             f"resumed from {path}: stage {STAGES[min(self.state['stage'], 2)]}, step {self.state['step']}",
             file=sys.stderr,
@@ -273,9 +268,7 @@ class Trainer:
         """Stage-independent figures on the validation bank with the full heading grid."""
         m = self.model.eval()
         n = min(self.config.val_samples, len(self.val_set))
-        loader = DataLoader(
-            torch.utils.data.Subset(self.val_set, range(n)), batch_size=self.config.batch_size
-        )
+        loader = DataLoader(torch.utils.data.Subset(self.val_set, range(n)), batch_size=self.config.batch_size)
         e_theta, e_xy, l_h, l_g = [], [], [], []
         for batch in loader:
             b = self._batch(batch)
@@ -285,9 +278,9 @@ class Trainer:
             e_xy.append((out.offset_argmax - b["offset"]).norm(dim=1))
             l_h.append(F.l1_loss(out.rotated, b["target_rotated"], reduction="none").mean((1, 2, 3)))
             l_g.append(
-                F.l1_loss(
-                    m.generator(b["target_rotated"], b["satellite"]), b["target_shifted"], reduction="none"
-                ).mean((1, 2, 3))
+                F.l1_loss(m.generator(b["target_rotated"], b["satellite"]), b["target_shifted"], reduction="none").mean(
+                    (1, 2, 3)
+                )
             )
         m.train()
         cat = lambda xs: torch.cat(xs).float()  # noqa: E731
@@ -338,12 +331,25 @@ class Trainer:
                 self.optimizer.step()
                 return loss.item()
 
-            budget = StageBudget(int(self.config.steps[stage]), float(self.config.minutes[stage]) * 60.0,
-                                 self.config.val_every, self.config.checkpoint_every_s, self.config.stop_after_steps)
+            budget = StageBudget(
+                int(self.config.steps[stage]),
+                float(self.config.minutes[stage]) * 60.0,
+                self.config.val_every,
+                self.config.checkpoint_every_s,
+                self.config.stop_after_steps,
+            )
             self.model.train()
-            result = run_stage(step, self._batches(sampler), self.state, budget,
-                               lambda loss, stage=stage: self._record(stage, loss), self._save, stage,
-                               steps_done_this_run, show_progress=self.rank == 0)  # fmt: skip
+            result = run_stage(
+                step,
+                self._batches(sampler),
+                self.state,
+                budget,
+                lambda loss, stage=stage: self._record(stage, loss),
+                self._save,
+                stage,
+                steps_done_this_run,
+                show_progress=self.rank == 0,
+            )
             steps_done_this_run += result.steps_run
             if result.stopped:
                 return {"stopped": True, **self.state}
@@ -372,8 +378,9 @@ class Trainer:
 
 def parse_args(argv: list[str] | None = None) -> TrainConfig:
     p = argparse.ArgumentParser(prog="python -m rslpf.train", description=__doc__.split("\n\n")[0])
-    p.add_argument("--train-bank", required=True, nargs="+",
-                   help="pair bank .npz (python -m rslpf.data.bank); several are merged")
+    p.add_argument(
+        "--train-bank", required=True, nargs="+", help="pair bank .npz (python -m rslpf.data.bank); several are merged"
+    )
     p.add_argument("--val-bank", required=True, help="validation pair bank .npz (held-out worlds)")
     p.add_argument("--out", required=True, help="run folder: checkpoint.pt, train_config.json, history")
     p.add_argument("--net", default="cpu", help="net config: cpu, paper, or a NetConfig JSON file")
@@ -382,33 +389,49 @@ def parse_args(argv: list[str] | None = None) -> TrainConfig:
     p.add_argument("--batch-size", type=int, default=8)
     p.add_argument("--lr", type=float, default=3e-4)
     p.add_argument("--steps", type=int, nargs=3, metavar=("ROT", "GEN", "E2E"), help="step budget per stage")
-    p.add_argument(
-        "--minutes", type=float, nargs=3, metavar=("ROT", "GEN", "E2E"), help="time budget per stage"
-    )
+    p.add_argument("--minutes", type=float, nargs=3, metavar=("ROT", "GEN", "E2E"), help="time budget per stage")
     p.add_argument("--train-headings", type=int, default=11)
     p.add_argument(
-        "--rotation-nll-weight", type=float, default=0.0,
+        "--rotation-nll-weight",
+        type=float,
+        default=0.0,
         help="rotation stage: add this weight x -log alpha at the true heading to the paper's L1 loss",
     )
     p.add_argument(
-        "--pretrained-lr-scale", type=float, default=1.0,
+        "--pretrained-lr-scale",
+        type=float,
+        default=1.0,
         help="end-to-end stage: learning rate of the pre-trained h and g relative to --lr (0 freezes them)",
     )
     p.add_argument("--val-every", type=int, default=250)
     p.add_argument("--threads", type=int, default=0)
     p.add_argument("--init-from", help="checkpoint whose --init-modules initialise a fresh run (e.g. a trained h)")
-    p.add_argument("--init-modules", nargs="+", default=["rotation"],
-                   choices=["rotation", "generator", "embed_a", "embed_b", "correlation"])
+    p.add_argument(
+        "--init-modules",
+        nargs="+",
+        default=["rotation"],
+        choices=["rotation", "generator", "embed_a", "embed_b", "correlation"],
+    )
     p.add_argument("--stop-after-steps", type=int, default=0, help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     cfg = TrainConfig(
-        train_bank=a.train_bank[0] if len(a.train_bank) == 1 else tuple(a.train_bank), val_bank=a.val_bank,
-        out=a.out, net=a.net, device=a.device, seed=a.seed,
-        batch_size=a.batch_size, lr=a.lr, train_headings=a.train_headings,
-        rotation_nll_weight=a.rotation_nll_weight, pretrained_lr_scale=a.pretrained_lr_scale, val_every=a.val_every,
-        threads=a.threads, init_from=a.init_from, init_modules=tuple(a.init_modules),
+        train_bank=a.train_bank[0] if len(a.train_bank) == 1 else tuple(a.train_bank),
+        val_bank=a.val_bank,
+        out=a.out,
+        net=a.net,
+        device=a.device,
+        seed=a.seed,
+        batch_size=a.batch_size,
+        lr=a.lr,
+        train_headings=a.train_headings,
+        rotation_nll_weight=a.rotation_nll_weight,
+        pretrained_lr_scale=a.pretrained_lr_scale,
+        val_every=a.val_every,
+        threads=a.threads,
+        init_from=a.init_from,
+        init_modules=tuple(a.init_modules),
         stop_after_steps=a.stop_after_steps,
-    )  # fmt: skip
+    )
     if a.steps:
         cfg = replace(cfg, steps=dict(zip(STAGES, a.steps, strict=True)))
     if a.minutes:

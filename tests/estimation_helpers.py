@@ -51,9 +51,13 @@ def copy_drive(drive: Drive, **changes) -> Drive:
 def head(drive: Drive, n: int) -> Drive:
     """The first n frames of a drive."""
     return copy_drive(
-        drive, timestamps=drive.timestamps[:n], poses=drive.poses[:n], odometry=drive.odometry[:n],
-        gnss=drive.gnss[:n], gnss_sigma=drive.gnss_sigma[:n],
-    )  # fmt: skip
+        drive,
+        timestamps=drive.timestamps[:n],
+        poses=drive.poses[:n],
+        odometry=drive.odometry[:n],
+        gnss=drive.gnss[:n],
+        gnss_sigma=drive.gnss_sigma[:n],
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,9 +95,13 @@ def faulted(drive: Drive, measurements: list[Measurement | None], faults: Faults
     keep = np.r_[0 : faults.gap[0], faults.gap[1] : n]
     odo[faults.gap[1]] = np.nan  # a time gap: the odometry across it is lost
     new = copy_drive(
-        drive, timestamps=drive.timestamps[keep], poses=drive.poses[keep], odometry=odo[keep],
-        gnss=gnss[keep], gnss_sigma=sigma[keep],
-    )  # fmt: skip
+        drive,
+        timestamps=drive.timestamps[keep],
+        poses=drive.poses[keep],
+        odometry=odo[keep],
+        gnss=gnss[keep],
+        gnss_sigma=sigma[keep],
+    )
     renum = {int(old): k for k, old in enumerate(keep)}
     where = {
         "nan_odometry": sorted(renum[i] for i in (*faults.nan_odometry, faults.gap[1])),

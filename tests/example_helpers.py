@@ -23,7 +23,8 @@ def load_example(name: str) -> ModuleType:
 
 def example_help(name: str) -> str:
     """``python examples/<name>.py --help`` run as a script; its stdout (asserts exit status 0)."""
-    out = subprocess.run([sys.executable, str(EXAMPLES / f"{name}.py"), "--help"], capture_output=True, text=True,
-                         timeout=60)  # fmt: skip
+    out = subprocess.run(
+        [sys.executable, str(EXAMPLES / f"{name}.py"), "--help"], capture_output=True, text=True, timeout=60
+    )
     assert out.returncode == 0, out.stderr
     return out.stdout

@@ -34,9 +34,7 @@ def test_recovers_offset_and_heading() -> None:
         cv2.getRotationMatrix2D(((n - 1) / 2, (n - 1) / 2), np.degrees(np.pi / 2 - true_heading), 1),
         (n, n),
     )
-    np.testing.assert_allclose(
-        rotate_north_up(radar, true_heading)[40:90, 40:90], centred[40:90, 40:90], atol=0.5
-    )
+    np.testing.assert_allclose(rotate_north_up(radar, true_heading)[40:90, 40:90], centred[40:90, 40:90], atol=0.5)
     result = localise(radar, scene[None].repeat(3, 0), true_heading - 0.15, res, CannyCVConfig())
     np.testing.assert_allclose(result.offset, d, atol=1.5)
     assert abs(result.heading - true_heading) < np.radians(2.0)

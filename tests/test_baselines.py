@@ -36,12 +36,23 @@ torch.set_num_threads(1)
 
 STEP = math.radians(3.0)
 #: 32 px at 1 m/px, 15 headings at 3 degrees, +-8 m search; tiny widths everywhere.
-NET32 = TINY.replace(name="tiny32", image_size=32, heading_step_rad=STEP,
-                     rotation=RotationSelectorConfig(base_channels=4, max_channels=8, num_down=3,
-                                                     num_res_blocks=1),
-                     correlation=CorrelationConfig(search_radius_m=8.0))
-OPTIONS = dict(head_base_channels=4, head_max_channels=8, head_num_down=3, head_fc_width=16,
-               disc_base_channels=4, disc_num_layers=2, train_headings=5, offset_scale_m=8.0)
+NET32 = TINY.replace(
+    name="tiny32",
+    image_size=32,
+    heading_step_rad=STEP,
+    rotation=RotationSelectorConfig(base_channels=4, max_channels=8, num_down=3, num_res_blocks=1),
+    correlation=CorrelationConfig(search_radius_m=8.0),
+)
+OPTIONS = dict(
+    head_base_channels=4,
+    head_max_channels=8,
+    head_num_down=3,
+    head_fc_width=16,
+    disc_base_channels=4,
+    disc_num_layers=2,
+    train_headings=5,
+    offset_scale_m=8.0,
+)
 
 
 def tiny(method: str, net=NET32, **kw) -> BaselineConfig:
@@ -57,8 +68,15 @@ def blobs(b: int, n: int, seed: int, density: float = 0.03) -> torch.Tensor:
     return F.conv2d(pts, k, padding=1).clamp(0, 1)
 
 
-def pair_batch(b: int, n: int, res: float, offsets_px: torch.Tensor, true_heading: torch.Tensor,
-               prior_heading: torch.Tensor, seed: int = 0) -> dict:
+def pair_batch(
+    b: int,
+    n: int,
+    res: float,
+    offsets_px: torch.Tensor,
+    true_heading: torch.Tensor,
+    prior_heading: torch.Tensor,
+    seed: int = 0,
+) -> dict:
     """A consistent batch as PairDataset gives it, on a trivially learnable task: the crop
     IS the north-up radar moved into the crop pose (in all three channels)."""
     north_up = blobs(b, n, seed)
@@ -66,8 +84,15 @@ def pair_batch(b: int, n: int, res: float, offsets_px: torch.Tensor, true_headin
     rotated = warp.rotate_north_up(radar, true_heading)
     offset = offsets_px.float() * res
     shifted = warp.radar_to_crop_frame(rotated, offset, res)
-    return dict(radar=radar, satellite=shifted.expand(b, 3, n, n).contiguous(), prior_heading=prior_heading,
-                true_heading=true_heading, offset=offset, target_rotated=rotated, target_shifted=shifted)
+    return dict(
+        radar=radar,
+        satellite=shifted.expand(b, 3, n, n).contiguous(),
+        prior_heading=prior_heading,
+        true_heading=true_heading,
+        offset=offset,
+        target_rotated=rotated,
+        target_shifted=shifted,
+    )
 
 
 def random_batch(b: int = 4, n: int = 32, seed: int = 0) -> dict:
@@ -132,8 +157,15 @@ class PriorSelector(RotationSelector):
         d = (self.default_deltas if deltas is None else deltas).expand(b, -1)
         index = d.abs().argmin(1)
         alpha = F.one_hot(index, d.shape[1]).float()
-        return RotationResult(alpha, 50 * alpha, d, prior_heading[:, None] + d,
-                              warp.rotate_north_up(radar, prior_heading), prior_heading, index)
+        return RotationResult(
+            alpha,
+            50 * alpha,
+            d,
+            prior_heading[:, None] + d,
+            warp.rotate_north_up(radar, prior_heading),
+            prior_heading,
+            index,
+        )
 
 
 OFFSETS_PX = torch.tensor([[3, -5], [-6, 2], [0, 7], [-4, -4]])
@@ -278,8 +310,9 @@ def test_from_rslnet_copies_and_freezes() -> None:
 
 
 def test_stage_budgets_split_by_weights() -> None:
-    assert stage_budgets((400,), ("rotation", "generator", "end_to_end"),
-                         {"rotation": 1, "generator": 1, "end_to_end": 2}, "steps") == [100, 100, 200]
+    assert stage_budgets(
+        (400,), ("rotation", "generator", "end_to_end"), {"rotation": 1, "generator": 1, "end_to_end": 2}, "steps"
+    ) == [100, 100, 200]
     assert stage_budgets((5, 7), ("a", "b"), {"a": 1, "b": 1}, "steps") == [5, 7]
     with pytest.raises(ConfigError):
         stage_budgets((1, 2), ("a", "b", "c"), {"a": 1, "b": 1, "c": 1}, "steps")
@@ -290,11 +323,15 @@ def write_bank(path: Path, n: int, seed: int, size: int = 32) -> None:
     """A small bank in PairBank's format (as tests/test_train.py)."""
     rng = np.random.default_rng(seed)
     meta = dict(config=vars(PairConfig(size=size, resolution=1.0)), seed=seed, samples=n)
-    np.savez(path, meta=np.array(json.dumps(meta)),
-             radar=(rng.random((n, size, size)) * 60).astype(np.uint8),
-             satellite=(rng.random((n, 3, size, size)) * 255).astype(np.uint8),
-             prior_heading=rng.uniform(-3, 3, n), true_heading=rng.uniform(-3, 3, n),
-             offset=rng.uniform(-6, 6, (n, 2)).astype(np.float32))
+    np.savez(
+        path,
+        meta=np.array(json.dumps(meta)),
+        radar=(rng.random((n, size, size)) * 60).astype(np.uint8),
+        satellite=(rng.random((n, 3, size, size)) * 255).astype(np.uint8),
+        prior_heading=rng.uniform(-3, 3, n),
+        true_heading=rng.uniform(-3, 3, n),
+        offset=rng.uniform(-6, 6, (n, 2)).astype(np.float32),
+    )
 
 
 @pytest.fixture()
@@ -303,14 +340,29 @@ def banks(tmp_path: Path) -> dict:
     write_bank(tmp_path / "val.npz", 6, 1)
     (tmp_path / "net.json").write_text(json.dumps(NET32.to_dict()))
     (tmp_path / "options.json").write_text(json.dumps(OPTIONS))
-    return dict(train_bank=str(tmp_path / "train.npz"), val_bank=str(tmp_path / "val.npz"),
-                net=str(tmp_path / "net.json"), options_path=tmp_path / "options.json")
+    return dict(
+        train_bank=str(tmp_path / "train.npz"),
+        val_bank=str(tmp_path / "val.npz"),
+        net=str(tmp_path / "net.json"),
+        options_path=tmp_path / "options.json",
+    )
 
 
 def train_config(banks: dict, out: Path, method: str, **kw) -> BaselineTrainConfig:
-    base = dict(method=method, train_bank=banks["train_bank"], val_bank=banks["val_bank"], out=str(out),
-                net=banks["net"], options=OPTIONS, batch_size=4, steps=(6,), minutes=(5.0,), val_every=100,
-                val_samples=6, threads=1)
+    base = dict(
+        method=method,
+        train_bank=banks["train_bank"],
+        val_bank=banks["val_bank"],
+        out=str(out),
+        net=banks["net"],
+        options=OPTIONS,
+        batch_size=4,
+        steps=(6,),
+        minutes=(5.0,),
+        val_every=100,
+        val_samples=6,
+        threads=1,
+    )
     base.update(kw)
     return BaselineTrainConfig(**base)
 
@@ -341,14 +393,29 @@ def test_rs_stn_from_an_rslnet_checkpoint_keeps_h_and_g(banks: dict, tmp_path: P
     model, _ = load_baseline(result["weights"])
     assert model.config.pretrained == ("rotation", "generator")
     for name in ("rotation", "generator"):
-        for a, b in zip(getattr(model, name).state_dict().values(), getattr(rsl, name).state_dict().values(),
-                        strict=True):
+        for a, b in zip(
+            getattr(model, name).state_dict().values(), getattr(rsl, name).state_dict().values(), strict=True
+        ):
             assert torch.equal(a.float(), b.float()), name
 
 
 def test_cli_trains_and_reports_bad_input(banks: dict, tmp_path: Path, capsys) -> None:
-    args = ["--train-bank", banks["train_bank"], "--val-bank", banks["val_bank"], "--net", banks["net"],
-            "--options", str(banks["options_path"]), "--batch-size", "4", "--steps", "3", "--threads", "1"]
+    args = [
+        "--train-bank",
+        banks["train_bank"],
+        "--val-bank",
+        banks["val_bank"],
+        "--net",
+        banks["net"],
+        "--options",
+        str(banks["options_path"]),
+        "--batch-size",
+        "4",
+        "--steps",
+        "3",
+        "--threads",
+        "1",
+    ]
     assert main(["--method", "direct_regression", "--out", str(tmp_path / "dr"), *args]) == 0
     assert (tmp_path / "dr" / "weights.pt").is_file() and (tmp_path / "dr" / "train_config.json").is_file()
     rsl = tmp_path / "rslnet.pt"

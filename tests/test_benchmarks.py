@@ -36,10 +36,15 @@ def three_frame_drive() -> Drive:
     poses = np.array([[500.0, 500.0, 0.7], [502.0, 501.0, 0.75], [504.0, 502.2, 0.8]])
     odometry = np.vstack([np.zeros(3), relative(poses[:-1], poses[1:])])
     return Drive(
-        name="landmarks", timestamps=np.array([0, 250_000, 500_000]), poses=poses, gnss=poses[:, :2],
-        gnss_sigma=np.ones(3), odometry=odometry, satellite=landmark_map(),
+        name="landmarks",
+        timestamps=np.array([0, 250_000, 500_000]),
+        poses=poses,
+        gnss=poses[:, :2],
+        gnss_sigma=np.ones(3),
+        odometry=odometry,
+        satellite=landmark_map(),
         scan_source=lambda i: landmark_scan(poses[i]),
-    )  # fmt: skip
+    )
 
 
 @pytest.fixture(scope="module")
@@ -49,19 +54,35 @@ def weights(tmp_path_factory) -> dict[str, Path]:
     torch.manual_seed(0)
     export_weights(RSLNet(TINY), folder / "rslnet.pt", {"name": "tiny-random", "heading_mode": "top2+volume"})
     base = folder / "baselines"
-    cfg = BaselineConfig(method="direct_regression", net=TINY, head_base_channels=4, head_max_channels=8,
-                         head_num_down=3, head_fc_width=8)  # fmt: skip
+    cfg = BaselineConfig(
+        method="direct_regression",
+        net=TINY,
+        head_base_channels=4,
+        head_max_channels=8,
+        head_num_down=3,
+        head_fc_width=8,
+    )
     export_baseline(build_baseline(cfg), base / "direct_regression.pt", {"method": "direct_regression"})
     return {"rslnet": folder / "rslnet.pt", "baselines": base}
 
 
 def tiny_config(weights: dict[str, Path], out: Path, **kw) -> compare.CompareConfig:
     return compare.CompareConfig(
-        drives=("landmarks",), out=str(out), every=1, weights=str(weights["rslnet"]),
-        baseline_dir=str(weights["baselines"]), methods=("rslnet", "rslnet_argmax", "canny_cv", "direct_regression",
-        "pix2pix"), canny_config=str(out / "no_such_canny.json"), canny_size=64, canny_resolution=1.0, particles=50,
-        figures=1, batch_size=2, threads=1, **kw,
-    )  # fmt: skip
+        drives=("landmarks",),
+        out=str(out),
+        every=1,
+        weights=str(weights["rslnet"]),
+        baseline_dir=str(weights["baselines"]),
+        methods=("rslnet", "rslnet_argmax", "canny_cv", "direct_regression", "pix2pix"),
+        canny_config=str(out / "no_such_canny.json"),
+        canny_size=64,
+        canny_resolution=1.0,
+        particles=50,
+        figures=1,
+        batch_size=2,
+        threads=1,
+        **kw,
+    )
 
 
 def run(cfg: compare.CompareConfig) -> dict:
@@ -74,8 +95,18 @@ class TestCompare:
         cfg = tiny_config(weights, tmp_path)
         res = run(cfg)
         rows = res["drives"]["landmarks"]["rows"]
-        assert list(rows) == ["rslnet", "rslnet_argmax", "pix2pix", "direct_regression", "canny_cv",  # paper's order
-                              "prior", "gnss", "odometry", "particle_filter", "smoother"]  # fmt: skip
+        assert list(rows) == [
+            "rslnet",
+            "rslnet_argmax",
+            "pix2pix",
+            "direct_regression",
+            "canny_cv",  # paper's order
+            "prior",
+            "gnss",
+            "odometry",
+            "particle_filter",
+            "smoother",
+        ]
         assert rows["pix2pix"]["status"] == "not trained"
         for name in ("rslnet", "rslnet_argmax", "canny_cv", "direct_regression", "particle_filter", "smoother"):
             r = rows[name]
@@ -93,13 +124,26 @@ class TestCompare:
         # the weights' heading mode (2 candidates, then the volume) and the paper's argmax: two predictions
         assert json.loads(str(np.load(pred_dir / "rslnet.npz")["key"]))["heading_mode"] == "top2+volume"
         assert json.loads(str(np.load(pred_dir / "rslnet_argmax.npz")["key"]))["heading_mode"] == "argmax"
-        for name in ("results.md", "results.json", "config.json", "ratio_landmarks.png",
-                     "histogram_rslnet_landmarks.png", "trajectory_landmarks.png"):  # fmt: skip
+        for name in (
+            "results.md",
+            "results.json",
+            "config.json",
+            "ratio_landmarks.png",
+            "histogram_rslnet_landmarks.png",
+            "trajectory_landmarks.png",
+        ):
             assert (tmp_path / name).stat().st_size > 0, name
         assert list(tmp_path.glob("frame_landmarks_*.png"))
         md = (tmp_path / "results.md").read_text()
-        for label in ("RSL-Net", "Canny edges + CV", "direct regression", "particle filter", "smoother",
-                      "GNSS alone", "odometry alone"):  # fmt: skip
+        for label in (
+            "RSL-Net",
+            "Canny edges + CV",
+            "direct regression",
+            "particle filter",
+            "smoother",
+            "GNSS alone",
+            "odometry alone",
+        ):
             assert f"| {label} |" in md, label
         assert "| Pix2Pix | not trained |" in md
         saved = json.loads((tmp_path / "results.json").read_text())
@@ -132,12 +176,25 @@ class TestCompare:
         pc = PairConfig(size=TINY.image_size, resolution=TINY.resolution, pairs_per_scan=2, motion_compensation=False)
         bank = PairBank.build([three_frame_drive()], 2, tmp_path / "bank.npz", pc, seed=5, progress=False)
         canny = tmp_path / "canny_cv_check.json"
-        tuned = {"config": {"blur_sigma_px": 0.8, "spread_sigma_px": 2.5}, "size": 48, "resolution": 1.25,
-                 "tuned_on": "urban:2000"}  # fmt: skip
+        tuned = {
+            "config": {"blur_sigma_px": 0.8, "spread_sigma_px": 2.5},
+            "size": 48,
+            "resolution": 1.25,
+            "tuned_on": "urban:2000",
+        }
         canny.write_text(json.dumps(tuned))
-        cfg = replace(tiny_config(weights, tmp_path / "out"), methods=("canny_cv", "rs_regression"), pipeline=False,
-                      baseline_dir=str(tmp_path / "none"), train_missing=True, train_bank=str(bank.path),
-                      val_bank=str(bank.path), train_steps=2, train_minutes=1.0, canny_config=str(canny))  # fmt: skip
+        cfg = replace(
+            tiny_config(weights, tmp_path / "out"),
+            methods=("canny_cv", "rs_regression"),
+            pipeline=False,
+            baseline_dir=str(tmp_path / "none"),
+            train_missing=True,
+            train_bank=str(bank.path),
+            val_bank=str(bank.path),
+            train_steps=2,
+            train_minutes=1.0,
+            canny_config=str(canny),
+        )
         rows = run(cfg)["drives"]["landmarks"]["rows"]
         assert list(rows) == ["rs_regression", "canny_cv", "prior"]
         trained = tmp_path / "out" / "train" / "rs_regression" / "weights.pt"
@@ -191,8 +248,14 @@ class TestSpeed:
         assert [r["headings"] for r in sc["heading_range"]] == [23, 45]
         assert [r["particles"] for r in sc["particles"]] == [500, 2000]
         assert [r["image_size"] for r in sc["image_size"]] == [48, 64]
-        assert {"inference_mode", "no_grad", "channels_last", "bfloat16_autocast", "batch_4",
-                "headings_one_by_one"} <= set(res["optimisations"])  # fmt: skip
+        assert {
+            "inference_mode",
+            "no_grad",
+            "channels_last",
+            "bfloat16_autocast",
+            "batch_4",
+            "headings_one_by_one",
+        } <= set(res["optimisations"])
         assert res["optimisations"]["inference_mode"]["speedup"] == pytest.approx(1.0)
         sm = res["smoother"]
         for name in ("pipeline", "plain"):
@@ -234,14 +297,25 @@ class TestHeadingSearch:
         net = RSLNet(TINY).eval()
         g = torch.Generator().manual_seed(2)
         n = TINY.image_size
-        item = dict(radar=torch.rand(1, n, n, generator=g), satellite=torch.rand(3, n, n, generator=g),
-                    prior_heading=torch.tensor(0.3), true_heading=torch.tensor(0.32),
-                    offset=torch.tensor([3.0, -2.0]))  # fmt: skip
+        item = dict(
+            radar=torch.rand(1, n, n, generator=g),
+            satellite=torch.rand(3, n, n, generator=g),
+            prior_heading=torch.tensor(0.3),
+            true_heading=torch.tensor(0.32),
+            offset=torch.tensor([3.0, -2.0]),
+        )
         rows = heading_search.pair_scores(net, item, (2, 3), spacing=3)
         k = TINY.num_headings
-        assert set(rows) == {"h (paper)", "h argmax, exact pass", "h argmax + embedding volume", "h top-2 re-scored",
-                             "h top-2 re-scored + embedding volume", "h top-3 re-scored",
-                             "h top-3 re-scored + embedding volume", f"all {k} headings"}  # fmt: skip
+        assert set(rows) == {
+            "h (paper)",
+            "h argmax, exact pass",
+            "h argmax + embedding volume",
+            "h top-2 re-scored",
+            "h top-2 re-scored + embedding volume",
+            "h top-3 re-scored",
+            "h top-3 re-scored + embedding volume",
+            f"all {k} headings",
+        }
         for name, (e_theta, e_xy) in rows.items():
             assert 0 <= e_theta <= np.degrees(TINY.heading_range_rad) + 2.0, name
             assert 0 <= e_xy <= np.hypot(3.0, 2.0) + 2 * TINY.correlation.search_radius_m, name

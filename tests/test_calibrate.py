@@ -35,8 +35,15 @@ def test_argmax_errors_read_the_collected_grids() -> None:
     surface[1, 3, 3] = 0.0  # sample 1: peak at the prior
     deltas = np.tile(np.radians([-2.0, 0.0, 2.0]), (2, 1))
     log_alpha = np.log(np.array([[0.1, 0.2, 0.7], [0.8, 0.1, 0.1]]))
-    data = dict(surface=surface, grid_x=grid, grid_y=grid, deltas=deltas, log_alpha=log_alpha,
-                offset=np.array([[-2.0, 2.0], [3.0, 4.0]]), delta=np.radians([2.0, 1.0]))  # fmt: skip
+    data = dict(
+        surface=surface,
+        grid_x=grid,
+        grid_y=grid,
+        deltas=deltas,
+        log_alpha=log_alpha,
+        offset=np.array([[-2.0, 2.0], [3.0, 4.0]]),
+        delta=np.radians([2.0, 1.0]),
+    )
     out = argmax_errors(data)
     assert out["e_xy_mean"] == pytest.approx(2.5)  # 0 and 5 m
     assert out["e_theta_mean_deg"] == pytest.approx(1.5)  # 0 and 3 deg

@@ -21,8 +21,7 @@ from rslpf.errors import DataFormatError
 from rslpf.geometry import relative, wrap_angle
 from rslpf.radar import RadarScan
 
-HEADER = ("GPSTime,easting,northing,altitude,vel_east,vel_north,vel_up,roll,pitch,heading,"
-          "angvel_z,angvel_y,angvel_x")
+HEADER = "GPSTime,easting,northing,altitude,vel_east,vel_north,vel_up,roll,pitch,heading,angvel_z,angvel_y,angvel_x"
 BEFORE = 1_606_417_230_000_000  # 2020-11-26
 AFTER = 1_733_239_501_859_565  # 2024-12-03
 
@@ -56,8 +55,11 @@ def _write_scan(path: Path, t_mid: int, bins: int = 120) -> None:
     power = np.full((a, bins), 0.5, np.float32)
     scan = RadarScan(
         timestamps=t_mid + (np.arange(a, dtype=np.int64) - 199) * 625,
-        azimuths=(np.arange(a) * 14 + 7) * 2 * np.pi / 5600, valid=np.ones(a, bool), power=power,
-        range_resolution=0.0596, first_bin_range=-0.31,
+        azimuths=(np.arange(a) * 14 + 7) * 2 * np.pi / 5600,
+        valid=np.ones(a, bool),
+        power=power,
+        range_resolution=0.0596,
+        first_bin_range=-0.31,
     )
     encode_navtech_png(scan, path, flag=0)
 
@@ -102,8 +104,7 @@ def _make_sequence(root: Path, frames: int = 5, roll: float = math.pi) -> np.nda
     for t in times[::-1]:  # written out of order: the loader sorts by name
         _write_scan(root / "radar" / f"{t}.png", int(t))
     rows = [HEADER] + [
-        f"{t},{x:.4f},{y:.4f},100.0,0,0,0,{roll},0.0,{h},0,0,0"
-        for t, (x, y), h in zip(times, xy, theta, strict=True)
+        f"{t},{x:.4f},{y:.4f},100.0,0,0,0,{roll},0.0,{h},0,0,0" for t, (x, y), h in zip(times, xy, theta, strict=True)
     ]
     (root / "applanix" / "radar_poses.csv").write_text("\n".join(rows) + "\n")
     return np.concatenate([xy, theta[:, None]], 1)

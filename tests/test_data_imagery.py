@@ -27,15 +27,23 @@ from rslpf.errors import DataFormatError, RslpfError  # noqa: E402
 from rslpf.maps import SatelliteMap  # noqa: E402
 
 
-def _write_tif(path, data, transform, crs="EPSG:32631", point=False, nodata=None, raw_tiepoint=False,
-               colorinterp=None):
+def _write_tif(path, data, transform, crs="EPSG:32631", point=False, nodata=None, raw_tiepoint=False, colorinterp=None):
     data = np.asarray(data)
     if data.ndim == 2:
         data = data[None]
     with rasterio.Env(GTIFF_POINT_GEO_IGNORE=raw_tiepoint):
-        with rasterio.open(path, "w", driver="GTiff", width=data.shape[2], height=data.shape[1],
-                           count=data.shape[0], dtype=data.dtype, crs=crs, transform=transform,
-                           nodata=nodata) as dst:
+        with rasterio.open(
+            path,
+            "w",
+            driver="GTiff",
+            width=data.shape[2],
+            height=data.shape[1],
+            count=data.shape[0],
+            dtype=data.dtype,
+            crs=crs,
+            transform=transform,
+            nodata=nodata,
+        ) as dst:
             if point:
                 dst.update_tags(AREA_OR_POINT="Point")
             if colorinterp is not None:

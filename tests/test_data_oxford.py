@@ -34,12 +34,17 @@ from rslpf.geometry import (
 )
 from rslpf.radar import RadarScan, polar_to_cartesian
 
-GPS_HEADER = ("timestamp,num_satellites,latitude,longitude,altitude,latitude_sigma,longitude_sigma,"
-              "altitude_sigma,northing,easting,down,utm_zone")
-ODO_HEADER = ("source_timestamp,destination_timestamp,x,y,z,roll,pitch,yaw,source_radar_timestamp,"
-              "destination_radar_timestamp")
-INS_HEADER = ("timestamp,ins_status,latitude,longitude,altitude,northing,easting,down,utm_zone,"
-              "velocity_north,velocity_east,velocity_down,roll,pitch,yaw")
+GPS_HEADER = (
+    "timestamp,num_satellites,latitude,longitude,altitude,latitude_sigma,longitude_sigma,"
+    "altitude_sigma,northing,easting,down,utm_zone"
+)
+ODO_HEADER = (
+    "source_timestamp,destination_timestamp,x,y,z,roll,pitch,yaw,source_radar_timestamp,destination_radar_timestamp"
+)
+INS_HEADER = (
+    "timestamp,ins_status,latitude,longitude,altitude,northing,easting,down,utm_zone,"
+    "velocity_north,velocity_east,velocity_down,roll,pitch,yaw"
+)
 
 
 @pytest.fixture(scope="module")
@@ -148,8 +153,10 @@ def test_handedness_on_real_scans(tiny):
         T_mirr = compose(T_mirr, raw.motion[row[(stamps[i], stamps[i - 1])]])
     far_conv = _warp_score(images[-1], images[0], T_conv, res)
     far_mirr = _warp_score(images[-1], images[0], T_mirr, res)
-    print(f"\nhandedness NCC per pair: converted {np.round(conv, 4).tolist()}, "
-          f"mirrored {np.round(mirr, 4).tolist()}; frame 0->10: {far_conv:.4f} vs {far_mirr:.4f}")
+    print(
+        f"\nhandedness NCC per pair: converted {np.round(conv, 4).tolist()}, "
+        f"mirrored {np.round(mirr, 4).tolist()}; frame 0->10: {far_conv:.4f} vs {far_mirr:.4f}"
+    )
     assert far_conv > far_mirr + 0.08
 
 
@@ -164,8 +171,9 @@ def test_odometry_handedness_against_gps(tiny):
         chain = _integrate(read_radar_odometry(tiny / "gt" / "radar_odometry.csv", mirrored=mirrored))
         _, rms = _align_chain(chain, np.arange(chain.radar.size), gps, np.zeros(3), 30e6)
         fits[mirrored] = float(np.nanmedian(rms))
-    print(f"\nodometry vs GPS, median RMS fit in 30 s windows: converted {fits[False]:.2f} m, "
-          f"mirrored {fits[True]:.2f} m")
+    print(
+        f"\nodometry vs GPS, median RMS fit in 30 s windows: converted {fits[False]:.2f} m, mirrored {fits[True]:.2f} m"
+    )
     assert fits[False] < 1.5 and fits[True] > 5.0
 
 
@@ -195,8 +203,9 @@ def _arc(t_us: np.ndarray) -> np.ndarray:
     t = (t_us - T0) * 1e-6
     v, w, th0 = 8.0, 0.05, 0.4
     th = th0 + w * t
-    return np.stack([620000 + v / w * (np.sin(th) - np.sin(th0)),
-                     5736000 - v / w * (np.cos(th) - np.cos(th0)), wrap_angle(th)], -1)
+    return np.stack(
+        [620000 + v / w * (np.sin(th) - np.sin(th0)), 5736000 - v / w * (np.cos(th) - np.cos(th0)), wrap_angle(th)], -1
+    )
 
 
 def _write_scan(path: Path, t0: int, bins: int = OXFORD_BINS) -> None:
@@ -204,14 +213,17 @@ def _write_scan(path: Path, t0: int, bins: int = OXFORD_BINS) -> None:
     scan = RadarScan(
         timestamps=t0 + np.arange(a, dtype=np.int64) * 625,
         azimuths=(np.arange(a) * 14 + 13) * 2 * np.pi / 5600,
-        valid=np.ones(a, bool), power=np.zeros((a, bins), np.float32), range_resolution=0.0432,
+        valid=np.ones(a, bool),
+        power=np.zeros((a, bins), np.float32),
+        range_resolution=0.0432,
         first_bin_range=0.0216,
     )
     encode_navtech_png(scan, path)
 
 
-def _make_drive(root: Path, frames: int = 12, T_ins_radar=(0.0, 0.0, 0.0), ins: bool = False,
-                gps_noise: float = 0.0, seed: int = 0) -> tuple[Path, np.ndarray]:
+def _make_drive(
+    root: Path, frames: int = 12, T_ins_radar=(0.0, 0.0, 0.0), ins: bool = False, gps_noise: float = 0.0, seed: int = 0
+) -> tuple[Path, np.ndarray]:
     """A drive folder with blank scans, gps.csv (and ins.csv) and radar_odometry.csv on the arc."""
     import pyproj
 
@@ -335,8 +347,9 @@ def test_bad_csvs(tmp_path):
     p.write_text("\n".join([GPS_HEADER, row.format(t=10, n=5736000.0), row.format(t=20, n="nan")]) + "\n")
     with pytest.raises(DataFormatError, match=r"gps.csv: line 3: column 'northing' is 'nan'"):
         read_gps(p)
-    p.write_text("\n".join([GPS_HEADER, row.format(t=20, n=1.0), row.format(t=30, n=2.0),
-                            row.format(t=25, n=3.0)]) + "\n")
+    p.write_text(
+        "\n".join([GPS_HEADER, row.format(t=20, n=1.0), row.format(t=30, n=2.0), row.format(t=25, n=3.0)]) + "\n"
+    )
     with pytest.raises(DataFormatError, match=r"gps.csv: line 4: timestamps out of order"):
         read_gps(p)
     p.write_text("\n".join([GPS_HEADER, row.format(t=20, n="x1")]) + "\n")

@@ -69,8 +69,9 @@ class FakeSim:
                 sim.scans += 1
                 power = rng.random((400, 64)).astype(np.float32)  # not uint8-quantised
                 az = np.round(np.arange(400) * 14.0) / 5600 * 2 * np.pi
-                return RadarScan(np.asarray(timestamps, np.int64), az, np.ones(400, bool), power,
-                                 0.0432, 0.0216, source="fake")
+                return RadarScan(
+                    np.asarray(timestamps, np.int64), az, np.ones(400, bool), power, 0.0432, 0.0216, source="fake"
+                )
 
         return types.SimpleNamespace(RadarSimulator=RadarSimulator)
 
@@ -79,10 +80,10 @@ class FakeSim:
 def fake(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> FakeSim:
     sim = FakeSim()
     monkeypatch.setenv("RSLPF_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setitem(sys.modules, "rslpf.sim.world",
-                        types.SimpleNamespace(generate_world=sim.generate_world))
-    monkeypatch.setitem(sys.modules, "rslpf.sim.satellite",
-                        types.SimpleNamespace(render_satellite=sim.render_satellite))
+    monkeypatch.setitem(sys.modules, "rslpf.sim.world", types.SimpleNamespace(generate_world=sim.generate_world))
+    monkeypatch.setitem(
+        sys.modules, "rslpf.sim.satellite", types.SimpleNamespace(render_satellite=sim.render_satellite)
+    )
     monkeypatch.setitem(sys.modules, "rslpf.sim.radar", sim.radar_module())
     return sim
 
@@ -102,8 +103,9 @@ class TestNames:
         assert parse_drive_name("urban:5:12000").name == "urban:5:12000"
         assert parse_drive_name("urban:5:650.5").name == "urban:5:650.5"
 
-    @pytest.mark.parametrize("name", ["nonsense", "urban", "urban:x", "urban:1:2:3", "forest:3",
-                                      "urban:-1", "highway:2:-5", "robotcar_99"])
+    @pytest.mark.parametrize(
+        "name", ["nonsense", "urban", "urban:x", "urban:1:2:3", "forest:3", "urban:-1", "highway:2:-5", "robotcar_99"]
+    )
     def test_unknown_names(self, name: str) -> None:
         with pytest.raises(UnknownDriveError) as info:
             load_drive(name)
@@ -124,7 +126,7 @@ class TestNames:
 
     def test_seed_ranges_are_disjoint(self) -> None:
         sets = [set(TEST_SEEDS), set(TRAIN_SEEDS), set(VAL_SEEDS)]
-        assert all(not (a & b) for i, a in enumerate(sets) for b in sets[i + 1:])
+        assert all(not (a & b) for i, a in enumerate(sets) for b in sets[i + 1 :])
         assert all(spec.seed in TEST_SEEDS for spec in BUILTIN_DRIVES.values())
 
 
@@ -186,8 +188,7 @@ class TestLoadSimulated:
         first = load_drive("urban:4:600")
         assert (fake.worlds, fake.renders) == (1, 1)
         folder = Path(first.meta["cache_dir"])
-        assert {"arrays.npz", "satellite.png", "satellite.json", "meta.json"} <= {
-            p.name for p in folder.iterdir()}
+        assert {"arrays.npz", "satellite.png", "satellite.json", "meta.json"} <= {p.name for p in folder.iterdir()}
         second = load_drive("urban:4", length_m=600)
         assert (fake.worlds, fake.renders) == (1, 1)  # nothing regenerated
         assert second.name == first.name == "urban:4:600"
@@ -255,8 +256,7 @@ class TestLoadSimulated:
         assert fake.worlds == 2
         assert cache.read_npz(arrays)["poses"].shape == first.poses.shape
 
-    def test_key_separates_versions_and_lengths(self, fake: FakeSim,
-                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    def test_key_separates_versions_and_lengths(self, fake: FakeSim, monkeypatch: pytest.MonkeyPatch) -> None:
         a = drives.drive_cache_dir(parse_drive_name("urban:4:600"))
         b = drives.drive_cache_dir(parse_drive_name("urban:4:700"))
         c = drives.drive_cache_dir(parse_drive_name("urban:5:600"))
@@ -275,17 +275,25 @@ class TestLoadSimulated:
 
 
 class TestFolders:
-    @pytest.mark.parametrize("layout, module, func", [
-        ("gt/radar_odometry.csv", "rslpf.data.oxford", "load_oxford_drive"),
-        ("gps/gps.csv", "rslpf.data.oxford", "load_oxford_drive"),
-        ("applanix/radar_poses.csv", "rslpf.data.boreas", "load_boreas_drive"),
-    ])
-    def test_dispatch_by_content(self, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                 layout: str, module: str, func: str) -> None:
+    @pytest.mark.parametrize(
+        "layout, module, func",
+        [
+            ("gt/radar_odometry.csv", "rslpf.data.oxford", "load_oxford_drive"),
+            ("gps/gps.csv", "rslpf.data.oxford", "load_oxford_drive"),
+            ("applanix/radar_poses.csv", "rslpf.data.boreas", "load_boreas_drive"),
+        ],
+    )
+    def test_dispatch_by_content(
+        self, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, layout: str, module: str, func: str
+    ) -> None:
         calls = []
-        monkeypatch.setitem(sys.modules, module, types.SimpleNamespace(
-            **{func: lambda folder, satellite=None, **kw: calls.append((folder, satellite, kw))
-               or "loaded"}))
+        monkeypatch.setitem(
+            sys.modules,
+            module,
+            types.SimpleNamespace(
+                **{func: lambda folder, satellite=None, **kw: calls.append((folder, satellite, kw)) or "loaded"}
+            ),
+        )
         (tmp_path / layout).parent.mkdir(parents=True)
         (tmp_path / layout).write_text("")
         assert load_drive(tmp_path, satellite="map.tif", frames=3) == "loaded"
@@ -306,10 +314,10 @@ def _real_simulator() -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name, min_length, closed", [("robotcar_01", 2500.0, True),
-                                                       ("highway_01", 5000.0, False)])
-def test_builtin_drives_report(name: str, min_length: float, closed: bool,
-                               tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize("name, min_length, closed", [("robotcar_01", 2500.0, True), ("highway_01", 5000.0, False)])
+def test_builtin_drives_report(
+    name: str, min_length: float, closed: bool, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """Lengths of the built-ins, and (printed with -s) generation, cache and scan timings."""
     _real_simulator()
     monkeypatch.setenv("RSLPF_CACHE", str(tmp_path))
@@ -329,10 +337,12 @@ def test_builtin_drives_report(name: str, min_length: float, closed: bool,
         d.scan(i)
     t_scan = (time.perf_counter() - t0) / 3
     size = sum(p.stat().st_size for p in Path(d.meta["cache_dir"]).rglob("*") if p.is_file())
-    print(f"\n{name}: {d.length_m:.0f} m, {len(d)} frames, {d.duration_s:.0f} s; generate "
-          f"{t_gen:.1f} s (simulate {d.meta.get('simulate_s', float('nan')):.1f} s, satellite "
-          f"{d.meta.get('render_satellite_s', float('nan')):.1f} s), load from cache "
-          f"{t_load * 1e3:.0f} ms, cache {size / 1e6:.1f} MB; first scan {t_first:.2f} s, then "
-          f"{t_scan * 1e3:.0f} ms per scan; GNSS outages {d.meta['gnss_outage_share']:.1%}, "
-          f"multipath {d.meta['gnss_multipath_share']:.1%}")
+    print(
+        f"\n{name}: {d.length_m:.0f} m, {len(d)} frames, {d.duration_s:.0f} s; generate "
+        f"{t_gen:.1f} s (simulate {d.meta.get('simulate_s', float('nan')):.1f} s, satellite "
+        f"{d.meta.get('render_satellite_s', float('nan')):.1f} s), load from cache "
+        f"{t_load * 1e3:.0f} ms, cache {size / 1e6:.1f} MB; first scan {t_first:.2f} s, then "
+        f"{t_scan * 1e3:.0f} ms per scan; GNSS outages {d.meta['gnss_outage_share']:.1%}, "
+        f"multipath {d.meta['gnss_multipath_share']:.1%}"
+    )
     assert os.path.isdir(d.meta["cache_dir"])

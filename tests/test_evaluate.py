@@ -32,8 +32,15 @@ def test_score_of_known_errors() -> None:
     est = truth.copy()
     est[:, 0] += 2.0
     est[3] = np.nan
-    pred = dict(frames=np.arange(4), priors=truth + [10.0, 0.0, 0.0], estimate=est, soft=est,
-                quality=np.ones(4), ms=np.full(4, 5.0), ms_data=np.full(4, 1.0))
+    pred = dict(
+        frames=np.arange(4),
+        priors=truth + [10.0, 0.0, 0.0],
+        estimate=est,
+        soft=est,
+        quality=np.ones(4),
+        ms=np.full(4, 5.0),
+        ms_data=np.full(4, 1.0),
+    )
     out = score(pred, truth)
     assert out["e_x_mean"] == pytest.approx(0.0, abs=1e-9)
     assert out["e_y_mean"] == pytest.approx(2.0)
@@ -57,8 +64,18 @@ def test_cli_writes_metrics_and_figures(tmp_path, monkeypatch) -> None:
     args = ["--drive", "urban:3:300", "--frames", "6", "--every", "2", "--figures", "1", "--weights", str(weights)]
     assert main([*args, "--out", str(out)]) == 0
     metrics = json.loads((out / "metrics.json").read_text())
-    for key in ("e_x_mean", "e_y_mean", "e_theta_mean_deg", "e_xy_mean", "e_xy_median", "e_xy_max",
-                "within_2m", "within_5m", "ratio_theta_under_5deg", "ms_per_localisation"):
+    for key in (
+        "e_x_mean",
+        "e_y_mean",
+        "e_theta_mean_deg",
+        "e_xy_mean",
+        "e_xy_median",
+        "e_xy_max",
+        "within_2m",
+        "within_5m",
+        "ratio_theta_under_5deg",
+        "ms_per_localisation",
+    ):
         assert key in metrics
     assert metrics["frames"] == 6
     assert "e_xy_mean" in metrics["map_frame"]  # simulated maps record their georeferencing error

@@ -49,8 +49,10 @@ def test_graph_has_the_factors_it_says(example, biased_scenario) -> None:
 
 def test_bias_model_beats_independent_fixes_and_every_single_source(example, biased_scenario) -> None:
     drive, meas, bias = biased_scenario
-    runs = {name: example.run_graph(drive, meas, example.GraphConfig(gnss_bias=b))
-            for name, b in (("bias", bias), ("independent", None))}  # fmt: skip
+    runs = {
+        name: example.run_graph(drive, meas, example.GraphConfig(gnss_bias=b))
+        for name, b in (("bias", bias), ("independent", None))
+    }
     err = {name: xy_errors(r.estimates, drive.poses).mean() for name, r in runs.items()}
     gnss = np.hypot(*(drive.gnss - drive.poses[:, :2]).T).mean()
     per_frame = np.nanmean(measurement_xy_errors(meas, drive.poses))
@@ -87,8 +89,12 @@ def test_real_sensor_path(example, tmp_path, monkeypatch) -> None:
     torch.manual_seed(0)
     export_weights(RSLNet(TINY), tmp_path / "w.pt", {})
     out = tmp_path / "graph.json"
-    assert example.main(["--drive", "urban:3:300", "--frames", "4", "--weights", str(tmp_path / "w.pt"),
-                         "--out", str(out)]) == 0  # fmt: skip
+    assert (
+        example.main(
+            ["--drive", "urban:3:300", "--frames", "4", "--weights", str(tmp_path / "w.pt"), "--out", str(out)]
+        )
+        == 0
+    )
     report = json.loads(out.read_text())
     assert report["counts"]["gnss"] + report["counts"]["gnss_outage"] == 4
     assert np.isfinite(report["results"]["graph"]["e_xy_mean"])

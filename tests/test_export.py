@@ -7,19 +7,46 @@ from rslpf.export import model_card
 
 def _report(e_theta: float, t_theta: float) -> dict:
     region = {"in_68": 0.7, "in_95": 0.95}
-    return dict(samples=400, e_theta_mean_deg=e_theta, e_theta_median_deg=e_theta / 2, e_xy_mean=4.0,
-                e_xy_median=2.5, temperature_xy=1.5, temperature_theta=t_theta, xy_before=region,
-                xy_after=region, theta_before=region, theta_after=region)  # fmt: skip
+    return dict(
+        samples=400,
+        e_theta_mean_deg=e_theta,
+        e_theta_median_deg=e_theta / 2,
+        e_xy_mean=4.0,
+        e_xy_median=2.5,
+        temperature_xy=1.5,
+        temperature_theta=t_theta,
+        xy_before=region,
+        xy_after=region,
+        theta_before=region,
+        theta_after=region,
+    )
 
 
 def _meta(**kw) -> dict:
     net = {"name": "cpu", "image_size": 128, "resolution": 1.3, "correlation": {"search_radius_m": 83.2}}
-    history = [{"stage": "end_to_end", "step": 10, "time_s": 60.0, "val_e_theta_mean_deg": 4.5,
-                "val_e_xy_mean": 6.4, "val_e_xy_median": 3.3}]  # fmt: skip
-    return dict(name="rslnet_cpu", net_config=net, parameters=1000, sim_version="1.0.0", commands=["python -m x"],
-                train_bank={"drives": ["urban:1000:1500"], "samples": 9},
-                val_bank={"drives": ["urban:2000"], "samples": 3},
-                history=history, machine="2-core CPU", train_config={}, **kw)  # fmt: skip
+    history = [
+        {
+            "stage": "end_to_end",
+            "step": 10,
+            "time_s": 60.0,
+            "val_e_theta_mean_deg": 4.5,
+            "val_e_xy_mean": 6.4,
+            "val_e_xy_median": 3.3,
+        }
+    ]
+    return dict(
+        name="rslnet_cpu",
+        net_config=net,
+        parameters=1000,
+        sim_version="1.0.0",
+        commands=["python -m x"],
+        train_bank={"drives": ["urban:1000:1500"], "samples": 9},
+        val_bank={"drives": ["urban:2000"], "samples": 3},
+        history=history,
+        machine="2-core CPU",
+        train_config={},
+        **kw,
+    )
 
 
 class TestModelCard:

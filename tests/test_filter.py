@@ -116,9 +116,7 @@ class TestParticleFilter:
         rng = np.random.default_rng(1)
         pf.initialise(np.array([0.0, 0.0]), 0.01, np.pi / 2, 0.001, rng)
         assert pf.predict(np.array([2.0, 0.0, 0.1]), rng) == "ok"
-        np.testing.assert_allclose(
-            pf.predicted_pose(), compose(np.array([0, 0, np.pi / 2]), [2.0, 0, 0.1]), atol=0.02
-        )
+        np.testing.assert_allclose(pf.predicted_pose(), compose(np.array([0, 0, np.pi / 2]), [2.0, 0, 0.1]), atol=0.02)
         np.testing.assert_allclose(pf.predicted_pose(), pf.estimate()[0])
 
     def test_tempered_update_and_skips_never_reach_weights(self, drive_and_measurements) -> None:
@@ -133,9 +131,7 @@ class TestParticleFilter:
         np.testing.assert_allclose(pf.log_weights, before + expected, atol=1e-9)
         weights = pf.log_weights.copy()
         m = meas[4]
-        bad = Measurement(
-            m.prior_pose, m.grid_x, m.grid_y, m.log_surface, m.headings, np.full(m.headings.size, np.nan)
-        )
+        bad = Measurement(m.prior_pose, m.grid_x, m.grid_y, m.log_surface, m.headings, np.full(m.headings.size, np.nan))
         with np.errstate(invalid="ignore"):
             assert pf.update(bad) == "nan"
         assert pf.update(None) == "none"
@@ -156,8 +152,10 @@ class TestParticleFilter:
         run = run_filter(drive, meas, ParticleFilterConfig(), seed=7)
         err = xy_errors(run.estimates, drive.poses)
         per_frame = measurement_xy_errors(meas, drive.poses)
-        print(f"\nfilter mean |e_xy| {err.mean():.2f} m (median {np.median(err):.2f}), "
-              f"measurements {per_frame.mean():.2f} m (median {np.median(per_frame):.2f})")  # fmt: skip
+        print(
+            f"\nfilter mean |e_xy| {err.mean():.2f} m (median {np.median(err):.2f}), "
+            f"measurements {per_frame.mean():.2f} m (median {np.median(per_frame):.2f})"
+        )
         assert per_frame.mean() > 6.0  # 3 m errors and 10% outliers: the test is not trivial
         assert err.mean() < 1.5 and err.mean() < 0.25 * per_frame.mean()
         assert np.median(err) < 0.4 * np.median(per_frame)
@@ -207,9 +205,7 @@ class TestRecovery:
         found = int(np.flatnonzero(err[k:] < 5.0)[0])
         injected = sum(r.injected for r in run.log[k:])
         after = err[k + 15 :].mean()
-        print(
-            f"\nkidnapped by 59.4 m: under 5 m after {found} frames, then {after:.2f} m; {injected} injected"
-        )
+        print(f"\nkidnapped by 59.4 m: under 5 m after {found} frames, then {after:.2f} m; {injected} injected")
         assert found <= 10
         assert after < 2.5
         lost = run_filter(drive, sensor, ParticleFilterConfig(fuse_gnss=False, recovery=False), seed=seed)
@@ -271,8 +267,9 @@ class TestRecoveryFromGnssOutliers:
         agree = Measurement.from_scores(prior, grid, grid, surface, heads, -0.5 * ((heads - prior[2]) / 0.02) ** 2)
         outcome = {}
         for gate in (True, False):
-            config = ParticleFilterConfig(n_particles=300, gnss_exponent=0.5, recovery_min_speed_mps=0.0,
-                                          gnss_gate=gate)  # fmt: skip
+            config = ParticleFilterConfig(
+                n_particles=300, gnss_exponent=0.5, recovery_min_speed_mps=0.0, gnss_gate=gate
+            )
             pf = ParticleFilter(config)
             rng = np.random.default_rng(0)
             pf.initialise(prior[:2], 1.0, prior[2], 0.05, rng)

@@ -89,9 +89,7 @@ class TestErrors:
     def test_heading_north_vehicle(self) -> None:
         truth = np.array([0.0, 0.0, np.pi / 2])
         # 2 m east of a north-facing vehicle is 2 m to its right: lateral -2.
-        np.testing.assert_allclose(
-            vehicle_frame_errors([2.0, 1.0, np.pi / 2], truth), [1.0, -2.0, 0.0], atol=1e-12
-        )
+        np.testing.assert_allclose(vehicle_frame_errors([2.0, 1.0, np.pi / 2], truth), [1.0, -2.0, 0.0], atol=1e-12)
 
     def test_heading_error_wraps(self) -> None:
         e = vehicle_frame_errors([0, 0, np.pi - 0.05], [0, 0, -np.pi + 0.05])
@@ -144,9 +142,7 @@ class TestNorthUpRotation:
         img[int(round(r)), int(round(c))] = 1.0
         up = rotate_north_up(cv2.GaussianBlur(img, (5, 5), 1.0), heading)
         peak = np.unravel_index(np.argmax(up), up.shape)
-        expected = crop_pixel_from_world(
-            20.0 * np.array([np.cos(heading), np.sin(heading)]), np.zeros(2), n, res
-        )
+        expected = crop_pixel_from_world(20.0 * np.array([np.cos(heading), np.sin(heading)]), np.zeros(2), n, res)
         np.testing.assert_allclose(peak, expected, atol=1.0)
 
     def test_angle_formula(self) -> None:

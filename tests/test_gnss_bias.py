@@ -95,8 +95,9 @@ class TestSmoother:
     def test_bias_model_does_not_follow_the_wandering_bias(self, biased_drive) -> None:
         drive, meas = biased_drive
         white = smooth_drive(drive, meas, SmootherConfig(), covariances=False)
-        biased = smooth_drive(drive, meas, SmootherConfig(gnss_bias=DRIVE_BIAS, gnss_sigma_scale=1.0),
-                              covariances=False)  # fmt: skip
+        biased = smooth_drive(
+            drive, meas, SmootherConfig(gnss_bias=DRIVE_BIAS, gnss_sigma_scale=1.0), covariances=False
+        )
         e_white, e_bias = xy_errors(white.estimates, drive.poses), xy_errors(biased.estimates, drive.poses)
         assert e_bias.mean() < 0.5 * e_white.mean()  # measured 0.21 m against 0.86 m
         assert e_bias.mean() < 0.4
@@ -122,10 +123,16 @@ class TestSmoother:
         drive, meas = biased_drive
         sm = PoseGraphSmoother(SmootherConfig(gnss_bias=DRIVE_BIAS))
         for i in range(6):
-            sm.add_frame(drive.odometry[i], meas[i], drive.gnss[i], float(drive.gnss_sigma[i]),
-                         None if i in (0, 3) else 0.25)  # fmt: skip
-        links = [f for f in (sm.graph.at(k) for k in range(sm.graph.size())) if isinstance(f, gtsam.CustomFactor)
-                 and len(f.keys()) == 2 and all(gtsam.Symbol(k).chr() == ord("b") for k in f.keys())]  # fmt: skip
+            sm.add_frame(
+                drive.odometry[i], meas[i], drive.gnss[i], float(drive.gnss_sigma[i]), None if i in (0, 3) else 0.25
+            )
+        links = [
+            f
+            for f in (sm.graph.at(k) for k in range(sm.graph.size()))
+            if isinstance(f, gtsam.CustomFactor)
+            and len(f.keys()) == 2
+            and all(gtsam.Symbol(k).chr() == ord("b") for k in f.keys())
+        ]
         assert len(links) == 4  # 0-1, 1-2, then 3-4, 4-5: none across the unknown gap
 
 
@@ -141,8 +148,13 @@ class TestAlignmentAndFilter:
             est = OnlineMapAlignment(MapAlignmentConfig(gnss_bias=bias, exponent=1.0, gate_chi2=1e9))
             noise = np.random.default_rng(1).standard_normal((len(drive), 2)) * 0.5
             for i in range(len(drive)):
-                est.add(drive.poses[i, :2] + shift + noise[i], 0.25 * np.eye(2), drive.gnss[i],
-                        float(drive.gnss_sigma[i]), 0.25 * i)  # fmt: skip
+                est.add(
+                    drive.poses[i, :2] + shift + noise[i],
+                    0.25 * np.eye(2),
+                    drive.gnss[i],
+                    float(drive.gnss_sigma[i]),
+                    0.25 * i,
+                )
             results[name] = (est.theta[:2], est.covariance[:2, :2])
         err_bias = np.hypot(*(results["bias"][0] - shift))
         # the truth within 3 sigma of the bias-aware estimate; the white one is overconfident
@@ -164,8 +176,9 @@ class TestAlignmentAndFilter:
         drive, meas = biased_drive
         errors = {}
         for name, bias, exponent in (("white", None, 0.5), ("bias", DRIVE_BIAS, 1.0)):
-            cfg = ParticleFilterConfig(n_particles=500, gnss_exponent=exponent,
-                                       map_alignment=MapAlignmentConfig(gnss_bias=bias))  # fmt: skip
+            cfg = ParticleFilterConfig(
+                n_particles=500, gnss_exponent=exponent, map_alignment=MapAlignmentConfig(gnss_bias=bias)
+            )
             run = run_filter(drive, meas, cfg, seed=0)
             errors[name] = xy_errors(run.estimates, drive.poses)[20:].mean()
         assert errors["bias"] < 0.85 * errors["white"]  # measured 1.13 m against 1.61 m

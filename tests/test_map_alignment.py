@@ -51,8 +51,13 @@ class TestMapAlignment:
     def test_matches_the_simulators_georeferencing_error(self) -> None:
         error = {"centre_xy": [10.0, -20.0], "dtheta_rad": 0.004, "dx_m": 1.2, "dy_m": -0.7}
         georef = RasterGeoref(-500.0, 500.0, 1.0, 1000, 1000)
-        sat = SatelliteMap(np.zeros((1000, 1000, 3), np.float32), georef, crs="local", source="test",
-                           meta={"georef_error": error, "parallax_m_per_m": [0.0, 0.0]})  # fmt: skip
+        sat = SatelliteMap(
+            np.zeros((1000, 1000, 3), np.float32),
+            georef,
+            crs="local",
+            source="test",
+            meta={"georef_error": error, "parallax_m_per_m": [0.0, 0.0]},
+        )
         pts = np.array([[0.0, 0.0], [400.0, -300.0], [-450.0, 420.0]])
         expected = world_to_image_point(sat, pts)
         np.testing.assert_allclose(georef.pixel_from_world(alignment_from_georef_error(error).to_map(pts)), expected)
@@ -104,10 +109,12 @@ class TestAlignedMixtureFactor:
         pose = gtsam.Pose2(PRIOR[0] + 8.5 + offset[0], PRIOR[1] - 3.0 + offset[1], PRIOR[2] + offset[2])
         align = gtsam.Pose2(0.7, -0.4, 0.01)
         _, (j_pose, j_align) = aligned_max_mixture_error(pose, align, pivot, comps, jacobian=True)
-        np.testing.assert_allclose(j_pose, _numerical(lambda p: aligned_max_mixture_error(p, align, pivot, comps)[0],
-                                                      pose), atol=1e-5)  # fmt: skip
-        np.testing.assert_allclose(j_align, _numerical(lambda a: aligned_max_mixture_error(pose, a, pivot, comps)[0],
-                                                       align), atol=1e-5)  # fmt: skip
+        np.testing.assert_allclose(
+            j_pose, _numerical(lambda p: aligned_max_mixture_error(p, align, pivot, comps)[0], pose), atol=1e-5
+        )
+        np.testing.assert_allclose(
+            j_align, _numerical(lambda a: aligned_max_mixture_error(pose, a, pivot, comps)[0], align), atol=1e-5
+        )
 
     def test_identity_alignment_is_the_plain_factor(self) -> None:
         from test_mixture_factor import PRIOR, two_peak_measurement
@@ -150,8 +157,9 @@ class TestEstimatorsOnAMisregisteredMap:
         drive, meas = misregistered_scenario(seed=3)
         base = ParticleFilterConfig(n_particles=500)
         plain = run_filter(drive, meas, base, seed=0)
-        cfg = ParticleFilterConfig(n_particles=500, map_alignment=MapAlignmentConfig(shift_sigma_m=5.0,
-                                                                                     rotation_sigma_rad=0.035))
+        cfg = ParticleFilterConfig(
+            n_particles=500, map_alignment=MapAlignmentConfig(shift_sigma_m=5.0, rotation_sigma_rad=0.035)
+        )
         aligned = run_filter(drive, meas, cfg, seed=0)
         e_plain, e_aligned = xy_errors(plain.estimates, drive.poses), xy_errors(aligned.estimates, drive.poses)
         assert e_aligned[200:].mean() < 0.5 * e_plain[200:].mean(), (e_aligned[200:].mean(), e_plain[200:].mean())

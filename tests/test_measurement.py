@@ -60,7 +60,5 @@ class TestMeasurement:
     def test_temperature_broadens(self) -> None:
         m = gaussian_measurement()
         grid, scores = m.grid_x, m.log_surface
-        hot = Measurement.from_scores(
-            PRIOR, grid, grid, scores, m.headings, np.log(m.rotation_probs), 4.0, 1.0
-        )
+        hot = Measurement.from_scores(PRIOR, grid, grid, scores, m.headings, np.log(m.rotation_probs), 4.0, 1.0)
         assert hot.covariance(15)[0, 0] > 3 * m.covariance(15)[0, 0]

@@ -82,8 +82,12 @@ class TestError:
         cells, where the bilinear log-surface is exact)."""
         m, a = two_peak_measurement(), 0.5
         comps = mixture_components(m, exponent=a, min_sigma_xy=0.0, min_sigma_theta=0.0)
-        poses = np.array([[PRIOR[0] + 8.0 + dx, PRIOR[1] - 4.0 + dy, m.heading] for dx, dy in
-                          [(0.0, 0.0), (1.0, 0.0), (0.0, -2.0), (2.0, 1.0)]])  # fmt: skip
+        poses = np.array(
+            [
+                [PRIOR[0] + 8.0 + dx, PRIOR[1] - 4.0 + dy, m.heading]
+                for dx, dy in [(0.0, 0.0), (1.0, 0.0), (0.0, -2.0), (2.0, 1.0)]
+            ]
+        )
         cost = np.array([0.5 * np.sum(max_mixture_error(p, comps)[0] ** 2) for p in poses])
         nll = -a * m.log_likelihood_xy(poses[:, :2])
         np.testing.assert_allclose(cost - cost[0], nll - nll[0], atol=0.03)
@@ -106,8 +110,9 @@ class TestSmootherWithMixtures:
         other carriageway): the Gaussian factor at the global mode follows the decoys far more
         than the max-mixture, which keeps the true (weaker) peak, and says which frames it took
         a secondary peak for."""
-        sensor = SyntheticSensorConfig(outlier_rate=0.0, ambiguous_rate=0.35, decoy_share=0.6,
-                                       decoy_offset_m=(0.0, 12.0))  # fmt: skip
+        sensor = SyntheticSensorConfig(
+            outlier_rate=0.0, ambiguous_rate=0.35, decoy_share=0.6, decoy_offset_m=(0.0, 12.0)
+        )
         drive, meas = scenario(seed=3, n_frames=150, sensor=sensor)
         errs = {}
         for factor in ("gaussian", "max_mixture"):

@@ -118,8 +118,10 @@ def test_real_scans_seam_closes():
         v = velocity_from_odometry(pose, dt)
         results.append((seam(scan), seam(motion_compensate(scan, v)), seam(motion_compensate(scan, -v))))
     raw, comp, wrong = np.mean(results, axis=0)
-    print(f"\nseam correlation over {len(results)} real scans: raw {raw:.3f}, compensated {comp:.3f}, "
-          f"wrong sign {wrong:.3f}")
+    print(
+        f"\nseam correlation over {len(results)} real scans: raw {raw:.3f}, compensated {comp:.3f}, "
+        f"wrong sign {wrong:.3f}"
+    )
     assert len(results) >= 8
     assert comp > raw + 0.15 and wrong < raw
     assert sum(c > r for r, c, _ in results) >= len(results) - 1

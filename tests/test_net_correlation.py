@@ -131,7 +131,8 @@ def test_zero_mean_ignores_a_constant_offset_in_the_embeddings() -> None:
     a, b = a + 2.0, b + 2.0
     plain = _correlation(n, radius_px=12, res=res)(a, b)
     cfg = NetConfig(
-        image_size=n, resolution=res,
+        image_size=n,
+        resolution=res,
         correlation=CorrelationConfig(search_radius_m=12 * res, temperature=1e-3, zero_mean=True),
     )
     zero_mean = Correlation(cfg)(a, b)

@@ -25,8 +25,7 @@ def tiny(n: int = 32, rot_input: int = 0, **kw: object) -> NetConfig:
         name="tiny",
         image_size=n,
         resolution=1.0,
-        rotation=RotationSelectorConfig(input_size=rot_input, base_channels=4, max_channels=8,
-                                        num_res_blocks=2),
+        rotation=RotationSelectorConfig(input_size=rot_input, base_channels=4, max_channels=8, num_res_blocks=2),
         generator=GeneratorConfig(base_channels=4, max_channels=8, num_res_blocks=2, stem_kernel=3),
         embedding=EmbeddingConfig(base_channels=4, max_channels=8),
         correlation=CorrelationConfig(search_radius_m=n / 4),
@@ -170,8 +169,11 @@ def test_generator_skip_connections_carry_detail() -> None:
     """With skip connections a one-pixel change in the crop changes g's output most near
     that pixel (without them it must cross the 8 x 8 bottleneck of a 32 px input)."""
     torch.manual_seed(2)
-    cfg = tiny(32).replace(generator=GeneratorConfig(base_channels=4, max_channels=8, num_res_blocks=2,
-                                                     stem_kernel=3, skip_connections=True))
+    cfg = tiny(32).replace(
+        generator=GeneratorConfig(
+            base_channels=4, max_channels=8, num_res_blocks=2, stem_kernel=3, skip_connections=True
+        )
+    )
     g = Generator(cfg).eval()
     radar, sat = torch.rand(1, 1, 32, 32), torch.rand(1, 3, 32, 32)
     moved = sat.clone()

@@ -22,12 +22,16 @@ from rslpf.net.warp import warp_se2
 def _net() -> RSLNet:
     torch.manual_seed(0)
     cfg = NetConfig(
-        name="tiny", image_size=32, resolution=1.5, heading_range_rad=0.2, heading_step_rad=0.025,
+        name="tiny",
+        image_size=32,
+        resolution=1.5,
+        heading_range_rad=0.2,
+        heading_step_rad=0.025,
         rotation=RotationSelectorConfig(input_size=16, base_channels=4, max_channels=8, num_res_blocks=1),
         generator=GeneratorConfig(base_channels=4, max_channels=8, num_res_blocks=1, stem_kernel=3),
         embedding=EmbeddingConfig(base_channels=4, max_channels=8, num_levels=3),
         correlation=CorrelationConfig(search_radius_m=12.0, temperature=0.1),
-    )  # fmt: skip
+    )
     return RSLNet(cfg).eval()
 
 
@@ -100,11 +104,12 @@ class TestRescoredForward:
         with torch.no_grad():
             out = net(radar, sat, theta0, heading_mode="top4")
             for c in range(4):
-                delta = out.deltas.gather(1, out.candidates[:, c:c + 1])
+                delta = out.deltas.gather(1, out.candidates[:, c : c + 1])
                 single = net(radar, sat, theta0, deltas=delta)
                 logits = net.correlation.correlate(single.emb_a, single.emb_b) / net.correlation.temperature
-                torch.testing.assert_close(out.candidate_evidence[:, c], torch.logsumexp(logits.flatten(1), 1),
-                                           atol=1e-4, rtol=1e-5)
+                torch.testing.assert_close(
+                    out.candidate_evidence[:, c], torch.logsumexp(logits.flatten(1), 1), atol=1e-4, rtol=1e-5
+                )
 
     def test_off_by_default(self) -> None:
         net = _net()
@@ -166,8 +171,9 @@ class TestEmbeddingVolume:
         """e_B = e_A turned clockwise by 6 grid steps: the heading of greatest log-partition
         is the counter-clockwise turn of 6 steps, whichever heading the pass had."""
         net = _net()
-        emb_a = torch.nn.functional.avg_pool2d(torch.randn(1, 1, 32, 32, generator=torch.Generator().manual_seed(4)),
-                                               3, 1, 1)  # fmt: skip
+        emb_a = torch.nn.functional.avg_pool2d(
+            torch.randn(1, 1, 32, 32, generator=torch.Generator().manual_seed(4)), 3, 1, 1
+        )
         step = net.config.heading_step_rad
         emb_b = warp_se2(emb_a, torch.tensor([-6 * step]))
         turns = torch.arange(-8, 9, dtype=torch.float32)[None] * step

@@ -25,8 +25,7 @@ def tiny_config(n: int = 32) -> NetConfig:
         resolution=1.5,
         heading_range_rad=0.1,
         heading_step_rad=0.05,
-        rotation=RotationSelectorConfig(input_size=16, base_channels=4, max_channels=8,
-                                        num_res_blocks=1),
+        rotation=RotationSelectorConfig(input_size=16, base_channels=4, max_channels=8, num_res_blocks=1),
         generator=GeneratorConfig(base_channels=4, max_channels=8, num_res_blocks=1, stem_kernel=3),
         embedding=EmbeddingConfig(base_channels=4, max_channels=8, num_levels=3),
         correlation=CorrelationConfig(search_radius_m=12.0, temperature=0.1),
@@ -74,9 +73,13 @@ def test_gradients_reach_every_module() -> None:
     out = net(radar, sat, theta0)
     loss = (out.offset_soft - torch.tensor([[3.0, -1.5], [0.0, 4.5]])).abs().sum()
     loss.backward()
-    for name, module in [("rotation", net.rotation), ("generator", net.generator),
-                         ("embed_a", net.embed_a), ("embed_b", net.embed_b),
-                         ("correlation", net.correlation)]:
+    for name, module in [
+        ("rotation", net.rotation),
+        ("generator", net.generator),
+        ("embed_a", net.embed_a),
+        ("embed_b", net.embed_b),
+        ("correlation", net.correlation),
+    ]:
         grads = [p.grad for p in module.parameters()]
         assert grads and all(g is not None and torch.isfinite(g).all() for g in grads), name
         assert sum(float(g.abs().sum()) for g in grads) > 0, name
@@ -106,8 +109,11 @@ def test_channels_last_inputs_give_the_same_result() -> None:
     with torch.inference_mode():
         ref = net(radar, sat, theta0)
         net_cl = net.to(memory_format=torch.channels_last)
-        got = net_cl(radar.contiguous(memory_format=torch.channels_last),
-                     sat.contiguous(memory_format=torch.channels_last), theta0)
+        got = net_cl(
+            radar.contiguous(memory_format=torch.channels_last),
+            sat.contiguous(memory_format=torch.channels_last),
+            theta0,
+        )
     torch.testing.assert_close(got.surface, ref.surface, atol=1e-4, rtol=1e-4)
 
 

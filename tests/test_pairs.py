@@ -118,7 +118,13 @@ class TestPairs:
         assert len(merged) == 6 and merged.meta["samples"] == 6 and merged.meta["seed"] == [5, 6]
         assert len(merged.meta["drives"]) == 2
         np.testing.assert_array_equal(merged.arrays["radar"][4:], b.arrays["radar"])
-        other = PairBank.build([landmark_drive()], 1, tmp_path / "c.npz", PairConfig(size=32, resolution=1.0,
-                               motion_compensation=False), seed=7, progress=False)  # fmt: skip
+        other = PairBank.build(
+            [landmark_drive()],
+            1,
+            tmp_path / "c.npz",
+            PairConfig(size=32, resolution=1.0, motion_compensation=False),
+            seed=7,
+            progress=False,
+        )
         with pytest.raises(DataFormatError, match="differs"):
             PairBank.open([a.path, other.path])

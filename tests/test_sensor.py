@@ -34,9 +34,13 @@ def grey_map() -> SatelliteMap:
 def scan() -> RadarScan:
     rng = np.random.default_rng(1)
     return RadarScan(
-        np.arange(400, dtype=np.int64) * 625, np.arange(400) * 2 * np.pi / 400, np.ones(400, bool),
-        rng.random((400, 600)).astype(np.float32), 0.0432 * 4, 0.0864,
-    )  # fmt: skip
+        np.arange(400, dtype=np.int64) * 625,
+        np.arange(400) * 2 * np.pi / 400,
+        np.ones(400, bool),
+        rng.random((400, 600)).astype(np.float32),
+        0.0432 * 4,
+        0.0864,
+    )
 
 
 class TestSensorModel:
@@ -67,9 +71,7 @@ class TestSensorModel:
 
     def test_bad_inputs(self, sensor: SensorModel) -> None:
         with pytest.raises(ShapeError, match="needs 64 px"):
-            sensor.measure(
-                CartesianImage(np.zeros((32, 32), np.float32), 1.0), grey_map(), np.array([200, 200, 0.0])
-            )
+            sensor.measure(CartesianImage(np.zeros((32, 32), np.float32), 1.0), grey_map(), np.array([200, 200, 0.0]))
         with pytest.raises(ShapeError, match="NaN"):
             img = np.zeros((64, 64), np.float32)
             img[3, 3] = np.nan

@@ -24,8 +24,15 @@ from rslpf.sim.types import Building, CarSet, PointSet, Road, RoadGraph, World
 # --------------------------------------------------------------------------- test worlds
 
 
-def grid_world(nx: int = 6, ny: int = 6, block: float = 120.0, width: float = 10.0,
-               speed: float = 11.0, seed: int = 0, bend: float = 4.0) -> World:
+def grid_world(
+    nx: int = 6,
+    ny: int = 6,
+    block: float = 120.0,
+    width: float = 10.0,
+    speed: float = 11.0,
+    seed: int = 0,
+    bend: float = 4.0,
+) -> World:
     """A jittered grid of two-way streets with slightly bent edges and a building per block."""
     rng = np.random.default_rng(seed)
     xs = np.arange(nx) * block + rng.uniform(-10, 10, nx)
@@ -50,22 +57,35 @@ def grid_world(nx: int = 6, ny: int = 6, block: float = 120.0, width: float = 10
     for j in range(ny - 1):
         for i in range(nx - 1):
             x0, y0, x1, y1 = xs[i] + width, ys[j] + width, xs[i + 1] - width, ys[j + 1] - width
-            buildings.append(Building(np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]),
-                                      float(rng.uniform(6, 25)), (0.5, 0.4, 0.3)))
+            buildings.append(
+                Building(np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]), float(rng.uniform(6, 25)), (0.5, 0.4, 0.3))
+            )
     bounds = (xs[0] - 100, ys[0] - 100, xs[-1] + 100, ys[-1] + 100)
-    return World("urban", seed, bounds, tuple(buildings), tuple(Road(p, width) for p in polys),
-                 (), (), PointSet.empty(), PointSet.empty(), CarSet.empty(), CarSet.empty(), graph)
+    return World(
+        "urban",
+        seed,
+        bounds,
+        tuple(buildings),
+        tuple(Road(p, width) for p in polys),
+        (),
+        (),
+        PointSet.empty(),
+        PointSet.empty(),
+        CarSet.empty(),
+        CarSet.empty(),
+        graph,
+    )
 
 
-def dual_carriageway(length: float = 3000.0, gap: float = 16.0, width: float = 11.0,
-                     one_way_meta: bool = True) -> World:
+def dual_carriageway(
+    length: float = 3000.0, gap: float = 16.0, width: float = 11.0, one_way_meta: bool = True
+) -> World:
     """Two straight one-way carriageways along x, 'gap' m apart, each split every 500 m.
 
     Driving on the left, the northern one runs east and the southern one west."""
     xs = np.arange(0.0, length + 1e-9, 500.0)
     k = len(xs)
-    nodes = np.concatenate([np.stack([xs, np.full(k, gap / 2)], 1),
-                            np.stack([xs, np.full(k, -gap / 2)], 1)])
+    nodes = np.concatenate([np.stack([xs, np.full(k, gap / 2)], 1), np.stack([xs, np.full(k, -gap / 2)], 1)])
     edges, polys = [], []
     for i in range(k - 1):
         edges.append((i, i + 1))  # north: west -> east
@@ -77,10 +97,21 @@ def dual_carriageway(length: float = 3000.0, gap: float = 16.0, width: float = 1
     e = len(edges)
     graph = RoadGraph(nodes, np.array(edges), tuple(polys), np.full(e, width), np.full(e, 31.0))
     meta = {"one_way": [True] * e, "lane_offset_m": [1.8] * e} if one_way_meta else {}
-    return World("highway", 0, (-200.0, -300.0, length + 200.0, 300.0), (),
-                 tuple(Road(p, width, kind="carriageway") for p in polys), (), (),
-                 PointSet.empty(), PointSet.empty(), CarSet.empty(), CarSet.empty(), graph,
-                 meta=meta)
+    return World(
+        "highway",
+        0,
+        (-200.0, -300.0, length + 200.0, 300.0),
+        (),
+        tuple(Road(p, width, kind="carriageway") for p in polys),
+        (),
+        (),
+        PointSet.empty(),
+        PointSet.empty(),
+        CarSet.empty(),
+        CarSet.empty(),
+        graph,
+        meta=meta,
+    )
 
 
 def distance_to_roads(xy: np.ndarray, graph: RoadGraph) -> tuple[np.ndarray, np.ndarray]:
@@ -136,8 +167,9 @@ class TestRoutes:
 
     def test_one_way_flags_are_respected(self) -> None:
         world = dual_carriageway()
-        route = plan_one_way(world.road_graph, 2000.0, np.random.default_rng(1),
-                             one_way=np.array(world.meta["one_way"]))
+        route = plan_one_way(
+            world.road_graph, 2000.0, np.random.default_rng(1), one_way=np.array(world.meta["one_way"])
+        )
         assert not route.reverse.any()
 
     def test_left_hand_carriageway_without_flags(self) -> None:
@@ -216,7 +248,7 @@ class TestDrive:
         np.testing.assert_allclose(az_p[200], drive.poses[i], atol=1e-9)
         # the pose at the first and last azimuth bracket the frame's pose along the motion
         moved = np.hypot(*(az_p[-1, :2] - az_p[0, :2]))
-        v = drive.trajectory.speed_at(drive.seconds(ts[i:i + 1]))[0]
+        v = drive.trajectory.speed_at(drive.seconds(ts[i : i + 1]))[0]
         assert moved == pytest.approx(v * 0.249375, abs=0.3)
 
     def test_ground_truth_on_the_roads(self, drive: SimulatedDrive, grid: World) -> None:
@@ -251,8 +283,15 @@ class TestDrive:
         class Recorder:
             def simulate(self, poses, timestamps, rng, traffic=None) -> RadarScan:
                 p = rng.random((400, 8)).astype(np.float32)
-                return RadarScan(timestamps, np.arange(400) * 2 * np.pi / 400,
-                                 np.ones(400, bool), p, 0.5, 0.25, source=str(len(traffic)))
+                return RadarScan(
+                    timestamps,
+                    np.arange(400) * 2 * np.pi / 400,
+                    np.ones(400, bool),
+                    p,
+                    0.5,
+                    0.25,
+                    source=str(len(traffic)),
+                )
 
         radar = Recorder()
         first = drive.simulate_scan(9, radar)
@@ -280,8 +319,7 @@ class TestGnss:
         np.testing.assert_allclose(err.std(0), expected, rtol=0.25)
         assert np.abs(err.mean(0)).max() < 0.5 * expected
         # white part: frame-to-frame differences see only the white noise.
-        np.testing.assert_allclose(np.diff(err, axis=0).std(0) / np.sqrt(2), cfg.white_sigma,
-                                   rtol=0.15)
+        np.testing.assert_allclose(np.diff(err, axis=0).std(0) / np.sqrt(2), cfg.white_sigma, rtol=0.15)
         # the bias is slow: errors a few seconds apart stay strongly correlated.
         e = (g.xy - xy)[:, 0]
         both = np.isfinite(e[:-20]) & np.isfinite(e[20:])
@@ -314,8 +352,9 @@ class TestGnss:
         assert not set(range(120, 130)) & set(lost.tolist())
 
     def test_canyon_index(self) -> None:
-        wall = lambda y0, y1: Building(np.array([[-50, y0], [50, y0], [50, y1], [-50, y1]], float),  # noqa: E731
-                                       20.0, (0.5, 0.5, 0.5))
+        def wall(y0: float, y1: float) -> Building:
+            return Building(np.array([[-50, y0], [50, y0], [50, y1], [-50, y1]], float), 20.0, (0.5, 0.5, 0.5))
+
         street = (wall(6, 20), wall(-20, -6))
         idx = canyon_index(np.array([[0.0, 0.0], [300.0, 0.0]]), street)
         assert idx[0] >= 0.4 and idx[1] == 0.0
@@ -380,9 +419,13 @@ class TestTraffic:
 
     def test_one_way_traffic_is_legal(self) -> None:
         world = dual_carriageway(length=4000.0)
-        traffic = Traffic(world.road_graph, 60.0, np.random.default_rng(0),
-                          one_way=np.array(world.meta["one_way"]),
-                          lane_offsets=np.array(world.meta["lane_offset_m"]))
+        traffic = Traffic(
+            world.road_graph,
+            60.0,
+            np.random.default_rng(0),
+            one_way=np.array(world.meta["one_way"]),
+            lane_offsets=np.array(world.meta["lane_offset_m"]),
+        )
         cars = traffic.cars_at(20.0)
         assert len(cars) > 10
         north = cars.xy[:, 1] > 0

@@ -29,21 +29,34 @@ def make_world(buildings=(), lines=(), areas=None, trees=None, poles=None, cars=
     if areas is None:
         areas = (Area(rect(-250, -250, 250, 250), "pavement"),)
     graph = RoadGraph(np.zeros((0, 2)), np.zeros((0, 2), int), (), np.zeros(0), np.zeros(0))
-    return World("urban", 3, (-250.0, -250.0, 250.0, 250.0), tuple(buildings), (), tuple(lines),
-                 tuple(areas), trees or PointSet.empty(), poles or PointSet.empty(),
-                 cars or CarSet.empty(), imagery or CarSet.empty(), graph)
+    return World(
+        "urban",
+        3,
+        (-250.0, -250.0, 250.0, 250.0),
+        tuple(buildings),
+        (),
+        tuple(lines),
+        tuple(areas),
+        trees or PointSet.empty(),
+        poles or PointSet.empty(),
+        cars or CarSet.empty(),
+        imagery or CarSet.empty(),
+        graph,
+    )
 
 
 def poles_at(xy_world: np.ndarray, radius: float = 0.1, height: float = 6.0) -> PointSet:
     n = len(xy_world)
-    return PointSet(np.asarray(xy_world, float), np.full(n, radius), np.full(n, height), np.zeros(n),
-                    np.full(n, "lamp"))
+    return PointSet(
+        np.asarray(xy_world, float), np.full(n, radius), np.full(n, height), np.zeros(n), np.full(n, "lamp")
+    )
 
 
 def cars_at(xy: np.ndarray, yaw: float = 0.0) -> CarSet:
     n = len(xy)
-    return CarSet(np.asarray(xy, float), np.full(n, yaw), np.full(n, 4.5), np.full(n, 1.8), np.full(n, 1.5),
-                  np.full((n, 3), 0.5))
+    return CarSet(
+        np.asarray(xy, float), np.full(n, yaw), np.full(n, 4.5), np.full(n, 1.8), np.full(n, 1.5), np.full((n, 3), 0.5)
+    )
 
 
 def world_of(vehicle_xy: np.ndarray) -> np.ndarray:
@@ -150,8 +163,12 @@ def test_wall_occludes_and_hedge_partly():
     hedge = LineFeature(world_of([[20, -8], [20, 8]]), "hedge", 3.0, 1.0)  # hides all the pole
     low_wall = LineFeature(world_of([[8, -8], [8, 8]]), "wall", 1.0, 0.25)
     level = {}
-    for name, w in {"open": base, "house": replace(base, buildings=(house,)),
-                    "hedge": replace(base, lines=(hedge,)), "low wall": replace(base, lines=(low_wall,))}.items():
+    for name, w in {
+        "open": base,
+        "house": replace(base, buildings=(house,)),
+        "hedge": replace(base, lines=(hedge,)),
+        "low wall": replace(base, lines=(low_wall,)),
+    }.items():
         level[name] = window_peak(static(RadarSimulator(w, CLEAN)), 40.0, 0.0, dr=0.6)
     print(level)
     units_per_db = 1.98  # uint8 units per dB of power
@@ -167,7 +184,7 @@ def test_flat_ground_is_weak():
     ground = static(RadarSimulator(make_world(areas=(grass, road)), CLEAN))
     wall = Building(world_of([[30, -20], [34, -20], [34, 20], [30, 20]]), 8.0, (0.5, 0.5, 0.5))
     built = static(RadarSimulator(make_world(areas=(grass, road), buildings=(wall,)), CLEAN))
-    g = polar_u8(ground)[:, int(5 / 0.0432):]
+    g = polar_u8(ground)[:, int(5 / 0.0432) :]
     assert np.percentile(g, 99) < 40 and g.mean() < 15
     assert window_peak(built, 30.0, 0.0, dr=1.0) - np.percentile(g, 99) > 40
 
@@ -179,8 +196,10 @@ def test_incidence_angle():
     oblique = np.arctan2(30 / np.tan(np.radians(35)), 30)  # facade point seen 55 deg off its normal
     head_on = window_peak(scan, 30.0, 0.0, dr=0.8, dphi=0.02)
     r_ob = 30.0 / np.cos(oblique)
-    side = max(window_peak(scan, r_ob, np.mod(-oblique, 2 * np.pi), dr=1.5, dphi=0.02),
-               window_peak(scan, r_ob, oblique, dr=1.5, dphi=0.02))
+    side = max(
+        window_peak(scan, r_ob, np.mod(-oblique, 2 * np.pi), dr=1.5, dphi=0.02),
+        window_peak(scan, r_ob, oblique, dr=1.5, dphi=0.02),
+    )
     assert head_on - side > 6
 
 

@@ -77,9 +77,7 @@ def _bright_centroid(img: np.ndarray, near: np.ndarray, window: int = 20) -> np.
 
 
 def _car(xy: tuple[float, float], colour: tuple[float, float, float]) -> CarSet:
-    return CarSet(
-        np.array([xy]), np.zeros(1), np.array([4.6]), np.array([1.9]), np.array([1.5]), np.array([colour])
-    )
+    return CarSet(np.array([xy]), np.zeros(1), np.array([4.6]), np.array([1.9]), np.array([1.5]), np.array([colour]))
 
 
 @pytest.fixture(scope="module")
@@ -159,9 +157,7 @@ def test_georef_rotation_moves_no_point_further_than_its_cap() -> None:
 
 
 def test_imagery_shows_its_own_parked_cars_not_the_drives() -> None:
-    world = _world(
-        cars_imagery=_car((20.0, 0.0), (1.0, 0.0, 1.0)), cars_drive=_car((-20.0, 0.0), (0.0, 1.0, 1.0))
-    )
+    world = _world(cars_imagery=_car((20.0, 0.0), (1.0, 0.0, 1.0)), cars_drive=_car((-20.0, 0.0), (0.0, 1.0, 1.0)))
     m = render_satellite(world, config=SatelliteConfig.ideal())
     img = m.image
     r_, g_, b_ = img[..., 0], img[..., 1], img[..., 2]
@@ -186,9 +182,7 @@ def test_tree_canopies_are_shown_at_their_imagery_size() -> None:
         trees = PointSet(
             np.array([[0.0, 0.0]]), np.array([6.0]), np.array([14.0]), np.array([0.3]), np.array(["broad"])
         )
-        m = render_satellite(
-            _world(trees=trees, growth=growth, paved=True), seed=1, config=SatelliteConfig.ideal()
-        )
+        m = render_satellite(_world(trees=trees, growth=growth, paved=True), seed=1, config=SatelliteConfig.ideal())
         img = m.image
         return int(((img[..., 1] > img[..., 2] + 0.08) & (img[..., 1] > img[..., 0] + 0.04)).sum())
 

@@ -44,9 +44,7 @@ def _seg_distance(points: np.ndarray, line: np.ndarray) -> np.ndarray:
     """Distance (N,) from points (N, 2) to a polyline (K, 2)."""
     a, b = line[:-1], line[1:]
     ab = b - a
-    t = np.clip(
-        np.einsum("nkd,kd->nk", points[:, None] - a[None], ab) / np.maximum((ab**2).sum(1), 1e-12), 0, 1
-    )
+    t = np.clip(np.einsum("nkd,kd->nk", points[:, None] - a[None], ab) / np.maximum((ab**2).sum(1), 1e-12), 0, 1)
     closest = a[None] + t[..., None] * ab[None]
     return np.linalg.norm(points[:, None] - closest, axis=2).min(1)
 
@@ -131,9 +129,7 @@ def test_graph_polylines_join_their_nodes(name: str, request: pytest.FixtureRequ
     w = request.getfixturevalue(name)
     g = w.road_graph
     assert _connected(w)
-    assert g.edges.shape == (len(g.polylines), 2) and g.widths.shape == g.speed_limits.shape == (
-        len(g.edges),
-    )
+    assert g.edges.shape == (len(g.polylines), 2) and g.widths.shape == g.speed_limits.shape == (len(g.edges),)
     for (a, b), p in zip(g.edges, g.polylines, strict=True):
         np.testing.assert_allclose(p[0], g.nodes[a], atol=1e-9)
         np.testing.assert_allclose(p[-1], g.nodes[b], atol=1e-9)
@@ -152,12 +148,7 @@ def test_everything_lies_inside_the_bounds(name: str, request: pytest.FixtureReq
     def inside(xy: np.ndarray) -> bool:
         xy = np.asarray(xy).reshape(-1, 2)
         return bool(
-            np.all(
-                (xy[:, 0] >= x0 - tol)
-                & (xy[:, 0] <= x1 + tol)
-                & (xy[:, 1] >= y0 - tol)
-                & (xy[:, 1] <= y1 + tol)
-            )
+            np.all((xy[:, 0] >= x0 - tol) & (xy[:, 0] <= x1 + tol) & (xy[:, 1] >= y0 - tol) & (xy[:, 1] <= y1 + tol))
         )
 
     assert all(inside(b.footprint) for b in w.buildings + w.new_buildings)
@@ -195,9 +186,7 @@ def test_changes_since_the_imagery(small_urban: World) -> None:
     assert 1 <= len(w.removed_building_ids) and len(w.new_buildings) >= 1
     assert all(0 <= i < len(w.buildings) for i in w.removed_building_ids)
     assert 1.05 <= w.tree_growth <= 1.15
-    assert len(w.buildings_at_drive()) == len(w.buildings) - len(w.removed_building_ids) + len(
-        w.new_buildings
-    )
+    assert len(w.buildings_at_drive()) == len(w.buildings) - len(w.removed_building_ids) + len(w.new_buildings)
 
 
 def test_polygon_helpers() -> None:

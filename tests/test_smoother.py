@@ -48,9 +48,7 @@ class TestCovarianceFrames:
         # Heading east: the vehicle's left (body y) is north.
         np.testing.assert_allclose(body_covariance(north_certain, 0.0), north_certain, atol=1e-12)
         # Heading north: the vehicle's forward (body x) is north.
-        np.testing.assert_allclose(
-            body_covariance(north_certain, np.pi / 2), np.diag([0.01, 100.0, 0.001]), atol=1e-9
-        )
+        np.testing.assert_allclose(body_covariance(north_certain, np.pi / 2), np.diag([0.01, 100.0, 0.001]), atol=1e-9)
         c = body_covariance(north_certain, 0.7)
         np.testing.assert_allclose(world_covariance(c, 0.7), north_certain, atol=1e-9)
 
@@ -85,8 +83,10 @@ class TestSmoother:
         per_frame = measurement_xy_errors(meas, drive.poses)
         mode = "iSAM2" if incremental else "batch LM"
         flagged = set(run.outlier_frames)
-        print(f"\n{mode}: mean |e_xy| {err.mean():.2f} m (median {np.median(err):.2f}), "
-              f"measurements {per_frame.mean():.2f} m; {len(flagged)} outliers flagged")  # fmt: skip
+        print(
+            f"\n{mode}: mean |e_xy| {err.mean():.2f} m (median {np.median(err):.2f}), "
+            f"measurements {per_frame.mean():.2f} m; {len(flagged)} outliers flagged"
+        )
         assert per_frame.mean() > 6.0
         assert err.mean() < 1.2 and err.mean() < 0.2 * per_frame.mean()
         heading = np.degrees(np.abs(wrap_angle(run.estimates[:, 2] - drive.poses[:, 2])))
@@ -96,8 +96,11 @@ class TestSmoother:
         eig = np.linalg.eigvalsh(run.covariances)
         assert np.all(eig > 0)
 
-    @pytest.mark.parametrize("config", [SmootherConfig(), SmootherConfig(gnss_bias=GnssBias(), gnss_sigma_scale=5.0)],
-                             ids=["fixes_as_priors", "gnss_bias"])  # fmt: skip
+    @pytest.mark.parametrize(
+        "config",
+        [SmootherConfig(), SmootherConfig(gnss_bias=GnssBias(), gnss_sigma_scale=5.0)],
+        ids=["fixes_as_priors", "gnss_bias"],
+    )
     def test_batch_and_incremental_agree(self, drive_and_measurements, config: SmootherConfig) -> None:
         """iSAM2 (biases never relinearised: their factors are linear) matches batch LM."""
         drive, meas = drive_and_measurements
@@ -109,9 +112,15 @@ class TestSmoother:
 
     def test_robust_kernels_beat_plain_least_squares(self, drive_and_measurements) -> None:
         drive, meas = drive_and_measurements
-        errs = {k: xy_errors(smooth_drive(drive, meas, SmootherConfig(measurement_factor="gaussian", kernel=k,
-                                                                       **WEAK_GNSS), covariances=False).estimates,
-                             drive.poses).mean() for k in ("huber", "cauchy", "none")}  # fmt: skip
+        errs = {
+            k: xy_errors(
+                smooth_drive(
+                    drive, meas, SmootherConfig(measurement_factor="gaussian", kernel=k, **WEAK_GNSS), covariances=False
+                ).estimates,
+                drive.poses,
+            ).mean()
+            for k in ("huber", "cauchy", "none")
+        }
         print("\nmean |e_xy| by kernel:", {k: round(float(v), 2) for k, v in errs.items()})
         assert errs["huber"] < errs["none"] and errs["cauchy"] < errs["none"]
 
@@ -128,13 +137,15 @@ class TestSmoother:
         assert run.counts[key] == low
         assert xy_errors(run.estimates, drive.poses).mean() < 1.5
 
-    @pytest.mark.parametrize("gnss", [WEAK_GNSS, dict(gnss_bias=GnssBias(2.5, 30.0), gnss_sigma_scale=5.0)],
-                             ids=["weak_gnss", "gnss_bias"])  # fmt: skip
+    @pytest.mark.parametrize(
+        "gnss", [WEAK_GNSS, dict(gnss_bias=GnssBias(2.5, 30.0), gnss_sigma_scale=5.0)], ids=["weak_gnss", "gnss_bias"]
+    )
     def test_faults_are_skipped_and_reported(self, drive_and_measurements, gnss: dict) -> None:
         drive, meas, where = faulted(*drive_and_measurements)
         m = meas[20]
-        meas[20] = Measurement(m.prior_pose, m.grid_x, m.grid_y, m.log_surface, m.headings,
-                               np.full(m.headings.size, np.nan))  # fmt: skip
+        meas[20] = Measurement(
+            m.prior_pose, m.grid_x, m.grid_y, m.log_surface, m.headings, np.full(m.headings.size, np.nan)
+        )
         with np.errstate(invalid="ignore"):
             run = smooth_drive(drive, meas, SmootherConfig(**gnss), incremental=True)
         assert np.all(np.isfinite(run.estimates)) and np.all(np.isfinite(run.covariances))
@@ -184,8 +195,9 @@ class TestFixedLag:
         dts = np.diff(drive.timestamps.astype(np.float64)) * 1e-6
         sizes = []
         for i in range(len(drive)):
-            sm.add_frame(drive.odometry[i], meas[i], drive.gnss[i], float(drive.gnss_sigma[i]),
-                         dts[i - 1] if i else None)  # fmt: skip
+            sm.add_frame(
+                drive.odometry[i], meas[i], drive.gnss[i], float(drive.gnss_sigma[i]), dts[i - 1] if i else None
+            )
             sizes.append(len(sm.isam.timestamps()))
         assert max(sizes) <= 2 * (lag_s * 4 + 2)  # a pose and a bias per frame in the window
         poses, covs = sm.estimate()
@@ -193,8 +205,10 @@ class TestFixedLag:
         err = xy_errors(poses, drive.poses)
         gnss_err = np.hypot(*(drive.gnss - drive.poses[:, :2]).T)
         per_frame = measurement_xy_errors(meas, drive.poses)
-        print(f"\nfixed lag 5 s: mean |e_xy| {err.mean():.2f} m; GNSS {gnss_err.mean():.2f}; measurements "
-              f"{np.nanmean(per_frame):.2f}; window {max(sizes)} variables")  # fmt: skip
+        print(
+            f"\nfixed lag 5 s: mean |e_xy| {err.mean():.2f} m; GNSS {gnss_err.mean():.2f}; measurements "
+            f"{np.nanmean(per_frame):.2f}; window {max(sizes)} variables"
+        )
         assert err.mean() < min(gnss_err.mean(), 0.5 * np.nanmean(per_frame))
         assert len(sm.gnss_biases()) == len(drive)
 

@@ -49,10 +49,17 @@ def banks(tmp_path: Path) -> tuple[Path, Path, Path]:
 def config(banks, out: Path, **kw) -> TrainConfig:
     train, val, net = banks
     base = dict(
-        train_bank=str(train), val_bank=str(val), out=str(out), net=str(net), batch_size=4,
-        steps={"rotation": 3, "generator": 3, "end_to_end": 4}, val_every=100, val_samples=8,
-        train_headings=5, threads=1,
-    )  # fmt: skip
+        train_bank=str(train),
+        val_bank=str(val),
+        out=str(out),
+        net=str(net),
+        batch_size=4,
+        steps={"rotation": 3, "generator": 3, "end_to_end": 4},
+        val_every=100,
+        val_samples=8,
+        train_headings=5,
+        threads=1,
+    )
     base.update(kw)
     return TrainConfig(**base)
 
@@ -99,11 +106,34 @@ def test_torchrun_gloo_smoke(banks, tmp_path: Path) -> None:
     out = tmp_path / "ddp"
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     cmd = [
-        sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29517",
-        "-m", "rslpf.train", "--train-bank", str(train), "--val-bank", str(val), "--out", str(out),
-        "--net", str(net), "--batch-size", "2", "--steps", "2", "2", "2",
-        "--train-headings", "5", "--threads", "1",
-    ]  # fmt: skip
+        sys.executable,
+        "-m",
+        "torch.distributed.run",
+        "--nproc_per_node",
+        "2",
+        "--master_port",
+        "29517",
+        "-m",
+        "rslpf.train",
+        "--train-bank",
+        str(train),
+        "--val-bank",
+        str(val),
+        "--out",
+        str(out),
+        "--net",
+        str(net),
+        "--batch-size",
+        "2",
+        "--steps",
+        "2",
+        "2",
+        "2",
+        "--train-headings",
+        "5",
+        "--threads",
+        "1",
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env=env)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert load_checkpoint(out / "checkpoint.pt")["state"]["stage"] == 3
@@ -133,8 +163,11 @@ def test_frozen_pretrained_modules_stay_put_end_to_end(banks, tmp_path: Path) ->
             torch.testing.assert_close(after[k], before[k], rtol=0, atol=0)
     moved = [k for k in after if k.startswith("embed_") and not torch.equal(after[k], before[k])]
     assert moved, "the end-to-end stage did not train the embeddings"
-    rot_moved = [k for k in before if k.startswith("rotation.") and before[k].is_floating_point()
-                 and not torch.equal(before[k], fresh[k])]
+    rot_moved = [
+        k
+        for k in before
+        if k.startswith("rotation.") and before[k].is_floating_point() and not torch.equal(before[k], fresh[k])
+    ]
     assert rot_moved, "the rotation stage did not train h"
 
 
@@ -144,9 +177,15 @@ def test_init_from_copies_the_named_modules(banks, tmp_path: Path) -> None:
     Trainer(config(banks, first, steps={"rotation": 3, "generator": 1, "end_to_end": 1})).run()
     donor = load_checkpoint(first / "checkpoint.pt")["model"]
     second = tmp_path / "second"
-    cfg = config(banks, second, seed=5, init_from=str(first / "checkpoint.pt"), init_modules=("rotation",),
-                 pretrained_lr_scale=0.0,
-                 steps={"rotation": 0, "generator": 2, "end_to_end": 1})
+    cfg = config(
+        banks,
+        second,
+        seed=5,
+        init_from=str(first / "checkpoint.pt"),
+        init_modules=("rotation",),
+        pretrained_lr_scale=0.0,
+        steps={"rotation": 0, "generator": 2, "end_to_end": 1},
+    )
     Trainer(cfg).run()
     got = load_checkpoint(second / "checkpoint.pt")["model"]
     for k in donor:

@@ -26,8 +26,9 @@ def run(state: dict, budget: StageBudget, rec: Recorder, steps_before: int = 0):
     def save() -> None:
         rec.saves += 1
 
-    return run_stage(rec.step, batches(), state, budget, rec.validated.append, save, "test",
-                     steps_before, show_progress=False)  # fmt: skip
+    return run_stage(
+        rec.step, batches(), state, budget, rec.validated.append, save, "test", steps_before, show_progress=False
+    )
 
 
 class TestRunStage:
@@ -41,8 +42,10 @@ class TestRunStage:
 
     def test_a_spent_budget_runs_no_step(self) -> None:
         rec = Recorder()
-        for state, budget in (({"step": 5, "elapsed_s": 0.0}, StageBudget(5, 60.0, 1, 1e9)),
-                              ({"step": 0, "elapsed_s": 120.0}, StageBudget(5, 60.0, 1, 1e9))):  # fmt: skip
+        for state, budget in (
+            ({"step": 5, "elapsed_s": 0.0}, StageBudget(5, 60.0, 1, 1e9)),
+            ({"step": 0, "elapsed_s": 120.0}, StageBudget(5, 60.0, 1, 1e9)),
+        ):
             result = run(state, budget, rec)
             assert result.steps_run == 0 and result.last_loss is None and not result.stopped
         assert rec.steps == []

@@ -91,13 +91,22 @@ class BaselineConfig:
         self.validate()
 
     def validate(self) -> None:
-        ints = ("head_base_channels", "head_max_channels", "head_num_down", "head_fc_width",
-                "stn_pyramid_levels", "train_headings", "disc_base_channels", "disc_num_layers",
-                "group_order")
+        ints = (
+            "head_base_channels",
+            "head_max_channels",
+            "head_num_down",
+            "head_fc_width",
+            "stn_pyramid_levels",
+            "train_headings",
+            "disc_base_channels",
+            "disc_num_layers",
+            "group_order",
+        )
         for name in ints:
             v = getattr(self, name)
-            _check(isinstance(v, int) and not isinstance(v, bool) and v >= 1,
-                   f"{name} must be an integer >= 1, got {v!r}")
+            _check(
+                isinstance(v, int) and not isinstance(v, bool) and v >= 1, f"{name} must be an integer >= 1, got {v!r}"
+            )
         for name in ("equivariant_base_fields", "equivariant_max_fields"):
             v = getattr(self, name)
             _check(isinstance(v, int) and v >= 0, f"{name} must be an integer >= 0, got {v!r}")
@@ -169,12 +178,11 @@ def frozen_context(*modules: nn.Module):
     return nullcontext() if trainable else torch.no_grad()
 
 
-def rotation_stage_loss(
-    rotation: RotationSelector, batch: dict, k: int, gen: torch.Generator
-) -> torch.Tensor:
+def rotation_stage_loss(rotation: RotationSelector, batch: dict, k: int, gen: torch.Generator) -> torch.Tensor:
     """RSL-Net's stage 1: L1 between h's alpha-weighted image and the truly rotated radar."""
-    rot = rotation(batch["radar"], batch["satellite"], batch["prior_heading"],
-                   train_deltas(rotation.default_deltas, batch, k, gen))
+    rot = rotation(
+        batch["radar"], batch["satellite"], batch["prior_heading"], train_deltas(rotation.default_deltas, batch, k, gen)
+    )
     return F.l1_loss(rot.rotated, batch["target_rotated"])
 
 
@@ -196,18 +204,20 @@ class RegressionHead(nn.Module):
     def __init__(self, config: BaselineConfig, in_channels: int, outputs: int) -> None:
         super().__init__()
         net = config.net
-        chans = [min(config.head_base_channels * 2**i, config.head_max_channels)
-                 for i in range(config.head_num_down)]
-        self.features = nn.Sequential(*[
-            conv_norm_act(c_in, c_out, 3, 2, net.norm, net.norm_groups)
-            for c_in, c_out in zip([in_channels] + chans[:-1], chans, strict=True)
-        ])
+        chans = [min(config.head_base_channels * 2**i, config.head_max_channels) for i in range(config.head_num_down)]
+        self.features = nn.Sequential(
+            *[
+                conv_norm_act(c_in, c_out, 3, 2, net.norm, net.norm_groups)
+                for c_in, c_out in zip([in_channels] + chans[:-1], chans, strict=True)
+            ]
+        )
         side = net.image_size
         for _ in range(config.head_num_down):
             side = (side + 1) // 2
         self.in_channels = in_channels
-        self.fc = nn.Sequential(nn.Flatten(), nn.Linear(chans[-1] * side * side, config.head_fc_width),
-                                nn.ReLU(inplace=True))
+        self.fc = nn.Sequential(
+            nn.Flatten(), nn.Linear(chans[-1] * side * side, config.head_fc_width), nn.ReLU(inplace=True)
+        )
         self.out = nn.Linear(config.head_fc_width, outputs)
         nn.init.zeros_(self.out.weight)
         nn.init.zeros_(self.out.bias)
@@ -268,9 +278,7 @@ class Baseline(nn.Module):
         """Scalar loss of ``stage`` (default: the last) on a batch of PairDataset items."""
         raise NotImplementedError
 
-    def predict(
-        self, radar: torch.Tensor, satellite: torch.Tensor, prior_heading: torch.Tensor
-    ) -> BaselinePrediction:
+    def predict(self, radar: torch.Tensor, satellite: torch.Tensor, prior_heading: torch.Tensor) -> BaselinePrediction:
         """Offset d (B, 2) metres east/north and heading (B,) radians for forward-up radar
         (B, 1, N, N), north-up crops (B, C, N, N) and prior headings (B,)."""
         raise NotImplementedError

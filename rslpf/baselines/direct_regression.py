@@ -40,14 +40,13 @@ class DirectRegression(Baseline):
         self._stage(stage)
         cfg = self.config
         out = self._normalised(batch["radar"], batch["satellite"], batch["prior_heading"])
-        target = torch.cat([batch["offset"] / cfg.offset_scale_m,
-                            (heading_offset(batch) / cfg.heading_scale_rad)[:, None]], 1)
+        target = torch.cat(
+            [batch["offset"] / cfg.offset_scale_m, (heading_offset(batch) / cfg.heading_scale_rad)[:, None]], 1
+        )
         return F.l1_loss(out, target)
 
     @torch.no_grad()
-    def predict(
-        self, radar: torch.Tensor, satellite: torch.Tensor, prior_heading: torch.Tensor
-    ) -> BaselinePrediction:
+    def predict(self, radar: torch.Tensor, satellite: torch.Tensor, prior_heading: torch.Tensor) -> BaselinePrediction:
         prior = torch.as_tensor(prior_heading, dtype=radar.dtype, device=radar.device).reshape(-1)
         out = self._normalised(radar, satellite, prior)
         offset = out[:, :2] * self.config.offset_scale_m

@@ -37,17 +37,27 @@ class SatelliteOnlyGenerator(Generator):
     def __init__(self, config: NetConfig) -> None:
         super().__init__(config)
         cfg = config.generator
-        self.stem = conv_norm_act(config.satellite_channels, cfg.base_channels, cfg.stem_kernel, 1,
-                                  config.norm, config.norm_groups, padding_mode="reflect")
+        self.stem = conv_norm_act(
+            config.satellite_channels,
+            cfg.base_channels,
+            cfg.stem_kernel,
+            1,
+            config.norm,
+            config.norm_groups,
+            padding_mode="reflect",
+        )
 
     def forward(self, rotated: torch.Tensor | None, satellite: torch.Tensor) -> torch.Tensor:
         """Synthetic radar image (B, 1, N, N) in the crop's pose from the crop alone."""
         if satellite.ndim != 4 or satellite.shape[1] != self.satellite_channels:
-            raise ShapeError(f"SatelliteOnlyGenerator: expected satellite (B, {self.satellite_channels}, "
-                             f"N, N), got {tuple(satellite.shape)}")
+            raise ShapeError(
+                f"SatelliteOnlyGenerator: expected satellite (B, {self.satellite_channels}, "
+                f"N, N), got {tuple(satellite.shape)}"
+            )
         if rotated is not None and rotated.shape[0] != satellite.shape[0]:
-            raise ShapeError(f"SatelliteOnlyGenerator: batch sizes differ: {tuple(rotated.shape)} "
-                             f"and {tuple(satellite.shape)}")
+            raise ShapeError(
+                f"SatelliteOnlyGenerator: batch sizes differ: {tuple(rotated.shape)} and {tuple(satellite.shape)}"
+            )
         return self.synthesise(satellite)
 
 
@@ -81,8 +91,6 @@ class GeneratorOnly(Baseline):
         return F.l1_loss(out.offset_soft, batch["offset"])
 
     @torch.no_grad()
-    def predict(
-        self, radar: torch.Tensor, satellite: torch.Tensor, prior_heading: torch.Tensor
-    ) -> BaselinePrediction:
+    def predict(self, radar: torch.Tensor, satellite: torch.Tensor, prior_heading: torch.Tensor) -> BaselinePrediction:
         out = self.net(radar, satellite, prior_heading)
         return BaselinePrediction(out.offset_argmax, out.heading)

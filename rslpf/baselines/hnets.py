@@ -64,8 +64,16 @@ def _pad(x: torch.Tensor, p: int, mode: str) -> tuple[torch.Tensor, int]:
 class LiftingConv(nn.Module):
     """Plain channels (B, C_in, H, W) -> regular fields (B, F * N, H', W')."""
 
-    def __init__(self, in_channels: int, out_fields: int, kernel: int, group_order: int,
-                 stride: int = 1, padding: int = 0, padding_mode: str = "zeros") -> None:
+    def __init__(
+        self,
+        in_channels: int,
+        out_fields: int,
+        kernel: int,
+        group_order: int,
+        stride: int = 1,
+        padding: int = 0,
+        padding_mode: str = "zeros",
+    ) -> None:
         super().__init__()
         self.quarter, self.n = _check_order(group_order), group_order
         self.stride, self.padding, self.padding_mode = stride, padding, padding_mode
@@ -86,9 +94,17 @@ class GroupConv(nn.Module):
     """Regular fields (B, F_in * N, H, W) -> regular fields (B, F_out * N, H', W'); with
     ``transposed`` a transposed convolution (the adjoint of an equivariant one, equivariant)."""
 
-    def __init__(self, in_fields: int, out_fields: int, kernel: int, group_order: int,
-                 stride: int = 1, padding: int = 0, padding_mode: str = "zeros",
-                 transposed: bool = False) -> None:
+    def __init__(
+        self,
+        in_fields: int,
+        out_fields: int,
+        kernel: int,
+        group_order: int,
+        stride: int = 1,
+        padding: int = 0,
+        padding_mode: str = "zeros",
+        transposed: bool = False,
+    ) -> None:
         super().__init__()
         self.quarter, self.n = _check_order(group_order), group_order
         self.stride, self.padding, self.padding_mode = stride, padding, padding_mode
@@ -101,8 +117,9 @@ class GroupConv(nn.Module):
     def full_weight(self) -> torch.Tensor:
         """(rows * N, cols * N, k, k): output rotation r uses the base filter rotated by r
         and shifted by r along the input rotation axis."""
-        w = torch.stack([torch.rot90(torch.roll(self.weight, r, dims=2), r * self.quarter, (-2, -1))
-                         for r in range(self.n)], 1)
+        w = torch.stack(
+            [torch.rot90(torch.roll(self.weight, r, dims=2), r * self.quarter, (-2, -1)) for r in range(self.n)], 1
+        )
         return w.flatten(0, 1).flatten(1, 2)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -120,8 +137,7 @@ class FieldNorm(nn.Module):
     def __init__(self, kind: str, fields: int, group_order: int, groups: int = 8) -> None:
         super().__init__()
         if kind not in ("group", "instance", "none"):
-            raise ConfigError(f"hnets: norm {kind!r} is not rotation-equivariant here; use group, "
-                              f"instance or none")
+            raise ConfigError(f"hnets: norm {kind!r} is not rotation-equivariant here; use group, instance or none")
         self.kind, self.n = kind, group_order
         g = min(groups, fields)
         while fields % g:
@@ -149,7 +165,8 @@ class EquivariantResidualBlock(nn.Module):
         super().__init__()
         self.body = nn.Sequential(
             GroupConv(fields, fields, 3, n, padding=1, padding_mode="reflect"),
-            FieldNorm(norm, fields, n, groups), nn.ReLU(inplace=True),
+            FieldNorm(norm, fields, n, groups),
+            nn.ReLU(inplace=True),
             GroupConv(fields, fields, 3, n, padding=1, padding_mode="reflect"),
             FieldNorm(norm, fields, n, groups),
         )
@@ -179,18 +196,34 @@ class EquivariantGenerator(nn.Module):
         self.satellite_channels = net.satellite_channels
         self.output_activation = g.output_activation
         self.fields = fields
-        self.stem = _block(LiftingConv(1 + net.satellite_channels, fields[0], k, n, padding=k // 2,
-                                       padding_mode="reflect"), fields[0], n, norm, groups)
-        self.down = nn.Sequential(*[
-            _block(GroupConv(fields[i], fields[i + 1], 4, n, stride=2, padding=1), fields[i + 1], n, norm,
-                   groups) for i in range(g.num_down)
-        ])
-        self.blocks = nn.Sequential(*[EquivariantResidualBlock(fields[-1], n, norm, groups)
-                                      for _ in range(g.num_res_blocks)])
-        self.up = nn.Sequential(*[
-            _block(GroupConv(fields[i + 1], fields[i], 4, n, stride=2, padding=1, transposed=True),
-                   fields[i], n, norm, groups) for i in reversed(range(g.num_down))
-        ])
+        self.stem = _block(
+            LiftingConv(1 + net.satellite_channels, fields[0], k, n, padding=k // 2, padding_mode="reflect"),
+            fields[0],
+            n,
+            norm,
+            groups,
+        )
+        self.down = nn.Sequential(
+            *[
+                _block(GroupConv(fields[i], fields[i + 1], 4, n, stride=2, padding=1), fields[i + 1], n, norm, groups)
+                for i in range(g.num_down)
+            ]
+        )
+        self.blocks = nn.Sequential(
+            *[EquivariantResidualBlock(fields[-1], n, norm, groups) for _ in range(g.num_res_blocks)]
+        )
+        self.up = nn.Sequential(
+            *[
+                _block(
+                    GroupConv(fields[i + 1], fields[i], 4, n, stride=2, padding=1, transposed=True),
+                    fields[i],
+                    n,
+                    norm,
+                    groups,
+                )
+                for i in reversed(range(g.num_down))
+            ]
+        )
         self.out = GroupConv(fields[0], 1, k, n, padding=k // 2, padding_mode="reflect")
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
@@ -198,12 +231,19 @@ class EquivariantGenerator(nn.Module):
         return self.up(self.blocks(self.down(self.stem(x))))
 
     def forward(self, rotated: torch.Tensor, satellite: torch.Tensor) -> torch.Tensor:
-        if (rotated.ndim != 4 or rotated.shape[1] != 1 or satellite.ndim != 4
-                or satellite.shape[1] != self.satellite_channels
-                or satellite.shape[0] != rotated.shape[0] or satellite.shape[-2:] != rotated.shape[-2:]):
-            raise ShapeError(f"EquivariantGenerator: expected (B, 1, N, N) and "
-                             f"(B, {self.satellite_channels}, N, N), got {tuple(rotated.shape)} and "
-                             f"{tuple(satellite.shape)}")
+        if (
+            rotated.ndim != 4
+            or rotated.shape[1] != 1
+            or satellite.ndim != 4
+            or satellite.shape[1] != self.satellite_channels
+            or satellite.shape[0] != rotated.shape[0]
+            or satellite.shape[-2:] != rotated.shape[-2:]
+        ):
+            raise ShapeError(
+                f"EquivariantGenerator: expected (B, 1, N, N) and "
+                f"(B, {self.satellite_channels}, N, N), got {tuple(rotated.shape)} and "
+                f"{tuple(satellite.shape)}"
+            )
         x, (h, w) = pad_to_multiple(torch.cat([rotated, satellite], 1), 2**self.num_down)
         y = self.out(self.features(x)).mean(1, keepdim=True)[..., :h, :w]
         if self.output_activation == "sigmoid":

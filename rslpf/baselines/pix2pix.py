@@ -46,8 +46,11 @@ class PatchDiscriminator(nn.Module):
         for i in range(1, num_layers + 1):
             out = min(base * 2**i, base * 8)
             stride = 2 if i < num_layers else 1
-            layers += [nn.Conv2d(ch, out, 4, stride, 1, bias=norm == "none"), make_norm(norm, out, groups),
-                       nn.LeakyReLU(0.2, True)]
+            layers += [
+                nn.Conv2d(ch, out, 4, stride, 1, bias=norm == "none"),
+                make_norm(norm, out, groups),
+                nn.LeakyReLU(0.2, True),
+            ]
             ch = out
         layers.append(nn.Conv2d(ch, 1, 4, 1, 1))
         self.body = nn.Sequential(*layers)
@@ -62,16 +65,16 @@ class Pix2Pix(Baseline):
     method = "pix2pix"
     stages = ("generator", "embedding")
     training_only = ("discriminator",)
-    stage_modules = {"generator": ("generator", "discriminator"),
-                     "embedding": ("embed_a", "embed_b", "correlation")}
+    stage_modules = {"generator": ("generator", "discriminator"), "embedding": ("embed_a", "embed_b", "correlation")}
     stage_weights = {"generator": 1.0, "embedding": 1.0}
 
     def __init__(self, config: BaselineConfig) -> None:
         super().__init__(config)
         net = config.net
         self.generator = self.make_generator(net)
-        self.discriminator = PatchDiscriminator(2 + net.satellite_channels, config.disc_base_channels,
-                                                config.disc_num_layers, net.norm, net.norm_groups)
+        self.discriminator = PatchDiscriminator(
+            2 + net.satellite_channels, config.disc_base_channels, config.disc_num_layers, net.norm, net.norm_groups
+        )
         self.embed_a = UNet(net, in_channels=1)
         self.embed_b = UNet(net, in_channels=1)
         self.correlation = Correlation(net)
@@ -88,8 +91,9 @@ class Pix2Pix(Baseline):
                 group["betas"] = (0.5, 0.999)
         return opt
 
-    def _discriminate(self, cond: torch.Tensor, sat: torch.Tensor, image: torch.Tensor,
-                      detach_params: bool = False) -> torch.Tensor:
+    def _discriminate(
+        self, cond: torch.Tensor, sat: torch.Tensor, image: torch.Tensor, detach_params: bool = False
+    ) -> torch.Tensor:
         x = torch.cat([cond, sat, image], 1)
         if not detach_params:
             return self.discriminator(x)
@@ -106,8 +110,10 @@ class Pix2Pix(Baseline):
         adv = F.binary_cross_entropy_with_logits(logit_g, torch.ones_like(logit_g))
         logit_real = self._discriminate(cond, sat, real)
         logit_fake = self._discriminate(cond, sat, fake.detach())
-        d_loss = 0.5 * (F.binary_cross_entropy_with_logits(logit_real, torch.ones_like(logit_real))
-                        + F.binary_cross_entropy_with_logits(logit_fake, torch.zeros_like(logit_fake)))
+        d_loss = 0.5 * (
+            F.binary_cross_entropy_with_logits(logit_real, torch.ones_like(logit_real))
+            + F.binary_cross_entropy_with_logits(logit_fake, torch.zeros_like(logit_fake))
+        )
         return self.config.gan_l1_weight * F.l1_loss(fake, real) + adv + d_loss
 
     def volume(
@@ -115,8 +121,9 @@ class Pix2Pix(Baseline):
     ) -> torch.Tensor:
         """Correlation-volume logits (B, K, S, S) for heading offsets ``deltas`` (B, K)."""
         cond = rotate_north_up(radar, prior_heading)
-        with torch.set_grad_enabled(torch.is_grad_enabled() and any(
-                p.requires_grad for p in self.generator.parameters())):
+        with torch.set_grad_enabled(
+            torch.is_grad_enabled() and any(p.requires_grad for p in self.generator.parameters())
+        ):
             synthetic = self.generator(cond, satellite)
         return correlation_volume(self.correlation, self.embed_a(synthetic), self.embed_b(cond), deltas)
 
@@ -131,8 +138,9 @@ class Pix2Pix(Baseline):
         soft = torch.stack([(prob.sum((1, 2)) * east).sum(1), (prob.sum((1, 3)) * north).sum(1)], -1)
         soft_delta = (prob.sum((2, 3)) * deltas).sum(1)
         est = torch.cat([soft / cfg.offset_scale_m, (soft_delta / cfg.heading_scale_rad)[:, None]], 1)
-        target = torch.cat([batch["offset"] / cfg.offset_scale_m,
-                            (heading_offset(batch) / cfg.heading_scale_rad)[:, None]], 1)
+        target = torch.cat(
+            [batch["offset"] / cfg.offset_scale_m, (heading_offset(batch) / cfg.heading_scale_rad)[:, None]], 1
+        )
         return F.l1_loss(est, target)
 
     def loss(self, batch: dict, stage: str | None = None, gen: torch.Generator | None = None) -> torch.Tensor:
@@ -142,9 +150,7 @@ class Pix2Pix(Baseline):
         return self.embedding_loss(batch, self._gen(gen))
 
     @torch.no_grad()
-    def predict(
-        self, radar: torch.Tensor, satellite: torch.Tensor, prior_heading: torch.Tensor
-    ) -> BaselinePrediction:
+    def predict(self, radar: torch.Tensor, satellite: torch.Tensor, prior_heading: torch.Tensor) -> BaselinePrediction:
         prior = torch.as_tensor(prior_heading, dtype=radar.dtype, device=radar.device).reshape(-1)
         if prior.numel() == 1 and radar.shape[0] > 1:
             prior = prior.expand(radar.shape[0])
@@ -157,4 +163,3 @@ class Pix2Pix(Baseline):
         offset = torch.stack([east[ij % s], north[ij // s]], -1)
         heading = wrap_angle(prior + deltas.gather(1, kk[:, None]).squeeze(1))
         return BaselinePrediction(offset, heading)
-

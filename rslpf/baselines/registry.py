@@ -24,8 +24,16 @@ from .pix2pix import Pix2Pix
 from .rs_regression import RSRegression
 from .rs_stn import RSSTN
 
-__all__ = ["METHODS", "MAX_SHIPPED_BYTES", "PRECISIONS", "baseline_class", "build_baseline",
-           "export_baseline", "load_baseline", "parameter_table"]
+__all__ = [
+    "METHODS",
+    "MAX_SHIPPED_BYTES",
+    "PRECISIONS",
+    "baseline_class",
+    "build_baseline",
+    "export_baseline",
+    "load_baseline",
+    "parameter_table",
+]
 
 #: Table I's learned comparison methods (the classical one is ``rslpf.baselines.canny_cv``).
 METHODS: dict[str, type[Baseline]] = {
@@ -72,9 +80,7 @@ def _encode(state: dict[str, torch.Tensor], precision: str) -> tuple[dict, dict]
     return plain, quantised
 
 
-def export_baseline(
-    model: Baseline, path: str | Path, meta: dict[str, Any], precision: str = "auto"
-) -> int:
+def export_baseline(model: Baseline, path: str | Path, meta: dict[str, Any], precision: str = "auto") -> int:
     """Write inference weights (training-only modules dropped) with their config and ``meta``;
     returns the file size in bytes.
 
@@ -86,14 +92,21 @@ def export_baseline(
         raise ConfigError(f"export_baseline: precision must be one of {PRECISIONS}, got {precision!r}")
     state = model.inference_state_dict()
     if precision == "auto":
-        half_bytes = sum(2 * v.numel() if v.is_floating_point() else v.numel() * v.element_size()
-                         for v in state.values())
+        half_bytes = sum(
+            2 * v.numel() if v.is_floating_point() else v.numel() * v.element_size() for v in state.values()
+        )
         precision = "half" if half_bytes <= 0.98 * MAX_SHIPPED_BYTES else "int8"
     plain, quantised = _encode(state, precision)
-    save_checkpoint(path, {
-        "net_config": model.config.net.to_dict(), "baseline_config": model.config.to_dict(),
-        "model": plain, "quantized": quantised, "meta": {**meta, "precision": precision},
-    })
+    save_checkpoint(
+        path,
+        {
+            "net_config": model.config.net.to_dict(),
+            "baseline_config": model.config.to_dict(),
+            "model": plain,
+            "quantized": quantised,
+            "meta": {**meta, "precision": precision},
+        },
+    )
     return Path(path).stat().st_size
 
 
@@ -114,8 +127,10 @@ def load_baseline(path: str | Path, device: str | torch.device = "cpu") -> tuple
     optional = tuple(f"{name}." for name in model.training_only)
     missing = [k for k in result.missing_keys if not k.startswith(optional)]
     if missing or result.unexpected_keys:
-        raise ConfigError(f"{path}: weights do not fit {config.method}: missing {missing[:5]}, "
-                          f"unexpected {result.unexpected_keys[:5]}")
+        raise ConfigError(
+            f"{path}: weights do not fit {config.method}: missing {missing[:5]}, "
+            f"unexpected {result.unexpected_keys[:5]}"
+        )
     return model.to(device).eval(), data
 
 
@@ -125,8 +140,10 @@ def parameter_table(net: NetConfig) -> str:
     for name, cls in METHODS.items():
         model = cls(BaselineConfig(method=name, net=net))
         counts = model.parameter_counts()
-        rows.append(f"{name:18s} {','.join(cls.stages):38s} {counts['inference']:>10,d} "
-                    f"{counts['total']:>10,d} {2 * counts['inference'] / 1e6:>8.2f}")
+        rows.append(
+            f"{name:18s} {','.join(cls.stages):38s} {counts['inference']:>10,d} "
+            f"{counts['total']:>10,d} {2 * counts['inference'] / 1e6:>8.2f}"
+        )
     return "\n".join(rows)
 
 
@@ -134,8 +151,7 @@ def parameter_table(net: NetConfig) -> str:
 def main(argv: list[str] | None = None) -> int:
     from ..train import resolve_net_config
 
-    p = argparse.ArgumentParser(prog="python -m rslpf.baselines.registry",
-                                description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m rslpf.baselines.registry", description=__doc__.split("\n\n")[0])
     p.add_argument("--net", default="cpu", help="net config: cpu, paper, or a NetConfig JSON file")
     a = p.parse_args(argv)
     print(parameter_table(resolve_net_config(a.net)))

@@ -90,9 +90,7 @@ class RSRegression(RotationSynthesis):
         return F.l1_loss(out, batch["offset"] / self.config.offset_scale_m)
 
     @torch.no_grad()
-    def predict(
-        self, radar: torch.Tensor, satellite: torch.Tensor, prior_heading: torch.Tensor
-    ) -> BaselinePrediction:
+    def predict(self, radar: torch.Tensor, satellite: torch.Tensor, prior_heading: torch.Tensor) -> BaselinePrediction:
         rot, synthetic = self.rotate_and_synthesise(radar, satellite, prior_heading)
         offset = self.head(torch.cat([rot.rotated, synthetic], 1)) * self.config.offset_scale_m
         return BaselinePrediction(offset, rot.heading)

@@ -49,9 +49,7 @@ class RSSTN(RotationSynthesis):
         """Offset d (B, 2) metres east/north of the vehicle from the crop centre."""
         return self.loc(torch.cat([rotated, synthetic], 1)) * self.config.offset_scale_m
 
-    def registration_loss(
-        self, rotated: torch.Tensor, synthetic: torch.Tensor, offset: torch.Tensor
-    ) -> torch.Tensor:
+    def registration_loss(self, rotated: torch.Tensor, synthetic: torch.Tensor, offset: torch.Tensor) -> torch.Tensor:
         """Pyramid L1 between I_R* moved into the crop pose by ``offset`` and I."""
         registered = radar_to_crop_frame(rotated, offset, self.config.net.resolution)
         return pyramid_l1(registered, synthetic, self.config.stn_pyramid_levels)
@@ -65,9 +63,6 @@ class RSSTN(RotationSynthesis):
         return self.registration_loss(rot.rotated, synthetic, self.localise(rot.rotated, synthetic))
 
     @torch.no_grad()
-    def predict(
-        self, radar: torch.Tensor, satellite: torch.Tensor, prior_heading: torch.Tensor
-    ) -> BaselinePrediction:
+    def predict(self, radar: torch.Tensor, satellite: torch.Tensor, prior_heading: torch.Tensor) -> BaselinePrediction:
         rot, synthetic = self.rotate_and_synthesise(radar, satellite, prior_heading)
         return BaselinePrediction(self.localise(rot.rotated, synthetic), rot.heading)
-

@@ -39,16 +39,24 @@ def _shown(path: str | None) -> str | None:
 
 def training_command(train: dict) -> str:
     """The ``rslpf.baselines.train`` command line of a run's train config."""
-    parts = ["python -m rslpf.baselines.train", f"--method {train['method']}",
-             f"--train-bank {_shown(train['train_bank'])}", f"--val-bank {_shown(train['val_bank'])}",
-             f"--out runs/{train['method']}"]  # fmt: skip
+    parts = [
+        "python -m rslpf.baselines.train",
+        f"--method {train['method']}",
+        f"--train-bank {_shown(train['train_bank'])}",
+        f"--val-bank {_shown(train['val_bank'])}",
+        f"--out runs/{train['method']}",
+    ]
     if train.get("init_from"):
         parts.append(f"--init-from {_shown(train['init_from'])}")
     if train.get("fine_tune"):
         parts.append("--fine-tune")
-    parts += ["--steps " + " ".join(str(int(s)) for s in train["steps"]),
-              "--minutes " + " ".join(f"{m:g}" for m in train["minutes"]),
-              f"--batch-size {train['batch_size']}", f"--lr {train['lr']:g}", f"--seed {train['seed']}"]  # fmt: skip
+    parts += [
+        "--steps " + " ".join(str(int(s)) for s in train["steps"]),
+        "--minutes " + " ".join(f"{m:g}" for m in train["minutes"]),
+        f"--batch-size {train['batch_size']}",
+        f"--lr {train['lr']:g}",
+        f"--seed {train['seed']}",
+    ]
     if train.get("threads"):
         parts.append(f"--threads {train['threads']}")
     return " ".join(parts)
@@ -70,14 +78,27 @@ def ship(run: str | Path, dest: str | Path = BASELINE_WEIGHTS, machine: str = "2
     last = {h["stage"]: h for h in history}
     banks = {k: PairBank(train[k]).meta for k in ("train_bank", "val_bank")}
     meta = dict(
-        method=model.method, bytes=size, precision=payload["meta"].get("precision"), sim_version=SIM_VERSION,
-        parameters=model.parameter_counts(), command=training_command(train), machine=machine,
-        init_from=_shown(train.get("init_from")), rslnet_modules=dict(model.rslnet_modules),
-        stages=[{"stage": s, "steps": h["step"], "minutes": round(h["time_s"] / 60.0, 1),
-                 **{k: h[k] for k in h if k.startswith("val_")}} for s, h in last.items()],
+        method=model.method,
+        bytes=size,
+        precision=payload["meta"].get("precision"),
+        sim_version=SIM_VERSION,
+        parameters=model.parameter_counts(),
+        command=training_command(train),
+        machine=machine,
+        init_from=_shown(train.get("init_from")),
+        rslnet_modules=dict(model.rslnet_modules),
+        stages=[
+            {
+                "stage": s,
+                "steps": h["step"],
+                "minutes": round(h["time_s"] / 60.0, 1),
+                **{k: h[k] for k in h if k.startswith("val_")},
+            }
+            for s, h in last.items()
+        ],
         train_bank={k: banks["train_bank"].get(k) for k in ("drives", "samples", "seed")},
         val_bank={k: banks["val_bank"].get(k) for k in ("drives", "samples", "seed")},
-    )  # fmt: skip
+    )
     dest.mkdir(parents=True, exist_ok=True)
     out = dest / f"{model.method}.pt"
     shutil.copyfile(weights, out)
@@ -110,16 +131,24 @@ def model_card(dest: str | Path = BASELINE_WEIGHTS) -> str:
             f"{', '.join(sorted(set(m['rslnet_modules'].values()))) or '-'} | "
             f"{final['val_e_theta_mean_deg']:.2f} | {final['val_e_xy_mean']:.2f} / {final['val_e_xy_median']:.2f} |"
         )
-    lines += ["", "Validation: the held-out worlds of the validation bank, the methods' own heading and",
-              "translation outputs, errors in the vehicle frame (DESIGN.md). Minutes: elapsed training time",
-              "summed over resumed runs, with the threads of the command (other jobs may have shared the cores).",
-              "", "## Commands", ""]  # fmt: skip
+    lines += [
+        "",
+        "Validation: the held-out worlds of the validation bank, the methods' own heading and",
+        "translation outputs, errors in the vehicle frame (DESIGN.md). Minutes: elapsed training time",
+        "summed over resumed runs, with the threads of the command (other jobs may have shared the cores).",
+        "",
+        "## Commands",
+        "",
+    ]
     for m in metas:
         lines += [f"- {m['method']} ({m['machine']}):", "", "  ```", f"  {m['command']}", "  ```", ""]
     if metas:
         tb, vb = metas[0]["train_bank"], metas[0]["val_bank"]
-        lines += [f"Training worlds: {', '.join(tb['drives'] or ['?'])} ({tb['samples']} pairs); validation "
-                  f"worlds: {', '.join(vb['drives'] or ['?'])} ({vb['samples']} pairs).", ""]  # fmt: skip
+        lines += [
+            f"Training worlds: {', '.join(tb['drives'] or ['?'])} ({tb['samples']} pairs); validation "
+            f"worlds: {', '.join(vb['drives'] or ['?'])} ({vb['samples']} pairs).",
+            "",
+        ]
     return "\n".join(lines)
 
 

@@ -73,9 +73,7 @@ class BaselineTrainConfig:
     stop_after_steps: int = 0  # testing aid: stop (as if killed) after this many steps
 
 
-def stage_budgets(
-    values: tuple, stages: tuple[str, ...], weights: dict[str, float], what: str
-) -> list[float]:
+def stage_budgets(values: tuple, stages: tuple[str, ...], weights: dict[str, float], what: str) -> list[float]:
     """Per-stage budgets: one total split by ``weights`` over ``stages``, or one per stage."""
     values = tuple(values)
     if len(values) == len(stages):
@@ -136,8 +134,7 @@ class BaselineTrainer:
                 raise RslpfError(f"{path}: not a baseline checkpoint; use another --out")
             bcfg = BaselineConfig.from_dict(data["baseline_config"])
             if bcfg.method != cfg.method:
-                raise RslpfError(f"{path}: checkpoint is for {bcfg.method}, not {cfg.method}; "
-                                 f"use another --out")
+                raise RslpfError(f"{path}: checkpoint is for {bcfg.method}, not {cfg.method}; use another --out")
             self.model = build_baseline(bcfg)
             self.model.load_state_dict(data["model"])
         else:
@@ -146,14 +143,14 @@ class BaselineTrainer:
         net = self.model.config.net
         bank = self.train_set.bank.config
         if bank.size != net.image_size or abs(bank.resolution - net.resolution) > 1e-9:
-            raise RslpfError(f"{cfg.train_bank}: bank images are {bank.size} px at {bank.resolution} "
-                             f"m/px but net config {net.name!r} needs {net.image_size} px at "
-                             f"{net.resolution} m/px")
+            raise RslpfError(
+                f"{cfg.train_bank}: bank images are {bank.size} px at {bank.resolution} "
+                f"m/px but net config {net.name!r} needs {net.image_size} px at "
+                f"{net.resolution} m/px"
+            )
         self.stages = self.model.active_stages()
-        self.steps = [int(round(s)) for s in stage_budgets(cfg.steps, self.stages, self.model.stage_weights,
-                                                           "steps")]
-        self.seconds = [60.0 * m for m in stage_budgets(cfg.minutes, self.stages, self.model.stage_weights,
-                                                        "minutes")]
+        self.steps = [int(round(s)) for s in stage_budgets(cfg.steps, self.stages, self.model.stage_weights, "steps")]
+        self.seconds = [60.0 * m for m in stage_budgets(cfg.minutes, self.stages, self.model.stage_weights, "minutes")]
         self.optimizer = self._optimizer(0)
         if data is not None:
             self.state = dict(data["state"])
@@ -161,8 +158,10 @@ class BaselineTrainer:
             if data.get("optimizer") is not None and self.state["stage"] < len(self.stages):
                 self.optimizer.load_state_dict(data["optimizer"])
             self.gen.set_state(data["generator_state"])
-            print(f"resumed from {path}: stage {self.state['stage']} of {self.stages}, "
-                  f"step {self.state['step']}", file=sys.stderr)
+            print(
+                f"resumed from {path}: stage {self.state['stage']} of {self.stages}, step {self.state['step']}",
+                file=sys.stderr,
+            )
 
     def _optimizer(self, index: int) -> torch.optim.Optimizer | None:
         if index >= len(self.stages):
@@ -170,16 +169,22 @@ class BaselineTrainer:
         return self.model.make_optimizer(self.stages[index], self.config.lr, self.config.weight_decay)
 
     def _save(self) -> None:
-        save_checkpoint(self.out / "checkpoint.pt", {
-            "net_config": self.model.config.net.to_dict(),
-            "baseline_config": self.model.config.to_dict(),
-            "train_config": {**asdict(self.config), "steps": list(self.config.steps),
-                             "minutes": list(self.config.minutes)},
-            "model": self.model.state_dict(),
-            "optimizer": self.optimizer.state_dict() if self.optimizer else None,
-            "state": self.state,
-            "generator_state": self.gen.get_state(),
-        })
+        save_checkpoint(
+            self.out / "checkpoint.pt",
+            {
+                "net_config": self.model.config.net.to_dict(),
+                "baseline_config": self.model.config.to_dict(),
+                "train_config": {
+                    **asdict(self.config),
+                    "steps": list(self.config.steps),
+                    "minutes": list(self.config.minutes),
+                },
+                "model": self.model.state_dict(),
+                "optimizer": self.optimizer.state_dict() if self.optimizer else None,
+                "state": self.state,
+                "generator_state": self.gen.get_state(),
+            },
+        )
 
     def _batch(self, batch: dict) -> dict:
         return {k: v.to(self.device, non_blocking=True) for k, v in batch.items()}
@@ -205,15 +210,22 @@ class BaselineTrainer:
         # Offsets are relative to the prior, so (d_hat, theta_hat) vs (d, theta) gives the
         # same vehicle-frame errors as the absolute poses.
         s = summarise(np.concatenate(est), np.concatenate(truth))
-        out = {f"val_{k}": s[k] for k in ("e_x_mean", "e_y_mean", "e_theta_mean_deg", "e_xy_mean",
-                                         "e_xy_median", "within_5m")}
+        out = {
+            f"val_{k}": s[k]
+            for k in ("e_x_mean", "e_y_mean", "e_theta_mean_deg", "e_xy_mean", "e_xy_median", "within_5m")
+        }
         if stage is not None:
             out["val_loss"] = sum(losses) / max(n, 1)
         return out
 
     def _record(self, stage: str, loss: float) -> None:
-        entry = {"stage": stage, "step": self.state["step"], "train_loss": loss,
-                 "time_s": round(self.state["elapsed_s"], 1), **self.validate(stage)}
+        entry = {
+            "stage": stage,
+            "step": self.state["step"],
+            "train_loss": loss,
+            "time_s": round(self.state["elapsed_s"], 1),
+            **self.validate(stage),
+        }
         self.state["history"].append(entry)
         log.info("%s", entry)
         print(json.dumps(entry), file=sys.stderr)
@@ -231,22 +243,44 @@ class BaselineTrainer:
     def run(self) -> dict:
         self._setup()
         self.out.mkdir(parents=True, exist_ok=True)
-        (self.out / "train_config.json").write_text(json.dumps(
-            {"train": asdict(self.config), "baseline": self.model.config.to_dict(), "stages": self.stages,
-             "steps": self.steps, "seconds": self.seconds}, indent=2))
+        (self.out / "train_config.json").write_text(
+            json.dumps(
+                {
+                    "train": asdict(self.config),
+                    "baseline": self.model.config.to_dict(),
+                    "stages": self.stages,
+                    "steps": self.steps,
+                    "seconds": self.seconds,
+                },
+                indent=2,
+            )
+        )
         done_this_run = 0
         while self.state["stage"] < len(self.stages):
             i = self.state["stage"]
             stage = self.stages[i]
             sampler = RandomSampler(self.train_set, replacement=True, num_samples=10**9, generator=self.gen)
-            batches = iter(DataLoader(self.train_set, batch_size=self.config.batch_size, sampler=sampler,
-                                      drop_last=True))
-            budget = StageBudget(self.steps[i], self.seconds[i], self.config.val_every,
-                                 self.config.checkpoint_every_s, self.config.stop_after_steps)
+            batches = iter(
+                DataLoader(self.train_set, batch_size=self.config.batch_size, sampler=sampler, drop_last=True)
+            )
+            budget = StageBudget(
+                self.steps[i],
+                self.seconds[i],
+                self.config.val_every,
+                self.config.checkpoint_every_s,
+                self.config.stop_after_steps,
+            )
             self.model.train()
-            result = run_stage(lambda batch, stage=stage: self._step(stage, batch), batches, self.state, budget,
-                               lambda loss, stage=stage: self._record(stage, loss), self._save,
-                               f"{self.config.method}:{stage}", done_this_run)  # fmt: skip
+            result = run_stage(
+                lambda batch, stage=stage: self._step(stage, batch),
+                batches,
+                self.state,
+                budget,
+                lambda loss, stage=stage: self._record(stage, loss),
+                self._save,
+                f"{self.config.method}:{stage}",
+                done_this_run,
+            )
             done_this_run += result.steps_run
             if result.stopped:
                 return {"stopped": True, **self.state}
@@ -258,14 +292,20 @@ class BaselineTrainer:
 
     def _export(self) -> dict:
         model = self.model.cpu()
-        meta = {"method": model.method, "seed": self.config.seed, "stages": list(self.stages),
-                "steps": self.steps, "parameters": model.parameter_counts(),
-                "final": self.state["history"][-1] if self.state["history"] else None,
-                "init_from": self.config.init_from}
+        meta = {
+            "method": model.method,
+            "seed": self.config.seed,
+            "stages": list(self.stages),
+            "steps": self.steps,
+            "parameters": model.parameter_counts(),
+            "final": self.state["history"][-1] if self.state["history"] else None,
+            "init_from": self.config.init_from,
+        }
         path = self.out / "weights.pt"
         size = export_baseline(model, path, meta, self.config.precision)
-        (self.out / "weights.json").write_text(json.dumps(
-            {"meta": meta, "bytes": size, "baseline": model.config.to_dict()}, indent=2))
+        (self.out / "weights.json").write_text(
+            json.dumps({"meta": meta, "bytes": size, "baseline": model.config.to_dict()}, indent=2)
+        )
         if size > MAX_SHIPPED_BYTES:
             log.warning("%s: %d bytes exceeds the %d-byte shipping limit", path, size, MAX_SHIPPED_BYTES)
         model.to(self.device)
@@ -278,9 +318,11 @@ def parse_args(argv: list[str] | None = None) -> BaselineTrainConfig:
     p.add_argument("--train-bank", required=True, help="pair bank .npz (python -m rslpf.data.bank)")
     p.add_argument("--val-bank", required=True, help="validation pair bank .npz (held-out worlds)")
     p.add_argument("--out", required=True, help="run folder: checkpoint.pt, train_config.json, weights.pt")
-    p.add_argument("--net", default=None,
-                   help="net config: cpu (default), paper, or a NetConfig JSON file; with --init-from, "
-                        "the checkpoint's")
+    p.add_argument(
+        "--net",
+        default=None,
+        help="net config: cpu (default), paper, or a NetConfig JSON file; with --init-from, the checkpoint's",
+    )
     p.add_argument("--options", default=None, help="JSON file of BaselineConfig fields to override")
     p.add_argument("--init-from", default=None, help="RSL-Net checkpoint whose h (and g) the method reuses")
     p.add_argument("--fine-tune", action="store_true", help="train the modules taken from RSL-Net too")
@@ -307,12 +349,27 @@ def parse_args(argv: list[str] | None = None) -> BaselineTrainConfig:
         except json.JSONDecodeError as exc:
             raise RslpfError(f"{path}: line {exc.lineno}: not valid JSON ({exc.msg})") from exc
     return BaselineTrainConfig(
-        method=a.method, train_bank=a.train_bank, val_bank=a.val_bank, out=a.out, net=a.net, options=options,
-        init_from=a.init_from, fine_tune=a.fine_tune, device=a.device, seed=a.seed, batch_size=a.batch_size,
-        lr=a.lr, steps=tuple(a.steps), minutes=tuple(a.minutes), val_every=a.val_every,
-        val_samples=a.val_samples, checkpoint_every_s=a.checkpoint_every, threads=a.threads,
-        precision=a.precision, stop_after_steps=a.stop_after_steps,
-    )  # fmt: skip
+        method=a.method,
+        train_bank=a.train_bank,
+        val_bank=a.val_bank,
+        out=a.out,
+        net=a.net,
+        options=options,
+        init_from=a.init_from,
+        fine_tune=a.fine_tune,
+        device=a.device,
+        seed=a.seed,
+        batch_size=a.batch_size,
+        lr=a.lr,
+        steps=tuple(a.steps),
+        minutes=tuple(a.minutes),
+        val_every=a.val_every,
+        val_samples=a.val_samples,
+        checkpoint_every_s=a.checkpoint_every,
+        threads=a.threads,
+        precision=a.precision,
+        stop_after_steps=a.stop_after_steps,
+    )
 
 
 @cli_main
@@ -320,8 +377,15 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     result = BaselineTrainer(parse_args(argv)).run()
     hist = result.get("history") or []
-    print(json.dumps({"final": hist[-1] if hist else None, "weights": result.get("weights"),
-                      "weights_bytes": result.get("weights_bytes")}))
+    print(
+        json.dumps(
+            {
+                "final": hist[-1] if hist else None,
+                "weights": result.get("weights"),
+                "weights_bytes": result.get("weights_bytes"),
+            }
+        )
+    )
     return 0
 
 

@@ -83,10 +83,15 @@ def build_bank(
     n = len(arrays["offset"])
     rate = float(np.mean([p.meta["samples_per_second"] for p in parts]))
     meta = dict(
-        config=asdict(config), seed=seed, drives=names, frames_per_drive=frames_per_drive, samples=n,
-        seconds_this_run=seconds, samples_per_second_generating_per_worker=rate,
+        config=asdict(config),
+        seed=seed,
+        drives=names,
+        frames_per_drive=frames_per_drive,
+        samples=n,
+        seconds_this_run=seconds,
+        samples_per_second_generating_per_worker=rate,
         sim_version=parts[0].meta.get("drive_meta", [{}])[0].get("sim_version"),
-    )  # fmt: skip
+    )
     with atomic_path(out) as tmp:
         np.savez(tmp, meta=np.array(json.dumps(meta)), **arrays)
     return PairBank(out)
@@ -105,9 +110,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--pairs-per-scan", type=int, default=3)
     p.add_argument("--net", default="cpu", help="net config whose image size and resolution the pairs use")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--label-frame", choices=LABEL_FRAMES, default="world",
-                   help="offsets against the true pose (world; the shipped weights' banks) or against the pose "
-                        "as the map shows it, its simulated georeferencing error taken out (map)")
+    p.add_argument(
+        "--label-frame",
+        choices=LABEL_FRAMES,
+        default="world",
+        help="offsets against the true pose (world; the shipped weights' banks) or against the pose "
+        "as the map shows it, its simulated georeferencing error taken out (map)",
+    )
     p.add_argument("--workers", type=int, default=1)
     a = p.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
@@ -115,15 +124,20 @@ def main(argv: list[str] | None = None) -> int:
 
     net = resolve_net_config(a.net)
     config = replace(
-        PairConfig(), size=net.image_size, resolution=net.resolution, pairs_per_scan=a.pairs_per_scan,
+        PairConfig(),
+        size=net.image_size,
+        resolution=net.resolution,
+        pairs_per_scan=a.pairs_per_scan,
         label_frame=a.label_frame,
     )
     names = world_names(a.split, a.worlds, a.length, a.highway_share, a.first_world)
     t0 = time.perf_counter()
     bank = build_bank(names, a.frames_per_drive, a.out, config, a.seed, a.workers)
     dt = time.perf_counter() - t0
-    print(f"{a.out}: {len(bank)} pairs from {len(names)} worlds in {dt:.0f} s "
-          f"({len(bank) / max(dt, 1e-9):.2f} pairs/s with {a.workers} workers)")  # fmt: skip
+    print(
+        f"{a.out}: {len(bank)} pairs from {len(names)} worlds in {dt:.0f} s "
+        f"({len(bank) / max(dt, 1e-9):.2f} pairs/s with {a.workers} workers)"
+    )
     t0 = time.perf_counter()
     from .pairs import PairDataset
 

@@ -77,9 +77,13 @@ def decode_boreas_png(
     power = scan.power.copy()
     power[:, BOREAS_RANGE_OFFSET + np.arange(scan.num_bins) * resolution < min_range] = 0.0
     out = RadarScan(
-        timestamps=scan.timestamps, azimuths=scan.azimuths,
-        valid=np.ones(scan.num_azimuths, bool), power=power,
-        range_resolution=float(resolution), first_bin_range=BOREAS_RANGE_OFFSET, source=str(path),
+        timestamps=scan.timestamps,
+        azimuths=scan.azimuths,
+        valid=np.ones(scan.num_azimuths, bool),
+        power=power,
+        range_resolution=float(resolution),
+        first_bin_range=BOREAS_RANGE_OFFSET,
+        source=str(path),
     )
     return out, flags
 
@@ -162,10 +166,21 @@ def load_boreas_drive(
     odometry[1:] = relative(poses[:-1], poses[1:])
     nan = np.full(len(pngs), np.nan)
     return Drive(
-        name=folder.name, timestamps=times, poses=poses, gnss=np.stack([nan, nan], 1),
-        gnss_sigma=nan.copy(), odometry=odometry,
+        name=folder.name,
+        timestamps=times,
+        poses=poses,
+        gnss=np.stack([nan, nan], 1),
+        gnss_sigma=nan.copy(),
+        odometry=odometry,
         satellite=_satellite_in(satellite, crs),
         scan_source=ScanFiles(tuple(pngs), load_scan),
-        meta={"kind": "boreas", "folder": str(folder), "crs": crs, "frames": len(pngs),
-              "pose_source": str(pose_path), "gnss": None, "odometry_source": "ground truth"},
+        meta={
+            "kind": "boreas",
+            "folder": str(folder),
+            "crs": crs,
+            "frames": len(pngs),
+            "pose_source": str(pose_path),
+            "gnss": None,
+            "odometry_source": "ground truth",
+        },
     )

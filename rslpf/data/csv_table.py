@@ -52,9 +52,7 @@ def read_csv(
             values = np.array([kind(s) for s in raw], dtype=np.float64 if kind is float else np.int64)
         except (ValueError, OverflowError):
             k = next(k for k, s in enumerate(raw) if not _parses(s, kind))
-            raise DataFormatError(
-                f"{path}: line {numbers[k]}: column {name!r}: not a number: {raw[k]!r}"
-            ) from None
+            raise DataFormatError(f"{path}: line {numbers[k]}: column {name!r}: not a number: {raw[k]!r}") from None
         if kind is float and not np.all(np.isfinite(values)):
             k = int(np.flatnonzero(~np.isfinite(values))[0])
             raise DataFormatError(f"{path}: line {numbers[k]}: column {name!r} is {raw[k]!r} (NaN or inf)")
@@ -65,9 +63,7 @@ def read_csv(
         t = out[time_column]
         if t.size > 1 and np.any(np.diff(t) <= 0):
             k = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
-            raise DataFormatError(
-                f"{path}: line {numbers[k]}: timestamps out of order ({t[k]} after {t[k - 1]})"
-            )
+            raise DataFormatError(f"{path}: line {numbers[k]}: timestamps out of order ({t[k]} after {t[k - 1]})")
     return out
 
 

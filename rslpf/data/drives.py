@@ -89,9 +89,7 @@ def list_drives() -> list[str]:
 
 
 def _unknown(name: str, why: str) -> UnknownDriveError:
-    return UnknownDriveError(
-        f"{name!r}: {why}; valid: {', '.join(BUILTIN_DRIVES)}, {_PATTERNS}, or {_FOLDERS}"
-    )
+    return UnknownDriveError(f"{name!r}: {why}; valid: {', '.join(BUILTIN_DRIVES)}, {_PATTERNS}, or {_FOLDERS}")
 
 
 def parse_drive_name(name: str, length_m: float | None = None) -> DriveSpec:
@@ -100,8 +98,10 @@ def parse_drive_name(name: str, length_m: float | None = None) -> DriveSpec:
     if name in BUILTIN_DRIVES:
         spec = BUILTIN_DRIVES[name]
         if length_m is not None and float(length_m) != spec.length_m:
-            raise ConfigError(f"{name} has a fixed length of {spec.length_m:.0f} m; for another "
-                              f"length ask for {spec.kind}:{spec.seed}:{float(length_m):.0f}")
+            raise ConfigError(
+                f"{name} has a fixed length of {spec.length_m:.0f} m; for another "
+                f"length ask for {spec.kind}:{spec.seed}:{float(length_m):.0f}"
+            )
         return spec
     parts = name.split(":")
     if parts[0] not in ("urban", "highway") or len(parts) not in (2, 3):
@@ -130,16 +130,21 @@ def _sim_config(kind: str, config: Any) -> Any:
     return config if config is not None else default_config(kind)
 
 
-def drive_cache_dir(spec: DriveSpec, resolution: float = SATELLITE_RESOLUTION,
-                    config: Any = None) -> Path:
+def drive_cache_dir(spec: DriveSpec, resolution: float = SATELLITE_RESOLUTION, config: Any = None) -> Path:
     """The cache folder of a simulated drive (it need not exist yet)."""
     from ..sim import SIM_VERSION
     from ..sim.drive import DEFAULT_LENGTH_M, DRIVE_MODEL_VERSION
 
     length = spec.length_m if spec.length_m is not None else DEFAULT_LENGTH_M[spec.kind]
-    key = {"sim": SIM_VERSION, "drive_model": DRIVE_MODEL_VERSION, "kind": spec.kind,
-           "seed": spec.seed, "length_m": float(length), "resolution": float(resolution),
-           "config": asdict(_sim_config(spec.kind, config))}
+    key = {
+        "sim": SIM_VERSION,
+        "drive_model": DRIVE_MODEL_VERSION,
+        "kind": spec.kind,
+        "seed": spec.seed,
+        "length_m": float(length),
+        "resolution": float(resolution),
+        "config": asdict(_sim_config(spec.kind, config)),
+    }
     folder = f"{spec.kind}_{spec.seed}_{length:.0f}m_{_cache.digest(key)}"
     return _cache.cache_root() / "drives" / f"sim-{SIM_VERSION}" / folder
 
@@ -150,11 +155,9 @@ def _quantised_satellite(sat: SatelliteMap) -> tuple[SatelliteMap, np.ndarray]:
     return _satellite_from_uint8(img8, sat.georef, sat.crs, sat.source, meta), img8
 
 
-def _satellite_from_uint8(img8: np.ndarray, georef: RasterGeoref, crs: str, source: str,
-                          meta: dict) -> SatelliteMap:
+def _satellite_from_uint8(img8: np.ndarray, georef: RasterGeoref, crs: str, source: str, meta: dict) -> SatelliteMap:
     img = img8.astype(np.float32) / 255.0
-    return SatelliteMap(img if img.ndim == 3 else img[..., None], georef, crs=crs, source=source,
-                        meta=meta)
+    return SatelliteMap(img if img.ndim == 3 else img[..., None], georef, crs=crs, source=source, meta=meta)
 
 
 def _write_satellite(folder: Path, img8: np.ndarray, sat: SatelliteMap) -> None:
@@ -162,8 +165,10 @@ def _write_satellite(folder: Path, img8: np.ndarray, sat: SatelliteMap) -> None:
         _cache.write_png(folder / "satellite.png", img8[..., 0] if img8.shape[2] == 1 else img8)
     else:
         _cache.write_npz(folder / "satellite.npz", image=img8)
-    _cache.write_json(folder / "satellite.json", {"georef": asdict(sat.georef), "crs": sat.crs,
-                                                  "source": sat.source, "meta": sat.meta})
+    _cache.write_json(
+        folder / "satellite.json",
+        {"georef": asdict(sat.georef), "crs": sat.crs, "source": sat.source, "meta": sat.meta},
+    )
 
 
 def _read_satellite(folder: Path) -> SatelliteMap | None:
@@ -178,8 +183,9 @@ def _read_satellite(folder: Path) -> SatelliteMap | None:
         img8 = _cache.read_npz(npz)["image"]
     else:
         return None
-    return _satellite_from_uint8(img8, RasterGeoref(**info["georef"]), info["crs"], info["source"],
-                                 info.get("meta", {}))
+    return _satellite_from_uint8(
+        img8, RasterGeoref(**info["georef"]), info["crs"], info["source"], info.get("meta", {})
+    )
 
 
 def _render_satellite(world: Any, resolution: float, seed: int) -> SatelliteMap:
@@ -194,9 +200,18 @@ class SimulatedScans:
     checked against them), uint8-quantised as a Navtech sensor delivers it. With ``folder``,
     each simulated frame is kept as a Navtech PNG there and read back next time."""
 
-    def __init__(self, name: str, kind: str, seed: int, length_m: float | None, config: Any,
-                 expected_poses: np.ndarray, drive: Any = None, folder: Path | None = None,
-                 budget_mb: float = SCAN_CACHE_MB) -> None:
+    def __init__(
+        self,
+        name: str,
+        kind: str,
+        seed: int,
+        length_m: float | None,
+        config: Any,
+        expected_poses: np.ndarray,
+        drive: Any = None,
+        folder: Path | None = None,
+        budget_mb: float = SCAN_CACHE_MB,
+    ) -> None:
         self.name, self.kind, self.seed, self.length_m = name, kind, seed, length_m
         self.config, self.expected_poses, self.folder = config, expected_poses, folder
         self._drive, self._radar = drive, None
@@ -210,10 +225,12 @@ class SimulatedScans:
 
             sim = simulate_drive(self.kind, self.seed, self.length_m, config=self.config)
             if sim.poses.shape != self.expected_poses.shape or not np.allclose(
-                    sim.poses, self.expected_poses, atol=1e-6):
+                sim.poses, self.expected_poses, atol=1e-6
+            ):
                 raise DataFormatError(
                     f"{self.name}: the re-simulated trajectory differs from the cached one; "
-                    "delete the drive's cache folder (see drive.meta['cache_dir'])")
+                    "delete the drive's cache folder (see drive.meta['cache_dir'])"
+                )
             self._drive = sim
         return self._drive
 
@@ -236,8 +253,9 @@ class SimulatedScans:
         scan = _as_sensor_output(raw, f"sim:{self.name}:{i}")
         if path is not None and bool(np.all(scan.valid)) and self._room():
             if not geometry.is_file():
-                _cache.write_json(geometry, {"range_resolution": scan.range_resolution,
-                                             "first_bin_range": scan.first_bin_range})
+                _cache.write_json(
+                    geometry, {"range_resolution": scan.range_resolution, "first_bin_range": scan.first_bin_range}
+                )
             with _cache.atomic_path(path) as tmp:
                 encode_navtech_png(scan, tmp)
             self._used += path.stat().st_size
@@ -246,12 +264,10 @@ class SimulatedScans:
     def _room(self) -> bool:
         """Whether the scan folder is still under its budget (a PNG scan is ~0.4 MB)."""
         if self._used is None:
-            self._used = sum(p.stat().st_size for p in self.folder.glob("*.png")) \
-                if self.folder.is_dir() else 0
+            self._used = sum(p.stat().st_size for p in self.folder.glob("*.png")) if self.folder.is_dir() else 0
         if self._used < self._budget:
             return True
-        log.debug("%s: scan cache full (%.0f MB); not caching more frames", self.name,
-                  self._used / 1e6)
+        log.debug("%s: scan cache full (%.0f MB); not caching more frames", self.name, self._used / 1e6)
         return False
 
 
@@ -260,16 +276,29 @@ def _as_sensor_output(scan: RadarScan, source: str) -> RadarScan:
     them (so that a scan read back from the PNG cache equals the simulated one)."""
     from .navtech import ENCODER_TICKS
 
-    power = (np.round(np.clip(scan.power, 0.0, 1.0) * 255.0).astype(np.float32) / 255.0)
+    power = np.round(np.clip(scan.power, 0.0, 1.0) * 255.0).astype(np.float32) / 255.0
     counts = np.round(scan.azimuths / (2.0 * np.pi) * ENCODER_TICKS).astype(np.int64)
     azimuths = (counts % ENCODER_TICKS).astype(np.float64) / ENCODER_TICKS * 2.0 * np.pi
-    return RadarScan(scan.timestamps.astype(np.int64), azimuths, scan.valid.astype(bool), power,
-                     scan.range_resolution, scan.first_bin_range, source=source)
+    return RadarScan(
+        scan.timestamps.astype(np.int64),
+        azimuths,
+        scan.valid.astype(bool),
+        power,
+        scan.range_resolution,
+        scan.first_bin_range,
+        source=source,
+    )
 
 
-def _load_sim(spec: DriveSpec, satellite: SatelliteMap | bool | None, use_cache: bool,
-              resolution: float, config: Any, cache_scans: bool, scan_cache_mb: float
-              ) -> Drive:
+def _load_sim(
+    spec: DriveSpec,
+    satellite: SatelliteMap | bool | None,
+    use_cache: bool,
+    resolution: float,
+    config: Any,
+    cache_scans: bool,
+    scan_cache_mb: float,
+) -> Drive:
     from ..sim.drive import simulate_drive
 
     config = _sim_config(spec.kind, config)
@@ -283,16 +312,21 @@ def _load_sim(spec: DriveSpec, satellite: SatelliteMap | bool | None, use_cache:
             sat = _read_satellite(folder) if want_render else None
             log.debug("%s: loaded from %s", spec.name, folder)
         except (DataFormatError, FileNotFoundError, KeyError) as exc:
-            log.warning("%s: cache entry %s is unreadable (%s); simulating again",
-                        spec.name, folder, exc)
+            log.warning("%s: cache entry %s is unreadable (%s); simulating again", spec.name, folder, exc)
             arrays = meta = sat = None
     sim = None
     if arrays is None:
         t0 = time.perf_counter()
         sim = simulate_drive(spec.kind, spec.seed, spec.length_m, config=config)
-        arrays = {"timestamps": sim.timestamps, "poses": sim.poses, "gnss": sim.gnss.xy,
-                  "gnss_sigma": sim.gnss.sigma, "odometry": sim.odometry,
-                  "canyon": sim.gnss.canyon, "multipath": sim.gnss.multipath}
+        arrays = {
+            "timestamps": sim.timestamps,
+            "poses": sim.poses,
+            "gnss": sim.gnss.xy,
+            "gnss_sigma": sim.gnss.sigma,
+            "odometry": sim.odometry,
+            "canyon": sim.gnss.canyon,
+            "multipath": sim.gnss.multipath,
+        }
         meta = json.loads(_cache.json_text(sim.meta()))  # as the cache will return it
         meta["simulate_s"] = time.perf_counter() - t0
         if use_cache:
@@ -310,14 +344,19 @@ def _load_sim(spec: DriveSpec, satellite: SatelliteMap | bool | None, use_cache:
         _cache.write_json(folder / "meta.json", meta)  # last: marks the entry complete
     if isinstance(satellite, SatelliteMap):
         sat = satellite
-    scans = SimulatedScans(spec.name, spec.kind, spec.seed, spec.length_m, config,
-                           expected_poses=arrays["poses"], drive=sim,
-                           folder=folder / "scans" if (use_cache and cache_scans) else None,
-                           budget_mb=scan_cache_mb)
-    meta = dict(meta, name=spec.name, cache_dir=str(folder) if use_cache else None,
-                satellite_resolution=resolution)
-    return Drive(spec.name, *(arrays[k] for k in _ARRAYS), satellite=sat, scan_source=scans,
-                 meta=meta)
+    scans = SimulatedScans(
+        spec.name,
+        spec.kind,
+        spec.seed,
+        spec.length_m,
+        config,
+        expected_poses=arrays["poses"],
+        drive=sim,
+        folder=folder / "scans" if (use_cache and cache_scans) else None,
+        budget_mb=scan_cache_mb,
+    )
+    meta = dict(meta, name=spec.name, cache_dir=str(folder) if use_cache else None, satellite_resolution=resolution)
+    return Drive(spec.name, *(arrays[k] for k in _ARRAYS), satellite=sat, scan_source=scans, meta=meta)
 
 
 def _load_folder(path: Path, satellite: Any, **kw: Any) -> Drive:

@@ -98,8 +98,15 @@ def _to_rgb(bands: np.ndarray) -> np.ndarray:
 
 
 def _north_up_georef(
-    a: float, b: float, c: float, d: float, e: float, f: float, image: np.ndarray,
-    valid: np.ndarray, source: str,
+    a: float,
+    b: float,
+    c: float,
+    d: float,
+    e: float,
+    f: float,
+    image: np.ndarray,
+    valid: np.ndarray,
+    source: str,
 ) -> tuple[np.ndarray, np.ndarray, RasterGeoref]:
     """Georeference of an affine (x = a col + b row + c, y = d col + e row + f; corner of
     pixel (0, 0) at (c, f)): square north-up pixels, flipping a south-up raster and
@@ -174,8 +181,13 @@ def load_geotiff(
 
 
 def _finish(
-    image: np.ndarray, valid: np.ndarray, georef: RasterGeoref, source_crs: str,
-    crs: str | None, resolution: float | None, source: str,
+    image: np.ndarray,
+    valid: np.ndarray,
+    georef: RasterGeoref,
+    source_crs: str,
+    crs: str | None,
+    resolution: float | None,
+    source: str,
 ) -> SatelliteMap:
     """Reproject into ``crs`` when needed and wrap as a SatelliteMap."""
     centre = georef.world_from_pixel(np.array([(georef.height - 1) / 2, (georef.width - 1) / 2]))
@@ -338,8 +350,11 @@ def load_xyz_tiles(
         valid[r : r + size, c : c + size] = alpha
     span = 2.0 * WEB_MERCATOR_HALF_EXTENT / n
     georef = RasterGeoref(
-        -WEB_MERCATOR_HALF_EXTENT + x0 * span, WEB_MERCATOR_HALF_EXTENT - y0 * span,
-        span / size, mosaic.shape[0], mosaic.shape[1],
+        -WEB_MERCATOR_HALF_EXTENT + x0 * span,
+        WEB_MERCATOR_HALF_EXTENT - y0 * span,
+        span / size,
+        mosaic.shape[0],
+        mosaic.shape[1],
     )
     mosaic[~valid] = 0.0
     merc = SatelliteMap(mosaic, georef, crs="EPSG:3857", source=str(folder))
@@ -375,6 +390,4 @@ def load_imagery(path: str | Path, crs: str | None = None, **kwargs: Any) -> Sat
         if source_crs is None and not path.with_suffix(".prj").is_file():
             source_crs = crs
         return load_world_file_image(path, crs=source_crs, target_crs=crs, **kwargs)
-    raise DataFormatError(
-        f"{path}: unknown imagery format {suffix!r} (GeoTIFF, PNG/JPEG + world file, tile folder)"
-    )
+    raise DataFormatError(f"{path}: unknown imagery format {suffix!r} (GeoTIFF, PNG/JPEG + world file, tile folder)")

@@ -41,16 +41,12 @@ def decode_navtech_png(
     if raw is None:
         raise DataFormatError(f"{path}: not a readable PNG (corrupt or truncated)")
     if raw.dtype != np.uint8 or raw.ndim != 2:
-        raise DataFormatError(
-            f"{path}: expected an 8-bit greyscale PNG, got dtype {raw.dtype} with shape {raw.shape}"
-        )
+        raise DataFormatError(f"{path}: expected an 8-bit greyscale PNG, got dtype {raw.dtype} with shape {raw.shape}")
     if raw.shape[1] <= HEADER_BYTES:
         raise DataFormatError(f"{path}: {raw.shape[1]} columns is too narrow for the 11-byte header")
     bins = raw.shape[1] - HEADER_BYTES
     if expected_bins is not None and bins != expected_bins:
-        raise DataFormatError(
-            f"{path}: {bins} range bins per azimuth (width {raw.shape[1]}), expected {expected_bins}"
-        )
+        raise DataFormatError(f"{path}: {bins} range bins per azimuth (width {raw.shape[1]}), expected {expected_bins}")
     timestamps = np.ascontiguousarray(raw[:, :8]).view("<i8")[:, 0].astype(np.int64)
     counts = np.ascontiguousarray(raw[:, 8:10]).view("<u2")[:, 0].astype(np.int64)
     if np.any(counts >= ENCODER_TICKS):

@@ -253,9 +253,16 @@ def load_oxford_drive(
 
     if pose_source == "auto":
         pose_source = "ins" if ins is not None else "odometry" if in_chain.all() else "gps"
-    meta: dict = {"kind": "oxford", "folder": str(folder), "crs": crs, "pose_source": pose_source,
-                  "mid_sweep": mid_sweep, "range_resolution": OXFORD_RANGE_RESOLUTION,
-                  "T_ins_radar": T_ins_radar.tolist(), "extrinsics_dir": str(ext)}
+    meta: dict = {
+        "kind": "oxford",
+        "folder": str(folder),
+        "crs": crs,
+        "pose_source": pose_source,
+        "mid_sweep": mid_sweep,
+        "range_resolution": OXFORD_RANGE_RESOLUTION,
+        "T_ins_radar": T_ins_radar.tolist(),
+        "extrinsics_dir": str(ext),
+    }
     if pose_source == "ins":
         if ins is None:
             raise ConfigError(f"{ins_path}: pose_source='ins' but there is no ins.csv")
@@ -275,12 +282,16 @@ def load_oxford_drive(
         nodes = np.array([node[int(s)] for s in stamps])
         poses, rms = _align_chain(chain, nodes, gps, inverse(T_ins_radar), window_s * 1e6)
         finite = rms[np.isfinite(rms)]
-        meta.update(window_s=window_s, alignment_rms_m=float(np.median(finite)) if finite.size else None,
-                    note="truth = radar odometry aligned to gps.csv: odometry matches it by construction")
+        meta.update(
+            window_s=window_s,
+            alignment_rms_m=float(np.median(finite)) if finite.size else None,
+            note="truth = radar odometry aligned to gps.csv: odometry matches it by construction",
+        )
     elif pose_source == "gps":
         cog = np.unwrap(course_over_ground(gps.xy, min_distance=3.0))
-        T_world_ins = np.concatenate([_interp(gps.timestamps, times, gps.xy),
-                                      _interp(gps.timestamps, times, cog[:, None])], 1)
+        T_world_ins = np.concatenate(
+            [_interp(gps.timestamps, times, gps.xy), _interp(gps.timestamps, times, cog[:, None])], 1
+        )
         poses = compose(T_world_ins, T_ins_radar)
         meta["note"] = "truth = gps.csv itself: gnss equals the truth's position"
     else:
@@ -294,17 +305,25 @@ def load_oxford_drive(
         )
 
     gnss = _interp(gps.timestamps, times, gps.xy) if gps is not None else np.full((stamps.size, 2), np.nan)
-    sigma = (_interp(gps.timestamps, times, gps.sigma[:, None])[:, 0] if gps is not None
-             else np.full(stamps.size, np.nan))
+    sigma = (
+        _interp(gps.timestamps, times, gps.sigma[:, None])[:, 0] if gps is not None else np.full(stamps.size, np.nan)
+    )
     odometry, missing = _frame_odometry(odo, chain, node, stamps)
     if missing:
         log.warning("%s: %d frames have no radar odometry from the previous frame (NaN)", folder, missing)
-    meta.update(frames=int(stamps.size), odometry_missing=missing,
-                gnss_source=str(gps_path) if gps is not None else None)
+    meta.update(
+        frames=int(stamps.size), odometry_missing=missing, gnss_source=str(gps_path) if gps is not None else None
+    )
     return Drive(
-        name=folder.name, timestamps=times, poses=poses, gnss=gnss, gnss_sigma=sigma,
-        odometry=odometry, satellite=_satellite_in(satellite, crs),
-        scan_source=ScanFiles(tuple(pngs), load_scan), meta=meta,
+        name=folder.name,
+        timestamps=times,
+        poses=poses,
+        gnss=gnss,
+        gnss_sigma=sigma,
+        odometry=odometry,
+        satellite=_satellite_in(satellite, crs),
+        scan_source=ScanFiles(tuple(pngs), load_scan),
+        meta=meta,
     )
 
 

@@ -30,7 +30,7 @@ __all__ = [
 
 
 def utm_crs_from_zone(zone: str, source: str = "") -> str:
-    """"30U" -> "EPSG:32630" (bands N-X north, C-M south)."""
+    """ "30U" -> "EPSG:32630" (bands N-X north, C-M south)."""
     z = zone.strip().upper()
     digits, band = z.rstrip("ABCDEFGHIJKLMNOPQRSTUVWXYZ"), z.lstrip("0123456789")
     if not digits.isdigit() or not 1 <= int(digits) <= 60 or len(band) > 1:
@@ -64,12 +64,17 @@ def read_gps(path: str | Path) -> GpsTrack:
     t = read_csv(
         path,
         ("latitude", "longitude", "latitude_sigma", "longitude_sigma", "northing", "easting"),
-        int_columns=("timestamp",), text_columns=("utm_zone",), time_column="timestamp",
+        int_columns=("timestamp",),
+        text_columns=("utm_zone",),
+        time_column="timestamp",
     )
     sigma = np.sqrt(0.5 * (t["latitude_sigma"] ** 2 + t["longitude_sigma"] ** 2))
     return GpsTrack(
-        t["timestamp"], np.stack([t["easting"], t["northing"]], 1),
-        np.stack([t["longitude"], t["latitude"]], 1), sigma, _single_zone(t["utm_zone"], path),
+        t["timestamp"],
+        np.stack([t["easting"], t["northing"]], 1),
+        np.stack([t["longitude"], t["latitude"]], 1),
+        sigma,
+        _single_zone(t["utm_zone"], path),
     )
 
 
@@ -90,12 +95,18 @@ def read_ins(path: str | Path) -> InsTrack:
     """Read ``gps/ins.csv``."""
     path = Path(path)
     t = read_csv(
-        path, ("latitude", "longitude", "northing", "easting", "yaw"),
-        int_columns=("timestamp",), text_columns=("utm_zone", "ins_status"), time_column="timestamp",
+        path,
+        ("latitude", "longitude", "northing", "easting", "yaw"),
+        int_columns=("timestamp",),
+        text_columns=("utm_zone", "ins_status"),
+        time_column="timestamp",
     )
     return InsTrack(
-        t["timestamp"], np.stack([t["easting"], t["northing"]], 1),
-        np.stack([t["longitude"], t["latitude"]], 1), t["yaw"], t["ins_status"],
+        t["timestamp"],
+        np.stack([t["easting"], t["northing"]], 1),
+        np.stack([t["longitude"], t["latitude"]], 1),
+        t["yaw"],
+        t["ins_status"],
         _single_zone(t["utm_zone"], path),
     )
 
@@ -118,16 +129,24 @@ def read_radar_odometry(path: str | Path, mirrored: bool = False) -> RadarOdomet
     ``mirrored=True`` skips the negation: only for the handedness test.
     """
     t = read_csv(
-        path, ("x", "y", "yaw"),
-        int_columns=("source_timestamp", "destination_timestamp", "source_radar_timestamp",
-                     "destination_radar_timestamp"),
+        path,
+        ("x", "y", "yaw"),
+        int_columns=(
+            "source_timestamp",
+            "destination_timestamp",
+            "source_radar_timestamp",
+            "destination_radar_timestamp",
+        ),
         time_column="source_timestamp",
     )
     sign = 1.0 if mirrored else -1.0
     motion = np.stack([t["x"], sign * t["y"], wrap_angle(sign * t["yaw"])], 1)
     return RadarOdometry(
-        t["source_radar_timestamp"], t["destination_radar_timestamp"],
-        t["source_timestamp"], t["destination_timestamp"], motion,
+        t["source_radar_timestamp"],
+        t["destination_radar_timestamp"],
+        t["source_timestamp"],
+        t["destination_timestamp"],
+        motion,
     )
 
 

@@ -165,9 +165,12 @@ class PairBank:
         merged.path, merged.config = banks[0].path, banks[0].config
         merged.arrays = {k: np.concatenate([b.arrays[k] for b in banks]) for k in banks[0].arrays}
         merged.meta = dict(
-            banks[0].meta, files=[str(b.path) for b in banks], seed=[b.meta.get("seed") for b in banks],
-            drives=[d for b in banks for d in b.meta.get("drives", [])], samples=sum(len(b) for b in banks),
-        )  # fmt: skip
+            banks[0].meta,
+            files=[str(b.path) for b in banks],
+            seed=[b.meta.get("seed") for b in banks],
+            drives=[d for b in banks for d in b.meta.get("drives", [])],
+            samples=sum(len(b) for b in banks),
+        )
         return merged
 
     @staticmethod

@@ -64,9 +64,7 @@ def resolve_crs(crs: str | None, source_crs: str, centre_xy: tuple[float, float]
     return crs_name(crs)
 
 
-def reproject_map(
-    satellite: SatelliteMap, crs: str, resolution: float | None = None
-) -> SatelliteMap:
+def reproject_map(satellite: SatelliteMap, crs: str, resolution: float | None = None) -> SatelliteMap:
     """The map resampled (bilinear, area-averaged first when much coarser) into ``crs``."""
     if satellite.crs == "local":
         raise RslpfError(f"{satellite.source}: a map in 'local' coordinates cannot be reprojected")
@@ -75,7 +73,10 @@ def reproject_map(
 
 
 def reproject_masked(
-    src: SatelliteMap, valid: np.ndarray, crs: str, resolution: float | None,
+    src: SatelliteMap,
+    valid: np.ndarray,
+    crs: str,
+    resolution: float | None,
     src_box: tuple[float, float, float, float] | None = None,
 ) -> SatelliteMap:
     """Resample ``src`` onto a north-up grid in ``crs`` covering ``src_box`` (source units)."""
@@ -144,4 +145,3 @@ def _ground_scale(fwd: Any, g: RasterGeoref, x0: float, y0: float, x1: float, y1
     cx, cy = (x0 + x1) / 2.0, (y0 + y1) / 2.0
     px, py = fwd.transform([cx, cx + g.resolution], [cy, cy])
     return float(math.hypot(px[1] - px[0], py[1] - py[0]))
-

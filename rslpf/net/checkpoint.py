@@ -34,9 +34,7 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     except Exception as exc:  # torch raises many types for corrupt files; re-raise as ours
         raise ConfigError(f"{path}: not a readable checkpoint ({type(exc).__name__}: {exc})") from exc
     if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise ConfigError(
-            f"{path}: not an rslpf checkpoint (no {FORMAT!r} marker)"
-        )
+        raise ConfigError(f"{path}: not an rslpf checkpoint (no {FORMAT!r} marker)")
     if "net_config" not in data or "model" not in data:
         raise ConfigError(f"{path}: checkpoint lacks its net_config or model weights")
     return data
@@ -55,8 +53,7 @@ def load_model(
     config.validate()
     if expect is not None and config.to_dict() != expect.to_dict():
         raise ConfigError(
-            f"{path}: checkpoint is for net config {config.name!r}, "
-            f"which differs from the expected {expect.name!r}"
+            f"{path}: checkpoint is for net config {config.name!r}, which differs from the expected {expect.name!r}"
         )
     model = RSLNet(config)
     state = {k: v.float() if v.is_floating_point() else v for k, v in data["model"].items()}
@@ -70,7 +67,6 @@ def load_model(
 def export_weights(model: RSLNet, path: str | Path, meta: dict[str, Any], half: bool = True) -> None:
     """Ship inference weights only (half precision by default) with their config and ``meta``."""
     state = {
-        k: (v.half() if half and v.is_floating_point() else v).detach().cpu()
-        for k, v in model.state_dict().items()
+        k: (v.half() if half and v.is_floating_point() else v).detach().cpu() for k, v in model.state_dict().items()
     }
     save_checkpoint(path, {"net_config": model.config.to_dict(), "model": state, "meta": meta})

@@ -87,8 +87,11 @@ class RotationSelectorConfig:
         _positive_int(self.num_down, where, "num_down", minimum=0)
         _positive_int(self.num_res_blocks, where, "num_res_blocks", minimum=0)
         _require(self.max_channels >= self.base_channels, where, "max_channels < base_channels")
-        _require(self.input_size == 0 or self.input_size >= 8, where,
-                 f"input_size must be 0 (full size) or >= 8 px, got {self.input_size}")
+        _require(
+            self.input_size == 0 or self.input_size >= 8,
+            where,
+            f"input_size must be 0 (full size) or >= 8 px, got {self.input_size}",
+        )
 
 
 @dataclass(frozen=True)
@@ -118,8 +121,11 @@ class GeneratorConfig:
         _require(isinstance(self.skip_connections, bool), where, "skip_connections must be a bool")
         _require(self.stem_kernel % 2 == 1, where, f"stem_kernel must be odd, got {self.stem_kernel}")
         _require(self.max_channels >= self.base_channels, where, "max_channels < base_channels")
-        _require(self.output_activation in OUTPUT_ACTIVATIONS, where,
-                 f"output_activation must be one of {OUTPUT_ACTIVATIONS}, got {self.output_activation!r}")
+        _require(
+            self.output_activation in OUTPUT_ACTIVATIONS,
+            where,
+            f"output_activation must be one of {OUTPUT_ACTIVATIONS}, got {self.output_activation!r}",
+        )
 
 
 @dataclass(frozen=True)
@@ -139,9 +145,11 @@ class EmbeddingConfig:
         _positive_int(self.num_levels, where, "num_levels")
         _positive_int(self.out_channels, where, "out_channels")
         _require(self.max_channels >= self.base_channels, where, "max_channels < base_channels")
-        _require(self.output_activation in EMBEDDING_ACTIVATIONS, where,
-                 f"output_activation must be one of {EMBEDDING_ACTIVATIONS}, "
-                 f"got {self.output_activation!r}")
+        _require(
+            self.output_activation in EMBEDDING_ACTIVATIONS,
+            where,
+            f"output_activation must be one of {EMBEDDING_ACTIVATIONS}, got {self.output_activation!r}",
+        )
 
 
 @dataclass(frozen=True)
@@ -160,10 +168,16 @@ class CorrelationConfig:
     zero_mean: bool = False
 
     def validate(self, where: str = "CorrelationConfig") -> None:
-        _require(math.isfinite(self.search_radius_m) and self.search_radius_m > 0, where,
-                 f"search_radius_m must be positive, got {self.search_radius_m!r}")
-        _require(math.isfinite(self.temperature) and self.temperature > 0, where,
-                 f"temperature must be positive, got {self.temperature!r}")
+        _require(
+            math.isfinite(self.search_radius_m) and self.search_radius_m > 0,
+            where,
+            f"search_radius_m must be positive, got {self.search_radius_m!r}",
+        )
+        _require(
+            math.isfinite(self.temperature) and self.temperature > 0,
+            where,
+            f"temperature must be positive, got {self.temperature!r}",
+        )
         _require(isinstance(self.learn_temperature, bool), where, "learn_temperature must be a bool")
         _require(isinstance(self.zero_mean, bool), where, "zero_mean must be a bool")
 
@@ -205,13 +219,18 @@ class NetConfig:
     def validate(self) -> None:
         where = f"NetConfig {self.name!r}"
         _positive_int(self.image_size, where, "image_size", minimum=8)
-        _require(math.isfinite(self.resolution) and self.resolution > 0, where,
-                 f"resolution must be positive (m/px), got {self.resolution!r}")
+        _require(
+            math.isfinite(self.resolution) and self.resolution > 0,
+            where,
+            f"resolution must be positive (m/px), got {self.resolution!r}",
+        )
         _positive_int(self.satellite_channels, where, "satellite_channels")
-        _require(0 <= self.heading_range_rad < math.pi, where,
-                 f"heading_range_rad must be in [0, pi), got {self.heading_range_rad!r}")
-        _require(self.heading_step_rad > 0, where,
-                 f"heading_step_rad must be positive, got {self.heading_step_rad!r}")
+        _require(
+            0 <= self.heading_range_rad < math.pi,
+            where,
+            f"heading_range_rad must be in [0, pi), got {self.heading_range_rad!r}",
+        )
+        _require(self.heading_step_rad > 0, where, f"heading_step_rad must be positive, got {self.heading_step_rad!r}")
         _require(self.norm in NORMS, where, f"norm must be one of {NORMS}, got {self.norm!r}")
         _positive_int(self.norm_groups, where, "norm_groups")
         _require(self.upsample in UPSAMPLERS, where, f"upsample must be one of {UPSAMPLERS}, got {self.upsample!r}")
@@ -220,16 +239,25 @@ class NetConfig:
         self.generator.validate(f"{where}.generator")
         self.embedding.validate(f"{where}.embedding")
         self.correlation.validate(f"{where}.correlation")
-        _require(self.rotation.input_size <= self.image_size, where,
-                 f"rotation.input_size {self.rotation.input_size} > image_size {self.image_size}")
+        _require(
+            self.rotation.input_size <= self.image_size,
+            where,
+            f"rotation.input_size {self.rotation.input_size} > image_size {self.image_size}",
+        )
         bottleneck = -(-self.image_size // 2**self.generator.num_down)
-        _require(bottleneck >= 2, where,
-                 f"image_size {self.image_size} leaves a {bottleneck} px generator bottleneck "
-                 f"after {self.generator.num_down} down-convolutions (need >= 2)")
+        _require(
+            bottleneck >= 2,
+            where,
+            f"image_size {self.image_size} leaves a {bottleneck} px generator bottleneck "
+            f"after {self.generator.num_down} down-convolutions (need >= 2)",
+        )
         r = self.search_radius_px
-        _require(1 <= r <= self.image_size - 1, where,
-                 f"search radius {self.correlation.search_radius_m} m = {r} px must be within "
-                 f"[1, image_size - 1 = {self.image_size - 1}] px")
+        _require(
+            1 <= r <= self.image_size - 1,
+            where,
+            f"search radius {self.correlation.search_radius_m} m = {r} px must be within "
+            f"[1, image_size - 1 = {self.image_size - 1}] px",
+        )
 
     @property
     def num_headings(self) -> int:
@@ -255,8 +283,12 @@ class NetConfig:
         """Inverse of ``to_dict``; unknown keys raise ConfigError."""
         if not isinstance(data, dict):
             raise ConfigError(f"NetConfig.from_dict: expected a dict, got {type(data).__name__}")
-        subs = {"rotation": RotationSelectorConfig, "generator": GeneratorConfig,
-                "embedding": EmbeddingConfig, "correlation": CorrelationConfig}
+        subs = {
+            "rotation": RotationSelectorConfig,
+            "generator": GeneratorConfig,
+            "embedding": EmbeddingConfig,
+            "correlation": CorrelationConfig,
+        }
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = set(data) - known
         if unknown:
@@ -286,7 +318,9 @@ class NetConfig:
 
 def _paper() -> NetConfig:
     return NetConfig(
-        name="paper", upsample="resize", standardise_inputs=True,
+        name="paper",
+        upsample="resize",
+        standardise_inputs=True,
         generator=GeneratorConfig(skip_connections=True),
         correlation=CorrelationConfig(zero_mean=True),
     )

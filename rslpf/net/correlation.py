@@ -97,8 +97,10 @@ class Correlation(nn.Module):
         """Normalised linear cross-correlation (B, S, S) in [-1, 1], indexed as in the
         module docstring."""
         if emb_a.shape != emb_b.shape or emb_a.ndim != 4 or emb_a.shape[-1] != emb_a.shape[-2]:
-            raise ShapeError(f"Correlation: expected two equal square (B, C, N, N) embeddings, "
-                             f"got {tuple(emb_a.shape)} and {tuple(emb_b.shape)}")
+            raise ShapeError(
+                f"Correlation: expected two equal square (B, C, N, N) embeddings, "
+                f"got {tuple(emb_a.shape)} and {tuple(emb_b.shape)}"
+            )
         n, m = emb_a.shape[-1], self.radius_px
         if m > n - 1:
             raise ShapeError(f"Correlation: search radius {m} px exceeds image size {n} - 1")

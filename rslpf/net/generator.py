@@ -37,28 +37,30 @@ class Generator(nn.Module):
         in_ch = 1 + config.satellite_channels
         self.satellite_channels = config.satellite_channels
         self.standardise_inputs = config.standardise_inputs
-        self.stem = conv_norm_act(in_ch, chans[0], cfg.stem_kernel, 1, norm, groups,
-                                  padding_mode="reflect")
-        self.down = nn.Sequential(*[
-            conv_norm_act(chans[i], chans[i + 1], 3, 2, norm, groups) for i in range(cfg.num_down)
-        ])
-        self.blocks = nn.Sequential(
-            *[ResidualBlock(chans[-1], norm, groups) for _ in range(cfg.num_res_blocks)]
+        self.stem = conv_norm_act(in_ch, chans[0], cfg.stem_kernel, 1, norm, groups, padding_mode="reflect")
+        self.down = nn.Sequential(
+            *[conv_norm_act(chans[i], chans[i + 1], 3, 2, norm, groups) for i in range(cfg.num_down)]
         )
+        self.blocks = nn.Sequential(*[ResidualBlock(chans[-1], norm, groups) for _ in range(cfg.num_res_blocks)])
         self.skip_connections = cfg.skip_connections
-        self.up = nn.ModuleList([
-            up_conv_norm_act(chans[i + 1], chans[i], norm, groups, mode=config.upsample)
-            for i in reversed(range(cfg.num_down))
-        ])
-        self.out = nn.Conv2d(chans[0], 1, cfg.stem_kernel, padding=cfg.stem_kernel // 2,
-                             padding_mode="reflect")
+        self.up = nn.ModuleList(
+            [
+                up_conv_norm_act(chans[i + 1], chans[i], norm, groups, mode=config.upsample)
+                for i in reversed(range(cfg.num_down))
+            ]
+        )
+        self.out = nn.Conv2d(chans[0], 1, cfg.stem_kernel, padding=cfg.stem_kernel // 2, padding_mode="reflect")
 
     def forward(self, rotated: torch.Tensor, satellite: torch.Tensor) -> torch.Tensor:
         """Synthetic radar image (B, 1, N, N) from the north-up radar and the crop."""
-        if (rotated.ndim != 4 or rotated.shape[1] != 1 or satellite.ndim != 4
-                or satellite.shape[1] != self.satellite_channels
-                or satellite.shape[0] != rotated.shape[0]
-                or satellite.shape[-2:] != rotated.shape[-2:]):
+        if (
+            rotated.ndim != 4
+            or rotated.shape[1] != 1
+            or satellite.ndim != 4
+            or satellite.shape[1] != self.satellite_channels
+            or satellite.shape[0] != rotated.shape[0]
+            or satellite.shape[-2:] != rotated.shape[-2:]
+        ):
             raise ShapeError(
                 f"Generator: expected rotated (B, 1, N, N) and satellite (B, "
                 f"{self.satellite_channels}, N, N), got {tuple(rotated.shape)} and "

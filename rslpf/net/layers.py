@@ -53,8 +53,9 @@ def conv_norm_act(
 ) -> nn.Sequential:
     """Conv (``kernel`` x ``kernel``, same padding, ``stride``) -> norm -> activation."""
     layers: list[nn.Module] = [
-        nn.Conv2d(in_ch, out_ch, kernel, stride=stride, padding=kernel // 2,
-                  bias=norm == "none", padding_mode=padding_mode),
+        nn.Conv2d(
+            in_ch, out_ch, kernel, stride=stride, padding=kernel // 2, bias=norm == "none", padding_mode=padding_mode
+        ),
         make_norm(norm, out_ch, groups),
     ]
     layers.append(_activation(act))
@@ -112,9 +113,7 @@ class ResidualBlock(nn.Module):
     of at least 2 x 2; "zeros" works on any size.
     """
 
-    def __init__(
-        self, channels: int, norm: str = "group", groups: int = 8, padding_mode: str = "reflect"
-    ) -> None:
+    def __init__(self, channels: int, norm: str = "group", groups: int = 8, padding_mode: str = "reflect") -> None:
         super().__init__()
         bias = norm == "none"
         self.body = nn.Sequential(

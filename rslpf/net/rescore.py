@@ -40,8 +40,15 @@ from ..errors import ConfigError
 from .rotation import RotationResult
 from .warp import rotate_north_up_many
 
-__all__ = ["HeadingMode", "HEADING_MODE_HELP", "DEFAULT_HEADING_MODE", "heading_candidates", "candidate_inputs",
-           "rescored_logits", "relative_headings"]
+__all__ = [
+    "HeadingMode",
+    "HEADING_MODE_HELP",
+    "DEFAULT_HEADING_MODE",
+    "heading_candidates",
+    "candidate_inputs",
+    "rescored_logits",
+    "relative_headings",
+]
 
 
 @dataclass(frozen=True)
@@ -94,9 +101,11 @@ class HeadingMode:
 DEFAULT_HEADING_MODE = HeadingMode(3, volume=True)
 
 
-HEADING_MODE_HELP = ("heading mode: argmax (the paper's argmax of alpha), topK (re-score h's K best by the "
-                     "correlation), +volume (then search every heading in the embedding volume), e.g. top3+volume; "
-                     "default: the weights'")
+HEADING_MODE_HELP = (
+    "heading mode: argmax (the paper's argmax of alpha), topK (re-score h's K best by the "
+    "correlation), +volume (then search every heading in the embedding volume), e.g. top3+volume; "
+    "default: the weights'"
+)
 
 
 def relative_headings(headings: torch.Tensor, reference: torch.Tensor) -> torch.Tensor:
@@ -112,8 +121,9 @@ def heading_candidates(logits: torch.Tensor, k: int, spacing: int = 3) -> torch.
         raise ConfigError(f"heading_candidates: expected logits (B, K), got {tuple(logits.shape)}")
     b, n = logits.shape
     if not 1 <= k <= n or spacing < 1:
-        raise ConfigError(f"heading_candidates: need 1 <= k <= {n} headings and spacing >= 1, got k={k}, "
-                          f"spacing={spacing}")
+        raise ConfigError(
+            f"heading_candidates: need 1 <= k <= {n} headings and spacing >= 1, got k={k}, spacing={spacing}"
+        )
     position = torch.arange(n, device=logits.device)
     free = logits.clone()  # -inf where suppressed
     untaken = logits.clone()  # -inf where chosen

@@ -76,14 +76,18 @@ class RotationSelector(nn.Module):
         self.standardise_inputs = config.standardise_inputs
         chans = [min(cfg.base_channels * 2**i, cfg.max_channels) for i in range(cfg.num_down)]
         in_ch = 1 + config.satellite_channels
-        self.down = nn.Sequential(*[
-            conv_norm_act(c_in, c_out, 3, 2, config.norm, config.norm_groups)
-            for c_in, c_out in zip([in_ch] + chans[:-1], chans, strict=True)
-        ])
+        self.down = nn.Sequential(
+            *[
+                conv_norm_act(c_in, c_out, 3, 2, config.norm, config.norm_groups)
+                for c_in, c_out in zip([in_ch] + chans[:-1], chans, strict=True)
+            ]
+        )
         width = chans[-1] if chans else in_ch
         self.blocks = nn.Sequential(
-            *[ResidualBlock(width, config.norm, config.norm_groups, padding_mode="zeros")
-              for _ in range(cfg.num_res_blocks)]
+            *[
+                ResidualBlock(width, config.norm, config.norm_groups, padding_mode="zeros")
+                for _ in range(cfg.num_res_blocks)
+            ]
         )
         self.head = nn.Sequential(nn.ReLU(), nn.Conv2d(width, 1, 1))
         self.register_buffer("default_deltas", heading_grid(config), persistent=False)
@@ -126,8 +130,10 @@ class RotationSelector(nn.Module):
         if d.ndim == 1:
             d = d.unsqueeze(0).expand(b, -1)
         if d.shape[0] != b or theta0.shape[0] != b:
-            raise ShapeError(f"RotationSelector: prior_heading {tuple(theta0.shape)} and deltas "
-                             f"{tuple(d.shape)} must have batch size {b}")
+            raise ShapeError(
+                f"RotationSelector: prior_heading {tuple(theta0.shape)} and deltas "
+                f"{tuple(d.shape)} must have batch size {b}"
+            )
         headings = theta0.unsqueeze(1) + d.to(radar.dtype)
 
         if self.input_size != radar.shape[-1]:

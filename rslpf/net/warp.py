@@ -118,9 +118,7 @@ def offset_to_shift_px(offset_m: torch.Tensor, resolution: float) -> torch.Tenso
     return torch.stack([-offset_m[..., 1], offset_m[..., 0]], -1) / resolution
 
 
-def radar_to_crop_frame(
-    rotated: torch.Tensor, offset_m: torch.Tensor, resolution: float
-) -> torch.Tensor:
+def radar_to_crop_frame(rotated: torch.Tensor, offset_m: torch.Tensor, resolution: float) -> torch.Tensor:
     """North-up radar images centred on p_true -> the pose of crops centred on p_prior,
     with ``offset_m`` (B, 2) = p_true - p_prior in metres (east, north). This is the
     generator's training target: the radar content where the crop sees it."""

@@ -108,10 +108,8 @@ def street_world(seed: int, blocks: int = 5, block: float = 110.0) -> World:
 
             kerb, front = road_w / 2.0, road_w / 2.0 + pave
             back = block / 2.0 - 1.0
-            areas.append(Area(np.stack([at(0, kerb), at(length, kerb), at(length, front), at(0, front)]),
-                              "pavement"))
-            areas.append(Area(np.stack([at(0, front), at(length, front), at(length, back), at(0, back)]),
-                              "garden"))
+            areas.append(Area(np.stack([at(0, kerb), at(length, kerb), at(length, front), at(0, front)]), "pavement"))
+            areas.append(Area(np.stack([at(0, front), at(length, front), at(length, back), at(0, back)]), "garden"))
             s = front + 2.0
             while s < length - front - 8.0:
                 plot = rng.uniform(14.0, 32.0)
@@ -121,23 +119,49 @@ def street_world(seed: int, blocks: int = 5, block: float = 110.0) -> World:
                     setback = rng.uniform(4.0, 18.0)
                     x0 = s + rng.uniform(1.0, plot - width - 1.0)
                     centre = at(x0 + width / 2, front + setback + depth / 2)
-                    buildings.append(Building(_rect(*centre, width, depth, yaw), rng.uniform(6, 12),
-                                              (0.5, 0.4, 0.4), material=str(rng.choice(
-                                                  ["brick", "brick", "brick", "concrete", "glass"]))))
+                    buildings.append(
+                        Building(
+                            _rect(*centre, width, depth, yaw),
+                            rng.uniform(6, 12),
+                            (0.5, 0.4, 0.4),
+                            material=str(rng.choice(["brick", "brick", "brick", "concrete", "glass"])),
+                        )
+                    )
                 if rng.uniform() < 0.4:  # a shed or garage in the back garden
                     c = at(s + rng.uniform(2, plot - 2), rng.uniform(front + 25.0, back - 3.0))
-                    buildings.append(Building(_rect(*c, rng.uniform(2.5, 5), rng.uniform(2, 4), yaw),
-                                              rng.uniform(2.2, 3.0), (0.4, 0.4, 0.4), material="metal"))
+                    buildings.append(
+                        Building(
+                            _rect(*c, rng.uniform(2.5, 5), rng.uniform(2, 4), yaw),
+                            rng.uniform(2.2, 3.0),
+                            (0.4, 0.4, 0.4),
+                            material="metal",
+                        )
+                    )
                 kind = str(rng.choice(["hedge", "wall", "fence", "none"], p=[0.4, 0.3, 0.15, 0.15]))
                 gate = rng.uniform(2.5, 4.0)
                 if kind != "none":
-                    height = {"hedge": rng.uniform(1.0, 2.5), "wall": rng.uniform(0.5, 1.5),
-                              "fence": rng.uniform(0.9, 1.8)}[kind]
-                    lines.append(LineFeature(np.stack([at(s + gate, front + 0.5), at(s + plot, front + 0.5)]),
-                                             kind, height, 0.9 if kind == "hedge" else 0.25))
+                    height = {
+                        "hedge": rng.uniform(1.0, 2.5),
+                        "wall": rng.uniform(0.5, 1.5),
+                        "fence": rng.uniform(0.9, 1.8),
+                    }[kind]
+                    lines.append(
+                        LineFeature(
+                            np.stack([at(s + gate, front + 0.5), at(s + plot, front + 0.5)]),
+                            kind,
+                            height,
+                            0.9 if kind == "hedge" else 0.25,
+                        )
+                    )
                 if rng.uniform() < 0.4:
-                    lines.append(LineFeature(np.stack([at(s + plot, front + 1.0), at(s + plot, back)]),
-                                             "fence", rng.uniform(1.2, 2.0), 0.1))
+                    lines.append(
+                        LineFeature(
+                            np.stack([at(s + plot, front + 1.0), at(s + plot, back)]),
+                            "fence",
+                            rng.uniform(1.2, 2.0),
+                            0.1,
+                        )
+                    )
                 for _ in range(rng.integers(0, 5)):
                     t = at(s + rng.uniform(1, plot - 1), rng.uniform(front + 1.5, back - 2))
                     trees.append((*t, rng.uniform(1.5, 4.5), rng.uniform(5, 15), rng.uniform(0.1, 0.35)))
@@ -155,23 +179,37 @@ def street_world(seed: int, blocks: int = 5, block: float = 110.0) -> World:
                 if rng.uniform() < 0.65:
                     clen = rng.uniform(3.8, 5.0)
                     c = at(s + clen / 2, kerb - 1.1)
-                    cars.append((*c, yaw + rng.normal(0, 0.03), clen, rng.uniform(1.7, 1.95),
-                                 rng.uniform(1.4, 1.8)))
+                    cars.append((*c, yaw + rng.normal(0, 0.03), clen, rng.uniform(1.7, 1.95), rng.uniform(1.4, 1.8)))
                     s += clen + rng.uniform(0.6, 2.5)
                 else:
                     s += rng.uniform(3.0, 12.0)
     t = np.array(trees, dtype=float).reshape(-1, 5)
     tree_set = PointSet(t[:, :2], t[:, 2], t[:, 3], t[:, 4], np.full(len(t), "tree"))
     pxy = np.array([p[:2] for p in poles], dtype=float).reshape(-1, 2)
-    pole_set = PointSet(pxy, np.array([p[2] for p in poles]), np.array([p[3] for p in poles]),
-                        np.zeros(len(poles)), np.array([p[5] for p in poles]))
+    pole_set = PointSet(
+        pxy,
+        np.array([p[2] for p in poles]),
+        np.array([p[3] for p in poles]),
+        np.zeros(len(poles)),
+        np.array([p[5] for p in poles]),
+    )
     cv = np.array(cars, dtype=float).reshape(-1, 6)
     car_set = CarSet(cv[:, :2], cv[:, 2], cv[:, 3], cv[:, 4], cv[:, 5], np.full((len(cv), 3), 0.5))
-    graph = RoadGraph(nodes, np.array(edges), tuple(polylines), np.full(len(edges), road_w),
-                      np.full(len(edges), 13.4))
-    return World("urban", seed, (-half - 40, -half - 40, half + 40, half + 40), tuple(buildings),
-                 tuple(roads), tuple(lines), tuple(areas), tree_set, pole_set, car_set,
-                 CarSet.empty(), graph)
+    graph = RoadGraph(nodes, np.array(edges), tuple(polylines), np.full(len(edges), road_w), np.full(len(edges), 13.4))
+    return World(
+        "urban",
+        seed,
+        (-half - 40, -half - 40, half + 40, half + 40),
+        tuple(buildings),
+        tuple(roads),
+        tuple(lines),
+        tuple(areas),
+        tree_set,
+        pole_set,
+        car_set,
+        CarSet.empty(),
+        graph,
+    )
 
 
 # ---------------------------------------------------------------------------- poses
@@ -207,8 +245,9 @@ def road_poses(world: World, n: int, rng: np.random.Generator, inset: float = 12
     return np.array(out)
 
 
-def sweep_poses(mid_pose: np.ndarray, speed: float, yaw_rate: float, config: RadarConfig,
-                t0_us: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def sweep_poses(
+    mid_pose: np.ndarray, speed: float, yaw_rate: float, config: RadarConfig, t0_us: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
     """Per-azimuth poses (A, 3) and timestamps (A,) us of a sweep at constant speed (m/s,
     forward) and yaw rate (rad/s), the middle azimuth at ``mid_pose``."""
     a = config.azimuths
@@ -253,6 +292,7 @@ def _table(real: dict, sim: dict) -> str:
 
 def _side_by_side(real: list[RadarScan], sim: list[RadarScan], path: Path, size: int, res: float) -> None:
     """Rows of (real | simulated) Cartesian images, forward up, power x 3 for display."""
+
     def img(scan: RadarScan | None) -> np.ndarray:
         if scan is None:
             return np.zeros((size, size), np.uint8)
@@ -270,16 +310,24 @@ def _side_by_side(real: list[RadarScan], sim: list[RadarScan], path: Path, size:
 
 @cli_main
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--data", type=Path, default=Path("../shared/data/oxford_radar_tiny"))
-    ap.add_argument("--world", default="urban:0", help="KIND:SEED (urban, highway: generate_world; "
-                    "street: the small hand-made scene)")
+    ap.add_argument(
+        "--world",
+        default="urban:0",
+        help="KIND:SEED (urban, highway: generate_world; street: the small hand-made scene)",
+    )
     ap.add_argument("--scans", type=int, default=6)
     ap.add_argument("--seed", type=int, default=0, help="seed of the poses and the sensor noise")
     ap.add_argument("--speed", type=float, default=9.0, help="m/s during the simulated sweeps")
-    ap.add_argument("--image", type=Path, default=None,
-                    help="side-by-side PNG (real | sim), with the statistics and config as JSON beside it")
+    ap.add_argument(
+        "--image",
+        type=Path,
+        default=None,
+        help="side-by-side PNG (real | sim), with the statistics and config as JSON beside it",
+    )
     ap.add_argument("--image-size", type=int, default=512)
     ap.add_argument("--image-res", type=float, default=0.3)
     ap.add_argument("--json", type=Path, default=None, help="write both tables as JSON here")
@@ -303,14 +351,26 @@ def main(argv: list[str] | None = None) -> int:
         times.append(time.perf_counter() - t)
     real = scan_statistics([_u8(s) for s in real_scans]) if real_scans else {}
     simulated = scan_statistics([_u8(s) for s in sim_scans])
-    print(f"real: {len(real_scans)} scans from {args.data}; sim: {len(sim_scans)} scans of "
-          f"{args.world}, seed {args.seed}, {args.speed} m/s")
+    print(
+        f"real: {len(real_scans)} scans from {args.data}; sim: {len(sim_scans)} scans of "
+        f"{args.world}, seed {args.seed}, {args.speed} m/s"
+    )
     print(_table(real, simulated))
-    print(f"simulation: {1e3 * np.median(times):.0f} ms per scan (median; first {1e3 * times[0]:.0f} ms "
-          f"with rasterisation)")
-    record = {"real": real, "sim": simulated, "world": args.world, "seed": args.seed, "scans": args.scans,
-              "speed": args.speed, "ms_per_scan_median": 1e3 * float(np.median(times)),
-              "radar_config": dataclasses.asdict(config), "sim_poses": mids.tolist()}
+    print(
+        f"simulation: {1e3 * np.median(times):.0f} ms per scan (median; first {1e3 * times[0]:.0f} ms "
+        f"with rasterisation)"
+    )
+    record = {
+        "real": real,
+        "sim": simulated,
+        "world": args.world,
+        "seed": args.seed,
+        "scans": args.scans,
+        "speed": args.speed,
+        "ms_per_scan_median": 1e3 * float(np.median(times)),
+        "radar_config": dataclasses.asdict(config),
+        "sim_poses": mids.tolist(),
+    }
     if args.image is not None:
         _side_by_side(real_scans, sim_scans, args.image, args.image_size, args.image_res)
         args.image.with_suffix(".json").write_text(json.dumps(record, indent=1))

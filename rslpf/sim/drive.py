@@ -48,8 +48,9 @@ _EPOCH_FROM_S, _EPOCH_SPAN_S = 1_546_300_800, 5 * 365 * 86_400  # 2019-01-01, fi
 
 
 class RadarLike(Protocol):
-    def simulate(self, poses: np.ndarray, timestamps: np.ndarray, rng: np.random.Generator,
-                 traffic: CarSet | None = None) -> RadarScan: ...
+    def simulate(
+        self, poses: np.ndarray, timestamps: np.ndarray, rng: np.random.Generator, traffic: CarSet | None = None
+    ) -> RadarScan: ...
 
 
 @dataclass(frozen=True)
@@ -72,10 +73,8 @@ def default_config(kind: str) -> DriveSimConfig:
         return DriveSimConfig()
     if kind == "highway":
         return DriveSimConfig(
-            speed=SpeedConfig(stop_probability=0.0, accel=1.2, limit_fraction=(0.9, 1.0),
-                              from_rest=False),
-            traffic=TrafficConfig(density_per_km=8.0, speed_fraction=(0.75, 1.0),
-                                  heavy_share_scale=2.5),
+            speed=SpeedConfig(stop_probability=0.0, accel=1.2, limit_fraction=(0.9, 1.0), from_rest=False),
+            traffic=TrafficConfig(density_per_km=8.0, speed_fraction=(0.75, 1.0), heavy_share_scale=2.5),
         )
     raise ConfigError(f"unknown drive kind {kind!r}: expected 'urban' or 'highway'")
 
@@ -133,8 +132,7 @@ class SimulatedDrive:
         """Frame i's polar scan, cast by ``radar`` from each azimuth's own pose."""
         if not 0 <= i < len(self):
             raise IndexError(f"sim:{self.kind}:{self.seed}: frame {i} out of range (0..{len(self) - 1})")
-        return radar.simulate(self.azimuth_poses(i), self.azimuth_times(i), self.scan_rng(i),
-                              self.cars_at_frame(i))
+        return radar.simulate(self.azimuth_poses(i), self.azimuth_times(i), self.scan_rng(i), self.cars_at_frame(i))
 
     @property
     def length_m(self) -> float:
@@ -166,15 +164,15 @@ class SimulatedDrive:
         }
 
 
-def _drive_path(world: World, route: Route, length: float, config: DriveSimConfig,
-                rng: np.random.Generator) -> LanePath:
+def _drive_path(
+    world: World, route: Route, length: float, config: DriveSimConfig, rng: np.random.Generator
+) -> LanePath:
     """The stretch of the route's lane centre to drive: a whole loop, or ``length`` metres of
     a one-way route starting at a random point away from its ends."""
     _, offsets = edge_metadata(world)
     full = lane_path(world.road_graph, route, config.path, offsets)
     if route.closed:
-        first = float(np.hypot(*np.diff(world.road_graph.polylines[int(route.edges[0])],
-                                        axis=0).T).sum())
+        first = float(np.hypot(*np.diff(world.road_graph.polylines[int(route.edges[0])], axis=0).T).sum())
         start = rng.uniform(0.2, 0.6) * first
         return full.section(start, start + full.length)
     # a little extra, so that the frames (mid-sweep, whole sweeps only) still span ``length``
@@ -183,8 +181,7 @@ def _drive_path(world: World, route: Route, length: float, config: DriveSimConfi
         length += 25.0
     spare = full.length - length - 2 * full.ds
     if spare < 0:
-        raise ConfigError(f"world {world.seed}: route of {full.length:.0f} m is shorter than "
-                          f"the {length:.0f} m asked")
+        raise ConfigError(f"world {world.seed}: route of {full.length:.0f} m is shorter than the {length:.0f} m asked")
     margin = min(config.start_margin_m, spare / 2)
     start = rng.uniform(margin, spare - margin) if spare > 2 * margin else spare / 2
     return full.section(start, start + length)
@@ -249,15 +246,21 @@ def simulate_drive(
     poses = trajectory.pose_at((timestamps - epoch_us) * 1e-6)
     dt = period * 1e-6
     canyon = canyon_index(poses[:, :2], world.buildings_at_drive())
-    gnss = simulate_gnss(poses[:, :2], dt, canyon, _rng(seed, "gnss"), config.gnss,
-                         overhead=_under_bridges(world, poses[:, :2]))
+    gnss = simulate_gnss(
+        poses[:, :2], dt, canyon, _rng(seed, "gnss"), config.gnss, overhead=_under_bridges(world, poses[:, :2])
+    )
     odometry = simulate_odometry(poses, dt, _rng(seed, "odometry"), config.odometry)
     one_way, offsets = edge_metadata(world)
-    traffic = Traffic(world.road_graph, trajectory.duration, _rng(seed, "traffic"),
-                      config.traffic, ego=trajectory.pose_at, one_way=one_way,
-                      lane_offsets=offsets)
-    log.info("simulated %s drive %d: %.0f m, %d frames, %.0f s", kind, seed, path.length,
-             frames, trajectory.duration)
-    return SimulatedDrive(kind, int(seed), length, world, route, trajectory, traffic, epoch_us,
-                          timestamps, poses, gnss, odometry, config)
-
+    traffic = Traffic(
+        world.road_graph,
+        trajectory.duration,
+        _rng(seed, "traffic"),
+        config.traffic,
+        ego=trajectory.pose_at,
+        one_way=one_way,
+        lane_offsets=offsets,
+    )
+    log.info("simulated %s drive %d: %.0f m, %d frames, %.0f s", kind, seed, path.length, frames, trajectory.duration)
+    return SimulatedDrive(
+        kind, int(seed), length, world, route, trajectory, traffic, epoch_us, timestamps, poses, gnss, odometry, config
+    )

@@ -126,8 +126,7 @@ def simulate_gnss(
     # multipath: a jump to a fixed offset, ramping in and out over about a second.
     mp = np.zeros((n, 2))
     mp_flag = np.zeros(n, bool)
-    mp_rate = config.multipath_rate_open + (config.multipath_rate_canyon
-                                            - config.multipath_rate_open) * canyon
+    mp_rate = config.multipath_rate_open + (config.multipath_rate_canyon - config.multipath_rate_open) * canyon
     mp_len = rng.uniform(*config.multipath_duration_s, size=n)
     for start, stop in _events(n, dt, mp_rate, mp_len, rng):
         size = rng.uniform(*config.multipath_jump_m)
@@ -140,8 +139,7 @@ def simulate_gnss(
     honest = np.hypot(config.white_sigma, config.bias_sigma) * gain
     sigma = honest * np.exp(config.reported_jitter * rng.standard_normal(n))
     fixes = true_xy + error
-    out_rate = config.outage_rate_open + (config.outage_rate_canyon
-                                          - config.outage_rate_open) * canyon
+    out_rate = config.outage_rate_open + (config.outage_rate_canyon - config.outage_rate_open) * canyon
     out_len = np.minimum(rng.exponential(config.outage_mean_s, size=n), config.outage_max_s)
     lost = np.zeros(n, bool)
     for start, stop in _events(n, dt, out_rate, out_len, rng):

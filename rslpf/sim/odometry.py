@@ -68,8 +68,7 @@ def simulate_odometry(
     y = true[:, 1] * scale + (config.lateral_frac * dist + config.floor_m) * noise[:, 1]
     yaw = true[:, 2] + yaw_bias + config.yaw_sigma * noise[:, 2]
     bad = rng.random(m) < config.outlier_probability
-    jolt = rng.standard_normal((m, 3)) * np.array([config.outlier_m, config.outlier_m,
-                                                   config.outlier_yaw])
+    jolt = rng.standard_normal((m, 3)) * np.array([config.outlier_m, config.outlier_m, config.outlier_yaw])
     x, y, yaw = x + bad * jolt[:, 0], y + bad * jolt[:, 1], yaw + bad * jolt[:, 2]
     out[1:] = np.stack([x, y, wrap_angle(yaw)], 1)
     return out

@@ -79,9 +79,7 @@ class PlotContext:
         self.areas.append(Area(poly, kind, colour))
 
     def add_line(self, pts: np.ndarray, kind: str, height: float, thickness: float) -> None:
-        for part in self.occ.split_free(
-            np.asarray(pts, float), Occupancy.ROAD | Occupancy.BUILDING, 0.5, 1.0
-        ):
+        for part in self.occ.split_free(np.asarray(pts, float), Occupancy.ROAD | Occupancy.BUILDING, 0.5, 1.0):
             self.lines.append(LineFeature(part, kind, float(height), float(thickness)))
 
     def add_tree(
@@ -143,17 +141,13 @@ class PlotContext:
         """Buildings gone by the drive's day (indices) and buildings new since the imagery."""
         rng = self.rng
         pool = [i for i, t in enumerate(self.tags) if t in ("house", "shop", "flats")]
-        removed = (
-            sorted(int(v) for v in rng.choice(pool, min(n_removed, len(pool)), replace=False)) if pool else []
-        )
+        removed = sorted(int(v) for v in rng.choice(pool, min(n_removed, len(pool)), replace=False)) if pool else []
         new: list[Building] = []
         for i in removed[: (len(removed) + 1) // 2]:  # redevelopment on the same site
             old = self.buildings[i]
             c = old.footprint.mean(0)
             poly = c + (old.footprint - c) * rng.uniform(0.75, 0.95)
-            new.append(
-                Building(poly, old.height * rng.uniform(0.8, 1.4), self.roof(FLAT_ROOFS), "flat", "concrete")
-            )
+            new.append(Building(poly, old.height * rng.uniform(0.8, 1.4), self.roof(FLAT_ROOFS), "flat", "concrete"))
         x0, y0, x1, y1 = self.bounds
         for _ in range(400):
             if len(new) >= n_new + (len(removed) + 1) // 2:
@@ -214,9 +208,7 @@ class Frontage:
 
     def probe(self, s: float, depth: float = 1.5) -> np.ndarray:
         """A point ``depth`` m behind the front line at ``s``."""
-        n = np.array(
-            [np.interp(s, self.s, self.normal_out[:, 0]), np.interp(s, self.s, self.normal_out[:, 1])]
-        )
+        n = np.array([np.interp(s, self.s, self.normal_out[:, 0]), np.interp(s, self.s, self.normal_out[:, 1])])
         return self.at(s) + depth * n
 
     def frame(self, s: float, w: float) -> _Frame | None:
@@ -237,9 +229,7 @@ def take_lot(ctx: PlotContext, f: _Frame, w: float, depths: list[float]) -> floa
 
     def free(depth: float) -> bool:
         # Checked 0.35 m inset so that neighbouring plots may share a boundary.
-        return ctx.occ.polygon_is_free(
-            f.rect(0.35, w - 0.35, 0.35, depth - 0.35), Occupancy.ROAD | Occupancy.LOT
-        )
+        return ctx.occ.polygon_is_free(f.rect(0.35, w - 0.35, 0.35, depth - 0.35), Occupancy.ROAD | Occupancy.LOT)
 
     ordered = sorted(d for d in depths if d > 1)
     if not ordered or not free(ordered[0]):

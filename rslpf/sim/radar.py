@@ -106,8 +106,15 @@ class RadarConfig:
     speckle_range_bins: float = 3.6  # Gaussian sigma of the complex field along range, bins
     speckle_azimuth: float = 0.7  # ... and along azimuth, azimuths
     leakage_db: tuple[tuple[float, float], ...] = (
-        (0.0, 15.5), (0.25, 15.5), (0.7, 24.0), (1.1, 22.0), (1.4, 13.0), (1.7, 10.5),
-        (2.2, 10.5), (2.6, 6.0), (3.2, 0.0),
+        (0.0, 15.5),
+        (0.25, 15.5),
+        (0.7, 24.0),
+        (1.1, 22.0),
+        (1.4, 13.0),
+        (1.7, 10.5),
+        (2.2, 10.5),
+        (2.6, 6.0),
+        (3.2, 0.0),
     )  # (range m, dB) of the near-range self return
     quantisation_units_per_decade: float = 19.8
     stochastic: bool = True  # False: the mean power (no speckle or noise drift)
@@ -133,8 +140,7 @@ def _circular_blur_rows(img: np.ndarray, sigma: float | None = None, box: int | 
         return img
     padded = np.concatenate([img[-half:], img, img[:half]], axis=0)
     if sigma is not None:
-        out = cv2.GaussianBlur(padded, (1, 2 * half + 1), sigmaX=0.1, sigmaY=sigma,
-                               borderType=cv2.BORDER_REPLICATE)
+        out = cv2.GaussianBlur(padded, (1, 2 * half + 1), sigmaX=0.1, sigmaY=sigma, borderType=cv2.BORDER_REPLICATE)
     else:
         out = cv2.blur(padded, (1, 2 * half + 1), borderType=cv2.BORDER_REPLICATE)
     return out[half:-half]
@@ -146,8 +152,7 @@ class RadarSimulator:
     def __init__(self, world: World, config: RadarConfig = RadarConfig()) -> None:
         self.world = world
         self.config = config
-        self._raster = ScatterRaster(world, config.raster_resolution, config.raster_margin,
-                                     config.beam_height)
+        self._raster = ScatterRaster(world, config.raster_resolution, config.raster_margin, config.beam_height)
         self._points: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
     # ------------------------------------------------------------------ public
@@ -188,11 +193,15 @@ class RadarSimulator:
         if len(cars):
             self._add_vehicles(cars, ray_pose, world, ranges)
         visible = self._visibility(world, ranges)
-        ground_gain = _db(c.ground_db) * dr * (c.reference_range / np.maximum(ranges, c.min_range)) ** (
-            c.ground_range_exponent)
+        ground_gain = (
+            _db(c.ground_db) * dr * (c.reference_range / np.maximum(ranges, c.min_range)) ** (c.ground_range_exponent)
+        )
         returns = self._seen(visible, np.maximum(world["height"], np.float32(0.1))) * world["weight"]
-        returns += self._seen(visible, np.float32(c.ground_clutter_height)) * world["ground"] * (
-            ground_gain[None, :].astype(np.float32))
+        returns += (
+            self._seen(visible, np.float32(c.ground_clutter_height))
+            * world["ground"]
+            * (ground_gain[None, :].astype(np.float32))
+        )
         self._add_points(returns, visible, ray_pose, ray_phi, ranges)
         gain = self.range_gain(ranges)
         returns *= gain[None, :].astype(np.float32)
@@ -219,9 +228,7 @@ class RadarSimulator:
         return _db(c.gain_db) * (c.reference_range / r) ** c.range_exponent / (1.0 + (c.stc_range / r) ** 2)
 
     # ------------------------------------------------------------------ world sampling
-    def _sample_world(
-        self, ray_pose: np.ndarray, ray_phi: np.ndarray, ranges: np.ndarray
-    ) -> dict[str, np.ndarray]:
+    def _sample_world(self, ray_pose: np.ndarray, ray_phi: np.ndarray, ranges: np.ndarray) -> dict[str, np.ndarray]:
         """Per (ray, sample) from the raster: ``tau`` optical depth of partial occluders in the
         step, ``weight`` intercepted-and-returned fraction, ``ground`` relative ground
         backscatter, ``slope`` (h - beam height) / r of opaque structure (-inf elsewhere),
@@ -230,8 +237,12 @@ class RadarSimulator:
 
         c = self.config
         reach = ranges[-1] + 1.0
-        window = self._raster.window(ray_pose[:, 0].min() - reach, ray_pose[:, 1].min() - reach,
-                                     ray_pose[:, 0].max() + reach, ray_pose[:, 1].max() + reach)
+        window = self._raster.window(
+            ray_pose[:, 0].min() - reach,
+            ray_pose[:, 1].min() - reach,
+            ray_pose[:, 0].max() + reach,
+            ray_pose[:, 1].max() + reach,
+        )
         heading = ray_pose[:, 2] - ray_phi  # clockwise azimuth -> counter-clockwise world angle
         cos_h, sin_h = np.cos(heading), np.sin(heading)
         r32 = ranges.astype(np.float32)
@@ -239,19 +250,24 @@ class RadarSimulator:
         y = ray_pose[:, 1, None].astype(np.float32) + sin_h[:, None].astype(np.float32) * r32
         col, row = window.pixel_maps(x, y)
         layers = cv2.remap(window.layers, col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
-        shape = cv2.remap(window.shape, col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
-                          borderValue=(128, 128, 0, 0))
+        shape = cv2.remap(
+            window.shape, col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=(128, 128, 0, 0)
+        )
         dr = float(ranges[1] - ranges[0])
         opaque = shape[..., 3] >= 128
         alpha_dr = layers[..., 0].astype(np.float32) * np.float32(dr / EXTINCTION_SCALE)
         # cos^2(incidence) from doubled angles: (1 + cos 2(h - n)) / 2
         c2n = shape[..., 0].astype(np.float32) * np.float32(1 / 127.5) - 1.0
         s2n = shape[..., 1].astype(np.float32) * np.float32(1 / 127.5) - 1.0
-        cos2 = 0.5 * (1.0 + np.cos(2 * heading)[:, None].astype(np.float32) * c2n
-                      + np.sin(2 * heading)[:, None].astype(np.float32) * s2n)
+        cos2 = 0.5 * (
+            1.0
+            + np.cos(2 * heading)[:, None].astype(np.float32) * c2n
+            + np.sin(2 * heading)[:, None].astype(np.float32) * s2n
+        )
         lobe = np.power(np.clip(cos2, 0.0, 1.0), np.float32(c.specular_exponent / 2.0))
         refl = (layers[..., 1].astype(np.float32) + layers[..., 2].astype(np.float32) * lobe) * np.float32(
-            1.0 / REFLECTIVITY_SCALE)
+            1.0 / REFLECTIVITY_SCALE
+        )
         height = shape[..., 2].astype(np.float32) * np.float32(1.0 / HEIGHT_SCALE)
         slope = np.where(opaque, (height - np.float32(c.beam_height)) / r32, np.float32(-np.inf))
         return {
@@ -268,13 +284,18 @@ class RadarSimulator:
         sets = [s for s in (self.world.cars_drive, traffic) if s is not None and len(s)]
         if not sets:
             return CarSet.empty()
-        cat = CarSet(*(np.concatenate([getattr(s, f) for s in sets]) for f in
-                       ("xy", "yaw", "length", "width", "height", "colour")))
+        cat = CarSet(
+            *(
+                np.concatenate([getattr(s, f) for s in sets])
+                for f in ("xy", "yaw", "length", "width", "height", "colour")
+            )
+        )
         centre = poses[len(poses) // 2, :2]
         reach = self.config.max_range + float(np.ptp(poses[:, :2], axis=0).max()) + 5.0
         keep = np.hypot(*(cat.xy - centre).T) < reach
-        return CarSet(cat.xy[keep], cat.yaw[keep], cat.length[keep], cat.width[keep], cat.height[keep],
-                      cat.colour[keep])
+        return CarSet(
+            cat.xy[keep], cat.yaw[keep], cat.length[keep], cat.width[keep], cat.height[keep], cat.colour[keep]
+        )
 
     def _add_vehicles(
         self, cars: CarSet, ray_pose: np.ndarray, world: dict[str, np.ndarray], ranges: np.ndarray
@@ -304,7 +325,7 @@ class RadarSimulator:
             return
         tn = t_near[ray, car]
         cos_inc = np.where(tx_near[ray, car] >= ty_near[ray, car], np.abs(dx[ray, car]), np.abs(dy[ray, car]))
-        refl = c.car_diffuse + c.car_specular * cos_inc ** c.specular_exponent
+        refl = c.car_diffuse + c.car_specular * cos_inc**c.specular_exponent
         k = np.minimum((tn / dr - 0.5).round().astype(np.int64), ranges.size - 1)
         flat = ray * ranges.size + k
         h = cars.height[car]
@@ -335,11 +356,13 @@ class RadarSimulator:
             "partial": np.exp(-2.0 * (np.cumsum(tau, axis=1) - tau)),
         }
 
-    def _seen(self, visible: dict[str, np.ndarray], height: np.ndarray | float,
-              at: np.ndarray | None = None) -> np.ndarray:
+    def _seen(
+        self, visible: dict[str, np.ndarray], height: np.ndarray | float, at: np.ndarray | None = None
+    ) -> np.ndarray:
         """Two-way visible share of targets of ``height`` (m): the part above every shadow,
         plus the part only partial occluders hide times their transmission, plus a small leak
         for the part opaque structure hides. ``at``: flat (ray, sample) indices, else all."""
+
         def get(name: str) -> np.ndarray:
             v = visible[name]
             return v if at is None else v.reshape(-1)[at]
@@ -365,8 +388,12 @@ class RadarSimulator:
         return self._points
 
     def _add_points(
-        self, returns: np.ndarray, visible: dict[str, np.ndarray], ray_pose: np.ndarray,
-        ray_phi: np.ndarray, ranges: np.ndarray,
+        self,
+        returns: np.ndarray,
+        visible: dict[str, np.ndarray],
+        ray_pose: np.ndarray,
+        ray_phi: np.ndarray,
+        ranges: np.ndarray,
     ) -> None:
         """Poles and trunks: split between the two nearest sub-rays and range samples, with
         the visibility (line of sight and partial occluders) at their place."""
@@ -431,7 +458,7 @@ class RadarSimulator:
         # multipath between the vehicle and a target: a weak copy at a multiple of its range
         src = np.arange(k) / c.ghost_range_factor
         i0 = np.floor(src).astype(np.int64)
-        ghost = (profile[:, i0] * (1.0 - (src - i0)) + profile[:, np.minimum(i0 + 1, k - 1)] * (src - i0))
+        ghost = profile[:, i0] * (1.0 - (src - i0)) + profile[:, np.minimum(i0 + 1, k - 1)] * (src - i0)
         out += np.float32(_db(c.ghost_db) / c.ghost_range_factor) * ghost.astype(np.float32)
         half = int(round(c.range_sidelobe_halfwidth_m / dr))
         if half > 0:
@@ -451,8 +478,13 @@ class RadarSimulator:
         c = self.config
         signal = np.repeat(profile, c.range_step_bins, axis=1)[:, : c.bins]
         signal *= np.float32(1.0 / c.range_step_bins)
-        signal = cv2.GaussianBlur(signal, (2 * int(np.ceil(3 * c.range_psf_bins)) + 1, 1),
-                                  sigmaX=c.range_psf_bins, sigmaY=0.1, borderType=cv2.BORDER_REPLICATE)
+        signal = cv2.GaussianBlur(
+            signal,
+            (2 * int(np.ceil(3 * c.range_psf_bins)) + 1, 1),
+            sigmaX=c.range_psf_bins,
+            sigmaY=0.1,
+            borderType=cv2.BORDER_REPLICATE,
+        )
         r = (np.arange(c.bins) + 0.5) * c.range_resolution
         pts = np.array(c.leakage_db)
         leak = 10.0 ** (np.interp(r, pts[:, 0], pts[:, 1]) / 10.0)

@@ -138,12 +138,10 @@ def _route(graph: RoadGraph, nodes: list[int], edges: list[int], closed: bool) -
     ends = np.asarray(graph.edges, dtype=np.int64)[edges]
     reverse = ends[:, 0] != np.asarray(nodes[:-1])
     length = float(edge_lengths(graph)[edges].sum())
-    return Route(np.asarray(edges, dtype=np.int64), reverse, np.asarray(nodes, dtype=np.int64),
-                 closed, length)
+    return Route(np.asarray(edges, dtype=np.int64), reverse, np.asarray(nodes, dtype=np.int64), closed, length)
 
 
-def route_from_nodes(graph: RoadGraph, nodes: list[int] | np.ndarray,
-                     one_way: np.ndarray | None = None) -> Route:
+def route_from_nodes(graph: RoadGraph, nodes: list[int] | np.ndarray, one_way: np.ndarray | None = None) -> Route:
     """The route through consecutive ``nodes`` (closed when the last equals the first),
     taking the shortest legal edge between each pair; ConfigError if a pair is not joined."""
     adj, lengths = adjacency(graph, one_way), edge_lengths(graph)
@@ -157,14 +155,12 @@ def route_from_nodes(graph: RoadGraph, nodes: list[int] | np.ndarray,
     return _route(graph, nodes, edges, closed=len(nodes) > 2 and nodes[0] == nodes[-1])
 
 
-def _allowed_nodes(graph: RoadGraph, bounds: tuple[float, float, float, float] | None,
-                   margin: float) -> np.ndarray:
+def _allowed_nodes(graph: RoadGraph, bounds: tuple[float, float, float, float] | None, margin: float) -> np.ndarray:
     if bounds is None:
         return np.ones(len(graph.nodes), bool)
     x0, y0, x1, y1 = bounds
     n = np.asarray(graph.nodes)
-    return ((n[:, 0] >= x0 + margin) & (n[:, 0] <= x1 - margin)
-            & (n[:, 1] >= y0 + margin) & (n[:, 1] <= y1 - margin))
+    return (n[:, 0] >= x0 + margin) & (n[:, 0] <= x1 - margin) & (n[:, 1] >= y0 + margin) & (n[:, 1] <= y1 - margin)
 
 
 def end_directions(graph: RoadGraph) -> tuple[np.ndarray, np.ndarray]:
@@ -185,9 +181,17 @@ class _LoopGrower:
     with two or more; each step draws among candidate replacements, favouring those that
     keep the loop's turn count near ``turns_per_km`` (a town loop, not a staircase)."""
 
-    def __init__(self, graph: RoadGraph, adj: list[list[tuple[int, int]]], lengths: np.ndarray,
-                 rng: np.random.Generator, turns_per_km: float = 2.0, turn_deg: float = 35.0,
-                 max_stretch: int = 8, tries_per_step: int = 24) -> None:
+    def __init__(
+        self,
+        graph: RoadGraph,
+        adj: list[list[tuple[int, int]]],
+        lengths: np.ndarray,
+        rng: np.random.Generator,
+        turns_per_km: float = 2.0,
+        turn_deg: float = 35.0,
+        max_stretch: int = 8,
+        tries_per_step: int = 24,
+    ) -> None:
         self.graph, self.adj, self.lengths, self.rng = graph, adj, lengths, rng
         self.ends = np.asarray(graph.edges, dtype=np.int64)
         self.tails, self.heads = end_directions(graph)
@@ -238,8 +242,9 @@ class _LoopGrower:
             nodes, edges, length = found
         return nodes, edges
 
-    def _step(self, nodes: list[int], edges: list[int], length: float, allowed: np.ndarray,
-              target: float) -> tuple[list[int], list[int], float] | None:
+    def _step(
+        self, nodes: list[int], edges: list[int], length: float, allowed: np.ndarray, target: float
+    ) -> tuple[list[int], list[int], float] | None:
         rng, lengths = self.rng, self.lengths
         k = len(edges)
         on_cycle = np.zeros(len(self.graph.nodes), bool)
@@ -257,8 +262,8 @@ class _LoopGrower:
             if path is None or len(path) < 2:
                 continue
             # rotate so the replaced stretch is nodes[i..i+span], then splice.
-            rn, re = nodes[i:-1] + nodes[:i + 1], edges[i:] + edges[:i]
-            new_nodes = [rn[0]] + [n for n, _ in path] + rn[span + 1:]
+            rn, re = nodes[i:-1] + nodes[: i + 1], edges[i:] + edges[:i]
+            new_nodes = [rn[0]] + [n for n, _ in path] + rn[span + 1 :]
             new_edges = [e for _, e in path] + re[span:]
             new_len = float(lengths[new_edges].sum())
             if new_len <= length + 1.0:
@@ -358,17 +363,14 @@ def plan_one_way(
     for src, dst in ((a, b), (b, a)):
         path = _shortest_path(adj, lengths, src, dst, allowed) if src != dst else None
         if path:
-            candidates.append(_route(graph, [src] + [n for n, _ in path], [e for _, e in path],
-                                     closed=False))
+            candidates.append(_route(graph, [src] + [n for n, _ in path], [e for _, e in path], closed=False))
     if not candidates:
         raise ConfigError("road graph has no path along its fastest roads")
     if one_way is None and len(candidates) == 2:
         candidates.sort(key=lambda r: -_others_on_right(graph, r, fast))
     route = max(candidates, key=lambda r: r.length) if one_way is not None else candidates[0]
     if route.length < min_length:
-        raise ConfigError(
-            f"longest fast road is {route.length:.0f} m, shorter than the {min_length:.0f} m asked"
-        )
+        raise ConfigError(f"longest fast road is {route.length:.0f} m, shorter than the {min_length:.0f} m asked")
     return route
 
 

@@ -198,11 +198,7 @@ def render_satellite(
     """
     cfg = config or SatelliteConfig()
     start = time.perf_counter()
-    seed = (
-        int(seed)
-        if seed is not None
-        else int(np.random.SeedSequence([world.seed, 7411]).generate_state(1)[0])
-    )
+    seed = int(seed) if seed is not None else int(np.random.SeedSequence([world.seed, 7411]).generate_state(1)[0])
     rng = np.random.default_rng(seed)
     view = _draw_view(rng, cfg)
     x0, y0, x1, y1 = world.bounds
@@ -218,9 +214,9 @@ def render_satellite(
     draw_world(painter, world, view, rng, cfg)
     rgb = cv2.resize(painter.rgb, (width, height), interpolation=cv2.INTER_AREA).astype(np.float32) / 255.0
     tex = cv2.resize(painter.tex, (width, height), interpolation=cv2.INTER_AREA).astype(np.float32) / 255.0
-    rgb *= (
-        cv2.resize(painter.mod, (width, height), interpolation=cv2.INTER_AREA).astype(np.float32) / 128.0
-    )[..., None]
+    rgb *= (cv2.resize(painter.mod, (width, height), interpolation=cv2.INTER_AREA).astype(np.float32) / 128.0)[
+        ..., None
+    ]
     image = _finish(rgb, tex, view, cfg, rng)
     meta = {
         "sim_version": SIM_VERSION,
@@ -242,6 +238,4 @@ def render_satellite(
         "render_seconds": time.perf_counter() - start,
     }
     log.debug("rendered %s satellite %dx%d in %.2f s", world.kind, width, height, meta["render_seconds"])
-    return SatelliteMap(
-        image, georef, crs="local", source=f"sim:{world.kind}:{world.seed}:sat{seed}", meta=meta
-    )
+    return SatelliteMap(image, georef, crs="local", source=f"sim:{world.kind}:{world.seed}:sat{seed}", meta=meta)

@@ -219,11 +219,7 @@ def _draw_ground(pt: Painter, world: World, view, rng: np.random.Generator, var:
         by_kind.setdefault(a.kind, []).append(a)
     for kind in list(_AREA_ORDER) + [k for k in by_kind if k not in _AREA_ORDER]:
         for a in by_kind.get(kind, []):
-            c = (
-                np.array(a.colour)
-                if a.colour is not None
-                else tone.get(kind, tone["grass"]) * rng.uniform(0.95, 1.05)
-            )
+            c = np.array(a.colour) if a.colour is not None else tone.get(kind, tone["grass"]) * rng.uniform(0.95, 1.05)
             if kind in _GREEN_KINDS:
                 c = _seasonal(c, view.season)
             pt.fill(a.polygon, c, _AREA_TEXTURE.get(kind, 0.3))
@@ -429,9 +425,7 @@ class _TreeSprites:
         body = centre[:, None] + off
         light = body + 0.22 * rad[..., None] * sun
         m = 6
-        specks = (
-            centre[:, None] + rng.normal(0, 0.35, (n, m, 2)) * r[:, None, None] + 0.3 * r[:, None, None] * sun
-        )
+        specks = centre[:, None] + rng.normal(0, 0.35, (n, m, 2)) * r[:, None, None] + 0.3 * r[:, None, None] * sun
         self.nb, self.ns = nb, np.minimum(r.astype(int), m)
         self.body, self.light, self.specks = (
             pt.pts(body).tolist(),

@@ -161,8 +161,9 @@ def _line_material(line: LineFeature, beam_height: float) -> tuple[float, float,
     return -np.log(max(m.transmission, 1e-3)), share * m.diffuse, share * m.specular
 
 
-def clutter_texture(georef: RasterGeoref, seed: int, sigma: float = CLUTTER_SIGMA,
-                    lattice: float = CLUTTER_LATTICE) -> np.ndarray:
+def clutter_texture(
+    georef: RasterGeoref, seed: int, sigma: float = CLUTTER_SIGMA, lattice: float = CLUTTER_LATTICE
+) -> np.ndarray:
     """(H, W) float32 log-normal texture of mean ~1 over the raster, bilinear between random
     values on a world-fixed lattice (hash of the lattice indices and ``seed``): the same
     world point gets the same value whatever window it is rasterised in."""
@@ -172,11 +173,14 @@ def clutter_texture(georef: RasterGeoref, seed: int, sigma: float = CLUTTER_SIGM
     x0, y0, x1, y1 = georef.bounds
     i0, i1 = int(np.floor(x0 / lat)) - 1, int(np.ceil(x1 / lat)) + 1
     j0, j1 = int(np.floor(y0 / lat)) - 1, int(np.ceil(y1 / lat)) + 1
-    jj, ii = np.meshgrid(np.arange(j1, j0 - 1, -1, dtype=np.int64), np.arange(i0, i1 + 1, dtype=np.int64),
-                         indexing="ij")  # rows run south, as the raster
-    key = ((ii & 0xFFFFFFFF).astype(np.uint64) * np.uint64(0x9E3779B97F4A7C15)
-           ^ (jj & 0xFFFFFFFF).astype(np.uint64) * np.uint64(0xC2B2AE3D27D4EB4F)
-           ^ np.uint64(((seed & 0xFFFFFFFF) * 0x165667B19E3779F9) & 0xFFFFFFFFFFFFFFFF))
+    jj, ii = np.meshgrid(
+        np.arange(j1, j0 - 1, -1, dtype=np.int64), np.arange(i0, i1 + 1, dtype=np.int64), indexing="ij"
+    )  # rows run south, as the raster
+    key = (
+        (ii & 0xFFFFFFFF).astype(np.uint64) * np.uint64(0x9E3779B97F4A7C15)
+        ^ (jj & 0xFFFFFFFF).astype(np.uint64) * np.uint64(0xC2B2AE3D27D4EB4F)
+        ^ np.uint64(((seed & 0xFFFFFFFF) * 0x165667B19E3779F9) & 0xFFFFFFFFFFFFFFFF)
+    )
     for shift, mult in ((33, 0xFF51AFD7ED558CCD), (33, 0xC4CEB9FE1A85EC53)):
         key ^= key >> np.uint64(shift)
         key *= np.uint64(mult)
@@ -195,9 +199,7 @@ class ScatterRaster:
     """Lazily rasterises a World's radar scatter layers around a region, caching the last
     window (consecutive frames of a drive reuse it until the vehicle leaves its margin)."""
 
-    def __init__(
-        self, world: World, resolution: float = 0.25, margin: float = 60.0, beam_height: float = 2.0
-    ) -> None:
+    def __init__(self, world: World, resolution: float = 0.25, margin: float = 60.0, beam_height: float = 2.0) -> None:
         self.world = world
         self.resolution = float(resolution)
         self.margin = float(margin)
@@ -265,8 +267,15 @@ class ScatterRaster:
             value = GROUND_BACKSCATTER.get(area.kind, GROUND_BACKSCATTER["default"])
             cv2.fillPoly(cover, [self._pts(georef, area.polygon)], value, cv2.LINE_8, _SHIFT)
         for road in self._select("roads", bbox):
-            cv2.polylines(cover, [self._pts(georef, road.centreline)], False, GROUND_BACKSCATTER["road"],
-                          max(1, int(round(road.width / res))), cv2.LINE_8, _SHIFT)
+            cv2.polylines(
+                cover,
+                [self._pts(georef, road.centreline)],
+                False,
+                GROUND_BACKSCATTER["road"],
+                max(1, int(round(road.width / res))),
+                cv2.LINE_8,
+                _SHIFT,
+            )
         cover *= clutter_texture(georef, self.world.seed)
         ground = np.clip(np.rint(cover * GROUND_SCALE), 0, 255).astype(np.uint8)
 
@@ -294,8 +303,7 @@ class ScatterRaster:
         for b in self._select("buildings", bbox):
             m = BUILDING_MATERIALS.get(b.material, BUILDING_MATERIALS["brick"])
             poly = [self._pts(georef, b.footprint)]
-            cv2.fillPoly(facade, poly, self._colour(BUILDING_EXTINCTION, m.diffuse, m.specular),
-                         cv2.LINE_8, _SHIFT)
+            cv2.fillPoly(facade, poly, self._colour(BUILDING_EXTINCTION, m.diffuse, m.specular), cv2.LINE_8, _SHIFT)
             cv2.fillPoly(height, poly, self._height(b.height), cv2.LINE_8, _SHIFT)
             cv2.fillPoly(footprints, poly, 255, cv2.LINE_8, _SHIFT)
         band = max(1, int(round(FACADE_BAND / res)))
@@ -323,10 +331,13 @@ class ScatterRaster:
             return
         radius = trees.radius * self.world.tree_growth
         x0, y0, x1, y1 = georef.bounds
-        keep = ((trees.xy[:, 0] + radius >= x0) & (trees.xy[:, 0] - radius <= x1)
-                & (trees.xy[:, 1] + radius >= y0) & (trees.xy[:, 1] - radius <= y1))
-        colour = self._colour(CANOPY_EXTINCTION * CANOPY_BEAM_FRACTION,
-                              CANOPY.diffuse * CANOPY_BEAM_FRACTION, 0.0)
+        keep = (
+            (trees.xy[:, 0] + radius >= x0)
+            & (trees.xy[:, 0] - radius <= x1)
+            & (trees.xy[:, 1] + radius >= y0)
+            & (trees.xy[:, 1] - radius <= y1)
+        )
+        colour = self._colour(CANOPY_EXTINCTION * CANOPY_BEAM_FRACTION, CANOPY.diffuse * CANOPY_BEAM_FRACTION, 0.0)
         centres = self._pts(georef, trees.xy[keep])
         radii = np.maximum(np.round(radius[keep] / georef.resolution * _SUB), _SUB).astype(int)
         for (cx, cy), r, h in zip(centres, radii, trees.height[keep], strict=True):
@@ -338,8 +349,7 @@ class ScatterRaster:
         def q(v: float, scale: float) -> int:
             return int(np.clip(round(v * scale), 0, 255))
 
-        return (q(extinction, EXTINCTION_SCALE), q(diffuse, REFLECTIVITY_SCALE),
-                q(specular, REFLECTIVITY_SCALE))
+        return (q(extinction, EXTINCTION_SCALE), q(diffuse, REFLECTIVITY_SCALE), q(specular, REFLECTIVITY_SCALE))
 
     @staticmethod
     def _normals(hard: np.ndarray) -> np.ndarray:

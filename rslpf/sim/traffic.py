@@ -43,9 +43,17 @@ class TrafficConfig:
     max_vehicles: int = 600
 
 
-def _walk(adj: list[list[tuple[int, int]]], ends: np.ndarray, lengths: np.ndarray,
-          heads: np.ndarray, tails: np.ndarray, start_edge: int, reverse: bool,
-          length: float, rng: np.random.Generator) -> tuple[list[int], list[bool]]:
+def _walk(
+    adj: list[list[tuple[int, int]]],
+    ends: np.ndarray,
+    lengths: np.ndarray,
+    heads: np.ndarray,
+    tails: np.ndarray,
+    start_edge: int,
+    reverse: bool,
+    length: float,
+    rng: np.random.Generator,
+) -> tuple[list[int], list[bool]]:
     """Edges (and whether each is driven backwards) of a walk starting with ``start_edge``
     until ``length`` metres or a dead end: at each node a random legal onward edge (never
     back the same way), weighted towards straight on."""
@@ -67,8 +75,7 @@ def _walk(adj: list[list[tuple[int, int]]], ends: np.ndarray, lengths: np.ndarra
     return edges, revs
 
 
-def _lane_choices(base: np.ndarray, widths: np.ndarray, one_way: np.ndarray,
-                  lane_width: float) -> list[np.ndarray]:
+def _lane_choices(base: np.ndarray, widths: np.ndarray, one_way: np.ndarray, lane_width: float) -> list[np.ndarray]:
     """Per edge, the lane-centre offsets (m, left of travel) a vehicle may drive at: the
     edge's driving lane and its neighbours that still fit on the vehicle's side."""
     out = []
@@ -106,14 +113,14 @@ class Traffic:
         lanes = _lane_choices(base, widths, one_way, config.lane_width)
         lengths = edge_lengths(graph)
         usable = np.flatnonzero((lengths > 1.0) & (ends[:, 0] != ends[:, 1]))
-        n = min(config.max_vehicles, int(rng.poisson(
-            config.density_per_km * lengths[usable].sum() / 1000.0)))
+        n = min(config.max_vehicles, int(rng.poisson(config.density_per_km * lengths[usable].sum() / 1000.0)))
         adj = adjacency(graph, one_way)
         back_adj = adjacency(graph, None)  # walking backwards in time: reversed legality
         tails, heads = end_directions(graph)
         limits = np.asarray(graph.speed_limits, dtype=np.float64)
-        shares = np.array([c[0] for c in _CLASSES]) * np.array([1.0, config.heavy_share_scale,
-                                                                 config.heavy_share_scale])
+        shares = np.array([c[0] for c in _CLASSES]) * np.array(
+            [1.0, config.heavy_share_scale, config.heavy_share_scale]
+        )
         paths: list[LanePath] = []
         s0, speed, dims = np.zeros(n), np.zeros(n), np.zeros((n, 3))
         for i in range(n):
@@ -124,14 +131,18 @@ class Traffic:
             fwd, fwd_rev = _walk(adj, ends, lengths, heads, tails, e, rev, reach, rng)
             back, back_rev = _walk(back_adj, ends, lengths, heads, tails, e, not rev, reach, rng)
             # the backward walk may only use edges legal in the direction it will be driven.
-            legal = [k for k, (f, r) in enumerate(zip(back, back_rev, strict=True))
-                     if k > 0 and one_way[f] and not r]
+            legal = [k for k, (f, r) in enumerate(zip(back, back_rev, strict=True)) if k > 0 and one_way[f] and not r]
             if legal:
                 back, back_rev = back[: legal[0]], back_rev[: legal[0]]
             edges = back[:0:-1] + fwd
             revs = [not r for r in back_rev[:0:-1]] + fwd_rev
-            route = Route(np.asarray(edges), np.asarray(revs), np.zeros(len(edges) + 1, int),
-                          closed=False, length=float(lengths[edges].sum()))
+            route = Route(
+                np.asarray(edges),
+                np.asarray(revs),
+                np.zeros(len(edges) + 1, int),
+                closed=False,
+                length=float(lengths[edges].sum()),
+            )
             pick = float(rng.random())  # the same relative lane on every edge of the walk
             offsets = np.array([c[min(int(pick * len(c)), len(c) - 1)] for c in lanes])
             path = lane_path(graph, route, PathConfig(ds=ds, merge_corners=False), offsets)
@@ -170,5 +181,4 @@ class Traffic:
             ego = np.asarray(self.ego(np.array([float(t)])), dtype=np.float64).reshape(-1)
             keep &= np.hypot(*(xy - ego[:2]).T) > self.config.ego_clearance_m
         yaw = wrap_angle(yaw[keep])
-        return CarSet(xy[keep], yaw, self.dims[keep, 0], self.dims[keep, 1],
-                      self.dims[keep, 2], self.colour[keep])
+        return CarSet(xy[keep], yaw, self.dims[keep, 0], self.dims[keep, 1], self.dims[keep, 2], self.colour[keep])

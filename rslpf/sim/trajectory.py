@@ -102,8 +102,16 @@ class LanePath:
             js = self.junction_s - i0 * self.ds
             closed = False
         keep = (js >= 0) & (js <= (count - 1) * self.ds)
-        return LanePath(self.ds, self.xy[idx], theta, self.curvature[idx],
-                        self.speed_limit[idx], js[keep], self.junction_degree[keep], closed)
+        return LanePath(
+            self.ds,
+            self.xy[idx],
+            theta,
+            self.curvature[idx],
+            self.speed_limit[idx],
+            js[keep],
+            self.junction_degree[keep],
+            closed,
+        )
 
 
 def _offset_vertices(p: np.ndarray, off: np.ndarray, closed: bool) -> np.ndarray:
@@ -135,8 +143,9 @@ def _offset_vertices(p: np.ndarray, off: np.ndarray, closed: bool) -> np.ndarray
     return np.concatenate([p[:1] + off[0] * n[:1], q, p[-1:] + off[-1] * n[-1:]], 0)
 
 
-def _corners(q: np.ndarray, widths: np.ndarray, offsets: np.ndarray, at_node: np.ndarray,
-             closed: bool, config: PathConfig) -> tuple[np.ndarray, ...]:
+def _corners(
+    q: np.ndarray, widths: np.ndarray, offsets: np.ndarray, at_node: np.ndarray, closed: bool, config: PathConfig
+) -> tuple[np.ndarray, ...]:
     """Segment lengths and headings of the offset polyline ``q``, the turn at each vertex
     (between segment j-1 and j; vertex 0 only counts when closed), the wanted arc radius
     and its tangent length."""
@@ -183,9 +192,14 @@ def _line_meet(q: np.ndarray, a: int, b: int) -> np.ndarray | None:
     return merged
 
 
-def _merge_tight_corners(q: np.ndarray, p: np.ndarray, at_node: np.ndarray,
-                         seg_arrays: list[np.ndarray], closed: bool, config: PathConfig,
-                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[np.ndarray]]:
+def _merge_tight_corners(
+    q: np.ndarray,
+    p: np.ndarray,
+    at_node: np.ndarray,
+    seg_arrays: list[np.ndarray],
+    closed: bool,
+    config: PathConfig,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[np.ndarray]]:
     """Clean the offset polyline ``q``: a segment that the offsets turned backwards (a lane
     offset larger than a short neighbouring segment) and a corner where no arc of
     ``min_turn_radius`` fits beside a short neighbouring segment (a road meeting a
@@ -208,8 +222,7 @@ def _merge_tight_corners(q: np.ndarray, p: np.ndarray, at_node: np.ndarray,
             if merged is None:
                 merged = 0.5 * (q[a] + q[(a + 1) % m])
         else:
-            seg_len, _, turn, want = _corners(q, seg_arrays[0], seg_arrays[2], at_node, closed,
-                                              config)
+            seg_len, _, turn, want = _corners(q, seg_arrays[0], seg_arrays[2], at_node, closed, config)
             prev_len = np.roll(seg_len, 1)
             room = 0.5 * np.minimum(seg_len, prev_len)
             fits = room / np.maximum(np.tan(np.abs(turn) / 2), 1e-12)  # largest arc that fits
@@ -225,8 +238,7 @@ def _merge_tight_corners(q: np.ndarray, p: np.ndarray, at_node: np.ndarray,
             a %= m
             ta, tb = turn[a], turn[(a + 1) % m] if (a + 1) % m < len(turn) else 0.0
             opposite = np.sign(ta) != np.sign(tb) and min(abs(ta), abs(tb)) > tight_deg
-            merged = None if opposite or abs(ta + tb) > np.radians(165.0) else _line_meet(
-                q, a, (a + 1) % m)
+            merged = None if opposite or abs(ta + tb) > np.radians(165.0) else _line_meet(q, a, (a + 1) % m)
             if merged is None:
                 stuck[j] = True
                 continue
@@ -246,8 +258,9 @@ def _merge_tight_corners(q: np.ndarray, p: np.ndarray, at_node: np.ndarray,
     return q, p, at_node, seg_arrays
 
 
-def _drop_short_segments(p: np.ndarray, seg_edge: np.ndarray, at_node: np.ndarray,
-                         min_len: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _drop_short_segments(
+    p: np.ndarray, seg_edge: np.ndarray, at_node: np.ndarray, min_len: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Drop the end vertex of every segment shorter than ``min_len`` (a snapped junction
     stub; the start vertex for the final segment), handing a dropped junction flag on."""
     step = np.hypot(*np.diff(p, axis=0).T)
@@ -268,8 +281,9 @@ def _drop_short_segments(p: np.ndarray, seg_edge: np.ndarray, at_node: np.ndarra
     return p[keep], seg_edge[keep[:-1]], node[keep]
 
 
-def lane_path(graph: RoadGraph, route: Route, config: PathConfig = PathConfig(),
-              lane_offsets: np.ndarray | None = None) -> LanePath:
+def lane_path(
+    graph: RoadGraph, route: Route, config: PathConfig = PathConfig(), lane_offsets: np.ndarray | None = None
+) -> LanePath:
     """The lane centre of ``route`` with rounded corners, sampled about every ``config.ds`` m.
 
     ``lane_offsets`` (E,) m: per edge, the lane centre's offset left of the centreline in
@@ -290,7 +304,8 @@ def lane_path(graph: RoadGraph, route: Route, config: PathConfig = PathConfig(),
     seg = seg / np.hypot(*seg.T)[:, None]
     if config.merge_corners:
         q, p, at_node, (widths, limits, offsets, _, _) = _merge_tight_corners(
-            q, p, at_node, [widths, limits, offsets, seg[:, 0], seg[:, 1]], closed, config)
+            q, p, at_node, [widths, limits, offsets, seg[:, 0], seg[:, 1]], closed, config
+        )
     seg_len, heading, turn, want = _corners(q, widths, offsets, at_node, closed, config)
     prev_len = np.roll(seg_len, 1)
     half = np.abs(turn) / 2
@@ -345,9 +360,14 @@ def lane_path(graph: RoadGraph, route: Route, config: PathConfig = PathConfig(),
     junction_s = arc_start[is_node]
     junction_deg = degree[nearest] if at.size else np.zeros(0, np.int64)
     return LanePath(
-        ds=ds, xy=xy, theta=h, curvature=kap, speed_limit=piece_lim[k],
+        ds=ds,
+        xy=xy,
+        theta=h,
+        curvature=kap,
+        speed_limit=piece_lim[k],
         junction_s=np.asarray(junction_s, dtype=np.float64),
-        junction_degree=np.asarray(junction_deg, dtype=np.int64), closed=closed,
+        junction_degree=np.asarray(junction_deg, dtype=np.int64),
+        closed=closed,
     )
 
 

@@ -40,7 +40,6 @@ from .world import (
 __all__ = ["UrbanParams", "generate_urban"]
 
 
-
 @dataclass(frozen=True)
 class UrbanParams:
     """Knobs of the urban generator (metres, m/s)."""
@@ -117,9 +116,7 @@ def generate_urban(
     """An urban World (see the module docstring); ``rng`` drives every random choice."""
     route = 2800.0 if route_length_m is None else float(route_length_m)
     p = params or UrbanParams()
-    extent = (
-        float(extent_m) if extent_m is not None else max(p.extent_m, route / 4 / 0.9 + 2 * p.ring_margin_m)
-    )
+    extent = float(extent_m) if extent_m is not None else max(p.extent_m, route / 4 / 0.9 + 2 * p.ring_margin_m)
     margin = min(p.ring_margin_m, 0.2 * extent)
     if 4 * (extent - 2 * margin) * 0.9 < route:
         raise ConfigError(
@@ -250,9 +247,7 @@ def generate_urban(
             arcs.append(len(edges))
             edges.append((arm, nxt, "roundabout"))
             polys.append(c + r * np.stack([np.cos(t), np.sin(t)], -1))
-        roundabouts.append(
-            {"centre_node": centre, "xy": c.tolist(), "radius_m": r, "arms": arms, "order": order}
-        )
+        roundabouts.append({"centre_node": centre, "xy": c.tolist(), "radius_m": r, "arms": arms, "order": order})
 
     # Widths, speeds and lane offsets per edge; the graph.
     parking = np.zeros(len(edges), dtype=bool)
@@ -293,9 +288,7 @@ def generate_urban(
     for a, b in zip(loop_new, loop_new[1:] + loop_new[:1], strict=True):
         k = edge_of.get((a, b), edge_of.get((b, a)))
         if k is None:
-            raise ConfigError(
-                f"generate_world('urban', seed={seed}): internal error, loop edge {a}-{b} missing"
-            )
+            raise ConfigError(f"generate_world('urban', seed={seed}): internal error, loop edge {a}-{b} missing")
         loop_len += polyline_length(graph.polylines[k])
     if loop_len < route:
         raise ConfigError(
@@ -320,9 +313,7 @@ def generate_urban(
         for side in (1, -1):
             if verge:
                 areas.append(Area(strip_polygon(q, side * w / 2, side * (w / 2 + verge)), "grass"))
-            areas.append(
-                Area(strip_polygon(q, side * (w / 2 + verge), side * (w / 2 + verge + pav)), "pavement")
-            )
+            areas.append(Area(strip_polygon(q, side * (w / 2 + verge), side * (w / 2 + verge + pav)), "pavement"))
         occ.stamp_polyline(q, w / 2 + pav + verge + 0.3, Occupancy.ROAD)
     degree = np.bincount(graph.edges.ravel(), minlength=len(graph.nodes))
     for v in range(len(graph.nodes)):
@@ -373,9 +364,7 @@ def generate_urban(
             continue
         side_lamp = 1
         for sl in np.arange(rng.uniform(8, 20), s[-1] - 8, rng.uniform(26, 36)):
-            ctx.add_pole(
-                at(np.array([sl]), side_lamp * (w / 2 + 0.45))[0], "lamp", 10.0 if kind != "street" else 6.5
-            )
+            ctx.add_pole(at(np.array([sl]), side_lamp * (w / 2 + 0.45))[0], "lamp", 10.0 if kind != "street" else 6.5)
             side_lamp = -side_lamp
         for end_s, side in ((9.0, -1), (s[-1] - 9.0, 1)):
             if rng.random() < 0.4:
@@ -387,9 +376,7 @@ def generate_urban(
                 st = np.arange(rng.uniform(10, 16), s[-1] - 10, spacing)
                 for xy in at(st, side * lateral):
                     if rng.random() < 0.85:
-                        ctx.add_tree(
-                            xy, rng.uniform(2.5, 5.0), rng.uniform(7, 16), check=False, kind="street"
-                        )
+                        ctx.add_tree(xy, rng.uniform(2.5, 5.0), rng.uniform(7, 16), check=False, kind="street")
         if parking[k]:
             for side in (1, -1):
                 st = np.arange(rng.uniform(10, 14), s[-1] - 10, rng.uniform(5.7, 6.3))
@@ -416,9 +403,7 @@ def generate_urban(
     removed, new_buildings = ctx.changes(rng.integers(3, 8), rng.integers(3, 8))
     tree_growth = float(rng.uniform(1.05, 1.15))
     areas = [
-        Area(c, a.kind, a.colour)
-        for a in areas + ctx.areas
-        if len(c := clip_polygon_to_box(a.polygon, bounds)) >= 3
+        Area(c, a.kind, a.colour) for a in areas + ctx.areas if len(c := clip_polygon_to_box(a.polygon, bounds)) >= 3
     ]
     meta = {
         "params": asdict(p),

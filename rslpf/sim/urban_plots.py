@@ -26,11 +26,7 @@ def _terrace(ctx: PlotContext, fr: Frontage, s: float, s1: float) -> float | Non
         return s1
     w, setback, d, g = n * wh, rng.uniform(0.8, 3.5), rng.uniform(8.0, 10.5), rng.uniform(14, 40)
     f = fr.frame(s, w)
-    depth = (
-        take_lot(ctx, f, w, [setback + d + g * k for k in (1.0, 0.75, 0.5, 0.3)] + [setback + d + 4])
-        if f
-        else None
-    )
+    depth = take_lot(ctx, f, w, [setback + d + g * k for k in (1.0, 0.75, 0.5, 0.3)] + [setback + d + 4]) if f else None
     if depth is None:
         return None
     roof = ctx.roof(HOUSE_ROOFS)
@@ -53,9 +49,7 @@ def _terrace(ctx: PlotContext, fr: Frontage, s: float, s1: float) -> float | Non
     ctx.add_area(f.rect(0, w, setback + d, depth), "garden", garden_colour(rng))
     add_boundary(ctx, f.pt(0, 0.3), f.pt(w, 0.3), {"wall": 0.65, "hedge": 0.2, "none": 0.15})
     for k in range(n + 1):
-        ctx.add_line(
-            np.stack([f.pt(k * wh, setback + d + 0.2), f.pt(k * wh, depth - 0.2)]), "fence", 1.8, 0.06
-        )
+        ctx.add_line(np.stack([f.pt(k * wh, setback + d + 0.2), f.pt(k * wh, depth - 0.2)]), "fence", 1.8, 0.06)
     add_boundary(ctx, f.pt(0, depth - 0.2), f.pt(w, depth - 0.2), {"wall": 0.4, "fence": 0.35, "hedge": 0.25})
     if back > 6:
         for k in range(n):
@@ -78,11 +72,7 @@ def _detached(ctx: PlotContext, fr: Frontage, s: float, s1: float) -> float | No
         return s1
     setback, d, g = rng.uniform(4, 10), rng.uniform(8, 13), rng.uniform(18, 45)
     f = fr.frame(s, w)
-    depth = (
-        take_lot(ctx, f, w, [setback + d + g * k for k in (1.0, 0.75, 0.5, 0.3)] + [setback + d + 6])
-        if f
-        else None
-    )
+    depth = take_lot(ctx, f, w, [setback + d + g * k for k in (1.0, 0.75, 0.5, 0.3)] + [setback + d + 6]) if f else None
     if depth is None:
         return None
     style = "hip" if rng.random() < 0.45 else "gable"
@@ -98,9 +88,7 @@ def _detached(ctx: PlotContext, fr: Frontage, s: float, s1: float) -> float | No
     drive_u = (0.2, gl - 0.2) if gl >= gr else (gl + wh + 0.2, w - 0.2)
     if drive_u[1] - drive_u[0] >= 2.6:
         drive = f.rect(drive_u[0], drive_u[1], 0, setback + d * 0.7)
-        ctx.add_area(
-            drive, "pavement", tuple(float(v) for v in rng.uniform(0.5, 0.68) * np.array([1, 0.97, 0.92]))
-        )
+        ctx.add_area(drive, "pavement", tuple(float(v) for v in rng.uniform(0.5, 0.68) * np.array([1, 0.97, 0.92])))
         ctx.occ.stamp_polygon(drive, Occupancy.BUILDING)  # keeps later buildings off the drive
         if rng.random() < 0.7:
             c = f.pt(0.5 * (drive_u[0] + drive_u[1]), max(2.6, setback * 0.55))
@@ -113,9 +101,7 @@ def _detached(ctx: PlotContext, fr: Frontage, s: float, s1: float) -> float | No
             {"hedge": 0.5, "wall": 0.35, "fence": 0.15},
         )
     for u in (0.1, w - 0.1):
-        add_boundary(
-            ctx, f.pt(u, setback + d * 0.5), f.pt(u, depth - 0.2), {"fence": 0.6, "hedge": 0.3, "wall": 0.1}
-        )
+        add_boundary(ctx, f.pt(u, setback + d * 0.5), f.pt(u, depth - 0.2), {"fence": 0.6, "hedge": 0.3, "wall": 0.1})
     add_boundary(ctx, f.pt(0, depth - 0.2), f.pt(w, depth - 0.2), {"hedge": 0.45, "fence": 0.4, "wall": 0.15})
     back = depth - setback - d
     if back > 9 and rng.random() < 0.3:
@@ -286,9 +272,7 @@ def _open(ctx: PlotContext, fr: Frontage, s: float, s1: float) -> float | None:
     else:
         ctx.add_line(np.stack([f.pt(0, 0.3), f.pt(fw, 0.3)]), "fence", 1.2, 0.05)
     for _ in range(rng.poisson(fw * depth / 220)):
-        ctx.add_tree(
-            f.pt(rng.uniform(1, fw - 1), rng.uniform(2, depth - 1)), rng.uniform(2.5, 7), rng.uniform(6, 20)
-        )
+        ctx.add_tree(f.pt(rng.uniform(1, fw - 1), rng.uniform(2, depth - 1)), rng.uniform(2.5, 7), rng.uniform(6, 20))
     return s + fw
 
 

@@ -54,9 +54,7 @@ log = logging.getLogger(__name__)
 WORLD_KINDS = ("urban", "highway")
 
 
-def generate_world(
-    kind: str, seed: int, route_length_m: float | None = None, extent_m: float | None = None
-) -> World:
+def generate_world(kind: str, seed: int, route_length_m: float | None = None, extent_m: float | None = None) -> World:
     """Generate a world of ``kind`` ("urban" or "highway") from ``seed``.
 
     ``route_length_m``: the urban road graph holds a simple cycle at least this long
@@ -184,9 +182,7 @@ def points_in_polygon(xy: np.ndarray, poly: np.ndarray) -> np.ndarray:
     a, b = poly, np.roll(poly, -1, axis=0)
     crosses = (a[None, :, 1] > y) != (b[None, :, 1] > y)
     with np.errstate(divide="ignore", invalid="ignore"):
-        xi = a[None, :, 0] + (y - a[None, :, 1]) * (b[None, :, 0] - a[None, :, 0]) / (
-            b[None, :, 1] - a[None, :, 1]
-        )
+        xi = a[None, :, 0] + (y - a[None, :, 1]) * (b[None, :, 0] - a[None, :, 0]) / (b[None, :, 1] - a[None, :, 1])
     return (np.count_nonzero(crosses & (x < xi), axis=1) % 2) == 1
 
 
@@ -268,17 +264,13 @@ class Occupancy:
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
         px = np.round(self._px(xy)).astype(int)
         inside = (px[:, 0] >= 0) & (px[:, 1] >= 0) & (px[:, 0] < self.width) & (px[:, 1] < self.height)
-        inside &= (
-            (xy[:, 0] >= self.x0) & (xy[:, 0] <= self.x1) & (xy[:, 1] >= self.y0) & (xy[:, 1] <= self.y1)
-        )
+        inside &= (xy[:, 0] >= self.x0) & (xy[:, 0] <= self.x1) & (xy[:, 1] >= self.y0) & (xy[:, 1] <= self.y1)
         free = np.zeros(len(px), dtype=bool)
         cells = self.grid[px[inside, 1], px[inside, 0]]
         free[inside] = (cells & bits) == 0
         return free
 
-    def split_free(
-        self, p: np.ndarray, bits: int, step: float = 1.0, min_len: float = 3.0
-    ) -> list[np.ndarray]:
+    def split_free(self, p: np.ndarray, bits: int, step: float = 1.0, min_len: float = 3.0) -> list[np.ndarray]:
         """The parts of a polyline whose samples (every ``step`` m) are free of ``bits``;
         each part keeps the polyline's own vertices between its two cut points."""
         q = resample_polyline(p, step)
@@ -385,9 +377,7 @@ _CAR_COLOURS = np.array(
 _CAR_COLOUR_P = np.array([0.22, 0.18, 0.16, 0.14, 0.1, 0.08, 0.06, 0.03, 0.03])
 
 
-def random_cars(
-    rng: np.random.Generator, xy: np.ndarray, yaw: np.ndarray, lorry_share: float = 0.0
-) -> CarSet:
+def random_cars(rng: np.random.Generator, xy: np.ndarray, yaw: np.ndarray, lorry_share: float = 0.0) -> CarSet:
     """Cars (and a share of vans/lorries) at the given centres (N, 2) and yaws (N,)."""
     n = len(xy)
     lorry = rng.random(n) < lorry_share
@@ -410,10 +400,7 @@ def _concat_cars(parts: list[CarSet]) -> CarSet:
     if not parts:
         return CarSet.empty()
     return CarSet(
-        *(
-            np.concatenate([getattr(p, f) for p in parts])
-            for f in ("xy", "yaw", "length", "width", "height", "colour")
-        )
+        *(np.concatenate([getattr(p, f) for p in parts]) for f in ("xy", "yaw", "length", "width", "height", "colour"))
     )
 
 
