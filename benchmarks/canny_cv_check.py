@@ -30,8 +30,8 @@ from common import network_inputs  # noqa: E402
 
 from rslpf.baselines.canny_cv import CannyCVConfig, localise  # noqa: E402
 from rslpf.data.drives import VAL_SEEDS, load_drive  # noqa: E402
-from rslpf.evaluate import draw_priors  # noqa: E402
-from rslpf.metrics import summarise  # noqa: E402
+from rslpf.evaluation.metrics import summarise  # noqa: E402
+from rslpf.evaluation.perframe import draw_priors  # noqa: E402
 from rslpf.net.config import get_config  # noqa: E402
 
 EXTENT_M = 256 * 0.8665  # the paper's crop: 256 px at 0.8665 m/px

@@ -25,10 +25,9 @@ import numpy as np
 
 import rslpf
 from rslpf.baselines.canny_cv import CannyCVConfig
-from rslpf.data.drive import Drive
+from rslpf.data.drive import Drive, frame_velocity
 from rslpf.errors import DataFormatError, OutsideMapError, ShapeError
-from rslpf.evaluate import frame_velocity
-from rslpf.radar import RadarScan, polar_to_cartesian
+from rslpf.radar.scan import RadarScan, polar_to_cartesian
 
 __all__ = [
     "array_digest",
@@ -425,7 +424,7 @@ def results_markdown(results: dict) -> str:
         ]
     lines += [
         "e_xy, map's frame: a per-frame method's error against the truth as the simulated map shows it (the map's "
-        "georeferencing error, which no per-frame method can know, taken out; rslpf.map_alignment).",
+        "georeferencing error, which no per-frame method can know, taken out; rslpf.estimators.map_alignment).",
         "",
         "ms / frame: per-frame methods, input preparation and localisation (not simulating or loading the scan); "
         "particle filter, the whole filter step including RSL-Net; smoother, its optimisation alone (its "

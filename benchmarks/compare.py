@@ -55,10 +55,10 @@ from rslpf.baselines.canny_cv import CannyCVConfig  # noqa: E402
 from rslpf.cli import cli_main  # noqa: E402
 from rslpf.data.drive import Drive  # noqa: E402
 from rslpf.errors import ConfigError, RslpfError  # noqa: E402
-from rslpf.evaluate import THRESHOLDS_M, draw_priors, score  # noqa: E402
-from rslpf.evaluate import figures as example_frames  # noqa: E402
-from rslpf.map_alignment import known_map_alignment  # noqa: E402
-from rslpf.metrics import pose_errors, ratio_under_threshold, summarise  # noqa: E402
+from rslpf.evaluation.metrics import pose_errors, ratio_under_threshold, summarise  # noqa: E402
+from rslpf.evaluation.perframe import THRESHOLDS_M, draw_priors, score  # noqa: E402
+from rslpf.evaluation.perframe import figures as example_frames  # noqa: E402
+from rslpf.maps.alignment import known_map_alignment  # noqa: E402
 
 log = logging.getLogger("compare")
 
@@ -275,7 +275,8 @@ def pipeline_predictions(drive: Drive, sensor, cfg: CompareConfig) -> dict[str, 
 
 def argmax_sensor(sensor):
     """The same network and weights with the paper's heading estimate (argmax of alpha)."""
-    from rslpf.sensor import SensorModel, stored_calibration
+    from rslpf.sensor.calibration import stored_calibration
+    from rslpf.sensor.model import SensorModel
 
     if sensor.heading_mode.key == "argmax":
         return sensor
@@ -295,7 +296,7 @@ def score_track(estimate: np.ndarray, truth: np.ndarray, ms: float | None) -> di
 
 
 def drive_figures(drive: Drive, frames: np.ndarray, rows: dict, preds: dict, out: Path) -> list[Path]:
-    from rslpf.plots import histogram_figure, ratio_figure, trajectory_figure
+    from rslpf.evaluation.plots import histogram_figure, ratio_figure, trajectory_figure
 
     s, paths = slug(drive.name), []
     ratios = {r["label"]: np.array(r["ratio_under_threshold"]) for r in rows.values() if r.get("ratio_under_threshold")}
@@ -328,7 +329,7 @@ def evaluate_drive(
     out: Path,
 ) -> dict:
     """Pass 1 (predictions, cached) and pass 2 (scores, figures) for one drive."""
-    from rslpf.evaluate import predict
+    from rslpf.evaluation.perframe import predict
 
     pred_dir = out / "predictions" / slug(drive.name)
     print(
@@ -404,7 +405,7 @@ def evaluate_drive(
 
 # -- the whole run ----------------------------------------------------------------------------
 def rslnet_weights(cfg: CompareConfig) -> str:
-    from rslpf.sensor import DEFAULT_WEIGHTS
+    from rslpf.sensor.model import DEFAULT_WEIGHTS
 
     return str(cfg.weights or DEFAULT_WEIGHTS)
 
@@ -439,7 +440,7 @@ def _run_compare(cfg: CompareConfig, loader: Callable[[str], Drive] | None) -> d
     import torch
 
     from rslpf.run import subsample_drive
-    from rslpf.sensor import SensorModel
+    from rslpf.sensor.model import SensorModel
 
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -574,7 +575,6 @@ def parse_args(argv: list[str] | None = None) -> CompareConfig:
 
 @cli_main
 def main(argv: list[str] | None = None, loader: Callable[[str], Drive] | None = None) -> int:
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     cfg = parse_args(argv)
     results = run_compare(cfg, loader)
     print(table_one(results))

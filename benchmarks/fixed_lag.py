@@ -21,14 +21,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from rslpf.cli import cli_main  # noqa: E402
-from rslpf.run import RunConfig, estimator_configs  # noqa: E402
-from rslpf.smoother import PoseGraphSmoother, SmootherConfig, smooth_drive  # noqa: E402
-from rslpf.synthetic import (  # noqa: E402
+from rslpf.estimators.smoother import PoseGraphSmoother, SmootherConfig, smooth_drive  # noqa: E402
+from rslpf.estimators.synthetic import (  # noqa: E402
     SyntheticDriveConfig,
     SyntheticSensorConfig,
     synthetic_drive,
     synthetic_measurements,
 )
+from rslpf.run import RunConfig, estimator_configs  # noqa: E402
 
 
 def mean_xy_error(estimates: np.ndarray, truth: np.ndarray) -> float:

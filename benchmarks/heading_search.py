@@ -34,7 +34,7 @@ from rslpf.net.correlation import correlation_volume  # noqa: E402
 from rslpf.net.rescore import heading_candidates, relative_headings  # noqa: E402
 from rslpf.net.rslnet import RSLNet  # noqa: E402
 from rslpf.net.warp import rotate_north_up_many  # noqa: E402
-from rslpf.sensor import DEFAULT_WEIGHTS  # noqa: E402
+from rslpf.sensor.model import DEFAULT_WEIGHTS  # noqa: E402
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:

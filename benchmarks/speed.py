@@ -207,9 +207,9 @@ def net_stages(config: NetConfig, cfg: SpeedConfig, device: torch.device) -> dic
 def estimator_updates(net: RSLNet, out, cfg: SpeedConfig, particles: tuple[int, ...]) -> dict:
     """The particle filter's predict and update (with this net's Measurement, N particles), in
     the config ``python -m rslpf.run`` uses (GNSS bias model and map alignment on)."""
-    from rslpf.filter import ParticleFilter
+    from rslpf.estimators.filter import ParticleFilter
     from rslpf.run import RunConfig, estimator_configs
-    from rslpf.sensor import SensorModel
+    from rslpf.sensor.model import SensorModel
 
     m = SensorModel(net).measurements_from_output(out, np.zeros((1, 3)), {})[0]
     rows = {}
@@ -234,9 +234,14 @@ def smoother_updates(cfg: SpeedConfig) -> dict:
     uses (GNSS bias model and map alignment), the same with a fixed lag of ``smoother_lag_s``, and
     without bias and alignment (each fix an independent prior): incremental add_frame (median, and
     over the last quarter of the drive, where the graph is largest) and batch Levenberg-Marquardt."""
+    from rslpf.estimators.smoother import PoseGraphSmoother, SmootherConfig, smooth_drive
+    from rslpf.estimators.synthetic import (
+        SyntheticDriveConfig,
+        SyntheticSensorConfig,
+        synthetic_drive,
+        synthetic_measurements,
+    )
     from rslpf.run import RunConfig, estimator_configs
-    from rslpf.smoother import PoseGraphSmoother, SmootherConfig, smooth_drive
-    from rslpf.synthetic import SyntheticDriveConfig, SyntheticSensorConfig, synthetic_drive, synthetic_measurements
 
     rng = np.random.default_rng(cfg.seed)
     n = 40 if cfg.quick else cfg.smoother_frames
@@ -628,7 +633,7 @@ def verdict(rows: dict) -> str:
 
 
 def run_speed(cfg: SpeedConfig) -> dict:
-    from rslpf.train import resolve_net_config
+    from rslpf.net.config import resolve_net_config
 
     torch.set_num_threads(cfg.threads)
     device = torch.device(cfg.device)
@@ -728,7 +733,6 @@ def parse_args(argv: list[str] | None = None) -> SpeedConfig:
 
 @cli_main
 def main(argv: list[str] | None = None) -> int:
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     cfg = parse_args(argv)
     res = run_speed(cfg)
     print(speed_markdown(res))

@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from rslpf.filter import ParticleFilter, ParticleFilterConfig
-from rslpf.smoother import SmootherConfig, smooth_drive
-from rslpf.synthetic import (
+from rslpf.estimators.filter import ParticleFilter, ParticleFilterConfig
+from rslpf.estimators.smoother import SmootherConfig, smooth_drive
+from rslpf.estimators.synthetic import (
     SyntheticDriveConfig,
     SyntheticSensorConfig,
     synthetic_drive,

@@ -104,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     import statistics
     import time
 
-    from rslpf.train import resolve_net_config
+    from rslpf.net.config import resolve_net_config
 
     p = argparse.ArgumentParser(prog="python benchmarks/speed_onnx.py", description=__doc__.split("\n\n")[0])
     p.add_argument("--config", default="cpu", help="net config: cpu, paper or a NetConfig JSON file")

@@ -25,17 +25,17 @@ from filterpy.kalman import ExtendedKalmanFilter
 
 from rslpf.data.drive import Drive
 from rslpf.errors import RslpfError, ShapeError
-from rslpf.geometry import compose, wrap_angle
-from rslpf.gnss import valid_fix
-from rslpf.measurement import Measurement
-from rslpf.metrics import summarise
-from rslpf.motion_model import MotionNoise, MotionResolver, odometry_covariance
-from rslpf.synthetic import (
+from rslpf.estimators.gnss import valid_fix
+from rslpf.estimators.motion_model import MotionNoise, MotionResolver, odometry_covariance
+from rslpf.estimators.synthetic import (
     SyntheticDriveConfig,
     SyntheticSensorConfig,
     synthetic_drive,
     synthetic_measurements,
 )
+from rslpf.evaluation.metrics import summarise
+from rslpf.geometry import compose, wrap_angle
+from rslpf.sensor.measurement import Measurement
 
 CHI2_3DOF = {0.99: 11.345, 0.999: 16.266}
 

@@ -2,17 +2,17 @@
 
 A batch pose graph built by hand from rslpf's public pieces, as a user would in their own
 estimator. One Pose2 x_i per frame (world frame: east, north, heading), and
-- odometry: ``BetweenFactorPose2`` with the covariance of ``rslpf.motion_model`` (Pose2
+- odometry: ``BetweenFactorPose2`` with the covariance of ``rslpf.estimators.motion_model`` (Pose2
   tangent: forward, left, theta);
-- each RSL-Net ``Measurement``: a max-mixture factor (``rslpf.mixture_factor``) over the
+- each RSL-Net ``Measurement``: a max-mixture factor (``rslpf.estimators.mixture_factor``) over the
   correlation surface's peaks and its uniform floor, so that a confident peak in the wrong
   place cannot drag the graph;
-- each GNSS fix: through a Gauss-Markov bias variable b_i (``rslpf.gnss_bias``), the way a
+- each GNSS fix: through a Gauss-Markov bias variable b_i (``rslpf.estimators.gnss_bias``), the way a
   standalone receiver's error behaves; ``--independent-fixes`` takes every fix as an
   independent ``PoseTranslationPrior2D`` instead, for comparison.
 Levenberg-Marquardt solves it from the GNSS fixes with the measurements' headings. The map's
 own georeferencing error is left out to keep the graph small; ``aligned_max_mixture_factor``
-adds it as one more Pose2 variable, as ``rslpf.smoother`` does.
+adds it as one more Pose2 variable, as ``rslpf.estimators.smoother`` does.
 
 Run ``python examples/gtsam_own_graph.py`` for a synthetic drive (GNSS with a wandering bias,
 synthetic measurements with wrong-place outliers), or ``python examples/gtsam_own_graph.py
@@ -34,14 +34,19 @@ import numpy as np
 
 from rslpf.data.drive import Drive
 from rslpf.errors import RslpfError, ShapeError
+from rslpf.estimators.gnss import valid_fix
+from rslpf.estimators.gnss_bias import GnssBias, biased_fix_factor, gauss_markov_factor
+from rslpf.estimators.mixture_factor import max_mixture_factor, mixture_components
+from rslpf.estimators.motion_model import MotionNoise, MotionResolver, odometry_covariance
+from rslpf.estimators.synthetic import (
+    SyntheticDriveConfig,
+    SyntheticSensorConfig,
+    synthetic_drive,
+    synthetic_measurements,
+)
+from rslpf.evaluation.metrics import summarise
 from rslpf.geometry import compose
-from rslpf.gnss import valid_fix
-from rslpf.gnss_bias import GnssBias, biased_fix_factor, gauss_markov_factor
-from rslpf.measurement import Measurement
-from rslpf.metrics import summarise
-from rslpf.mixture_factor import max_mixture_factor, mixture_components
-from rslpf.motion_model import MotionNoise, MotionResolver, odometry_covariance
-from rslpf.synthetic import SyntheticDriveConfig, SyntheticSensorConfig, synthetic_drive, synthetic_measurements
+from rslpf.sensor.measurement import Measurement
 
 
 def X(i: int) -> int:  # noqa: N802 (GTSAM's naming of symbol shorthands)

@@ -13,15 +13,15 @@ import json
 from dataclasses import asdict
 from pathlib import Path
 
-from .calibrate import calibrate
 from .cli import cli_main
 from .data.pairs import PairBank
 from .errors import RslpfError
 from .net.checkpoint import export_weights, load_model
 from .net.rescore import DEFAULT_HEADING_MODE, HeadingMode
-from .sensor import DEFAULT_WEIGHTS, SensorModel
+from .sensor.calibration import calibrate
+from .sensor.model import DEFAULT_WEIGHTS, SensorModel
 from .sim import SIM_VERSION
-from .train import STAGE_MODULES
+from .training.trainer import STAGE_MODULES
 
 __all__ = ["main", "model_card"]
 

@@ -1,4 +1,4 @@
-"""Batched SE(2) geometry and the pixel conventions of rslpf (see DESIGN.md, "Conventions").
+"""Batched SE(2) geometry and the pixel conventions of rslpf (``docs/design.md``, "Conventions").
 
 Poses are float arrays of shape (..., 3) = (x, y, theta): metres and radians, world frame
 x east, y north, theta counter-clockwise from east. Transforms are named by their frames,
@@ -7,7 +7,9 @@ x east, y north, theta counter-clockwise from east. Transforms are named by thei
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -15,6 +17,8 @@ from .errors import ShapeError
 
 __all__ = [
     "wrap_angle",
+    "se2_exp",
+    "se2_log",
     "as_poses",
     "compose",
     "inverse",
@@ -32,8 +36,11 @@ __all__ = [
 ]
 
 
-def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
-    """Wrap angles (radians) into (-pi, pi]."""
+def wrap_angle(angle: Any) -> Any:
+    """Wrap angles (radians) into (-pi, pi]: numpy arrays and floats (returns float64 arrays),
+    or torch tensors (returns a tensor of the same dtype and device)."""
+    if hasattr(angle, "remainder"):  # a torch tensor: no torch import for numpy users
+        return math.pi - (math.pi - angle).remainder(2.0 * math.pi)
     a = np.asarray(angle, dtype=np.float64)
     wrapped = np.mod(a + np.pi, 2.0 * np.pi) - np.pi
     # mod maps +pi to -pi; the convention keeps +pi and excludes -pi.
@@ -192,3 +199,31 @@ def north_up_rotation_deg(theta: np.ndarray | float) -> np.ndarray:
     This is the ``angle`` of ``cv2.getRotationMatrix2D`` about the image centre.
     """
     return np.degrees(np.asarray(theta, dtype=np.float64) - np.pi / 2.0)
+
+
+def _se2_v_terms(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(sin t / t, (1 - cos t) / t), with their series near t = 0."""
+    small = np.abs(theta) < 1e-6
+    t = np.where(small, 1.0, theta)
+    a = np.where(small, 1.0 - theta**2 / 6.0, np.sin(t) / t)
+    b = np.where(small, theta / 2.0 - theta**3 / 24.0, (1.0 - np.cos(t)) / t)
+    return a, b
+
+
+def se2_exp(twist: np.ndarray) -> np.ndarray:
+    """Poses (..., 3) = exp of body twists (..., 3) = (vx dt, vy dt, omega dt) (m, m, rad)."""
+    w = np.asarray(twist, dtype=np.float64)
+    a, b = _se2_v_terms(w[..., 2])
+    x = a * w[..., 0] - b * w[..., 1]
+    y = b * w[..., 0] + a * w[..., 1]
+    return np.stack([x, y, w[..., 2]], -1)
+
+
+def se2_log(pose: np.ndarray) -> np.ndarray:
+    """Body twists (..., 3) whose exponential is ``pose`` (..., 3), |theta| < pi."""
+    p = np.asarray(pose, dtype=np.float64)
+    a, b = _se2_v_terms(p[..., 2])
+    det = a * a + b * b
+    vx = (a * p[..., 0] + b * p[..., 1]) / det
+    vy = (-b * p[..., 0] + a * p[..., 1]) / det
+    return np.stack([vx, vy, p[..., 2]], -1)

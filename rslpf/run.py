@@ -25,15 +25,15 @@ import numpy as np
 from .cli import cli_main
 from .data.drive import Drive
 from .errors import OutsideMapError, RslpfError
+from .evaluation.metrics import pose_errors, summarise
 from .geometry import compose
-from .map_alignment import MapAlignment, known_map_alignment
-from .measurement import Measurement
-from .metrics import pose_errors, summarise
+from .maps.alignment import MapAlignment, known_map_alignment
 from .net.rescore import HEADING_MODE_HELP
+from .sensor.measurement import Measurement
 
 if TYPE_CHECKING:
-    from .filter import ParticleFilterConfig
-    from .smoother import SmootherConfig
+    from .estimators.filter import ParticleFilterConfig
+    from .estimators.smoother import SmootherConfig
 
 __all__ = ["RunConfig", "estimator_configs", "subsample_drive", "dead_reckoning", "main"]
 
@@ -59,7 +59,7 @@ class RunConfig:
     # GNSS likelihood weight in the filter; None: 1 with the GNSS bias model (the fix less its
     # predicted bias is honest), else 0.5 (a tempering of correlated fixes, validation world urban:2001)
     gnss_exponent: float | None = None
-    # the fixes' error as a Gauss-Markov bias plus white noise (rslpf.gnss_bias), in the filter
+    # the fixes' error as a Gauss-Markov bias plus white noise (rslpf.estimators.gnss_bias), in the filter
     # (with map_alignment) and the smoother; the smoother's white part then counts with 5x its
     # sigma (validation worlds urban:2000, urban:2001, highway:2002)
     gnss_bias: bool = True
@@ -68,9 +68,9 @@ class RunConfig:
     # share of GNSS fixes the filter takes for multipath outliers (10x the reported sigma): the
     # reported sigma is optimistic exactly then (validation worlds urban:2000, urban:2001)
     gnss_outlier_weight: float = 0.05
-    smoother_factor: str = "max_mixture"  # rslpf.smoother's measurement_factor: "gaussian" or "max_mixture"
+    smoother_factor: str = "max_mixture"  # rslpf.estimators.smoother's measurement_factor: "gaussian" or "max_mixture"
     heading_mode: str | None = None  # RSL-Net HeadingMode key; None: the weights' default
-    map_alignment: bool = True  # estimate the map's georeferencing error (rslpf.map_alignment)
+    map_alignment: bool = True  # estimate the map's georeferencing error (rslpf.estimators.map_alignment)
 
 
 def subsample_drive(drive: Drive, every: int = 1, frames: int = 0) -> tuple[Drive, np.ndarray]:
@@ -121,7 +121,7 @@ def dead_reckoning(drive: Drive) -> np.ndarray:
 
 
 def _velocity(drive: Drive, i: int) -> np.ndarray | None:
-    from .evaluate import frame_velocity
+    from .data.drive import frame_velocity
 
     return frame_velocity(drive, i)
 
@@ -162,10 +162,10 @@ class FrameMeasurer:
 
 def estimator_configs(cfg: RunConfig) -> tuple[ParticleFilterConfig, SmootherConfig]:
     """The filter's and the smoother's configs a run uses, every default resolved."""
-    from .filter import ParticleFilterConfig
-    from .gnss_bias import GnssBias
-    from .map_alignment import MapAlignmentConfig
-    from .smoother import SmootherConfig
+    from .estimators.filter import ParticleFilterConfig
+    from .estimators.gnss_bias import GnssBias
+    from .estimators.map_alignment import MapAlignmentConfig
+    from .estimators.smoother import SmootherConfig
 
     bias = GnssBias() if cfg.gnss_bias else None
     alignment = MapAlignmentConfig(gnss_bias=bias) if cfg.map_alignment else None
@@ -189,8 +189,8 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
     """Run every method over ``drive``; returns trajectories, metrics and timings."""
     from tqdm import tqdm
 
-    from .filter import run_filter
-    from .smoother import smooth_drive
+    from .estimators.filter import run_filter
+    from .estimators.smoother import smooth_drive
 
     n = len(drive)
     course = drive.gnss_course()
@@ -287,7 +287,7 @@ def write_trajectory_csv(path: Path, drive: Drive, tracks: dict[str, np.ndarray]
 
 
 def parse_args(argv: list[str] | None) -> RunConfig:
-    from .smoother import MEASUREMENT_FACTORS  # gtsam loads with the estimators, not on import
+    from .estimators.smoother import MEASUREMENT_FACTORS  # gtsam loads with the estimators, not on import
 
     p = argparse.ArgumentParser(prog="python -m rslpf.run", description=__doc__.split("\n\n")[0])
     p.add_argument(
@@ -360,12 +360,11 @@ def parse_args(argv: list[str] | None) -> RunConfig:
 
 @cli_main
 def main(argv: list[str] | None = None) -> int:
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     cfg = parse_args(argv)
     from .data.drives import load_drive
-    from .evaluate import format_table
-    from .plots import error_figure, trajectory_figure
-    from .sensor import SensorModel
+    from .evaluation.metrics import format_table
+    from .evaluation.plots import error_figure, trajectory_figure
+    from .sensor.model import SensorModel
 
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -37,8 +37,8 @@ def frame_figure(drive, frame: int, out: str | Path, size: int = 256, resolution
     """The four-panel check of one frame (see the module docstring); returns the PNG path."""
     import matplotlib.pyplot as plt
 
-    from .evaluate import frame_velocity
-    from .radar import polar_to_cartesian, rotate_north_up
+    from .data.drive import frame_velocity
+    from .radar.scan import polar_to_cartesian, rotate_north_up
 
     if drive.satellite is None:
         raise RslpfError(f"{drive.name}: no satellite map to show the radar against")
@@ -89,9 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--resolution", type=float, default=0.8665, help="m/px")
     p.add_argument("--satellite", default=None, help="overhead imagery for a real drive folder")
     a = p.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     from .data.drives import load_drive
-    from .plots import trajectory_figure
+    from .evaluation.plots import trajectory_figure
 
     drive = load_drive(a.drive, satellite=a.satellite)
     path = frame_figure(drive, a.frame, a.out, a.size, a.resolution)

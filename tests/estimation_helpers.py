@@ -9,14 +9,14 @@ import dataclasses
 import numpy as np
 
 from rslpf.data.drive import Drive
-from rslpf.measurement import Measurement
-from rslpf.synthetic import (
+from rslpf.estimators.synthetic import (
     SyntheticDriveConfig,
     SyntheticSensor,
     SyntheticSensorConfig,
     synthetic_drive,
     synthetic_measurements,
 )
+from rslpf.sensor.measurement import Measurement
 
 
 def scenario(

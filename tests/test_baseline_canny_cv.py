@@ -7,7 +7,7 @@ import numpy as np
 
 from rslpf.baselines.canny_cv import CannyCVConfig, correlate_shifts, localise
 from rslpf.data.pairs import shift_image
-from rslpf.radar import rotate_north_up
+from rslpf.radar.scan import rotate_north_up
 
 
 def test_correlation_shift_sign() -> None:

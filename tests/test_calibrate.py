@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rslpf.calibrate import coverage, fit_temperature
+from rslpf.sensor.calibration import coverage, fit_temperature
 
 
 def test_recovers_overconfidence() -> None:
@@ -27,7 +27,7 @@ def test_recovers_overconfidence() -> None:
 
 
 def test_argmax_errors_read_the_collected_grids() -> None:
-    from rslpf.calibrate import argmax_errors
+    from rslpf.sensor.calibration import argmax_errors
 
     grid = np.arange(-3, 4, 1.0)  # metres; rows of ``surface`` run north like grid_y
     surface = np.full((2, 7, 7), -10.0)

@@ -16,10 +16,10 @@ from rslpf.data.boreas import (
     load_scan,
     radar_heading,
 )
-from rslpf.data.navtech import encode_navtech_png
 from rslpf.errors import DataFormatError
 from rslpf.geometry import relative, wrap_angle
-from rslpf.radar import RadarScan
+from rslpf.radar.navtech import encode_navtech_png
+from rslpf.radar.scan import RadarScan
 
 HEADER = "GPSTime,easting,northing,altitude,vel_east,vel_north,vel_up,roll,pitch,heading,angvel_z,angvel_y,angvel_x"
 BEFORE = 1_606_417_230_000_000  # 2020-11-26

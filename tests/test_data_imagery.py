@@ -24,7 +24,7 @@ from rslpf.data.imagery import (  # noqa: E402
     utm_crs,
 )
 from rslpf.errors import DataFormatError, RslpfError  # noqa: E402
-from rslpf.maps import SatelliteMap  # noqa: E402
+from rslpf.maps.satellite import SatelliteMap  # noqa: E402
 
 
 def _write_tif(path, data, transform, crs="EPSG:32631", point=False, nodata=None, raw_tiepoint=False, colorinterp=None):

@@ -10,7 +10,6 @@ import cv2
 import numpy as np
 import pytest
 
-from rslpf.data.navtech import encode_navtech_png
 from rslpf.data.oxford import (
     OXFORD_BINS,
     load_oxford_drive,
@@ -32,7 +31,8 @@ from rslpf.geometry import (
     vehicle_from_radar_pixel,
     wrap_angle,
 )
-from rslpf.radar import RadarScan, polar_to_cartesian
+from rslpf.radar.navtech import encode_navtech_png
+from rslpf.radar.scan import RadarScan, polar_to_cartesian
 
 GPS_HEADER = (
     "timestamp,num_satellites,latitude,longitude,altitude,latitude_sigma,longitude_sigma,"

@@ -29,8 +29,8 @@ from rslpf.data.drives import (
 )
 from rslpf.errors import ConfigError, DataFormatError, UnknownDriveError
 from rslpf.geometry import RasterGeoref
-from rslpf.maps import SatelliteMap
-from rslpf.radar import RadarScan
+from rslpf.maps.satellite import SatelliteMap
+from rslpf.radar.scan import RadarScan
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_sim_drive import dual_carriageway, grid_world  # noqa: E402

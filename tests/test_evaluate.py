@@ -10,7 +10,7 @@ import torch
 from tiny_net import TINY
 
 from rslpf.evaluate import draw_priors, main, score
-from rslpf.map_alignment import MapAlignment
+from rslpf.maps.alignment import MapAlignment
 from rslpf.net.checkpoint import export_weights
 from rslpf.net.rslnet import RSLNet
 

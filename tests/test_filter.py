@@ -1,4 +1,4 @@
-"""rslpf.filter and rslpf.motion_model: the particle filter on synthetic RSL-Net measurements."""
+"""rslpf.estimators.filter and rslpf.estimators.motion_model: the particle filter on synthetic RSL-Net measurements."""
 
 from __future__ import annotations
 
@@ -7,13 +7,13 @@ import pytest
 from estimation_helpers import faulted, kidnapped, measurement_xy_errors, scenario, xy_errors
 
 from rslpf.errors import ConfigError
-from rslpf.filter import ParticleFilter, ParticleFilterConfig, resample_indices, run_filter
+from rslpf.estimators.filter import ParticleFilter, ParticleFilterConfig, resample_indices, run_filter
+from rslpf.estimators.gnss_bias import GnssBias
+from rslpf.estimators.map_alignment import MapAlignmentConfig
+from rslpf.estimators.motion_model import Motion, MotionNoise, MotionResolver, odometry_covariance, sample_odometry
+from rslpf.estimators.synthetic import SyntheticSensorConfig
 from rslpf.geometry import compose, relative, wrap_angle
-from rslpf.gnss_bias import GnssBias
-from rslpf.map_alignment import MapAlignmentConfig
-from rslpf.measurement import Measurement
-from rslpf.motion_model import Motion, MotionNoise, MotionResolver, odometry_covariance, sample_odometry
-from rslpf.synthetic import SyntheticSensorConfig
+from rslpf.sensor.measurement import Measurement
 
 
 @pytest.fixture(scope="module")
@@ -76,7 +76,7 @@ class TestResampling:
 
 class TestGnssLikelihood:
     def test_outlier_mixture_is_normalised_and_flattens_the_tails(self) -> None:
-        from rslpf.gnss import gnss_log_likelihood
+        from rslpf.estimators.gnss import gnss_log_likelihood
 
         g = np.arange(-80.0, 80.0, 0.5)
         xy = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)

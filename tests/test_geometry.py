@@ -24,7 +24,7 @@ from rslpf.geometry import (
     vehicle_from_radar_pixel,
     wrap_angle,
 )
-from rslpf.radar import rotate_north_up
+from rslpf.radar.scan import rotate_north_up
 
 coord = st.floats(-1e4, 1e4, allow_nan=False)
 angle = st.floats(-20.0, 20.0, allow_nan=False)

@@ -1,4 +1,4 @@
-"""rslpf.gnss_bias: the biased-fix and Gauss-Markov factors against numerical Jacobians, and the
+"""rslpf.estimators.gnss_bias: the biased-fix and Gauss-Markov factors against numerical Jacobians, and the
 bias model in the smoother, the online map alignment and the particle filter, on a synthetic
 drive whose GNSS error is a wandering bias (2.5 m, 30 s) plus 0.5 m of white noise."""
 
@@ -12,16 +12,21 @@ import pytest
 from estimation_helpers import xy_errors
 
 from rslpf.errors import ConfigError, ShapeError
-from rslpf.filter import ParticleFilterConfig, run_filter
-from rslpf.gnss_bias import (
+from rslpf.estimators.filter import ParticleFilterConfig, run_filter
+from rslpf.estimators.gnss_bias import (
     GnssBias,
     biased_fix_error,
     biased_fix_factor,
     gauss_markov_factor,
 )
-from rslpf.map_alignment import MapAlignmentConfig, OnlineMapAlignment
-from rslpf.smoother import SmootherConfig, smooth_drive
-from rslpf.synthetic import SyntheticDriveConfig, SyntheticSensorConfig, synthetic_drive, synthetic_measurements
+from rslpf.estimators.map_alignment import MapAlignmentConfig, OnlineMapAlignment
+from rslpf.estimators.smoother import SmootherConfig, smooth_drive
+from rslpf.estimators.synthetic import (
+    SyntheticDriveConfig,
+    SyntheticSensorConfig,
+    synthetic_drive,
+    synthetic_measurements,
+)
 
 DRIVE_BIAS = GnssBias(sigma_m=2.5, tau_s=30.0)  # SyntheticDriveConfig's defaults
 
@@ -103,7 +108,7 @@ class TestSmoother:
         assert e_bias.mean() < 0.4
 
     def test_estimated_biases_track_the_gnss_error(self, biased_drive) -> None:
-        from rslpf.smoother import PoseGraphSmoother
+        from rslpf.estimators.smoother import PoseGraphSmoother
 
         drive, meas = biased_drive
         sm = PoseGraphSmoother(SmootherConfig(gnss_bias=DRIVE_BIAS, gnss_sigma_scale=1.0))
@@ -118,7 +123,7 @@ class TestSmoother:
             assert np.corrcoef(bias[:, axis], error[:, axis])[0, 1] > 0.9
 
     def test_gap_of_unknown_length_restarts_the_bias(self, biased_drive) -> None:
-        from rslpf.smoother import PoseGraphSmoother
+        from rslpf.estimators.smoother import PoseGraphSmoother
 
         drive, meas = biased_drive
         sm = PoseGraphSmoother(SmootherConfig(gnss_bias=DRIVE_BIAS))

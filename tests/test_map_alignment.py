@@ -1,4 +1,4 @@
-"""rslpf.map_alignment: the map's georeferencing error as an SE(2) transform, its online
+"""rslpf.estimators.map_alignment: the map's georeferencing error as an SE(2) transform, its online
 estimate, the smoother's alignment variable (numerical Jacobians) and both estimators on a
 drive whose map is misregistered."""
 
@@ -10,14 +10,20 @@ import pytest
 from estimation_helpers import xy_errors
 
 from rslpf.errors import ConfigError
-from rslpf.filter import ParticleFilterConfig, run_filter
+from rslpf.estimators.filter import ParticleFilterConfig, run_filter
+from rslpf.estimators.map_alignment import MapAlignmentConfig, OnlineMapAlignment
+from rslpf.estimators.mixture_factor import aligned_max_mixture_error, mixture_components
+from rslpf.estimators.smoother import SmootherConfig, smooth_drive
+from rslpf.estimators.synthetic import (
+    SyntheticDriveConfig,
+    SyntheticSensorConfig,
+    synthetic_drive,
+    synthetic_measurements,
+)
 from rslpf.geometry import RasterGeoref
-from rslpf.map_alignment import MapAlignment, MapAlignmentConfig, OnlineMapAlignment, alignment_from_georef_error
-from rslpf.maps import SatelliteMap
-from rslpf.mixture_factor import aligned_max_mixture_error, mixture_components
+from rslpf.maps.alignment import MapAlignment, alignment_from_georef_error
+from rslpf.maps.satellite import SatelliteMap
 from rslpf.sim.satellite import world_to_image_point
-from rslpf.smoother import SmootherConfig, smooth_drive
-from rslpf.synthetic import SyntheticDriveConfig, SyntheticSensorConfig, synthetic_drive, synthetic_measurements
 
 TRUE = MapAlignment(np.array([1000.0, 2000.0]), np.array([3.0, -2.0]), float(np.radians(1.0)))
 
@@ -119,7 +125,7 @@ class TestAlignedMixtureFactor:
     def test_identity_alignment_is_the_plain_factor(self) -> None:
         from test_mixture_factor import PRIOR, two_peak_measurement
 
-        from rslpf.mixture_factor import max_mixture_error
+        from rslpf.estimators.mixture_factor import max_mixture_error
 
         comps = mixture_components(two_peak_measurement())
         pose = gtsam.Pose2(PRIOR[0] + 7.0, PRIOR[1] - 4.5, PRIOR[2])

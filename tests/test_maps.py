@@ -7,7 +7,7 @@ import pytest
 
 from rslpf.errors import OutsideMapError
 from rslpf.geometry import RasterGeoref, crop_pixel_from_world
-from rslpf.maps import SatelliteMap
+from rslpf.maps.satellite import SatelliteMap
 
 
 def dot_map(x: float, y: float, res: float = 0.5) -> tuple[SatelliteMap, np.ndarray]:

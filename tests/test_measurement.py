@@ -1,11 +1,11 @@
-"""rslpf.measurement: the likelihood contract on an analytic Gaussian surface."""
+"""rslpf.sensor.measurement: the likelihood contract on an analytic Gaussian surface."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from rslpf.measurement import Measurement
+from rslpf.sensor.measurement import Measurement
 
 PRIOR = np.array([100.0, 200.0, 0.5])
 

@@ -1,11 +1,11 @@
-"""rslpf.metrics: the table's figures on hand-checked examples."""
+"""rslpf.evaluation.metrics: the table's figures on hand-checked examples."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from rslpf.metrics import METRIC_KEYS, ratio_under_threshold, summarise
+from rslpf.evaluation.metrics import METRIC_KEYS, ratio_under_threshold, summarise
 
 
 def test_summary_of_a_north_facing_track() -> None:

@@ -1,4 +1,4 @@
-"""rslpf.mixture_factor: the max-mixture measurement factor, against numerical Jacobians and
+"""rslpf.estimators.mixture_factor: the max-mixture measurement factor, against numerical Jacobians and
 in a GTSAM graph; the smoother with it on ambiguous (two-peak) measurements."""
 
 from __future__ import annotations
@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from estimation_helpers import scenario, xy_errors
 
-from rslpf.measurement import Measurement
-from rslpf.mixture_factor import max_mixture_error, max_mixture_factor, mixture_components
-from rslpf.smoother import SmootherConfig, smooth_drive
-from rslpf.synthetic import SyntheticSensorConfig
+from rslpf.estimators.mixture_factor import max_mixture_error, max_mixture_factor, mixture_components
+from rslpf.estimators.smoother import SmootherConfig, smooth_drive
+from rslpf.estimators.synthetic import SyntheticSensorConfig
+from rslpf.sensor.measurement import Measurement
 
 PRIOR = np.array([100.0, -50.0, 0.7])
 PEAKS = ((8.0, -4.0, 2.0, 0.65), (-15.0, 12.0, 1.5, 0.35))  # offset x, y (m), sigma (m), mass

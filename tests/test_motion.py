@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from rslpf.errors import ShapeError
-from rslpf.geometry import compose
-from rslpf.motion import motion_compensate, se2_exp, se2_log, velocity_from_odometry
-from rslpf.radar import polar_to_cartesian
+from rslpf.geometry import compose, se2_exp, se2_log
+from rslpf.radar.motion import motion_compensate, velocity_from_odometry
+from rslpf.radar.scan import polar_to_cartesian
 from rslpf.sim.compare_real import street_world, sweep_poses
 from rslpf.sim.radar import RadarConfig, RadarSimulator
 
@@ -100,7 +100,7 @@ def _oxford_odometry() -> dict[int, tuple[np.ndarray, float]]:
 def test_real_scans_seam_closes():
     """Azimuths 0 and 399 look the same way but 250 ms apart: at ~9 m/s the returns ahead
     disagree by ~2 m. Compensated with the odometry's velocity they agree."""
-    from rslpf.data.navtech import decode_navtech_png
+    from rslpf.radar.navtech import decode_navtech_png
 
     odometry = _oxford_odometry()
 

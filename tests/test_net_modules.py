@@ -7,6 +7,7 @@ import math
 import pytest
 import torch
 
+from rslpf.geometry import wrap_angle
 from rslpf.net import warp
 from rslpf.net.config import (
     CorrelationConfig,
@@ -16,7 +17,7 @@ from rslpf.net.config import (
     RotationSelectorConfig,
 )
 from rslpf.net.generator import Generator
-from rslpf.net.rotation import RotationSelector, heading_grid, wrap_angle
+from rslpf.net.rotation import RotationSelector, heading_grid
 from rslpf.net.unet import UNet
 
 

@@ -10,7 +10,7 @@ import torch
 
 from rslpf.geometry import crop_pixel_from_world, image_centre, radar_pixel_from_vehicle
 from rslpf.net import warp
-from rslpf.radar import rotate_north_up
+from rslpf.radar.scan import rotate_north_up
 
 
 def _blobs(n: int, seed: int, sigma: float = 2.5) -> np.ndarray:

@@ -9,8 +9,8 @@ from rslpf.data.drive import Drive
 from rslpf.data.pairs import PairBank, PairConfig, PairDataset, make_pairs
 from rslpf.errors import ConfigError, DataFormatError
 from rslpf.geometry import RasterGeoref, inverse, transform_points
-from rslpf.maps import SatelliteMap
-from rslpf.radar import RadarScan
+from rslpf.maps.satellite import SatelliteMap
+from rslpf.radar.scan import RadarScan
 
 # World x, y (m), each at a map pixel centre so that the dots are exact.
 LANDMARKS = np.array([[530.25, 511.75], [470.25, 540.25], [505.25, 460.25]])

@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from rslpf.plots import (
+from rslpf.evaluation.plots import (
     curve_styles,
     error_figure,
     histogram_figure,

@@ -7,7 +7,7 @@ import pytest
 
 from rslpf.errors import ShapeError
 from rslpf.geometry import radar_pixel_from_vehicle
-from rslpf.radar import RadarScan, polar_to_cartesian
+from rslpf.radar.scan import RadarScan, polar_to_cartesian
 
 
 def point_scan(x: float, y: float, azimuths: int = 400, bins: int = 800, res: float = 0.1) -> RadarScan:
@@ -54,7 +54,7 @@ class TestPolarToCartesian:
 
 class TestFusedMotionCompensation:
     def test_matches_polar_compensation(self) -> None:
-        from rslpf.motion import motion_compensate
+        from rslpf.radar.motion import motion_compensate
 
         rng = np.random.default_rng(4)
         power = np.zeros((400, 1500), np.float32)

@@ -11,12 +11,12 @@ from tiny_net import TINY
 
 from rslpf.errors import ConfigError, OutsideMapError, ShapeError
 from rslpf.geometry import RasterGeoref
-from rslpf.maps import SatelliteMap
+from rslpf.maps.satellite import SatelliteMap
 from rslpf.net.checkpoint import export_weights
 from rslpf.net.rescore import HeadingMode
 from rslpf.net.rslnet import RSLNet
-from rslpf.radar import CartesianImage, RadarScan
-from rslpf.sensor import SensorModel
+from rslpf.radar.scan import CartesianImage, RadarScan
+from rslpf.sensor.model import SensorModel
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,7 @@ import pytest
 
 from rslpf.errors import ConfigError
 from rslpf.geometry import compose, relative, vehicle_frame_errors, wrap_angle
-from rslpf.radar import RadarScan
+from rslpf.radar.scan import RadarScan
 from rslpf.sim.drive import SimulatedDrive, simulate_drive
 from rslpf.sim.gnss import GnssConfig, canyon_index, simulate_gnss
 from rslpf.sim.odometry import OdometryConfig, simulate_odometry

@@ -11,7 +11,7 @@ import pytest
 
 from rslpf.errors import RslpfError, ShapeError
 from rslpf.geometry import radar_pixel_from_vehicle, transform_points
-from rslpf.radar import polar_to_cartesian
+from rslpf.radar.scan import polar_to_cartesian
 from rslpf.sim.compare_real import scan_statistics, street_world, sweep_poses
 from rslpf.sim.radar import RadarConfig, RadarSimulator
 from rslpf.sim.types import Area, Building, CarSet, LineFeature, PointSet, RoadGraph, World

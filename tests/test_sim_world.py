@@ -10,13 +10,9 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 
 from rslpf.errors import ConfigError
+from rslpf.sim.polyline import clip_polygon_to_box, points_in_polygon, polyline_length
 from rslpf.sim.types import World
-from rslpf.sim.world import (
-    clip_polygon_to_box,
-    generate_world,
-    points_in_polygon,
-    polyline_length,
-)
+from rslpf.sim.world import generate_world
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""rslpf.smoother: the GTSAM pose graph on synthetic RSL-Net measurements."""
+"""rslpf.estimators.smoother: the GTSAM pose graph on synthetic RSL-Net measurements."""
 
 from __future__ import annotations
 
@@ -10,17 +10,17 @@ import pytest
 from estimation_helpers import faulted, head, measurement_xy_errors, scenario, xy_errors
 
 from rslpf.errors import ConfigError
-from rslpf.geometry import wrap_angle
-from rslpf.gnss_bias import GnssBias
-from rslpf.measurement import Measurement
-from rslpf.smoother import (
+from rslpf.estimators.gnss_bias import GnssBias
+from rslpf.estimators.smoother import (
     PoseGraphSmoother,
     SmootherConfig,
     body_covariance,
     smooth_drive,
     world_covariance,
 )
-from rslpf.synthetic import SyntheticSensorConfig
+from rslpf.estimators.synthetic import SyntheticSensorConfig
+from rslpf.geometry import wrap_angle
+from rslpf.sensor.measurement import Measurement
 
 #: The synthetic scenario's sensor is accurate and its GNSS a wandering bias, so the smoother's
 #: mechanics are tested with GNSS as a weak factor (the defaults weigh GNSS as the simulated

@@ -16,8 +16,10 @@ from tiny_net import TINY
 
 from rslpf.data.pairs import PairConfig
 from rslpf.net.checkpoint import load_checkpoint, load_model
+from rslpf.net.config import resolve_net_config
 from rslpf.net.rslnet import RSLNet
-from rslpf.train import TrainConfig, Trainer, resolve_net_config, subsample_deltas
+from rslpf.train import TrainConfig, Trainer
+from rslpf.training.losses import subsample_deltas
 
 
 def write_bank(path: Path, n: int, seed: int) -> None:

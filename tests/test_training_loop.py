@@ -1,10 +1,10 @@
-"""rslpf.training_loop: budgets, cadence and resumption of one training stage."""
+"""rslpf.training.loop: budgets, cadence and resumption of one training stage."""
 
 from __future__ import annotations
 
 import itertools
 
-from rslpf.training_loop import StageBudget, run_stage
+from rslpf.training.loop import StageBudget, run_stage
 
 
 class Recorder:

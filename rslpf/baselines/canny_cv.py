@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..radar import rotate_north_up
+from ..radar.scan import rotate_north_up
 
 __all__ = ["CannyCVConfig", "CannyCVResult", "canny_edges", "localise", "correlate_shifts"]
 

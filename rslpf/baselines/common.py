@@ -29,10 +29,12 @@ import torch.nn.functional as F
 from torch import nn
 
 from ..errors import ConfigError
+from ..geometry import wrap_angle
 from ..net.config import NetConfig, get_config
 from ..net.layers import conv_norm_act, count_parameters
-from ..net.rotation import RotationSelector, wrap_angle
+from ..net.rotation import RotationSelector
 from ..net.rslnet import RSLNet
+from ..training.losses import subsample_deltas
 
 __all__ = [
     "BaselineConfig",
@@ -164,8 +166,7 @@ def heading_offset(batch: dict) -> torch.Tensor:
 
 def train_deltas(grid: torch.Tensor, batch: dict, k: int, gen: torch.Generator) -> torch.Tensor:
     """(B, k) heading offsets from ``grid`` (K,) radians for a training pass: the bin of the
-    true offset and k - 1 random others (``rslpf.train.subsample_deltas``)."""
-    from ..train import subsample_deltas
+    true offset and k - 1 random others (``rslpf.training.losses.subsample_deltas``)."""
 
     d = subsample_deltas(heading_offset(batch).cpu().float(), grid.cpu(), k, gen)
     return d.to(batch["radar"].device)

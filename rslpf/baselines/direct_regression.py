@@ -13,7 +13,7 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from ..net.rotation import wrap_angle
+from ..geometry import wrap_angle
 from ..net.warp import rotate_north_up
 from .common import Baseline, BaselineConfig, BaselinePrediction, RegressionHead, heading_offset
 

@@ -23,11 +23,12 @@ import torch.nn.functional as F
 from torch import nn
 from torch.func import functional_call
 
+from ..geometry import wrap_angle
 from ..net.config import NetConfig
 from ..net.correlation import Correlation, correlation_volume, offset_axes
 from ..net.generator import Generator
 from ..net.layers import make_norm
-from ..net.rotation import heading_grid, wrap_angle
+from ..net.rotation import heading_grid
 from ..net.unet import UNet
 from ..net.warp import rotate_north_up
 from .common import Baseline, BaselineConfig, BaselinePrediction, heading_offset, train_deltas

@@ -15,7 +15,7 @@ import torch
 from ..cli import cli_main
 from ..errors import ConfigError
 from ..net.checkpoint import load_checkpoint, save_checkpoint
-from ..net.config import NetConfig
+from ..net.config import NetConfig, resolve_net_config
 from .common import Baseline, BaselineConfig
 from .direct_regression import DirectRegression
 from .generator_only import GeneratorOnly
@@ -149,7 +149,6 @@ def parameter_table(net: NetConfig) -> str:
 
 @cli_main
 def main(argv: list[str] | None = None) -> int:
-    from ..train import resolve_net_config
 
     p = argparse.ArgumentParser(prog="python -m rslpf.baselines.registry", description=__doc__.split("\n\n")[0])
     p.add_argument("--net", default="cpu", help="net config: cpu, paper, or a NetConfig JSON file")

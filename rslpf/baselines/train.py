@@ -30,10 +30,10 @@ from torch.utils.data import DataLoader, RandomSampler, Subset
 from ..cli import cli_main
 from ..data.pairs import PairBank, PairDataset
 from ..errors import ConfigError, RslpfError
-from ..metrics import summarise
+from ..evaluation.metrics import summarise
 from ..net.checkpoint import load_checkpoint, load_model, save_checkpoint
-from ..train import resolve_net_config
-from ..training_loop import StageBudget, run_stage
+from ..net.config import resolve_net_config
+from ..training.loop import StageBudget, run_stage
 from .common import Baseline, BaselineConfig, from_rslnet
 from .registry import MAX_SHIPPED_BYTES, METHODS, build_baseline, export_baseline
 
@@ -374,7 +374,6 @@ def parse_args(argv: list[str] | None = None) -> BaselineTrainConfig:
 
 @cli_main
 def main(argv: list[str] | None = None) -> int:
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     result = BaselineTrainer(parse_args(argv)).run()
     hist = result.get("history") or []
     print(

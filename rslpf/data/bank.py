@@ -119,8 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--workers", type=int, default=1)
     a = p.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    from ..train import resolve_net_config
+    from ..net.config import resolve_net_config
 
     net = resolve_net_config(a.net)
     config = replace(

@@ -23,11 +23,11 @@ import numpy as np
 
 from ..errors import DataFormatError
 from ..geometry import relative, wrap_angle
-from ..maps import SatelliteMap
-from ..radar import RadarScan
+from ..maps.satellite import SatelliteMap
+from ..radar.navtech import ScanFiles, decode_navtech_png
+from ..radar.scan import RadarScan
 from .csv_table import read_csv
 from .drive import Drive
-from .navtech import ScanFiles, decode_navtech_png
 from .oxford import _satellite_in
 
 __all__ = [

@@ -13,10 +13,11 @@ import numpy as np
 
 from ..errors import DataFormatError, ShapeError
 from ..geometry import as_poses, wrap_angle
-from ..maps import SatelliteMap
-from ..radar import RadarScan
+from ..maps.satellite import SatelliteMap
+from ..radar.motion import velocity_from_odometry
+from ..radar.scan import RadarScan
 
-__all__ = ["Drive", "ScanSource", "course_over_ground"]
+__all__ = ["Drive", "ScanSource", "course_over_ground", "frame_velocity"]
 
 #: A function returning the polar scan of frame i.
 ScanSource = Callable[[int], RadarScan]
@@ -139,3 +140,12 @@ class Drive:
         step = np.hypot(self.odometry[:, 0], self.odometry[:, 1])
         travelled = np.cumsum(np.nan_to_num(step, nan=0.0))
         return course_over_ground(self.gnss, travelled=travelled if np.isfinite(step).any() else None)
+
+
+def frame_velocity(drive: Drive, i: int) -> np.ndarray | None:
+    """Body velocity (vx, vy, omega) at frame i from the drive's odometry, for de-skewing."""
+    if len(drive) < 2:
+        return None
+    j = max(i, 1)
+    dt = (drive.timestamps[j] - drive.timestamps[j - 1]) * 1e-6
+    return velocity_from_odometry(drive.odometry[j], dt)

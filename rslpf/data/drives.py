@@ -33,10 +33,10 @@ import numpy as np
 from .. import cache as _cache
 from ..errors import ConfigError, DataFormatError, UnknownDriveError
 from ..geometry import RasterGeoref
-from ..maps import SatelliteMap
-from ..radar import RadarScan
+from ..maps.satellite import SatelliteMap
+from ..radar.navtech import decode_navtech_png, encode_navtech_png
+from ..radar.scan import RadarScan
 from .drive import Drive
-from .navtech import decode_navtech_png, encode_navtech_png
 
 __all__ = [
     "Drive",
@@ -274,7 +274,7 @@ class SimulatedScans:
 def _as_sensor_output(scan: RadarScan, source: str) -> RadarScan:
     """Power quantised to uint8 levels and azimuths to encoder counts, as a Navtech PNG holds
     them (so that a scan read back from the PNG cache equals the simulated one)."""
-    from .navtech import ENCODER_TICKS
+    from ..radar.navtech import ENCODER_TICKS
 
     power = np.round(np.clip(scan.power, 0.0, 1.0) * 255.0).astype(np.float32) / 255.0
     counts = np.round(scan.azimuths / (2.0 * np.pi) * ENCODER_TICKS).astype(np.int64)

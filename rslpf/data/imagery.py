@@ -29,7 +29,7 @@ import numpy as np
 
 from ..errors import DataFormatError, RslpfError
 from ..geometry import RasterGeoref
-from ..maps import SatelliteMap
+from ..maps.satellite import SatelliteMap
 from .reproject import crs_name, reproject_map, reproject_masked, require_geo, resolve_crs, utm_crs
 
 __all__ = [

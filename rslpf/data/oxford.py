@@ -23,11 +23,11 @@ from tqdm import tqdm
 
 from ..errors import ConfigError, DataFormatError
 from ..geometry import compose, inverse, relative, transform_points
-from ..maps import SatelliteMap
-from ..radar import RadarScan
+from ..maps.satellite import SatelliteMap
+from ..radar.navtech import ScanFiles, decode_navtech_png
+from ..radar.scan import RadarScan
 from .csv_table import read_csv
 from .drive import Drive, course_over_ground
-from .navtech import ScanFiles, decode_navtech_png
 from .oxford_files import (
     GpsTrack,
     InsTrack,

@@ -36,8 +36,8 @@ from torch.utils.data import Dataset
 
 from ..cache import atomic_path
 from ..errors import ConfigError, DataFormatError
-from ..map_alignment import known_map_alignment
-from ..radar import polar_to_cartesian, rotate_north_up
+from ..maps.alignment import known_map_alignment
+from ..radar.scan import polar_to_cartesian, rotate_north_up
 from .drive import Drive
 
 __all__ = ["PairConfig", "make_pairs", "cartesian_radar", "shift_image", "PairBank", "PairDataset"]
@@ -70,7 +70,7 @@ def cartesian_radar(drive: Drive, frame: int, size: int, resolution: float, moti
     scan = drive.scan(frame)
     velocity = None
     if motion and len(drive) > 1:
-        from ..motion import velocity_from_odometry
+        from ..radar.motion import velocity_from_odometry
 
         j = frame if frame > 0 else 1
         dt = (drive.timestamps[j] - drive.timestamps[j - 1]) * 1e-6

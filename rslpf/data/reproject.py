@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import RslpfError
 from ..geometry import RasterGeoref
-from ..maps import SatelliteMap
+from ..maps.satellite import SatelliteMap
 
 __all__ = ["reproject_map", "reproject_masked", "utm_crs", "crs_name", "resolve_crs", "require_geo"]
 

@@ -27,11 +27,13 @@ costs ~nothing against no norm, InstanceNorm +25%.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
+from ..errors import ConfigError, RslpfError
 
 __all__ = [
     "NORMS",
@@ -41,6 +43,7 @@ __all__ = [
     "CorrelationConfig",
     "NetConfig",
     "get_config",
+    "resolve_net_config",
     "CONFIG_NAMES",
 ]
 
@@ -357,3 +360,19 @@ def get_config(name: str) -> NetConfig:
         return _CONFIGS[name]()
     except KeyError:
         raise ConfigError(f"unknown net config {name!r}; known: {list(_CONFIGS)}") from None
+
+
+def resolve_net_config(spec: str) -> NetConfig:
+    """A net config by name (``cpu``, ``paper``) or from a JSON file of ``NetConfig.to_dict``."""
+    path = Path(spec)
+    if spec.endswith(".json"):
+        if not path.is_file():
+            raise RslpfError(f"{path}: no such net config file")
+        try:
+            config = NetConfig.from_dict(json.loads(path.read_text()))
+        except json.JSONDecodeError as exc:
+            raise RslpfError(f"{path}: line {exc.lineno}: not valid JSON ({exc.msg})") from exc
+    else:
+        config = get_config(spec)
+    config.validate()
+    return config

@@ -30,13 +30,13 @@ the crop; benchmarks/heading_search.py measures how well it ranks headings.
 
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass
 
 import torch
 
 from ..errors import ConfigError
+from ..geometry import wrap_angle
 from .rotation import RotationResult
 from .warp import rotate_north_up_many
 
@@ -109,8 +109,8 @@ HEADING_MODE_HELP = (
 
 
 def relative_headings(headings: torch.Tensor, reference: torch.Tensor) -> torch.Tensor:
-    """wrap(headings (B, K) - reference (B,)) in [-pi, pi), radians."""
-    return torch.remainder(headings - reference[:, None] + math.pi, 2 * math.pi) - math.pi
+    """wrap(headings (B, K) - reference (B,)) in (-pi, pi], radians."""
+    return wrap_angle(headings - reference[:, None])
 
 
 def heading_candidates(logits: torch.Tensor, k: int, spacing: int = 3) -> torch.Tensor:

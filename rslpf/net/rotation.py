@@ -20,7 +20,6 @@ heading needs far less detail than generating an image.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import torch
@@ -28,11 +27,12 @@ import torch.nn.functional as F
 from torch import nn
 
 from ..errors import ShapeError
+from ..geometry import wrap_angle
 from .config import NetConfig
 from .layers import ResidualBlock, conv_norm_act, standardise
 from .warp import rotate_north_up_many
 
-__all__ = ["RotationSelector", "RotationResult", "heading_grid", "wrap_angle"]
+__all__ = ["RotationSelector", "RotationResult", "heading_grid"]
 
 
 def heading_grid(config: NetConfig, device: torch.device | None = None) -> torch.Tensor:
@@ -57,11 +57,6 @@ class RotationResult:
     rotated: torch.Tensor
     heading: torch.Tensor
     index: torch.Tensor
-
-
-def wrap_angle(a: torch.Tensor) -> torch.Tensor:
-    """Wrap angles (radians) into (-pi, pi], as ``rslpf.geometry.wrap_angle``."""
-    return math.pi - torch.remainder(math.pi - a, 2 * math.pi)
 
 
 class RotationSelector(nn.Module):

@@ -25,8 +25,8 @@ import cv2
 import numpy as np
 
 from ..cli import cli_main
-from ..data.navtech import decode_navtech_png
-from ..radar import RadarScan, polar_to_cartesian
+from ..radar.navtech import decode_navtech_png
+from ..radar.scan import RadarScan, polar_to_cartesian
 from .radar import RadarConfig, RadarSimulator
 from .types import Area, Building, CarSet, LineFeature, PointSet, Road, RoadGraph, World
 
@@ -271,7 +271,7 @@ def _load_world(spec: str) -> World:
     seed_i = int(seed or 0)
     if kind == "street":
         return street_world(seed_i)
-    from .world import generate_world  # the world generator (another module)
+    from .world import generate_world
 
     return generate_world(kind, seed_i)
 

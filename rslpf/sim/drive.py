@@ -19,7 +19,7 @@ from typing import Protocol
 import numpy as np
 
 from ..errors import ConfigError
-from ..radar import RadarScan
+from ..radar.scan import RadarScan
 from .gnss import GnssConfig, GnssTrack, canyon_index, simulate_gnss
 from .odometry import OdometryConfig, simulate_odometry
 from .route import Route, edge_metadata, plan_route

@@ -15,20 +15,14 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .cars import concat_cars, parked_car_sets, traffic_cars
 from .highway_land import add_farms, add_fields, add_laybys
 from .highway_road import HighwaySite, MainLine, add_junction
+from .occupancy import Occupancy
 from .plot_context import PlotContext
-from .types import Area, Road, World
-from .world import (
-    MPH,
-    Occupancy,
-    RoadGraphBuilder,
-    clip_polygon_to_box,
-    concat_cars,
-    parked_car_sets,
-    polyline_length,
-    traffic_cars,
-)
+from .polyline import clip_polygon_to_box, polyline_length
+from .road_graph import RoadGraphBuilder
+from .types import MPH, Area, Road, World
 
 __all__ = ["HighwayParams", "generate_highway"]
 

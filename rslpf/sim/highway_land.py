@@ -9,9 +9,10 @@ import math
 import numpy as np
 
 from .highway_road import HighwaySite, MainLine, line_feature
+from .occupancy import Occupancy
 from .plot_context import ROOFS, PlotContext
+from .polyline import points_in_polygon, polyline_length
 from .types import Area
-from .world import Occupancy, points_in_polygon, polyline_length
 
 __all__ = ["add_farms", "add_fields", "add_laybys"]
 

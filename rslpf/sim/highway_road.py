@@ -13,9 +13,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .occupancy import Occupancy
 from .plot_context import PlotContext
+from .road_graph import RoadGraphBuilder
 from .types import Area, LineFeature, Road
-from .world import Occupancy, RoadGraphBuilder
 
 if TYPE_CHECKING:
     from .highway import HighwayParams

@@ -9,8 +9,9 @@ import math
 
 import numpy as np
 
+from .occupancy import Occupancy
+from .polyline import cumulative_length, polyline_normals
 from .types import Area, Building, LineFeature, PointSet
-from .world import Occupancy, cumulative_length, polyline_normals
 
 __all__ = ["FLAT_ROOFS", "HOUSE_ROOFS", "ROOFS", "Frontage", "PlotContext", "add_boundary", "garden_colour", "take_lot"]
 

@@ -37,7 +37,7 @@ import numpy as np
 
 from ..errors import ShapeError
 from ..geometry import as_poses
-from ..radar import RadarScan
+from ..radar.scan import RadarScan
 from .scatter import ScatterRaster
 from .types import CarSet, World
 

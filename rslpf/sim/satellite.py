@@ -29,7 +29,7 @@ import cv2
 import numpy as np
 
 from ..geometry import RasterGeoref
-from ..maps import SatelliteMap
+from ..maps.satellite import SatelliteMap
 from . import SIM_VERSION
 from .satellite_draw import Painter, draw_world
 from .types import World

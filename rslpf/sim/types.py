@@ -23,8 +23,10 @@ __all__ = [
     "LINE_KINDS",
     "AREA_KINDS",
     "POLE_KINDS",
+    "MPH",
 ]
 
+MPH = 0.44704  # metres per second in one mile per hour (UK speed limits)
 # Vertical linear structures. Radar: walls block, fences and barriers reflect strongly and
 # partly transmit, hedges scatter and transmit; kerbs are low (weak, grazing returns).
 LINE_KINDS = ("wall", "fence", "hedge", "barrier", "kerb")

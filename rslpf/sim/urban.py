@@ -19,23 +19,20 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ..errors import ConfigError
+from .cars import concat_cars, parked_car_sets, traffic_cars
+from .occupancy import Occupancy
 from .plot_context import PlotContext
-from .types import Area, Road, World
-from .urban_plots import fill_frontage
-from .world import (
-    MPH,
-    Occupancy,
-    RoadGraphBuilder,
+from .polyline import (
     clip_polygon_to_box,
-    concat_cars,
     cumulative_length,
-    parked_car_sets,
     polyline_length,
     polyline_normals,
     resample_polyline,
     strip_polygon,
-    traffic_cars,
 )
+from .road_graph import RoadGraphBuilder
+from .types import MPH, Area, CarSet, Road, RoadGraph, World
+from .urban_plots import fill_frontage
 
 __all__ = ["UrbanParams", "generate_urban"]
 
@@ -106,16 +103,35 @@ def _circle(centre: np.ndarray, r: float, n: int = 40) -> np.ndarray:
     return centre + r * np.stack([np.cos(a), np.sin(a)], -1)
 
 
-def generate_urban(
-    rng: np.random.Generator,
-    seed: int,
-    route_length_m: float | None,
-    extent_m: float | None,
-    params: UrbanParams | None = None,
-) -> World:
-    """An urban World (see the module docstring); ``rng`` drives every random choice."""
-    route = 2800.0 if route_length_m is None else float(route_length_m)
-    p = params or UrbanParams()
+@dataclass
+class _Lattice:
+    """The warped street lattice: node positions (nx, ny, 2), the ring's node sequence, the
+    indices of the two main roads, and the lattice edges (node, node, class)."""
+
+    pos: np.ndarray
+    i_lo: int
+    i_hi: int
+    j_lo: int
+    j_hi: int
+    i_main: int
+    j_main: int
+    ring_seq: list[tuple[int, int]]
+    edges: list[tuple[int, int, str]]
+
+    @property
+    def nx(self) -> int:
+        return int(self.pos.shape[0])
+
+    @property
+    def ny(self) -> int:
+        return int(self.pos.shape[1])
+
+    def nid(self, i: int, j: int) -> int:
+        return i * self.ny + j
+
+
+def _town_extent(route: float, extent_m: float | None, p: UrbanParams) -> tuple[float, float]:
+    """(extent, ring margin) in metres for a loop of ``route`` metres; ConfigError if too small."""
     extent = float(extent_m) if extent_m is not None else max(p.extent_m, route / 4 / 0.9 + 2 * p.ring_margin_m)
     margin = min(p.ring_margin_m, 0.2 * extent)
     if 4 * (extent - 2 * margin) * 0.9 < route:
@@ -124,9 +140,12 @@ def generate_urban(
             f"{4 * (extent - 2 * margin):.0f} m, too short for a {route:.0f} m loop; "
             f"use extent_m >= {route / 4 / 0.9 + 2 * margin:.0f} or a shorter route"
         )
-    half = extent / 2
-    bounds = (-half, -half, half, half)
+    return extent, margin
 
+
+def _lattice(rng: np.random.Generator, half: float, margin: float, p: UrbanParams) -> _Lattice:
+    """Grid lines, warp and jitter; the ring; lattice edges classed ring / main / street, some
+    streets removed (bigger, varied blocks) while the network stays connected."""
     xs, i_lo, i_hi = _grid_lines(-half, half, margin, p.block_spacing_m, rng)
     ys, j_lo, j_hi = _grid_lines(-half, half, margin, p.block_spacing_m, rng)
     nx, ny = len(xs), len(ys)
@@ -136,22 +155,18 @@ def generate_urban(
     base = np.stack(np.meshgrid(xs, ys, indexing="ij"), -1)  # (nx, ny, 2)
     pos = base + warp(base) + rng.normal(0, p.jitter_m, base.shape)
     pos = np.clip(pos, -half + 25, half - 25)
-
-    def nid(i: int, j: int) -> int:
-        return i * ny + j
-
-    on_ring: set[tuple[int, int]] = set()
     ring_seq = (
         [(i, j_lo) for i in range(i_lo, i_hi + 1)]
         + [(i_hi, j) for j in range(j_lo + 1, j_hi + 1)]
         + [(i, j_hi) for i in range(i_hi - 1, i_lo - 1, -1)]
         + [(i_lo, j) for j in range(j_hi - 1, j_lo, -1)]
     )
+    lat = _Lattice(pos, i_lo, i_hi, j_lo, j_hi, i_main, j_main, ring_seq, [])
+    nid = lat.nid
+    on_ring: set[tuple[int, int]] = set()
     for a, b in zip(ring_seq, ring_seq[1:] + ring_seq[:1], strict=True):
         on_ring.add((nid(*a), nid(*b)))
         on_ring.add((nid(*b), nid(*a)))
-
-    # Lattice edges with their class.
     edges: list[tuple[int, int, str]] = []
     for i in range(nx):
         for j in range(ny):
@@ -166,7 +181,6 @@ def generate_urban(
                 else:
                     kind = "street"
                 edges.append((a, b, kind))
-    # Remove some streets (bigger, varied blocks), keeping the network connected.
     n_nodes = nx * ny
     keep = np.ones(len(edges), dtype=bool)
     candidates = [k for k, e in enumerate(edges) if e[2] == "street"]
@@ -177,29 +191,35 @@ def generate_urban(
         adj = coo_matrix((np.ones(len(ab)), (ab[:, 0], ab[:, 1])), shape=(n_nodes, n_nodes))
         if connected_components(adj, directed=False)[0] != 1:
             keep[k] = True
-    edges = [e for e, k in zip(edges, keep, strict=True) if k]
+    lat.edges = [e for e, k in zip(edges, keep, strict=True) if k]
+    return lat
 
-    gb = RoadGraphBuilder()
+
+def _add_stubs(rng: np.random.Generator, lat: _Lattice, gb: RoadGraphBuilder, half: float, margin: float) -> None:
+    """The lattice's nodes into ``gb``, and dead-end stubs out to the map's edge from the outer lines."""
+    pos, nx, ny, nid = lat.pos, lat.nx, lat.ny, lat.nid
     for i in range(nx):
         for j in range(ny):
             gb.add_node(pos[i, j])
-    # Dead-end stubs out to the map's edge from the outer lines.
     node_xy = [pos[i, j] for i in range(nx) for j in range(ny)]
-    if margin >= 60:
-        for i in range(1, nx - 1):
-            for j, yb in ((0, -half + 1.0), (ny - 1, half - 1.0)):
-                if rng.random() < 0.5:
-                    node_xy.append(np.array([pos[i, j, 0] + rng.normal(0, 3), yb]))
-                    gb.add_node(node_xy[-1])
-                    edges.append((nid(i, j), len(node_xy) - 1, "main" if i == i_main else "street"))
-        for j in range(1, ny - 1):
-            for i, xb in ((0, -half + 1.0), (nx - 1, half - 1.0)):
-                if rng.random() < 0.5:
-                    node_xy.append(np.array([xb, pos[i, j, 1] + rng.normal(0, 3)]))
-                    gb.add_node(node_xy[-1])
-                    edges.append((nid(i, j), len(node_xy) - 1, "main" if j == j_main else "street"))
+    if margin < 60:
+        return
+    for i in range(1, nx - 1):
+        for j, yb in ((0, -half + 1.0), (ny - 1, half - 1.0)):
+            if rng.random() < 0.5:
+                node_xy.append(np.array([pos[i, j, 0] + rng.normal(0, 3), yb]))
+                gb.add_node(node_xy[-1])
+                lat.edges.append((nid(i, j), len(node_xy) - 1, "main" if i == lat.i_main else "street"))
+    for j in range(1, ny - 1):
+        for i, xb in ((0, -half + 1.0), (nx - 1, half - 1.0)):
+            if rng.random() < 0.5:
+                node_xy.append(np.array([xb, pos[i, j, 1] + rng.normal(0, 3)]))
+                gb.add_node(node_xy[-1])
+                lat.edges.append((nid(i, j), len(node_xy) - 1, "main" if j == lat.j_main else "street"))
 
-    # Centrelines: gently bent main roads, some clearly curved streets.
+
+def _centrelines(rng: np.random.Generator, edges: list, gb: RoadGraphBuilder, p: UrbanParams) -> list[np.ndarray]:
+    """Gently bent main roads, some clearly curved streets."""
     polys: list[np.ndarray] = []
     for a, b, kind in edges:
         if kind == "street":
@@ -207,10 +227,15 @@ def generate_urban(
         else:
             bend = rng.uniform(-0.035, 0.035)
         polys.append(_bezier(gb.nodes[a], gb.nodes[b], bend))
+    return polys
 
-    # Roundabouts: where the main roads cross, and where the main east-west road meets the ring.
+
+def _add_roundabouts(lat: _Lattice, polys: list[np.ndarray], gb: RoadGraphBuilder, p: UrbanParams) -> list[dict]:
+    """Roundabouts where the main roads cross and where the main east-west road meets the ring:
+    the incident edges end at arm nodes on the circle, joined by clockwise arcs (UK)."""
+    edges, nid = lat.edges, lat.nid
     roundabouts = []
-    for centre in {nid(i_main, j_main), nid(i_hi, j_main)}:
+    for centre in {nid(lat.i_main, lat.j_main), nid(lat.i_hi, lat.j_main)}:
         incident = [k for k, e in enumerate(edges) if centre in e[:2]]
         if len(incident) < 3:
             continue
@@ -237,19 +262,22 @@ def generate_urban(
             else:
                 edges[k], polys[k] = (a, arm, kind), q[::-1]
         order = sorted(angles, key=lambda m: -angles[m])  # clockwise (UK circulation)
-        arcs = []
         for m, arm in enumerate(order):
             nxt = order[(m + 1) % len(order)]
             a0, a1 = angles[arm], angles[nxt]
             if a1 >= a0:
                 a1 -= 2 * np.pi
             t = np.linspace(a0, a1, max(3, int((a0 - a1) * r / 2.5) + 1))
-            arcs.append(len(edges))
             edges.append((arm, nxt, "roundabout"))
             polys.append(c + r * np.stack([np.cos(t), np.sin(t)], -1))
         roundabouts.append({"centre_node": centre, "xy": c.tolist(), "radius_m": r, "arms": arms, "order": order})
+    return roundabouts
 
-    # Widths, speeds and lane offsets per edge; the graph.
+
+def _add_edges(
+    rng: np.random.Generator, edges: list, polys: list[np.ndarray], gb: RoadGraphBuilder, p: UrbanParams
+) -> np.ndarray:
+    """Widths, speeds and lane offsets per edge into ``gb``; returns which streets have kerbside parking."""
     parking = np.zeros(len(edges), dtype=bool)
     for k, (a, b, kind) in enumerate(edges):
         if kind == "street":
@@ -263,11 +291,16 @@ def generate_urban(
             gb.add_edge(a, b, polys[k], p.ring_width_m, p.ring_speed, "ring", p.ring_width_m / 4)
         else:
             gb.add_edge(a, b, polys[k], p.roundabout_width_m, p.street_speed, "roundabout", 0.0, one_way=True)
-    graph, remap, edge_meta = gb.build()
+    return parking
 
-    # The loop around the ring, through the ring roundabout clockwise.
+
+def _ring_loop(
+    lat: _Lattice, roundabouts: list[dict], graph: RoadGraph, remap: np.ndarray, route: float, seed: int
+) -> tuple[list[int], float]:
+    """The loop around the ring (new node indices), through the ring roundabout clockwise, and
+    its length; ConfigError when it is shorter than ``route``."""
     by_centre = {rb["centre_node"]: rb for rb in roundabouts}
-    seq = [nid(*ij) for ij in ring_seq]
+    seq = [lat.nid(*ij) for ij in lat.ring_seq]
     loop: list[int] = []
     for m, node in enumerate(seq):
         if node in by_centre:
@@ -295,9 +328,19 @@ def generate_urban(
             f"generate_world('urban', seed={seed}): the ring loop is {loop_len:.0f} m, shorter than the "
             f"requested {route:.0f} m; use a larger extent_m"
         )
+    return loop_new, loop_len
 
-    # Ground: carriageways, pavements (verges on the ring), junction aprons, islands.
-    occ = Occupancy(bounds)
+
+def _ground(
+    rng: np.random.Generator,
+    graph: RoadGraph,
+    edge_meta: dict,
+    roundabouts: list[dict],
+    occ: Occupancy,
+    p: UrbanParams,
+) -> tuple[list[Road], list[Area], np.ndarray, list[np.ndarray]]:
+    """Carriageways, pavements (verges on the ring), junction aprons and roundabout islands,
+    stamped into ``occ``: (roads, areas, pavement width per edge, island tree positions)."""
     roads: list[Road] = []
     areas: list[Area] = []
     pavement_w = np.zeros(len(graph.polylines))
@@ -329,21 +372,15 @@ def generate_urban(
         areas.append(Area(island, "grass"))
         occ.stamp_polygon(_circle(c, rb["radius_m"] + 0.5, 48), Occupancy.ROAD)
         island_trees.append(c + rng.normal(0, 1.5, 2))
+    return roads, areas, pavement_w, island_trees
 
-    # Plots along every street side, then street furniture and parked cars.
-    centre = np.array([rng.uniform(-0.2, 0.2), rng.uniform(-0.35, -0.1)]) * extent
-    ctx = PlotContext(rng, occ, bounds, centre, 0.38 * extent)
-    for t in island_trees:
-        ctx.add_tree(t, rng.uniform(3, 5), rng.uniform(7, 12), check=False)
-    order = rng.permutation(len(graph.polylines))
-    for k in order:
-        kind = edge_meta["edge_kind"][k]
-        if kind == "roundabout":
-            continue
-        q = resample_polyline(graph.polylines[k], 1.0)
-        offset = float(graph.widths[k]) / 2 + pavement_w[k]
-        for side in (1, -1):
-            fill_frontage(ctx, q, offset, side, kind)
+
+def _street_furniture(
+    ctx: PlotContext, graph: RoadGraph, edge_meta: dict, parking: np.ndarray, p: UrbanParams
+) -> tuple[np.ndarray, np.ndarray]:
+    """Lamps, signs and street trees along every street; returns the kerbside parking slots
+    (positions (N, 2) m, yaws (N,) rad)."""
+    rng = ctx.rng
     street_slots_xy, street_slots_yaw = [], []
     for k, q0 in enumerate(graph.polylines):
         kind = edge_meta["edge_kind"][k]
@@ -383,11 +420,17 @@ def generate_urban(
                 st = st[rng.random(len(st)) > 0.15]
                 street_slots_xy.append(at(st, side * (w / 2 - p.parking_lane_m / 2)))
                 street_slots_yaw.append(np.interp(st, s, np.unwrap(yaw)))
-    ctx.add_backland_trees(extent * extent / 380.0)
-
     sxy = np.concatenate(street_slots_xy) if street_slots_xy else np.zeros((0, 2))
     syaw = np.concatenate(street_slots_yaw) if street_slots_yaw else np.zeros(0)
-    kerb_drive, kerb_img = parked_car_sets(rng, sxy, syaw, occupancy=0.6)
+    return sxy, syaw
+
+
+def _vehicles(
+    ctx: PlotContext, kerb_slots: tuple[np.ndarray, np.ndarray], graph: RoadGraph, edge_meta: dict
+) -> tuple[CarSet, CarSet, CarSet]:
+    """(parked cars on the drive's day, cars in the imagery (parked and traffic), the imagery's traffic)."""
+    rng = ctx.rng
+    kerb_drive, kerb_img = parked_car_sets(rng, *kerb_slots, occupancy=0.6)
     drive_d, drive_i = parked_car_sets(rng, *ctx.slots("driveway"), occupancy=0.65, same_car=0.45)
     park_d, park_i = parked_car_sets(rng, *ctx.slots("car_park"), occupancy=0.5, same_car=0.2)
     lanes = []
@@ -397,8 +440,52 @@ def generate_urban(
         if not edge_meta["one_way"][k]:
             lanes.append((q, -off))
     traffic = traffic_cars(rng, lanes, per_metre=1 / 120.0, lorry_share=0.03)
-    cars_drive = concat_cars([kerb_drive, drive_d, park_d])
-    cars_imagery = concat_cars([kerb_img, drive_i, park_i, traffic])
+    return concat_cars([kerb_drive, drive_d, park_d]), concat_cars([kerb_img, drive_i, park_i, traffic]), traffic
+
+
+def generate_urban(
+    rng: np.random.Generator,
+    seed: int,
+    route_length_m: float | None,
+    extent_m: float | None,
+    params: UrbanParams | None = None,
+) -> World:
+    """An urban World (see the module docstring); ``rng`` drives every random choice, in the
+    order of the phases below."""
+    route = 2800.0 if route_length_m is None else float(route_length_m)
+    p = params or UrbanParams()
+    extent, margin = _town_extent(route, extent_m, p)
+    half = extent / 2
+    bounds = (-half, -half, half, half)
+
+    lat = _lattice(rng, half, margin, p)
+    gb = RoadGraphBuilder()
+    _add_stubs(rng, lat, gb, half, margin)
+    polys = _centrelines(rng, lat.edges, gb, p)
+    roundabouts = _add_roundabouts(lat, polys, gb, p)
+    parking = _add_edges(rng, lat.edges, polys, gb, p)
+    graph, remap, edge_meta = gb.build()
+    loop_new, loop_len = _ring_loop(lat, roundabouts, graph, remap, route, seed)
+
+    occ = Occupancy(bounds)
+    roads, areas, pavement_w, island_trees = _ground(rng, graph, edge_meta, roundabouts, occ, p)
+
+    # Plots along every street side, then street furniture and parked cars.
+    centre = np.array([rng.uniform(-0.2, 0.2), rng.uniform(-0.35, -0.1)]) * extent
+    ctx = PlotContext(rng, occ, bounds, centre, 0.38 * extent)
+    for t in island_trees:
+        ctx.add_tree(t, rng.uniform(3, 5), rng.uniform(7, 12), check=False)
+    for k in rng.permutation(len(graph.polylines)):
+        kind = edge_meta["edge_kind"][k]
+        if kind == "roundabout":
+            continue
+        q = resample_polyline(graph.polylines[k], 1.0)
+        offset = float(graph.widths[k]) / 2 + pavement_w[k]
+        for side in (1, -1):
+            fill_frontage(ctx, q, offset, side, kind)
+    kerb_slots = _street_furniture(ctx, graph, edge_meta, parking, p)
+    ctx.add_backland_trees(extent * extent / 380.0)
+    cars_drive, cars_imagery, traffic = _vehicles(ctx, kerb_slots, graph, edge_meta)
 
     removed, new_buildings = ctx.changes(rng.integers(3, 8), rng.integers(3, 8))
     tree_growth = float(rng.uniform(1.05, 1.15))

@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 
+from .occupancy import Occupancy
 from .plot_context import FLAT_ROOFS, HOUSE_ROOFS, Frontage, PlotContext, add_boundary, garden_colour, take_lot
-from .world import Occupancy
 
 __all__ = ["fill_frontage"]
 

@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from .errors import OutsideMapError, ShapeError
-from .geometry import RasterGeoref, crop_world_from_pixel, image_centre
+from ..errors import OutsideMapError, ShapeError
+from ..geometry import RasterGeoref, crop_world_from_pixel, image_centre
 
 __all__ = ["SatelliteMap", "SatelliteCrop"]
 

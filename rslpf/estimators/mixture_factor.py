@@ -17,7 +17,7 @@ constant c_k (1), then the same for heading (2). Residuals are in the world fram
 north, theta); the Jacobian is with respect to GTSAM's Pose2 tangent (forward, left, theta).
 
 ``aligned_max_mixture_factor`` evaluates the same error at the pose seen in the map's frame,
-o + A (x - o) (``rslpf.map_alignment``; A a Pose2 variable of the graph, o a fixed pivot), so
+o + A (x - o) (``rslpf.estimators.map_alignment``; A a Pose2 variable of the graph, o a fixed pivot), so
 the graph estimates the map's georeferencing error along with the poses.
 """
 
@@ -28,9 +28,9 @@ from dataclasses import dataclass
 import gtsam
 import numpy as np
 
-from .errors import ShapeError
-from .geometry import wrap_angle
-from .measurement import Measurement
+from ..errors import ShapeError
+from ..geometry import wrap_angle
+from ..sensor.measurement import Measurement
 
 __all__ = [
     "MixtureComponents",

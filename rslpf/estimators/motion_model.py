@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ConfigError, ShapeError
-from .geometry import rotation_matrix, wrap_angle
+from ..errors import ConfigError, ShapeError
+from ..geometry import rotation_matrix, wrap_angle
 
 __all__ = ["MotionNoise", "Motion", "MotionResolver", "decompose", "sample_odometry", "odometry_covariance"]
 

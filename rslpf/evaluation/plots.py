@@ -12,7 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .maps import SatelliteMap  # noqa: E402
+from ..maps.satellite import SatelliteMap  # noqa: E402
 
 __all__ = [
     "stage_figure",

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import as_poses, vehicle_frame_errors
+from ..geometry import as_poses, vehicle_frame_errors
 
 __all__ = ["pose_errors", "summarise", "ratio_under_threshold", "METRIC_KEYS"]
 
@@ -85,3 +85,21 @@ def ratio_under_threshold(
     worst = np.where(np.isfinite(worst), worst, np.inf)
     t = np.asarray(thresholds_m, dtype=np.float64)
     return ((worst[None, :] < t[:, None]) & ok_theta[None, :]).mean(1)
+
+
+def format_table(rows: dict[str, dict]) -> str:
+    """A text table of mean and median errors per method (the product, not debug output)."""
+
+    def f(v, w=7):
+        return f"{'-':>{w}}" if v is None else f"{v:{w}.2f}"
+
+    head = f"{'method':<22}{'e_th mean':>10}{'e_x mean':>9}{'e_y mean':>9}{'e_th med':>9}{'e_x med':>8}"
+    head += f"{'e_y med':>8}{'e_xy mean':>10}{'e_xy med':>9}{'e_xy max':>9}{'<2m':>6}{'<5m':>6}"
+    lines = [head, "-" * len(head)]
+    for name, m in rows.items():
+        line = f"{name:<22}{f(m['e_theta_mean_deg'], 10)}{f(m['e_x_mean'], 9)}{f(m['e_y_mean'], 9)}"
+        line += f"{f(m['e_theta_median_deg'], 9)}{f(m['e_x_median'], 8)}{f(m['e_y_median'], 8)}"
+        line += f"{f(m['e_xy_mean'], 10)}{f(m['e_xy_median'], 9)}{f(m['e_xy_max'], 9)}"
+        line += f"{f(m['within_2m'], 6)}{f(m['within_5m'], 6)}"
+        lines.append(line)
+    return "\n".join(lines)

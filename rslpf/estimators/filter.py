@@ -19,7 +19,7 @@ taken for a GNSS outlier (multipath): it is not fused, and unless the radar says
 nothing is injected around it.
 
 With ``map_alignment`` the filter also estimates the map's georeferencing error
-(``rslpf.map_alignment``) from each frame's measurement mode and GNSS fix, and weighs its
+(``rslpf.estimators.map_alignment``) from each frame's measurement mode and GNSS fix, and weighs its
 particles by the measurement at their poses mapped into the map's frame (``align_map`` before
 ``update``); the crop centre is the prediction in the map's frame (``map_pose``). When that
 alignment also models the GNSS bias (``MapAlignmentConfig.gnss_bias``), each fix is fused less
@@ -37,12 +37,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .data.drive import Drive
-from .errors import ConfigError, ShapeError
-from .geometry import wrap_angle
+from ..data.drive import Drive
+from ..errors import ConfigError, ShapeError
+from ..geometry import wrap_angle
+from ..maps.alignment import MapAlignment
+from ..sensor.measurement import Measurement
 from .gnss import gnss_log_likelihood, valid_fix
-from .map_alignment import MapAlignment, MapAlignmentConfig, OnlineMapAlignment
-from .measurement import Measurement
+from .map_alignment import MapAlignmentConfig, OnlineMapAlignment
 from .motion_model import MotionNoise, MotionResolver, _wrap, sample_odometry
 from .particles import RESAMPLERS, LikelihoodAverages, logsumexp, resample_indices
 

@@ -21,84 +21,17 @@ one more Pose2 variable of its graph instead.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ConfigError, ShapeError
-from .geometry import wrap_angle
+from ..errors import ConfigError, ShapeError
+from ..maps.alignment import MapAlignment
+from ..sensor.measurement import Measurement
 from .gnss import valid_fix
 from .gnss_bias import GnssBias
-from .maps import SatelliteMap
-from .measurement import Measurement
 
-__all__ = [
-    "MapAlignment",
-    "MapAlignmentConfig",
-    "OnlineMapAlignment",
-    "alignment_from_georef_error",
-    "known_map_alignment",
-]
-
-
-@dataclass(frozen=True)
-class MapAlignment:
-    """p_map = pivot + R(rotation) (p_world - pivot) + shift (m, world east/north; rad)."""
-
-    pivot: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    shift: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    rotation: float = 0.0
-
-    def __post_init__(self) -> None:
-        if np.shape(self.pivot) != (2,) or np.shape(self.shift) != (2,) or not np.isfinite(self.rotation):
-            raise ShapeError(f"MapAlignment: pivot and shift must be (2,), rotation finite; got {self}")
-
-    def _rot(self, angle: float) -> np.ndarray:
-        c, s = np.cos(angle), np.sin(angle)
-        return np.array([[c, -s], [s, c]])
-
-    def to_map(self, poses: np.ndarray) -> np.ndarray:
-        """World poses (..., 3) or positions (..., 2) in the map's nominal frame."""
-        p = np.asarray(poses, np.float64)
-        out = p.copy()
-        out[..., :2] = self.pivot + (p[..., :2] - self.pivot) @ self._rot(self.rotation).T + self.shift
-        if p.shape[-1] == 3:
-            out[..., 2] = wrap_angle(p[..., 2] + self.rotation)
-        return out
-
-    def to_world(self, poses: np.ndarray) -> np.ndarray:
-        """Map-frame poses (..., 3) or positions (..., 2) in the world frame (inverse of to_map)."""
-        p = np.asarray(poses, np.float64)
-        out = p.copy()
-        out[..., :2] = self.pivot + (p[..., :2] - self.pivot - self.shift) @ self._rot(-self.rotation).T
-        if p.shape[-1] == 3:
-            out[..., 2] = wrap_angle(p[..., 2] - self.rotation)
-        return out
-
-    def at_pivot(self, pivot: np.ndarray) -> MapAlignment:
-        """The same transform written about another pivot."""
-        pivot = np.asarray(pivot, np.float64)
-        return MapAlignment(pivot, self.to_map(pivot) - pivot, self.rotation)
-
-    def as_dict(self) -> dict:
-        return {
-            "pivot": self.pivot.tolist(),
-            "shift_m": self.shift.tolist(),
-            "rotation_deg": float(np.degrees(self.rotation)),
-        }
-
-
-def alignment_from_georef_error(error: dict) -> MapAlignment:
-    """The alignment a simulated map's ``meta["georef_error"]`` describes (rslpf.sim.satellite)."""
-    return MapAlignment(
-        np.asarray(error["centre_xy"], np.float64), np.array([error["dx_m"], error["dy_m"]]), float(error["dtheta_rad"])
-    )
-
-
-def known_map_alignment(satellite_map: SatelliteMap | None) -> MapAlignment | None:
-    """The true alignment of a map that records its georeferencing error (simulated maps), else None."""
-    error = (satellite_map.meta or {}).get("georef_error") if satellite_map is not None else None
-    return alignment_from_georef_error(error) if error else None
+__all__ = ["MapAlignmentConfig", "OnlineMapAlignment"]
 
 
 @dataclass(frozen=True)
@@ -112,7 +45,7 @@ class MapAlignmentConfig:
     gate_chi2: pairs whose innovation exceeds this (2-dof chi-square; 9.21 = 99%) are ignored
         (a measurement on a wrong peak, a GNSS outlier).
     min_sigma_m: floor on each pair's per-axis noise.
-    gnss_bias: the fixes' error as a Gauss-Markov bias (``rslpf.gnss_bias``), estimated along
+    gnss_bias: the fixes' error as a Gauss-Markov bias (``rslpf.estimators.gnss_bias``), estimated along
         with the alignment; None: each fix's error is independent of the others'.
     """
 

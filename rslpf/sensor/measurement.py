@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.special import logsumexp
 
-from .errors import ShapeError
-from .geometry import as_poses, wrap_angle
+from ..errors import ShapeError
+from ..geometry import as_poses, wrap_angle
 
 __all__ = ["Measurement"]
 

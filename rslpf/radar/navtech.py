@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 
 from ..errors import DataFormatError
-from ..radar import RadarScan
+from .scan import RadarScan
 
 __all__ = ["ENCODER_TICKS", "HEADER_BYTES", "ScanFiles", "decode_navtech_png", "encode_navtech_png"]
 

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .errors import ShapeError
-from .geometry import image_centre, north_up_rotation_deg
+from ..errors import ShapeError
+from ..geometry import image_centre, north_up_rotation_deg, se2_exp
 
 __all__ = ["RadarScan", "CartesianImage", "polar_to_cartesian", "rotate_north_up"]
 
@@ -111,7 +111,7 @@ def polar_to_cartesian(
     image is motion-compensated in the same resampling: each pixel is a point q in the
     vehicle frame at ``reference_time_us`` (default the middle azimuth's time), seen at the
     time t_a of the azimuth it lies at from the pose exp(xi (t_a - t_ref)); it is sampled at
-    exp(-xi (t_a - t_ref)) q. (``rslpf.motion.motion_compensate`` does the same in polar form.)
+    exp(-xi (t_a - t_ref)) q. (``rslpf.radar.motion.motion_compensate`` does the same in polar form.)
     """
     if size <= 0 or resolution <= 0:
         raise ShapeError(f"polar_to_cartesian: size and resolution must be positive, got {size}, {resolution}")
@@ -155,7 +155,6 @@ def _deskewed_polar(
     reference_time_us: int | None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Range and clockwise azimuth at which each reference-frame point was observed."""
-    from .motion import se2_exp
 
     az = np.mod(scan.azimuths - scan.azimuths[0], 2.0 * np.pi)
     t_ref = scan.mid_time_us if reference_time_us is None else reference_time_us

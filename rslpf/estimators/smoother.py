@@ -1,23 +1,23 @@
 """PoseGraphSmoother: RSL-Net measurements, odometry and GNSS in a GTSAM Pose2 factor graph.
 
 One Pose2 variable per frame. Odometry is a BetweenFactorPose2 whose noise comes from the
-shared motion model (rslpf.motion_model, growing with distance and turn); a missing or
+shared motion model (rslpf.estimators.motion_model, growing with distance and turn); a missing or
 implausible odometry becomes a constant-velocity factor with inflated noise, so the graph
 stays connected. Each measurement is a PriorFactorPose2 on ``measurement.pose`` behind a
 robust kernel (Huber or Cauchy). Its covariance is in the world frame (east, north, theta);
 GTSAM's Pose2 error is in the body frame of the prior (x forward, y left, then theta), so it is
 rotated: Sigma_body = R(theta)^T Sigma_xy R(theta). With ``measurement_factor="max_mixture"``
-a measurement is instead a max-mixture factor (``rslpf.mixture_factor``) over the surface's
+a measurement is instead a max-mixture factor (``rslpf.estimators.mixture_factor``) over the surface's
 peaks and its uniform floor, so that a wrong peak (the other carriageway) does not drag the
 graph; the robust kernel then only applies to GNSS. GNSS fixes are position-only factors
 (PoseTranslationPrior2D: a world-frame error, isotropic noise) or, with ``gnss_bias``, factors
-through a Gauss-Markov bias variable per fix (``rslpf.gnss_bias``), so that the receiver's
+through a Gauss-Markov bias variable per fix (``rslpf.estimators.gnss_bias``), so that the receiver's
 slowly wandering error is not averaged into the trajectory as if each fix were independent
 of the last. Measurements below a quality threshold are down-weighted (covariance inflated) or
 skipped, and counted.
 
 With ``map_alignment`` the graph has one more Pose2 variable, the map's georeferencing error A
-(``rslpf.map_alignment``; prior about identity with the config's sigmas), and every
+(``rslpf.estimators.map_alignment``; prior about identity with the config's sigmas), and every
 measurement factor sees the pose in the map's frame, o + A (x - o), while GNSS and odometry
 stay in the world frame: GNSS anchors the world, RSL-Net the map, and A is what reconciles them.
 
@@ -36,13 +36,14 @@ from dataclasses import dataclass, field
 import gtsam
 import numpy as np
 
-from .data.drive import Drive
-from .errors import ConfigError, ShapeError
-from .geometry import compose, wrap_angle
+from ..data.drive import Drive
+from ..errors import ConfigError, ShapeError
+from ..geometry import compose, wrap_angle
+from ..maps.alignment import MapAlignment
+from ..sensor.measurement import Measurement
 from .gnss import valid_fix
 from .gnss_bias import GnssBias, biased_fix_factor, gauss_markov_factor
-from .map_alignment import MapAlignment, MapAlignmentConfig, OnlineMapAlignment
-from .measurement import Measurement
+from .map_alignment import MapAlignmentConfig, OnlineMapAlignment
 from .mixture_factor import (
     MixtureComponents,
     aligned_max_mixture_factor,
@@ -86,7 +87,7 @@ class SmootherConfig:
     quality_threshold, low_quality ("inflate" | "skip"), low_quality_inflation.
     use_gnss, gnss_sigma_scale: GNSS position factors (reported sigma times the scale).
     gnss_bias: model the fixes' error as a Gauss-Markov bias plus white noise
-        (``rslpf.gnss_bias``; the white part's sigma times gnss_sigma_scale); None: every fix
+        (``rslpf.estimators.gnss_bias``; the white part's sigma times gnss_sigma_scale); None: every fix
         is an independent position prior.
     anchor_sigma_xy, anchor_sigma_theta: a weak prior on the first pose, so the graph is
         well-posed even if every measurement is skipped.
@@ -556,7 +557,7 @@ def smooth_drive(
     (e.g. the particle filter's estimates) seed the optimisation, else dead reckoning from
     the first frame's measurement or GNSS fix. With ``map_alignment`` the alignment variable
     starts at ``initial_alignment``, else at an online estimate over the drive's measurement
-    modes and GNSS fixes (``rslpf.map_alignment.OnlineMapAlignment``)."""
+    modes and GNSS fixes (``rslpf.estimators.map_alignment.OnlineMapAlignment``)."""
     n = len(drive)
     if len(measurements) != n:
         raise ShapeError(f"{drive.name}: {len(measurements)} measurements for {n} frames")

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import gtsam
 import numpy as np
 
-from .errors import ConfigError, ShapeError
+from ..errors import ConfigError, ShapeError
 
 __all__ = ["GnssBias", "biased_fix_error", "biased_fix_factor", "gauss_markov_error", "gauss_markov_factor"]
 

@@ -13,38 +13,11 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from .errors import ShapeError
-from .radar import RadarScan
+from ..errors import ShapeError
+from ..geometry import se2_exp, se2_log
+from .scan import RadarScan
 
-__all__ = ["se2_exp", "se2_log", "motion_compensate", "velocity_from_odometry"]
-
-
-def _v_terms(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(sin t / t, (1 - cos t) / t), with their series near t = 0."""
-    small = np.abs(theta) < 1e-6
-    t = np.where(small, 1.0, theta)
-    a = np.where(small, 1.0 - theta**2 / 6.0, np.sin(t) / t)
-    b = np.where(small, theta / 2.0 - theta**3 / 24.0, (1.0 - np.cos(t)) / t)
-    return a, b
-
-
-def se2_exp(twist: np.ndarray) -> np.ndarray:
-    """Poses (..., 3) = exp of body twists (..., 3) = (vx dt, vy dt, omega dt) (m, m, rad)."""
-    w = np.asarray(twist, dtype=np.float64)
-    a, b = _v_terms(w[..., 2])
-    x = a * w[..., 0] - b * w[..., 1]
-    y = b * w[..., 0] + a * w[..., 1]
-    return np.stack([x, y, w[..., 2]], -1)
-
-
-def se2_log(pose: np.ndarray) -> np.ndarray:
-    """Body twists (..., 3) whose exponential is ``pose`` (..., 3), |theta| < pi."""
-    p = np.asarray(pose, dtype=np.float64)
-    a, b = _v_terms(p[..., 2])
-    det = a * a + b * b
-    vx = (a * p[..., 0] + b * p[..., 1]) / det
-    vy = (-b * p[..., 0] + a * p[..., 1]) / det
-    return np.stack([vx, vy, p[..., 2]], -1)
+__all__ = ["motion_compensate", "velocity_from_odometry"]
 
 
 def velocity_from_odometry(odometry_pose: np.ndarray, dt_s: float) -> np.ndarray:

@@ -18,10 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import gaussian_filter
 
-from .data.drive import Drive
-from .errors import ConfigError
-from .geometry import compose, relative, wrap_angle
-from .measurement import Measurement
+from ..data.drive import Drive
+from ..errors import ConfigError
+from ..geometry import compose, relative, wrap_angle
+from ..sensor.measurement import Measurement
 
 __all__ = [
     "SyntheticDriveConfig",

@@ -1,9 +1,9 @@
-"""SensorModel: RSL-Net as a sensor model for any estimator (DESIGN.md, the sensor model
-contract).
+"""SensorModel: RSL-Net as a sensor model for any estimator (``docs/design.md``, the sensor
+model contract).
 
 ``SensorModel.pretrained().measure(radar, satellite_map, prior_pose)`` crops the map north-up
 around the prior position, runs RSL-Net with the heading grid centred on the prior heading,
-and returns a :class:`~rslpf.measurement.Measurement`: rotation probabilities and the
+and returns a :class:`~rslpf.sensor.measurement.Measurement`: rotation probabilities and the
 correlation surface as log-densities (per radian, per m^2) with calibrated temperatures.
 """
 
@@ -12,19 +12,19 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from .errors import ShapeError
-from .maps import SatelliteMap
+from ..errors import ShapeError
+from ..maps.satellite import SatelliteMap
+from ..net.checkpoint import load_model
+from ..net.rescore import HeadingMode
+from ..net.rslnet import RSLNet, RSLNetOutput
+from ..radar.scan import CartesianImage, RadarScan, polar_to_cartesian
+from .calibration import Calibration, default_heading_mode, stored_calibration
 from .measurement import Measurement
-from .net.checkpoint import load_model
-from .net.rescore import HeadingMode
-from .net.rslnet import RSLNet, RSLNetOutput
-from .radar import CartesianImage, RadarScan, polar_to_cartesian
 
 __all__ = [
     "SensorModel",
@@ -38,41 +38,7 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-DEFAULT_WEIGHTS = Path(__file__).parent / "weights" / "rslnet_cpu.pt"
-
-
-@dataclass(frozen=True)
-class Calibration:
-    """Temperatures applied to the network's log-probabilities: p ~ p_net ** (1 / T).
-    T > 1 broadens an over-confident surface. ``floor`` is the uniform mixture weight."""
-
-    temperature_xy: float = 1.0
-    temperature_theta: float = 1.0
-    floor: float = 0.02
-
-
-def default_heading_mode(meta: dict) -> HeadingMode:
-    """The heading mode a checkpoint was exported with: ``meta["heading_mode"]``, else the
-    legacy ``heading_candidates`` count, else the paper's argmax."""
-    return HeadingMode.parse(meta.get("heading_mode", meta.get("heading_candidates", 0)))
-
-
-def stored_calibration(meta: dict, heading_mode: HeadingMode | str | int) -> Calibration:
-    """The calibration a checkpoint's metadata holds for a heading mode: ``calibrations[key]``
-    (or the legacy key str(k)), else the single legacy ``calibration`` (fitted for the default
-    mode), else none."""
-    mode = HeadingMode.parse(heading_mode)
-    by_mode = meta.get("calibrations") or {}
-    cal = by_mode.get(mode.key) or (by_mode.get(str(mode.candidates)) if not mode.volume else None)
-    if cal is None:
-        cal = meta.get("calibration") or {}
-        if by_mode or (cal and mode != default_heading_mode(meta)):
-            log.warning(
-                "checkpoint has no calibration for heading mode %s; using %s",
-                mode.key,
-                "the stored one" if cal else "none",
-            )
-    return Calibration(**{k: float(v) for k, v in cal.items() if k in Calibration.__dataclass_fields__})
+DEFAULT_WEIGHTS = Path(__file__).resolve().parent.parent / "weights" / "rslnet_cpu.pt"
 
 
 class SensorModel:
@@ -81,7 +47,7 @@ class SensorModel:
     def __init__(
         self,
         model: RSLNet,
-        calibration: Calibration = Calibration(),
+        calibration: Calibration | None = None,
         meta: dict | None = None,
         channels_last: bool = False,
         heading_mode: HeadingMode | str = "argmax",
@@ -98,7 +64,7 @@ class SensorModel:
         if channels_last:
             self.model.to(memory_format=torch.channels_last)
         self.config = model.config
-        self.calibration = calibration
+        self.calibration = calibration or Calibration()
         self.meta = dict(meta or {})
 
     @property

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 __all__ = ["RESAMPLERS", "logsumexp", "resample_indices", "LikelihoodAverages"]
 

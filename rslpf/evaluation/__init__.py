@@ -1,0 +1,1 @@
+"""Evaluation: errors against ground truth, per-frame localisation runs, and figures."""

@@ -1,0 +1,1 @@
+"""Training RSL-Net: the stage loop (budgets, checkpoints, validation) and the losses."""
