@@ -19,7 +19,6 @@ headings), and ONNX Runtime against PyTorch on the convolutional networks (speed
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
 import platform
@@ -41,6 +40,7 @@ from speed_estimators import time_us  # noqa: E402
 from speed_net import stage_calls, time_ms  # noqa: E402
 from speed_onnx import onnx_runtime_rows  # noqa: E402
 
+from rslpf.cache import write_report  # noqa: E402
 from rslpf.cli import cli_main  # noqa: E402
 from rslpf.net.config import NetConfig  # noqa: E402
 from rslpf.net.rescore import DEFAULT_HEADING_MODE  # noqa: E402
@@ -207,15 +207,14 @@ def net_stages(config: NetConfig, cfg: SpeedConfig, device: torch.device) -> dic
 def estimator_updates(net: RSLNet, out, cfg: SpeedConfig, particles: tuple[int, ...]) -> dict:
     """The particle filter's predict and update (with this net's Measurement, N particles), in
     the config ``python -m rslpf.run`` uses (GNSS bias model and map alignment on)."""
-    from rslpf.estimators.filter import ParticleFilter
-    from rslpf.run import RunConfig, estimator_configs
+    from rslpf.estimators.filter import ParticleFilter, ParticleFilterConfig
     from rslpf.sensor.model import SensorModel
 
     m = SensorModel(net).measurements_from_output(out, np.zeros((1, 3)), {})[0]
     rows = {}
     for n in particles:
         rng = np.random.default_rng(cfg.seed)
-        pf = ParticleFilter(estimator_configs(RunConfig("robotcar_01", "", particles=n))[0])
+        pf = ParticleFilter(replace(ParticleFilterConfig(), n_particles=n))
         pf.initialise(np.zeros(2), 5.0, 0.0, 0.1, rng)
         reps = max(cfg.repeats * 3, 5)
         rows[str(n)] = {
@@ -234,6 +233,7 @@ def smoother_updates(cfg: SpeedConfig) -> dict:
     uses (GNSS bias model and map alignment), the same with a fixed lag of ``smoother_lag_s``, and
     without bias and alignment (each fix an independent prior): incremental add_frame (median, and
     over the last quarter of the drive, where the graph is largest) and batch Levenberg-Marquardt."""
+    from rslpf.estimators.presets import smoother_preset
     from rslpf.estimators.smoother import PoseGraphSmoother, SmootherConfig, smooth_drive
     from rslpf.estimators.synthetic import (
         SyntheticDriveConfig,
@@ -241,18 +241,17 @@ def smoother_updates(cfg: SpeedConfig) -> dict:
         synthetic_drive,
         synthetic_measurements,
     )
-    from rslpf.run import RunConfig, estimator_configs
 
     rng = np.random.default_rng(cfg.seed)
     n = 40 if cfg.quick else cfg.smoother_frames
     drive = synthetic_drive(SyntheticDriveConfig(n_frames=n), rng)
     meas = synthetic_measurements(drive.poses, SyntheticSensorConfig(), rng)
     dts = np.diff(drive.timestamps.astype(np.float64)) * 1e-6
-    pipeline = estimator_configs(RunConfig("robotcar_01", ""))[1]
+    pipeline = SmootherConfig()  # the tuned preset, which rslpf.run runs
     configs = {
         "pipeline": pipeline,
         "pipeline_lag": replace(pipeline, fixed_lag_s=cfg.smoother_lag_s),
-        "plain": SmootherConfig(),
+        "plain": smoother_preset("plain"),
     }
     res: dict = {"frames": n}
     for name, config in configs.items():
@@ -680,7 +679,7 @@ def run_speed(cfg: SpeedConfig) -> dict:
     with_peak_fractions(res["nets"], res["hardware"]["conv3x3"]["gflops"])
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "speed.json").write_text(json.dumps(json_ready(res), indent=2))
+    write_report(out / "speed.json", json_ready(res))
     (out / "speed.md").write_text(speed_markdown(res))
     return res
 

@@ -11,17 +11,17 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import logging
 import resource
 import sys
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .cache import write_report
 from .cli import cli_main
 from .data.drive import Drive
 from .errors import OutsideMapError, RslpfError
@@ -56,18 +56,13 @@ class RunConfig:
     seed: int = 0
     per_frame: bool = True
     skip_first: int = 20  # frames excluded from the "after convergence" maximum
-    # GNSS likelihood weight in the filter; None: 1 with the GNSS bias model (the fix less its
-    # predicted bias is honest), else 0.5 (a tempering of correlated fixes, validation world urban:2001)
-    gnss_exponent: float | None = None
-    # the fixes' error as a Gauss-Markov bias plus white noise (rslpf.estimators.gnss_bias), in the filter
-    # (with map_alignment) and the smoother; the smoother's white part then counts with 5x its
-    # sigma (validation worlds urban:2000, urban:2001, highway:2002)
-    gnss_bias: bool = True
-    smoother_gnss_sigma_scale: float = 5.0
-    likelihood_exponent: float = 0.5  # tempering of the RSL-Net likelihood (correlated errors)
-    # share of GNSS fixes the filter takes for multipath outliers (10x the reported sigma): the
-    # reported sigma is optimistic exactly then (validation worlds urban:2000, urban:2001)
-    gnss_outlier_weight: float = 0.05
+    # Estimator settings: None takes the preset's (rslpf.estimators.presets; chosen on
+    # validation worlds). The preset follows gnss_bias and map_alignment.
+    gnss_exponent: float | None = None  # GNSS likelihood weight in the filter
+    gnss_bias: bool = True  # the fixes' error as a Gauss-Markov bias plus white noise (rslpf.estimators.gnss_bias)
+    smoother_gnss_sigma_scale: float | None = None  # the smoother's scale on the fixes' (white) sigma
+    likelihood_exponent: float | None = None  # tempering of the RSL-Net likelihood in the filter
+    gnss_outlier_weight: float | None = None  # share of GNSS fixes the filter takes for multipath outliers
     smoother_factor: str = "max_mixture"  # rslpf.estimators.smoother's measurement_factor: "gaussian" or "max_mixture"
     heading_mode: str | None = None  # RSL-Net HeadingMode key; None: the weights' default
     map_alignment: bool = True  # estimate the map's georeferencing error (rslpf.estimators.map_alignment)
@@ -161,28 +156,22 @@ class FrameMeasurer:
 
 
 def estimator_configs(cfg: RunConfig) -> tuple[ParticleFilterConfig, SmootherConfig]:
-    """The filter's and the smoother's configs a run uses, every default resolved."""
-    from .estimators.filter import ParticleFilterConfig
-    from .estimators.gnss_bias import GnssBias
-    from .estimators.map_alignment import MapAlignmentConfig
-    from .estimators.smoother import SmootherConfig
+    """The filter's and the smoother's configs a run uses: the preset its ``gnss_bias`` and
+    ``map_alignment`` name (``rslpf.estimators.presets``), with the run's explicit settings."""
+    from .estimators.presets import filter_preset, preset_name, smoother_preset
 
-    bias = GnssBias() if cfg.gnss_bias else None
-    alignment = MapAlignmentConfig(gnss_bias=bias) if cfg.map_alignment else None
-    gnss_exponent = cfg.gnss_exponent
-    if gnss_exponent is None:
-        gnss_exponent = 1.0 if alignment is not None and bias is not None else 0.5
-    pf_config = ParticleFilterConfig(
-        n_particles=cfg.particles,
-        gnss_exponent=gnss_exponent,
-        likelihood_exponent=cfg.likelihood_exponent,
-        gnss_outlier_weight=cfg.gnss_outlier_weight,
-        map_alignment=alignment,
+    preset = preset_name(cfg.map_alignment, cfg.gnss_bias)
+    pf = {
+        "n_particles": cfg.particles,
+        "gnss_exponent": cfg.gnss_exponent,
+        "likelihood_exponent": cfg.likelihood_exponent,
+        "gnss_outlier_weight": cfg.gnss_outlier_weight,
+    }
+    sm = {"measurement_factor": cfg.smoother_factor, "gnss_sigma_scale": cfg.smoother_gnss_sigma_scale}
+    return (
+        filter_preset(preset, **{k: v for k, v in pf.items() if v is not None}),
+        smoother_preset(preset, **{k: v for k, v in sm.items() if v is not None}),
     )
-    smoother_config = SmootherConfig(measurement_factor=cfg.smoother_factor, map_alignment=alignment, gnss_bias=bias)
-    if bias is not None:
-        smoother_config = replace(smoother_config, gnss_sigma_scale=cfg.smoother_gnss_sigma_scale)
-    return pf_config, smoother_config
 
 
 def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
@@ -305,7 +294,7 @@ def parse_args(argv: list[str] | None) -> RunConfig:
         "--gnss-exponent",
         type=float,
         default=None,
-        help="GNSS likelihood weight in the filter (default: 1 with the GNSS bias model, else 0.5)",
+        help="GNSS likelihood weight in the filter (default: the preset's, 1 with the GNSS bias model, else 0.5)",
     )
     p.add_argument(
         "--gnss-bias",
@@ -313,12 +302,14 @@ def parse_args(argv: list[str] | None) -> RunConfig:
         default=RunConfig.gnss_bias,
         help="model the GNSS error as a wandering (Gauss-Markov) bias plus white noise",
     )
-    p.add_argument("--likelihood-exponent", type=float, default=0.5, help="RSL-Net likelihood tempering")
+    p.add_argument(
+        "--likelihood-exponent", type=float, default=None, help="RSL-Net likelihood tempering (default: 0.5)"
+    )
     p.add_argument(
         "--gnss-outlier-weight",
         type=float,
-        default=RunConfig.gnss_outlier_weight,
-        help="weight of the filter's wide GNSS component (multipath outliers); 0: a plain Gaussian",
+        default=None,
+        help="weight of the filter's wide GNSS component (multipath outliers; default 0.05); 0: a plain Gaussian",
     )
     p.add_argument(
         "--map-alignment",
@@ -370,7 +361,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     pf_config, smoother_config = estimator_configs(cfg)
     resolved = {**asdict(cfg), "particle_filter_config": asdict(pf_config), "smoother_config": asdict(smoother_config)}
-    (out / "config.json").write_text(json.dumps(resolved, indent=2))
+    write_report(out / "config.json", resolved)
     t_load = time.perf_counter()
     full = load_drive(cfg.drive, satellite=cfg.satellite)
     if full.satellite is None:
@@ -405,7 +396,7 @@ def main(argv: list[str] | None = None) -> int:
         smoother_secondary_peak_frames=len(res["smoother"].secondary_peak_frames),
         map_alignment=alignment_report(drive, res["filter"].map_alignment, res["smoother"].map_alignment),
     )
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
+    write_report(out / "metrics.json", metrics)
     write_trajectory_csv(out / "trajectory.csv", drive, tracks)
     trajectory_figure(
         drive.satellite,

@@ -5,10 +5,14 @@ measurement) and a kidnapped vehicle. Not collected by pytest (no test_ prefix).
 from __future__ import annotations
 
 import dataclasses
+import math
+from typing import Any
 
 import numpy as np
 
 from rslpf.data.drive import Drive
+from rslpf.estimators.filter import ParticleFilterConfig
+from rslpf.estimators.smoother import SmootherConfig
 from rslpf.estimators.synthetic import (
     SyntheticDriveConfig,
     SyntheticSensor,
@@ -17,6 +21,22 @@ from rslpf.estimators.synthetic import (
     synthetic_measurements,
 )
 from rslpf.sensor.measurement import Measurement
+
+#: The estimators' mechanics, as these tests exercise them: no map alignment, no GNSS bias
+#: model, weak independent GNSS. (The default configs are the tuned preset, whose alignment
+#: takes a synthetic drive's mean GNSS bias for the map's error.)
+BASIC_FILTER: dict[str, Any] = {"gnss_exponent": 0.05, "gnss_outlier_weight": 0.0, "map_alignment": None}
+BASIC_SMOOTHER: dict[str, Any] = {"gnss_sigma_scale": math.sqrt(2.0), "gnss_bias": None, "map_alignment": None}
+
+
+def basic_filter_config(**overrides: Any) -> ParticleFilterConfig:
+    """``ParticleFilterConfig`` with BASIC_FILTER under ``overrides``."""
+    return ParticleFilterConfig(**{**BASIC_FILTER, **overrides})
+
+
+def basic_smoother_config(**overrides: Any) -> SmootherConfig:
+    """``SmootherConfig`` with BASIC_SMOOTHER under ``overrides``."""
+    return SmootherConfig(**{**BASIC_SMOOTHER, **overrides})
 
 
 def scenario(

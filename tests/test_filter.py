@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from estimation_helpers import faulted, kidnapped, measurement_xy_errors, scenario, xy_errors
+from estimation_helpers import basic_filter_config, faulted, kidnapped, measurement_xy_errors, scenario, xy_errors
 
 from rslpf.errors import ConfigError
-from rslpf.estimators.filter import ParticleFilter, ParticleFilterConfig, resample_indices, run_filter
+from rslpf.estimators.filter import ParticleFilter, resample_indices, run_filter
 from rslpf.estimators.gnss_bias import GnssBias
 from rslpf.estimators.map_alignment import MapAlignmentConfig
 from rslpf.estimators.motion_model import Motion, MotionNoise, MotionResolver, odometry_covariance, sample_odometry
@@ -90,12 +90,12 @@ class TestGnssLikelihood:
         # gains 0.2 nats, not the Gaussian's 19.5.
         assert at(5 * sigma) - at(8 * sigma) < 0.5 < 0.5 * (8**2 - 5**2)
         with pytest.raises(ConfigError):
-            ParticleFilterConfig(gnss_outlier_weight=1.0)
+            basic_filter_config(gnss_outlier_weight=1.0)
 
 
 class TestParticleFilter:
     def test_initialise_and_circular_estimate(self) -> None:
-        pf = ParticleFilter(ParticleFilterConfig(n_particles=20000))
+        pf = ParticleFilter(basic_filter_config(n_particles=20000))
         pf.initialise(np.array([10.0, 20.0]), 2.0, np.pi - 0.01, 0.1, np.random.default_rng(0))
         mean, cov = pf.estimate()
         np.testing.assert_allclose(mean[:2], [10.0, 20.0], atol=0.05)
@@ -105,14 +105,16 @@ class TestParticleFilter:
 
     def test_not_initialised_and_bad_config(self) -> None:
         with pytest.raises(ConfigError):
-            ParticleFilter().predict(np.zeros(3), np.random.default_rng(0))
+            ParticleFilter(basic_filter_config()).predict(np.zeros(3), np.random.default_rng(0))
         with pytest.raises(ConfigError):
-            ParticleFilterConfig(resampler="roulette")
+            basic_filter_config(resampler="roulette")
         with pytest.raises(ConfigError):
-            ParticleFilter().initialise(np.array([np.nan, 0.0]), 1.0, 0.0, 0.1, np.random.default_rng(0))
+            ParticleFilter(basic_filter_config()).initialise(
+                np.array([np.nan, 0.0]), 1.0, 0.0, 0.1, np.random.default_rng(0)
+            )
 
     def test_predict_moves_along_heading_and_predicted_pose_is_the_mean(self) -> None:
-        pf = ParticleFilter()
+        pf = ParticleFilter(basic_filter_config())
         rng = np.random.default_rng(1)
         pf.initialise(np.array([0.0, 0.0]), 0.01, np.pi / 2, 0.001, rng)
         assert pf.predict(np.array([2.0, 0.0, 0.1]), rng) == "ok"
@@ -122,7 +124,7 @@ class TestParticleFilter:
     def test_tempered_update_and_skips_never_reach_weights(self, drive_and_measurements) -> None:
         drive, meas = drive_and_measurements
         rng = np.random.default_rng(2)
-        pf = ParticleFilter(ParticleFilterConfig(likelihood_exponent=0.5))
+        pf = ParticleFilter(basic_filter_config(likelihood_exponent=0.5))
         pf.initialise(drive.gnss[3], 5.0, drive.poses[3, 2], 0.1, rng)
         before = pf.log_weights.copy()
         assert pf.update(meas[3]) == "ok"
@@ -142,14 +144,14 @@ class TestParticleFilter:
     def test_low_quality_measurement_is_skipped(self) -> None:
         flat = SyntheticSensorConfig(flat_rate=1.0, outlier_rate=0.0)
         drive, meas = scenario(seed=4, n_frames=30, sensor=flat)
-        pf = ParticleFilter(ParticleFilterConfig(quality_threshold=0.1))
+        pf = ParticleFilter(basic_filter_config(quality_threshold=0.1))
         pf.initialise(drive.gnss[0], 3.0, drive.poses[0, 2], 0.1, np.random.default_rng(0))
         assert meas[0].quality() < 0.1 and pf.update(meas[0]) == "low_quality"
         assert pf.counts["measurement_low_quality"] == 1
 
     def test_accuracy_beats_single_frames(self, drive_and_measurements) -> None:
         drive, meas = drive_and_measurements
-        run = run_filter(drive, meas, ParticleFilterConfig(), seed=7)
+        run = run_filter(drive, meas, basic_filter_config(), seed=7)
         err = xy_errors(run.estimates, drive.poses)
         per_frame = measurement_xy_errors(meas, drive.poses)
         print(
@@ -164,15 +166,15 @@ class TestParticleFilter:
         # The reported covariance is of the right size: most errors within 3 sigma.
         sd = np.sqrt(0.5 * (run.covariances[:, 0, 0] + run.covariances[:, 1, 1]))
         assert np.mean(err < 3 * np.sqrt(2) * sd) > 0.8
-        again = run_filter(drive, meas, ParticleFilterConfig(), seed=7)
+        again = run_filter(drive, meas, basic_filter_config(), seed=7)
         np.testing.assert_array_equal(run.estimates, again.estimates)
 
     @pytest.mark.parametrize("bias_model", [False, True])
     def test_faults_are_skipped_and_reported(self, drive_and_measurements, bias_model: bool) -> None:
         drive, meas, where = faulted(*drive_and_measurements)
-        config = ParticleFilterConfig()
+        config = basic_filter_config()
         if bias_model:  # the pipeline's filter: map alignment with the GNSS bias, GNSS at full weight
-            config = ParticleFilterConfig(gnss_exponent=1.0, map_alignment=MapAlignmentConfig(gnss_bias=GnssBias()))
+            config = basic_filter_config(gnss_exponent=1.0, map_alignment=MapAlignmentConfig(gnss_bias=GnssBias()))
         run = run_filter(drive, meas, config, seed=3)
         assert np.all(np.isfinite(run.estimates)) and np.all(np.isfinite(run.covariances))
         skipped = run.skipped()
@@ -198,7 +200,7 @@ class TestRecovery:
     def test_kidnapped_vehicle_is_found_again(self, seed: int) -> None:
         k = 100
         drive, sensor = kidnapped(seed, frame=k)
-        config = ParticleFilterConfig(fuse_gnss=False)  # GNSS only seeds the recovery
+        config = basic_filter_config(fuse_gnss=False)  # GNSS only seeds the recovery
         run = run_filter(drive, sensor, config, seed=seed)
         err = xy_errors(run.estimates, drive.poses)
         assert err[k - 20 : k].mean() < 2.5 and err[k] > 55.0
@@ -208,7 +210,7 @@ class TestRecovery:
         print(f"\nkidnapped by 59.4 m: under 5 m after {found} frames, then {after:.2f} m; {injected} injected")
         assert found <= 10
         assert after < 2.5
-        lost = run_filter(drive, sensor, ParticleFilterConfig(fuse_gnss=False, recovery=False), seed=seed)
+        lost = run_filter(drive, sensor, basic_filter_config(fuse_gnss=False, recovery=False), seed=seed)
         assert xy_errors(lost.estimates, drive.poses)[k + 15 :].mean() > 40.0
 
     def test_kidnapped_beyond_the_search_space_is_found_by_gnss(self) -> None:
@@ -216,7 +218,7 @@ class TestRecovery:
         # only background (nothing disagrees with the particles); the fused GNSS does.
         k = 100
         drive, sensor = kidnapped(2, frame=k, jump_xy=(150.0, -60.0))
-        run = run_filter(drive, sensor, ParticleFilterConfig(), seed=2)
+        run = run_filter(drive, sensor, basic_filter_config(), seed=2)
         err = xy_errors(run.estimates, drive.poses)
         assert sensor(k + 1, run.predicted[k + 1]).extras["synthetic_kind"] == "outside"
         found = int(np.flatnonzero(err[k:] < 5.0)[0])
@@ -240,7 +242,7 @@ class TestRecoveryAtStandstill:
         agree, far = peak_at(0.0), peak_at(15.0)  # then 15 m east of the particles
         counts = {}
         for gate in (0.5, 0.0):
-            pf = ParticleFilter(ParticleFilterConfig(n_particles=300, recovery_min_speed_mps=gate))
+            pf = ParticleFilter(basic_filter_config(n_particles=300, recovery_min_speed_mps=gate))
             rng = np.random.default_rng(0)
             pf.initialise(prior[:2], 1.0, prior[2], 0.05, rng)
             injected = 0
@@ -267,9 +269,7 @@ class TestRecoveryFromGnssOutliers:
         agree = Measurement.from_scores(prior, grid, grid, surface, heads, -0.5 * ((heads - prior[2]) / 0.02) ** 2)
         outcome = {}
         for gate in (True, False):
-            config = ParticleFilterConfig(
-                n_particles=300, gnss_exponent=0.5, recovery_min_speed_mps=0.0, gnss_gate=gate
-            )
+            config = basic_filter_config(n_particles=300, gnss_exponent=0.5, recovery_min_speed_mps=0.0, gnss_gate=gate)
             pf = ParticleFilter(config)
             rng = np.random.default_rng(0)
             pf.initialise(prior[:2], 1.0, prior[2], 0.05, rng)

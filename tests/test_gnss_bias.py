@@ -9,10 +9,10 @@ import math
 import gtsam
 import numpy as np
 import pytest
-from estimation_helpers import xy_errors
+from estimation_helpers import basic_filter_config, basic_smoother_config, xy_errors
 
 from rslpf.errors import ConfigError, ShapeError
-from rslpf.estimators.filter import ParticleFilterConfig, run_filter
+from rslpf.estimators.filter import run_filter
 from rslpf.estimators.gnss_bias import (
     GnssBias,
     biased_fix_error,
@@ -20,7 +20,7 @@ from rslpf.estimators.gnss_bias import (
     gauss_markov_factor,
 )
 from rslpf.estimators.map_alignment import MapAlignmentConfig, OnlineMapAlignment
-from rslpf.estimators.smoother import SmootherConfig, smooth_drive
+from rslpf.estimators.smoother import smooth_drive
 from rslpf.estimators.synthetic import (
     SyntheticDriveConfig,
     SyntheticSensorConfig,
@@ -99,9 +99,9 @@ class TestFactors:
 class TestSmoother:
     def test_bias_model_does_not_follow_the_wandering_bias(self, biased_drive) -> None:
         drive, meas = biased_drive
-        white = smooth_drive(drive, meas, SmootherConfig(), covariances=False)
+        white = smooth_drive(drive, meas, basic_smoother_config(), covariances=False)
         biased = smooth_drive(
-            drive, meas, SmootherConfig(gnss_bias=DRIVE_BIAS, gnss_sigma_scale=1.0), covariances=False
+            drive, meas, basic_smoother_config(gnss_bias=DRIVE_BIAS, gnss_sigma_scale=1.0), covariances=False
         )
         e_white, e_bias = xy_errors(white.estimates, drive.poses), xy_errors(biased.estimates, drive.poses)
         assert e_bias.mean() < 0.5 * e_white.mean()  # measured 0.21 m against 0.86 m
@@ -111,7 +111,7 @@ class TestSmoother:
         from rslpf.estimators.smoother import PoseGraphSmoother
 
         drive, meas = biased_drive
-        sm = PoseGraphSmoother(SmootherConfig(gnss_bias=DRIVE_BIAS, gnss_sigma_scale=1.0))
+        sm = PoseGraphSmoother(basic_smoother_config(gnss_bias=DRIVE_BIAS, gnss_sigma_scale=1.0))
         for i in range(len(drive)):
             sm.add_frame(drive.odometry[i], meas[i], drive.gnss[i], float(drive.gnss_sigma[i]), 0.25 if i else None)
         est = sm.gnss_biases()
@@ -126,7 +126,7 @@ class TestSmoother:
         from rslpf.estimators.smoother import PoseGraphSmoother
 
         drive, meas = biased_drive
-        sm = PoseGraphSmoother(SmootherConfig(gnss_bias=DRIVE_BIAS))
+        sm = PoseGraphSmoother(basic_smoother_config(gnss_bias=DRIVE_BIAS))
         for i in range(6):
             sm.add_frame(
                 drive.odometry[i], meas[i], drive.gnss[i], float(drive.gnss_sigma[i]), None if i in (0, 3) else 0.25
@@ -181,7 +181,7 @@ class TestAlignmentAndFilter:
         drive, meas = biased_drive
         errors = {}
         for name, bias, exponent in (("white", None, 0.5), ("bias", DRIVE_BIAS, 1.0)):
-            cfg = ParticleFilterConfig(
+            cfg = basic_filter_config(
                 n_particles=500, gnss_exponent=exponent, map_alignment=MapAlignmentConfig(gnss_bias=bias)
             )
             run = run_filter(drive, meas, cfg, seed=0)
@@ -196,7 +196,7 @@ class TestAlignmentAndFilter:
 
         k = 100
         drive, sensor = kidnapped(2, frame=k, **({} if jump_xy is None else {"jump_xy": jump_xy}))
-        cfg = ParticleFilterConfig(gnss_exponent=1.0, map_alignment=MapAlignmentConfig(gnss_bias=GnssBias()))
+        cfg = basic_filter_config(gnss_exponent=1.0, map_alignment=MapAlignmentConfig(gnss_bias=GnssBias()))
         run = run_filter(drive, sensor, cfg, seed=2)
         err = xy_errors(run.estimates, drive.poses)
         assert err[k] > 50.0

@@ -7,13 +7,13 @@ from __future__ import annotations
 import gtsam
 import numpy as np
 import pytest
-from estimation_helpers import xy_errors
+from estimation_helpers import basic_filter_config, basic_smoother_config, xy_errors
 
 from rslpf.errors import ConfigError
-from rslpf.estimators.filter import ParticleFilterConfig, run_filter
+from rslpf.estimators.filter import run_filter
 from rslpf.estimators.map_alignment import MapAlignmentConfig, OnlineMapAlignment
 from rslpf.estimators.mixture_factor import aligned_max_mixture_error, mixture_components
-from rslpf.estimators.smoother import SmootherConfig, smooth_drive
+from rslpf.estimators.smoother import smooth_drive
 from rslpf.estimators.synthetic import (
     SyntheticDriveConfig,
     SyntheticSensorConfig,
@@ -136,8 +136,10 @@ class TestAlignedMixtureFactor:
 class TestEstimatorsOnAMisregisteredMap:
     def test_smoother_estimates_the_alignment_and_keeps_the_measurements(self) -> None:
         drive, meas = misregistered_scenario()
-        plain = smooth_drive(drive, meas, SmootherConfig(), covariances=False)
-        cfg = SmootherConfig(map_alignment=MapAlignmentConfig(shift_sigma_m=5.0, rotation_sigma_rad=np.radians(2.0)))
+        plain = smooth_drive(drive, meas, basic_smoother_config(), covariances=False)
+        cfg = basic_smoother_config(
+            map_alignment=MapAlignmentConfig(shift_sigma_m=5.0, rotation_sigma_rad=np.radians(2.0))
+        )
         aligned = smooth_drive(drive, meas, cfg, covariances=False)
         e_plain, e_aligned = xy_errors(plain.estimates, drive.poses), xy_errors(aligned.estimates, drive.poses)
         # GNSS alone holds the plain smoother near the truth, but it has to take a quarter of the
@@ -149,11 +151,13 @@ class TestEstimatorsOnAMisregisteredMap:
         np.testing.assert_allclose(a.to_map(drive.poses[:, :2]), TRUE.to_map(drive.poses[:, :2]), atol=4.0)
         assert plain.map_alignment is None
         with pytest.raises(ConfigError, match="max_mixture"):
-            SmootherConfig(measurement_factor="gaussian", map_alignment=MapAlignmentConfig())
+            basic_smoother_config(measurement_factor="gaussian", map_alignment=MapAlignmentConfig())
 
     def test_incremental_smoother_agrees(self) -> None:
         drive, meas = misregistered_scenario(seed=2, n_frames=150)
-        cfg = SmootherConfig(map_alignment=MapAlignmentConfig(shift_sigma_m=5.0, rotation_sigma_rad=np.radians(2.0)))
+        cfg = basic_smoother_config(
+            map_alignment=MapAlignmentConfig(shift_sigma_m=5.0, rotation_sigma_rad=np.radians(2.0))
+        )
         batch = smooth_drive(drive, meas, cfg, covariances=False)
         inc = smooth_drive(drive, meas, cfg, incremental=True)
         np.testing.assert_allclose(inc.estimates[-1, :2], batch.estimates[-1, :2], atol=0.5)
@@ -161,9 +165,9 @@ class TestEstimatorsOnAMisregisteredMap:
 
     def test_particle_filter_with_online_alignment(self) -> None:
         drive, meas = misregistered_scenario(seed=3)
-        base = ParticleFilterConfig(n_particles=500)
+        base = basic_filter_config(n_particles=500)
         plain = run_filter(drive, meas, base, seed=0)
-        cfg = ParticleFilterConfig(
+        cfg = basic_filter_config(
             n_particles=500, map_alignment=MapAlignmentConfig(shift_sigma_m=5.0, rotation_sigma_rad=0.035)
         )
         aligned = run_filter(drive, meas, cfg, seed=0)

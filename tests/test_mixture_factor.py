@@ -6,10 +6,10 @@ from __future__ import annotations
 import gtsam
 import numpy as np
 import pytest
-from estimation_helpers import scenario, xy_errors
+from estimation_helpers import basic_smoother_config, scenario, xy_errors
 
 from rslpf.estimators.mixture_factor import max_mixture_error, max_mixture_factor, mixture_components
-from rslpf.estimators.smoother import SmootherConfig, smooth_drive
+from rslpf.estimators.smoother import smooth_drive
 from rslpf.estimators.synthetic import SyntheticSensorConfig
 from rslpf.sensor.measurement import Measurement
 
@@ -116,7 +116,9 @@ class TestSmootherWithMixtures:
         drive, meas = scenario(seed=3, n_frames=150, sensor=sensor)
         errs = {}
         for factor in ("gaussian", "max_mixture"):
-            cfg = SmootherConfig(measurement_factor=factor, gnss_sigma_scale=10.0)  # GNSS weak: the decoys matter
+            cfg = basic_smoother_config(
+                measurement_factor=factor, gnss_sigma_scale=10.0
+            )  # GNSS weak: the decoys matter
             run = smooth_drive(drive, meas, cfg, covariances=False)
             errs[factor] = xy_errors(run.estimates, drive.poses).mean()
         ambiguous = {i for i, m in enumerate(meas) if m.extras["synthetic_kind"] == "ambiguous"}
@@ -127,7 +129,7 @@ class TestSmootherWithMixtures:
 
     def test_batch_and_incremental_agree(self) -> None:
         drive, meas = scenario(seed=4, n_frames=60)
-        cfg = SmootherConfig(measurement_factor="max_mixture")
+        cfg = basic_smoother_config(measurement_factor="max_mixture")
         batch = smooth_drive(drive, meas, cfg)
         inc = smooth_drive(drive, meas, cfg, incremental=True)
         np.testing.assert_allclose(batch.estimates[-1, :2], inc.estimates[-1, :2], atol=0.5)

@@ -8,9 +8,13 @@ import json
 import numpy as np
 import pytest
 import torch
-from test_pairs import landmark_drive
+from landmark_scene import landmark_drive
 from tiny_net import TINY
 
+import rslpf
+from rslpf.estimators.filter import ParticleFilter, ParticleFilterConfig
+from rslpf.estimators.presets import PRESETS, filter_preset, smoother_preset
+from rslpf.estimators.smoother import PoseGraphSmoother, SmootherConfig
 from rslpf.net.checkpoint import export_weights
 from rslpf.net.rslnet import RSLNet
 from rslpf.run import METHODS, RunConfig, dead_reckoning, estimator_configs, main, parse_args, subsample_drive
@@ -62,7 +66,8 @@ def test_pipeline_outputs(tmp_path, monkeypatch, tiny_weights, capsys) -> None:
         assert set(alignment[name]) == {"pivot", "shift_m", "rotation_deg"}
     assert alignment["smoother"]["pivot"] == alignment["simulated_map_error"]["pivot"]
     config = json.loads((out / "config.json").read_text())
-    assert config["smoother_factor"] == "max_mixture" and config["gnss_outlier_weight"] == pytest.approx(0.05)
+    assert config["smoother_factor"] == "max_mixture"
+    assert config["particle_filter_config"]["gnss_outlier_weight"] == pytest.approx(0.05)
     assert config["particle_filter_config"]["gnss_exponent"] == 1.0  # every default resolved
     assert config["smoother_config"]["gnss_bias"] == {"sigma_m": 1.5, "tau_s": 40.0}
     with (out / "trajectory.csv").open() as fh:
@@ -78,8 +83,9 @@ def test_map_alignment_can_be_switched_off() -> None:
 
 
 def test_gnss_outlier_mixture_is_on_by_default_and_can_be_turned_off() -> None:
-    assert parse_args(["--drive", "robotcar_01"]).gnss_outlier_weight == pytest.approx(0.05)
-    assert parse_args(["--drive", "robotcar_01", "--gnss-outlier-weight", "0"]).gnss_outlier_weight == 0.0
+    assert estimator_configs(parse_args(["--drive", "robotcar_01"]))[0].gnss_outlier_weight == pytest.approx(0.05)
+    off = estimator_configs(parse_args(["--drive", "robotcar_01", "--gnss-outlier-weight", "0"]))[0]
+    assert off.gnss_outlier_weight == 0.0
 
 
 def test_estimator_configs_resolve_the_run_config() -> None:
@@ -90,11 +96,30 @@ def test_estimator_configs_resolve_the_run_config() -> None:
     assert pf.map_alignment is None and sm.map_alignment is None and sm.measurement_factor == "gaussian"
 
 
+def test_the_default_estimators_are_the_ones_the_run_runs() -> None:
+    pf, sm = estimator_configs(parse_args(["--drive", "robotcar_01"]))
+    assert pf == ParticleFilterConfig() and sm == SmootherConfig()
+    assert ParticleFilter().config == pf and PoseGraphSmoother().config == sm
+    assert rslpf.ParticleFilter is ParticleFilter and rslpf.PoseGraphSmoother is PoseGraphSmoother
+    assert (pf, sm) == (filter_preset(), smoother_preset())
+
+
+@pytest.mark.parametrize("preset", sorted(PRESETS))
+def test_each_preset_is_a_run_setting(preset: str) -> None:
+    alignment, bias = PRESETS[preset]
+    args = (
+        ["--drive", "robotcar_01"]
+        + ([] if alignment else ["--no-map-alignment"])
+        + ([] if bias else ["--no-gnss-bias"])
+    )
+    assert estimator_configs(parse_args(args)) == (filter_preset(preset), smoother_preset(preset))
+
+
 def test_gnss_bias_model_is_on_by_default_with_its_exponent() -> None:
     assert parse_args(["--drive", "robotcar_01"]).gnss_bias is True
     pf, sm = estimator_configs(parse_args(["--drive", "robotcar_01"]))
     assert pf.gnss_exponent == 1.0 and pf.map_alignment.gnss_bias is not None
-    assert sm.gnss_bias is not None and sm.gnss_sigma_scale == pytest.approx(RunConfig.smoother_gnss_sigma_scale)
+    assert sm.gnss_bias is not None and sm.gnss_sigma_scale == pytest.approx(5.0)
     pf, sm = estimator_configs(parse_args(["--drive", "robotcar_01", "--no-gnss-bias"]))
     assert pf.gnss_exponent == 0.5 and pf.map_alignment.gnss_bias is None and sm.gnss_bias is None
     assert sm.gnss_sigma_scale == pytest.approx(np.sqrt(2.0))

@@ -7,7 +7,7 @@ from dataclasses import replace
 import gtsam
 import numpy as np
 import pytest
-from estimation_helpers import faulted, head, measurement_xy_errors, scenario, xy_errors
+from estimation_helpers import basic_smoother_config, faulted, head, measurement_xy_errors, scenario, xy_errors
 
 from rslpf.errors import ConfigError
 from rslpf.estimators.gnss_bias import GnssBias
@@ -64,7 +64,9 @@ class TestCovarianceFrames:
         m = north_certain_measurement(prior)
         cov = m.covariance()
         assert cov[1, 1] < 0.2 and cov[0, 0] > 20.0
-        config = SmootherConfig(measurement_factor="gaussian", kernel="none", anchor_sigma_xy=5.0, use_gnss=False)
+        config = basic_smoother_config(
+            measurement_factor="gaussian", kernel="none", anchor_sigma_xy=5.0, use_gnss=False
+        )
         s = PoseGraphSmoother(config)
         s.add_frame(None, m, initial_pose=prior)
         pose, covs = s.estimate()
@@ -78,7 +80,7 @@ class TestSmoother:
     @pytest.mark.parametrize("incremental", [False, True])
     def test_accuracy_beats_single_frames(self, drive_and_measurements, incremental: bool) -> None:
         drive, meas = drive_and_measurements
-        run = smooth_drive(drive, meas, SmootherConfig(**WEAK_GNSS), incremental=incremental)
+        run = smooth_drive(drive, meas, basic_smoother_config(**WEAK_GNSS), incremental=incremental)
         err = xy_errors(run.estimates, drive.poses)
         per_frame = measurement_xy_errors(meas, drive.poses)
         mode = "iSAM2" if incremental else "batch LM"
@@ -98,7 +100,7 @@ class TestSmoother:
 
     @pytest.mark.parametrize(
         "config",
-        [SmootherConfig(), SmootherConfig(gnss_bias=GnssBias(), gnss_sigma_scale=5.0)],
+        [basic_smoother_config(), basic_smoother_config(gnss_bias=GnssBias(), gnss_sigma_scale=5.0)],
         ids=["fixes_as_priors", "gnss_bias"],
     )
     def test_batch_and_incremental_agree(self, drive_and_measurements, config: SmootherConfig) -> None:
@@ -115,7 +117,10 @@ class TestSmoother:
         errs = {
             k: xy_errors(
                 smooth_drive(
-                    drive, meas, SmootherConfig(measurement_factor="gaussian", kernel=k, **WEAK_GNSS), covariances=False
+                    drive,
+                    meas,
+                    basic_smoother_config(measurement_factor="gaussian", kernel=k, **WEAK_GNSS),
+                    covariances=False,
                 ).estimates,
                 drive.poses,
             ).mean()
@@ -131,7 +136,7 @@ class TestSmoother:
         low = sum(m.quality() < threshold for m in meas)
         flat = sum(m.extras["synthetic_kind"] == "flat" for m in meas)
         assert low >= 0.8 * flat > 5
-        config = SmootherConfig(quality_threshold=threshold, low_quality=policy, **WEAK_GNSS)
+        config = basic_smoother_config(quality_threshold=threshold, low_quality=policy, **WEAK_GNSS)
         run = smooth_drive(drive, meas, config, covariances=False)
         key = "measurement_low_quality_skipped" if policy == "skip" else "measurement_low_quality_inflated"
         assert run.counts[key] == low
@@ -147,7 +152,7 @@ class TestSmoother:
             m.prior_pose, m.grid_x, m.grid_y, m.log_surface, m.headings, np.full(m.headings.size, np.nan)
         )
         with np.errstate(invalid="ignore"):
-            run = smooth_drive(drive, meas, SmootherConfig(**gnss), incremental=True)
+            run = smooth_drive(drive, meas, basic_smoother_config(**gnss), incremental=True)
         assert np.all(np.isfinite(run.estimates)) and np.all(np.isfinite(run.covariances))
         assert run.counts["odometry_missing"] == len(where["nan_odometry"])
         assert run.counts["odometry_spike"] == len(where["spike"])
@@ -160,7 +165,7 @@ class TestSmoother:
 
     def test_gnss_only_follows_gnss(self, drive_and_measurements) -> None:
         drive, _ = drive_and_measurements
-        run = smooth_drive(drive, [None] * len(drive), SmootherConfig(gnss_sigma_scale=1.0))
+        run = smooth_drive(drive, [None] * len(drive), basic_smoother_config(gnss_sigma_scale=1.0))
         err = xy_errors(run.estimates, drive.poses)
         gnss_err = np.hypot(*(drive.gnss - drive.poses[:, :2]).T)
         assert err.mean() < gnss_err.mean() + 0.5 and err.mean() < 5.0
@@ -168,17 +173,17 @@ class TestSmoother:
 
     def test_first_frame_needs_something_and_bad_config(self) -> None:
         with pytest.raises(ConfigError):
-            PoseGraphSmoother().add_frame(None, None)
+            PoseGraphSmoother(basic_smoother_config()).add_frame(None, None)
         with pytest.raises(ConfigError):
-            SmootherConfig(kernel="tukey-ish")
+            basic_smoother_config(kernel="tukey-ish")
         with pytest.raises(ConfigError):
-            PoseGraphSmoother().estimate()
+            PoseGraphSmoother(basic_smoother_config()).estimate()
 
 
 class TestFixedLag:
     """``fixed_lag_s``: gtsam.IncrementalFixedLagSmoother keeps the last seconds only."""
 
-    CONFIG = SmootherConfig(gnss_bias=GnssBias(2.5, 30.0), gnss_sigma_scale=5.0)
+    CONFIG = basic_smoother_config(gnss_bias=GnssBias(2.5, 30.0), gnss_sigma_scale=5.0)
 
     def test_a_lag_longer_than_the_drive_is_plain_isam2(self, drive_and_measurements) -> None:
         drive, meas = drive_and_measurements
@@ -221,4 +226,4 @@ class TestFixedLag:
 
     def test_lag_must_be_positive(self) -> None:
         with pytest.raises(ConfigError):
-            SmootherConfig(fixed_lag_s=0.0)
+            basic_smoother_config(fixed_lag_s=0.0)

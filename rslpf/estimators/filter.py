@@ -43,6 +43,7 @@ from ..geometry import wrap_angle
 from ..maps.alignment import MapAlignment
 from ..sensor.measurement import Measurement
 from .gnss import gnss_log_likelihood, valid_fix
+from .gnss_bias import GnssBias
 from .map_alignment import MapAlignmentConfig, OnlineMapAlignment
 from .motion_model import MotionNoise, MotionResolver, _wrap, sample_odometry
 from .particles import RESAMPLERS, LikelihoodAverages, logsumexp, resample_indices
@@ -70,11 +71,16 @@ _CHI2_2DOF_99 = 9.21  # chi-square, 2 dof, 99%
 class ParticleFilterConfig:
     """Particle filter settings. Metres, radians, shares of the particle count.
 
+    The defaults are the tuned preset (``rslpf.estimators.presets``, "tuned"): what
+    ``rslpf.run`` runs and its figures measure, chosen on validation worlds only.
+
     likelihood_exponent: the measurement log-likelihood is multiplied by it (< 1 tempers a
         likelihood whose errors are correlated between consecutive frames).
-    fuse_gnss / gnss_sigma_scale / gnss_exponent: GNSS as a likelihood every frame (its errors
-        are a slowly wandering bias, hence a weak exponent by default); gnss_outlier_weight /
-        gnss_outlier_scale: its Gaussian mixed with a wider one (multipath outliers).
+    fuse_gnss / gnss_sigma_scale / gnss_exponent: GNSS as a likelihood every frame. Its errors
+        are a slowly wandering bias: with the map alignment's GNSS bias model each fix counts
+        fully (exponent 1), less its predicted bias; without it, correlated fixes are tempered
+        (0.5). gnss_outlier_weight / gnss_outlier_scale: its Gaussian mixed with a wider one
+        (multipath outliers: the reported sigma is optimistic exactly then).
     quality_threshold: measurements whose quality() is below it are skipped.
     resample_threshold: resample when ESS < resample_threshold * N.
     alpha_slow, alpha_fast, recovery_ratio, max_inject_fraction: Augmented MCL; inject
@@ -90,7 +96,8 @@ class ParticleFilterConfig:
     recovery_min_speed_mps: no injection while the odometry says the vehicle moves slower than
         this: standing still it cannot get lost, its scans repeat (so do their errors) and the
         GNSS course over ground, the injected particles' heading prior, is meaningless.
-    map_alignment: estimate the map's georeferencing error online with these settings (None: off).
+    map_alignment: estimate the map's georeferencing error online with these settings, by
+        default with the GNSS bias in its state (None: off).
     """
 
     n_particles: int = 2000
@@ -99,8 +106,8 @@ class ParticleFilterConfig:
     quality_threshold: float = 0.0
     fuse_gnss: bool = True
     gnss_sigma_scale: float = 1.0
-    gnss_exponent: float = 0.05
-    gnss_outlier_weight: float = 0.0
+    gnss_exponent: float = 1.0
+    gnss_outlier_weight: float = 0.05
     gnss_outlier_scale: float = 10.0
     resample_threshold: float = 0.5
     resampler: str = "systematic"
@@ -115,7 +122,7 @@ class ParticleFilterConfig:
     recovery_from_measurement: bool = False
     recovery_min_speed_mps: float = 0.5  # urban:2001 (validation): fewer heading slips at standstill
     gnss_gate: bool = True
-    map_alignment: MapAlignmentConfig | None = None
+    map_alignment: MapAlignmentConfig | None = field(default_factory=lambda: MapAlignmentConfig(gnss_bias=GnssBias()))
 
     def __post_init__(self) -> None:
         if self.n_particles < 2:

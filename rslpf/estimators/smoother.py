@@ -73,9 +73,10 @@ _CHI2_3DOF_99 = 11.345
 
 @dataclass(frozen=True)
 class SmootherConfig:
-    """Smoother settings. Metres, radians. The defaults of likelihood_exponent,
-    measurement_factor and gnss_sigma_scale were chosen on validation drives (urban:2001:1500,
-    highway:2001:3000, highway:2002), never on the test drives.
+    """Smoother settings. Metres, radians. The defaults are the tuned preset
+    (``rslpf.estimators.presets``, "tuned"), what ``rslpf.run`` runs: likelihood_exponent,
+    measurement_factor and the GNSS weight were chosen on validation drives (urban:2000:1500,
+    urban:2001:1500, highway:2001:3000, highway:2002), never on the test drives.
 
     likelihood_exponent: measurement covariances are divided by it (< 1 accounts for errors
         correlated between consecutive frames, as the particle filter's tempering).
@@ -85,7 +86,9 @@ class SmootherConfig:
         sigmas (None: the usual 95%-efficiency constants, Huber 1.345, Cauchy 2.3849).
     min_sigma_xy, min_sigma_theta: floors added to every measurement's covariance.
     quality_threshold, low_quality ("inflate" | "skip"), low_quality_inflation.
-    use_gnss, gnss_sigma_scale: GNSS position factors (reported sigma times the scale).
+    use_gnss, gnss_sigma_scale: GNSS position factors (reported sigma times the scale; with the
+        bias model the scale applies to the white part: 5; without it sqrt(2), the filter's
+        GNSS exponent 0.5 as a sigma).
     gnss_bias: model the fixes' error as a Gauss-Markov bias plus white noise
         (``rslpf.estimators.gnss_bias``; the white part's sigma times gnss_sigma_scale); None: every fix
         is an independent position prior.
@@ -112,14 +115,14 @@ class SmootherConfig:
     low_quality: str = "inflate"
     low_quality_inflation: float = 25.0
     use_gnss: bool = True
-    gnss_sigma_scale: float = float(np.sqrt(2.0))  # the filter's GNSS exponent 0.5 as a sigma
-    gnss_bias: GnssBias | None = None
+    gnss_sigma_scale: float = 5.0
+    gnss_bias: GnssBias | None = field(default_factory=GnssBias)
     anchor_sigma_xy: float = 100.0
     anchor_sigma_theta: float = float(np.pi)
     lm_max_iterations: int = 100
     isam_relinearize_threshold: float = 0.01
     isam_extra_updates: int = 1
-    map_alignment: MapAlignmentConfig | None = None
+    map_alignment: MapAlignmentConfig | None = field(default_factory=lambda: MapAlignmentConfig(gnss_bias=GnssBias()))
     fixed_lag_s: float | None = None
 
     def __post_init__(self) -> None:
