@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
 import sys
 import time
 from dataclasses import asdict, replace
@@ -29,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import network_inputs  # noqa: E402
 
 from rslpf.baselines.canny_cv import CannyCVConfig, localise  # noqa: E402
+from rslpf.cache import write_report  # noqa: E402
 from rslpf.data.drives import VAL_SEEDS, load_drive  # noqa: E402
 from rslpf.evaluation.metrics import summarise  # noqa: E402
 from rslpf.evaluation.perframe import draw_priors  # noqa: E402
@@ -117,24 +117,22 @@ def main() -> None:
     print(f"  {ms:.0f} ms per frame; verdict: {verdict}")
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(
-        json.dumps(
-            dict(
-                drive=drive.name,
-                frames=int(frames.size),
-                every=a.every,
-                seed=a.seed,
-                config=asdict(best_cfg),
-                size=size_for(best_res),
-                resolution=best_res,
-                tuned_on=[w[0].name for w in worlds],
-                tuning=tuning,
-                prior=prior_m,
-                canny_cv=canny_m,
-                ms_per_frame=ms,
-            ),
-            indent=2,
-        )
+    write_report(
+        out,
+        dict(
+            drive=drive.name,
+            frames=int(frames.size),
+            every=a.every,
+            seed=a.seed,
+            config=asdict(best_cfg),
+            size=size_for(best_res),
+            resolution=best_res,
+            tuned_on=[w[0].name for w in worlds],
+            tuning=tuning,
+            prior=prior_m,
+            canny_cv=canny_m,
+            ms_per_frame=ms,
+        ),
     )
 
 

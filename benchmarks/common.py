@@ -25,6 +25,7 @@ import numpy as np
 
 import rslpf
 from rslpf.baselines.canny_cv import CannyCVConfig
+from rslpf.cache import portable_path  # noqa: E402
 from rslpf.data.drive import Drive, frame_velocity
 from rslpf.errors import DataFormatError, OutsideMapError, ShapeError
 from rslpf.radar.scan import RadarScan, polar_to_cartesian
@@ -404,7 +405,8 @@ def results_markdown(results: dict) -> str:
         f"run_pipeline, prior = GNSS, {cfg['particles']} particles) are scored at the same frames."
         + (" **Quick run** (a few frames per drive): not for quoting." if cfg["quick"] else ""),
         "",
-        f"RSL-Net weights: `{(c['rslnet_weights'] or {}).get('path')}` (net config {c['rslnet_net']}); "
+        f"RSL-Net weights: `{portable_path((c['rslnet_weights'] or {}).get('path') or '-')}` "
+        f"(net config {c['rslnet_net']}); "
         f"Canny + CV settings: {c['canny_cv_source']}, on {c.get('canny_cv_size')} px crops at "
         f"{c.get('canny_cv_resolution')} m/px.",
         "",

@@ -52,6 +52,7 @@ from common import (  # noqa: E402
 )
 
 from rslpf.baselines.canny_cv import CannyCVConfig  # noqa: E402
+from rslpf.cache import portable_path, write_report  # noqa: E402
 from rslpf.cli import cli_main  # noqa: E402
 from rslpf.data.drive import Drive  # noqa: E402
 from rslpf.errors import ConfigError, RslpfError  # noqa: E402
@@ -154,7 +155,7 @@ def canny_settings(cfg: CompareConfig, search_radius_m: float) -> CannySettings:
             resolution = float(data.get("resolution", cfg.canny_resolution))
         except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
             raise ConfigError(f"{path}: not a canny_cv_check result ({exc})") from exc
-        source = f"{path} (tuned on {data.get('tuned_on')})"
+        source = f"{portable_path(path)} (tuned on {data.get('tuned_on')})"
     if not math.isclose(config.search_radius_m, search_radius_m):
         log.warning(
             "Canny + CV: searching RSL-Net's +-%.1f m (its settings say +-%.1f m)",
@@ -175,7 +176,7 @@ def train_baseline(method: str, cfg: CompareConfig, rslnet_weights: str, net_con
     folder = Path(cfg.out) / "train"
     folder.mkdir(parents=True, exist_ok=True)
     net_json = folder / "net_config.json"
-    net_json.write_text(json.dumps(net_config, indent=2))
+    write_report(net_json, net_config)
     uses_rslnet = bool(METHODS[method].rslnet_modules)
     tcfg = BaselineTrainConfig(
         method=method,
@@ -462,7 +463,7 @@ def _run_compare(cfg: CompareConfig, loader: Callable[[str], Drive] | None) -> d
         prior_seed=cfg.seed,
         code_digest=code_digest(),
     )
-    (out / "config.json").write_text(json.dumps(json_ready(resolved), indent=2))
+    write_report(out / "config.json", json_ready(resolved))
     results: dict = {"config": resolved, "drives": {}}
     for name in cfg.drives:
         drive = loader(name) if loader is not None else load_named_drive(name, cfg)
@@ -476,7 +477,7 @@ def _run_compare(cfg: CompareConfig, loader: Callable[[str], Drive] | None) -> d
             drive.poses[frames], np.random.default_rng(cfg.seed), cfg.max_offset_m, cfg.max_heading_offset_rad
         )
         results["drives"][drive.name] = evaluate_drive(drive, frames, priors, methods, sensor, canny, cfg, out)
-    (out / "results.json").write_text(json.dumps(json_ready(results), indent=2))
+    write_report(out / "results.json", json_ready(results))
     (out / "results.md").write_text(results_markdown(results))
     return results
 

@@ -10,7 +10,6 @@ with its ms per frame. ``python benchmarks/fixed_lag.py [--frames 600] [--lags 1
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from dataclasses import replace
@@ -20,6 +19,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from rslpf.cache import write_report  # noqa: E402
 from rslpf.cli import cli_main  # noqa: E402
 from rslpf.estimators.smoother import PoseGraphSmoother, SmootherConfig, smooth_drive  # noqa: E402
 from rslpf.estimators.synthetic import (  # noqa: E402
@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{r['ms_per_frame']:.1f} ms per frame"
         )
     if args.json is not None:
-        args.json.write_text(json.dumps(res, indent=2))
+        write_report(args.json, res)
     return 0
 
 

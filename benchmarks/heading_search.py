@@ -18,7 +18,6 @@ Prints mean and median e_theta (deg) and e_xy (m, argmax of the chosen surface) 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -27,6 +26,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from rslpf.cache import write_report  # noqa: E402
 from rslpf.cli import cli_main  # noqa: E402
 from rslpf.data.pairs import PairBank, PairDataset  # noqa: E402
 from rslpf.net.checkpoint import load_model  # noqa: E402
@@ -128,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{t['e_xy_median']:>8.2f}"
         )
     if a.out:
-        Path(a.out).write_text(json.dumps(dict(pairs=int(idx.size), weights=a.weights, table=table), indent=2))
+        write_report(a.out, dict(pairs=int(idx.size), weights=a.weights, table=table))
     return 0
 
 

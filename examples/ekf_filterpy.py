@@ -15,7 +15,6 @@ ground. ``run_ekf(drive, measurements)`` takes one ``Measurement`` or None per f
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -23,6 +22,7 @@ from pathlib import Path
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
+from rslpf.cache import write_report
 from rslpf.data.drive import Drive
 from rslpf.errors import RslpfError, ShapeError
 from rslpf.estimators.gnss import valid_fix
@@ -215,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
             "counts": run.counts,
         }
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(report, indent=2))
+        write_report(args.out, report)
     return 0
 
 

@@ -24,7 +24,6 @@ measurements)`` takes one ``Measurement`` or None per frame.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -32,6 +31,7 @@ from pathlib import Path
 import gtsam
 import numpy as np
 
+from rslpf.cache import write_report
 from rslpf.data.drive import Drive
 from rslpf.errors import RslpfError, ShapeError
 from rslpf.estimators.gnss import valid_fix
@@ -251,7 +251,7 @@ def main(argv: list[str] | None = None) -> int:
             "counts": run.counts,
         }
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(report, indent=2))
+        write_report(args.out, report)
     return 0
 
 

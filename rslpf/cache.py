@@ -33,6 +33,9 @@ __all__ = [
     "atomic_open",
     "json_text",
     "write_json",
+    "portable_path",
+    "portable",
+    "write_report",
     "read_json",
     "write_npz",
     "read_npz",
@@ -107,6 +110,51 @@ def json_text(obj: Any) -> str:
 def write_json(path: str | Path, obj: Any) -> None:
     """Write ``obj`` as indented JSON (see ``json_text``), atomically."""
     text = json_text(obj)
+    with atomic_open(path, "w") as f:
+        f.write(text)
+
+
+def _repository_root() -> Path:
+    """The source checkout rslpf runs from (holding pyproject.toml), else the working folder."""
+    root = Path(__file__).resolve().parent.parent
+    return root if (root / "pyproject.toml").is_file() else Path.cwd()
+
+
+def portable_path(path: str | Path) -> str:
+    """``path`` as generated files write it: relative to the repository (``..`` where it lies
+    outside), so that no file carries the absolute paths of the machine that wrote it."""
+    p = Path(path).expanduser()
+    if not p.is_absolute():
+        return str(path)
+    return os.path.relpath(p, _repository_root())
+
+
+def portable(obj: Any) -> Any:
+    """``obj`` with every string that is an absolute path made portable (``portable_path``),
+    through dicts, lists and tuples."""
+    if isinstance(obj, str):
+        return portable_path(obj) if obj.startswith(os.sep) and not any(c.isspace() for c in obj) else obj
+    if isinstance(obj, Path):
+        return portable_path(obj)
+    if isinstance(obj, dict):
+        return {k: portable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [portable(v) for v in obj]
+    return obj
+
+
+def write_report(path: str | Path, obj: Any) -> None:
+    """Write a command's output record (config, metrics, results) as indented JSON in its own
+    key order, numpy values as numbers, paths portable, atomically."""
+
+    def plain(o: Any) -> Any:
+        if isinstance(o, np.generic):
+            return o.item()
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+        return str(o)
+
+    text = json.dumps(portable(obj), indent=2, default=plain) + "\n"
     with atomic_open(path, "w") as f:
         f.write(text)
 

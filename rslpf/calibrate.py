@@ -11,8 +11,8 @@ from __future__ import annotations
 import argparse
 import json
 from dataclasses import asdict
-from pathlib import Path
 
+from .cache import write_report
 from .cli import cli_main
 from .data.pairs import PairBank
 from .net.rescore import HEADING_MODE_HELP
@@ -34,10 +34,9 @@ def main(argv: list[str] | None = None) -> int:
     sensor = SensorModel.pretrained(a.weights, heading_mode=a.heading_mode)
     cal, report = calibrate(sensor, PairBank(a.val_bank), a.samples)
     report["calibration"] = asdict(cal)
-    text = json.dumps(report, indent=2)
-    print(text)
+    print(json.dumps(report, indent=2))
     if a.out:
-        Path(a.out).write_text(text)
+        write_report(a.out, report)
     return 0
 
 

@@ -10,13 +10,13 @@ like the paper's Figure 1 go to ``DIR/frame_*.png``.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
+from .cache import write_report
 from .cli import cli_main
 from .data.drive import frame_velocity
 from .errors import RslpfError
@@ -97,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
 
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
+    write_report(out / "config.json", asdict(cfg))
     drive = load_drive(cfg.drive, satellite=cfg.satellite)
     if drive.satellite is None:
         raise RslpfError(f"{cfg.drive}: no overhead imagery; pass --satellite")
@@ -118,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
         heading_mode=sensor.heading_mode.key,
         sensor_meta={k: v for k, v in sensor.meta.items() if k != "history"},
     )
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
+    write_report(out / "metrics.json", metrics)
     figures(drive, sensor, pred, out, cfg.figures)
     print(
         f"{drive.name}: every {cfg.every}th frame, {metrics['frames']} frames, prior seed {cfg.seed}, "

@@ -13,6 +13,7 @@ import json
 from dataclasses import asdict
 from pathlib import Path
 
+from .cache import write_report
 from .cli import cli_main
 from .data.pairs import PairBank
 from .errors import RslpfError
@@ -182,7 +183,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(a.out)
     export_weights(model, out, meta)
     (out.parent / "README.md").write_text(model_card(meta))
-    (out.with_suffix(".json")).write_text(json.dumps(meta, indent=2, default=str))
+    write_report(out.with_suffix(".json"), meta)
     print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB) and its model card")
     print(json.dumps(meta["calibration_reports"], indent=2))
     return 0

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-#: The real test files live beside the repository, never inside it (DESIGN.md).
+#: The real test files live beside the repository, never inside it (``docs/design.md``).
 SHARED_DATA = Path(__file__).resolve().parent.parent.parent / "shared" / "data"
 
 

@@ -455,8 +455,7 @@ def test_shipped_baseline_weights_load_and_match_their_cards() -> None:
     from rslpf.baselines.ship import BASELINE_WEIGHTS
 
     shipped = sorted(BASELINE_WEIGHTS.glob("*.pt"))
-    if not shipped:
-        pytest.skip("no baseline weights shipped in rslpf/weights/baselines")
+    assert shipped, "no baseline weights shipped in rslpf/weights/baselines"
     card = (BASELINE_WEIGHTS / "README.md").read_text()
     for path in shipped:
         model, data = load_baseline(path)

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from test_pairs import landmark_map, landmark_scan
+from landmark_scene import landmark_map, landmark_scan
 from tiny_net import TINY
 
 from rslpf.baselines.common import BaselineConfig

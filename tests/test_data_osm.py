@@ -447,7 +447,7 @@ def test_missing_file(tmp_path: Path) -> None:
 def test_real_oxford_extract(shared_data: Path) -> None:
     path = shared_data / "osm" / "oxford.osm"
     if not path.is_file():
-        pytest.skip(f"{path} not found")
+        pytest.skip(f"real test data: {path} not found (an older copy of the data folder)")
     data = load_osm(path)
     counts = data.summary()
     assert data.crs == "EPSG:32630" and data.timestamp == "2015-02-25T10:15:02Z"

@@ -33,7 +33,7 @@ from rslpf.maps.satellite import SatelliteMap
 from rslpf.radar.scan import RadarScan
 
 sys.path.insert(0, str(Path(__file__).parent))
-from test_sim_drive import dual_carriageway, grid_world  # noqa: E402
+from sim_scenes import dual_carriageway, grid_world  # noqa: E402
 
 
 class FakeSim:
@@ -300,17 +300,11 @@ class TestFolders:
         assert calls == [(tmp_path, "map.tif", {"frames": 3})]
 
     def test_real_oxford_folder(self, shared_data: Path) -> None:
-        pytest.importorskip("rslpf.data.oxford", reason="the Oxford loader is not written yet")
         d = load_drive(shared_data / "oxford_radar_tiny")
         assert len(d) >= 2
 
 
 # --------------------------------------------------------------------------- built-ins (slow)
-
-
-def _real_simulator() -> None:
-    for name in ("rslpf.sim.world", "rslpf.sim.satellite", "rslpf.sim.radar"):
-        pytest.importorskip(name, reason=f"{name} is not available yet")
 
 
 @pytest.mark.slow
@@ -319,7 +313,6 @@ def test_builtin_drives_report(
     name: str, min_length: float, closed: bool, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """Lengths of the built-ins, and (printed with -s) generation, cache and scan timings."""
-    _real_simulator()
     monkeypatch.setenv("RSLPF_CACHE", str(tmp_path))
     t0 = time.perf_counter()
     d = load_drive(name)

@@ -27,7 +27,7 @@ def test_priors_are_seeded_and_bounded() -> None:
 
 def test_score_of_known_errors() -> None:
     """A vehicle heading north (theta = pi/2) estimated 2 m too far east: e_x (forward) 0,
-    e_y (left) -2 m, as DESIGN.md defines the errors; one missing frame is counted."""
+    e_y (left) -2 m, as ``docs/design.md`` defines the errors; one missing frame is counted."""
     truth = np.array([[0.0, 0.0, np.pi / 2]] * 4)
     est = truth.copy()
     est[:, 0] += 2.0

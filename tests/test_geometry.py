@@ -1,4 +1,4 @@
-"""Conventions of rslpf.geometry: SE(2) algebra and the pixel maps (DESIGN.md, Conventions)."""
+"""Conventions of rslpf.geometry: SE(2) algebra and the pixel maps (``docs/design.md``, Conventions)."""
 
 from __future__ import annotations
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from test_pairs import landmark_drive
+from landmark_scene import landmark_drive
 
 from rslpf.errors import RslpfError
 from rslpf.show import frame_figure, main

@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from rslpf.errors import RslpfError, ShapeError
+from rslpf.errors import ShapeError
 from rslpf.geometry import radar_pixel_from_vehicle, transform_points
 from rslpf.radar.scan import polar_to_cartesian
 from rslpf.sim.compare_real import scan_statistics, street_world, sweep_poses
@@ -262,12 +262,10 @@ def test_realism_statistics_in_range(street):
     assert s["tenths"][0] > s["tenths"][-1]
 
 
-def test_generated_world_if_available():
-    world_mod = pytest.importorskip("rslpf.sim.world", reason="the world generator is not available")
-    try:
-        world = world_mod.generate_world("urban", 0)
-    except (ImportError, RslpfError) as e:  # the generator is another module, possibly in progress
-        pytest.skip(f"generate_world('urban', 0) failed: {e}")
+def test_scan_of_a_generated_world():
+    from rslpf.sim.world import generate_world
+
+    world = generate_world("urban", 0)
     from rslpf.sim.compare_real import road_poses
 
     mid = road_poses(world, 1, np.random.default_rng(0))[0]

@@ -6,7 +6,7 @@ is computed for every (x, y) shift by zero-padded FFTs; the best (x, y, theta) w
 Edges are widened by a Gaussian before correlating (a soft chamfer), which tolerates the
 offsets between where a radar sees a wall and where a roof edge lies in the image.
 
-Offsets follow DESIGN.md: d = p_true - p_prior (m, east/north); the radar's position lies at
+Offsets follow ``docs/design.md``: d = p_true - p_prior (m, east/north); the radar's position lies at
 crop pixel c + (-d_y, d_x) / res, and a correlation peak at shift (u_row, u_col) means
 d = (u_col * res, -u_row * res).
 """

@@ -14,6 +14,7 @@ import json
 import shutil
 from pathlib import Path
 
+from ..cache import write_report
 from ..cli import cli_main
 from ..data.pairs import PairBank
 from ..errors import RslpfError
@@ -102,7 +103,7 @@ def ship(run: str | Path, dest: str | Path = BASELINE_WEIGHTS, machine: str = "2
     dest.mkdir(parents=True, exist_ok=True)
     out = dest / f"{model.method}.pt"
     shutil.copyfile(weights, out)
-    (dest / f"{model.method}.json").write_text(json.dumps(meta, indent=2, default=str))
+    write_report(dest / f"{model.method}.json", meta)
     (dest / "README.md").write_text(model_card(dest))
     return out
 
@@ -113,7 +114,7 @@ def model_card(dest: str | Path = BASELINE_WEIGHTS) -> str:
     lines = [
         "# Comparison methods (the paper's Table I)",
         "",
-        "Weights of the learned comparison methods of `rslpf.baselines`, each trained on this machine",
+        "Weights of the learned comparison methods of `rslpf.baselines`, each trained on the CPU its card names",
         "with `python -m rslpf.baselines.train` on the same pair banks as RSL-Net (`../README.md`),",
         "and loaded by `benchmarks/compare.py`. **Trained on simulated data only** (simulator "
         f"version {metas[0]['sim_version'] if metas else SIM_VERSION}).",
@@ -134,7 +135,7 @@ def model_card(dest: str | Path = BASELINE_WEIGHTS) -> str:
     lines += [
         "",
         "Validation: the held-out worlds of the validation bank, the methods' own heading and",
-        "translation outputs, errors in the vehicle frame (DESIGN.md). Minutes: elapsed training time",
+        "translation outputs, errors in the vehicle frame (``docs/design.md``). Minutes: elapsed training time",
         "summed over resumed runs, with the threads of the command (other jobs may have shared the cores).",
         "",
         "## Commands",

@@ -27,6 +27,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, RandomSampler, Subset
 
+from ..cache import write_report
 from ..cli import cli_main
 from ..data.pairs import PairBank, PairDataset
 from ..errors import ConfigError, RslpfError
@@ -243,17 +244,17 @@ class BaselineTrainer:
     def run(self) -> dict:
         self._setup()
         self.out.mkdir(parents=True, exist_ok=True)
-        (self.out / "train_config.json").write_text(
-            json.dumps(
+        write_report(
+            self.out / "train_config.json",
+            (
                 {
                     "train": asdict(self.config),
                     "baseline": self.model.config.to_dict(),
                     "stages": self.stages,
                     "steps": self.steps,
                     "seconds": self.seconds,
-                },
-                indent=2,
-            )
+                }
+            ),
         )
         done_this_run = 0
         while self.state["stage"] < len(self.stages):
@@ -303,9 +304,7 @@ class BaselineTrainer:
         }
         path = self.out / "weights.pt"
         size = export_baseline(model, path, meta, self.config.precision)
-        (self.out / "weights.json").write_text(
-            json.dumps({"meta": meta, "bytes": size, "baseline": model.config.to_dict()}, indent=2)
-        )
+        write_report(self.out / "weights.json", {"meta": meta, "bytes": size, "baseline": model.config.to_dict()})
         if size > MAX_SHIPPED_BYTES:
             log.warning("%s: %d bytes exceeds the %d-byte shipping limit", path, size, MAX_SHIPPED_BYTES)
         model.to(self.device)

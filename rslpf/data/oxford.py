@@ -1,6 +1,6 @@
 """Oxford Radar RobotCar: radar scans, GPS/INS, radar odometry and extrinsics -> ``Drive``.
 
-Frames (the SDK's conventions, translated to rslpf's; see DESIGN.md "Conventions"):
+Frames (the SDK's conventions, translated to rslpf's; see ``docs/design.md``, "Conventions"):
 - The SDK's vehicle and sensor frames are x forward, y right, z down, yaw clockwise seen
   from above. rslpf's are x forward, y left: (x, y, yaw) -> (x, -y, -yaw) on loading, for
   ``gt/radar_odometry.csv`` and for ``extrinsics/*.txt``.

@@ -1,4 +1,4 @@
-"""Training pairs for RSL-Net, as the paper trains on them (offsets as DESIGN.md defines them).
+"""Training pairs for RSL-Net, as the paper trains on them (offsets as ``docs/design.md`` defines them).
 
 For a frame with true pose (x, y, theta) one pair holds:
 

@@ -4,7 +4,7 @@ without a world, a radar simulator or a network.
 The drive is a unicycle at roughly constant speed with a smoothly wandering yaw rate; its
 odometry errs by a few percent, its GNSS fixes by a slowly wandering bias plus white noise.
 A measurement is a likelihood over the search space around a prior pose, as the sensor model
-contract describes (DESIGN.md): a Gaussian peak at the truth plus an error (correlated between
+contract describes (``docs/design.md``): a Gaussian peak at the truth plus an error (correlated between
 consecutive frames, AR(1)), on a lumpy background; some frames are outliers (the peak at a
 wrong place and heading), some are flat (no peak at all); when the truth lies outside the
 search space only the background is left.

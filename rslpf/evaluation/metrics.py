@@ -1,4 +1,4 @@
-"""Localisation errors as every rslpf table and JSON reports them (DESIGN.md, "Errors").
+"""Localisation errors as every rslpf table and JSON reports them (``docs/design.md``, "Errors").
 
 With p the estimate and g the truth: (e_x, e_y) = R(theta_g)^T (p_xy - g_xy) in the true
 vehicle frame (longitudinal, lateral), e_theta = wrap(p_theta - g_theta); tables give means

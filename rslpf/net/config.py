@@ -330,7 +330,7 @@ def _paper() -> NetConfig:
 
 
 def _cpu() -> NetConfig:
-    # Chosen with benchmarks/speed_net.py on the 2-core dev machine (2 threads, batch 1,
+    # Chosen with benchmarks/speed_net.py on a 2-core x86-64 CPU (2 threads, batch 1,
     # 45 headings): ~40 ms per localisation. 128 px at 1.3 m/px keeps a 166 m field of view
     # (the paper's 222 m, the +-21.66 m offsets x 3.8); scoring headings at 96 px keeps 1
     # degree at 0.8 px of motion near the edge (64 px: 0.56 px, 10 ms less); the generator,

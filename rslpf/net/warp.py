@@ -1,6 +1,6 @@
 """Differentiable rotation and translation of square images (torch, bilinear, zero fill).
 
-Conventions (DESIGN.md): images are (B, C, N, N), the centre is ((N - 1) / 2, (N - 1) / 2)
+Conventions (``docs/design.md``): images are (B, C, N, N), the centre is ((N - 1) / 2, (N - 1) / 2)
 in (row, col). A rotation by ``angle`` is counter-clockwise *as the image is seen* (rows run
 down), exactly as ``cv2.getRotationMatrix2D(centre, degrees(angle), 1)`` with
 ``cv2.warpAffine`` (``rslpf.radar.rotate_north_up`` is the numpy reference). A shift

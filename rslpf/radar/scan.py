@@ -1,4 +1,4 @@
-"""Polar radar scans and their Cartesian images (Oxford SDK convention, DESIGN.md).
+"""Polar radar scans and their Cartesian images (Oxford SDK convention, ``docs/design.md``).
 
 A Navtech scan's azimuth increases clockwise seen from above: a return at range r and
 azimuth phi lies at (x, y) = (r cos phi, -r sin phi) in the vehicle frame (x forward, y left).

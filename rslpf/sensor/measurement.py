@@ -1,4 +1,4 @@
-"""Measurement: one frame's RSL-Net output as a likelihood over poses (DESIGN.md, the sensor
+"""Measurement: one frame's RSL-Net output as a likelihood over poses (``docs/design.md``, the sensor
 model contract).
 
 A measurement holds a correlation surface over position offsets d = (d_x, d_y) (metres east

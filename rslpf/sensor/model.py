@@ -53,7 +53,7 @@ class SensorModel:
         heading_mode: HeadingMode | str = "argmax",
     ) -> None:
         """``channels_last`` switches the model (in place) and its inputs to the channels-last
-        memory format: on the 2-core dev CPU 1.14x faster in benchmarks/speed.py (1.07x for
+        memory format: on a 2-core x86-64 CPU 1.14x faster in benchmarks/speed.py (1.07x for
         ``forward`` on the shipped weights), surfaces equal to 1e-4. ``heading_mode``
         (``rslpf.net.rescore.HeadingMode`` or its key) picks how the heading is chosen:
         ``argmax`` is the paper's argmax of alpha, ``top3`` re-scores h's 3 best headings by the

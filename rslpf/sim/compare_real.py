@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import logging
 import sys
 import time
@@ -24,6 +23,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ..cache import write_report
 from ..cli import cli_main
 from ..radar.navtech import decode_navtech_png
 from ..radar.scan import RadarScan, polar_to_cartesian
@@ -373,10 +373,10 @@ def main(argv: list[str] | None = None) -> int:
     }
     if args.image is not None:
         _side_by_side(real_scans, sim_scans, args.image, args.image_size, args.image_res)
-        args.image.with_suffix(".json").write_text(json.dumps(record, indent=1))
+        write_report(args.image.with_suffix(".json"), record)
         print(f"image: {args.image} (top: real scan 0 | sim; bottom: real scan {len(real_scans) // 2} | sim)")
     if args.json is not None:
-        args.json.write_text(json.dumps(record, indent=1))
+        write_report(args.json, record)
     return 0
 
 

@@ -19,6 +19,7 @@ import torch.nn.functional as F
 from torch import nn
 from torch.utils.data import DataLoader, DistributedSampler, RandomSampler
 
+from ..cache import write_report
 from ..data.pairs import PairBank, PairDataset
 from ..errors import RslpfError
 from ..geometry import wrap_angle
@@ -225,8 +226,8 @@ class Trainer:
         self._setup()
         self.out.mkdir(parents=True, exist_ok=True)
         if self.rank == 0:
-            (self.out / "train_config.json").write_text(
-                json.dumps({"train": asdict(self.config), "net": self.net_config.to_dict()}, indent=2)
+            write_report(
+                self.out / "train_config.json", {"train": asdict(self.config), "net": self.net_config.to_dict()}
             )
         steps_done_this_run = 0
         while self.state["stage"] < len(STAGES):
