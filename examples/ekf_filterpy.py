@@ -17,14 +17,22 @@ from __future__ import annotations
 import argparse
 import sys
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
 from rslpf.cache import write_report
+from rslpf.cli import (
+    ArgumentParser,
+    cli_main,
+    existing_file,
+    float_in,
+    non_negative_int,
+    output_file,
+    positive_int,
+)
 from rslpf.data.drive import Drive
-from rslpf.errors import RslpfError, ShapeError
+from rslpf.errors import ShapeError
 from rslpf.estimators.gnss import valid_fix
 from rslpf.estimators.motion_model import MotionNoise, MotionResolver, odometry_covariance
 from rslpf.estimators.synthetic import (
@@ -180,25 +188,47 @@ def sensor_inputs(name: str, frames: int, weights: str | None) -> tuple[Drive, l
     return drive, out
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--frames", type=int, default=200, help="frames of the synthetic drive (4 Hz)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the synthetic drive and measurements")
-    parser.add_argument("--outlier-rate", type=float, default=0.1, help="share of wrong-place measurements")
-    parser.add_argument("--out", type=Path, default=None, help="write results and config as JSON here")
+#: Frames of a run at most: every measurement's surface is kept (~130 KB each).
+MAX_FRAMES = 10_000
+
+
+def _parser() -> ArgumentParser:
+    """The command line; options are checked while parsing (one ``error:`` line, status 2)."""
+    parser = ArgumentParser(prog="python examples/ekf_filterpy.py", description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--frames", type=frame_count, default=200, help=f"frames of the drive (4 Hz; 1 to {MAX_FRAMES})"
+    )
+    parser.add_argument("--seed", type=non_negative_int, default=0, help="seed of the synthetic drive and measurements")
+    parser.add_argument(
+        "--outlier-rate", type=OUTLIER_RATE, default=0.1, help="share of wrong-place measurements, in [0, 1)"
+    )
+    parser.add_argument("--out", type=output_file, default=None, help="write results and config as JSON here")
     parser.add_argument("--drive", default=None, help="use this rslpf drive and RSL-Net instead of synthetic data")
-    parser.add_argument("--weights", default=None, help="RSL-Net checkpoint for --drive (default: shipped)")
-    args = parser.parse_args(argv)
-    try:
-        if args.drive:
-            drive, measurements = sensor_inputs(args.drive, args.frames, args.weights)
-        else:
-            drive, measurements = synthetic_inputs(args.frames, args.seed, args.outlier_rate)
-        config = EkfConfig()
-        run = run_ekf(drive, measurements, config)
-    except RslpfError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
+    parser.add_argument("--weights", type=existing_file, default=None, help="RSL-Net checkpoint for --drive")
+    return parser
+
+
+def frame_count(text: str) -> int:
+    """An argparse type: frames in [1, MAX_FRAMES]."""
+    value = positive_int(text)
+    if value > MAX_FRAMES:
+        raise argparse.ArgumentTypeError(f"must be at most {MAX_FRAMES} (each frame's surface is kept), got {text!r}")
+    return value
+
+
+OUTLIER_RATE = float_in(0.0, 1.0, high_closed=False)
+
+
+@cli_main
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    weights = None if args.weights is None else str(args.weights)
+    if args.drive:
+        drive, measurements = sensor_inputs(args.drive, args.frames, weights)
+    else:
+        drive, measurements = synthetic_inputs(args.frames, args.seed, args.outlier_rate)
+    config = EkfConfig()
+    run = run_ekf(drive, measurements, config)
     raw = np.array([m.pose if m is not None else np.full(3, np.nan) for m in measurements])
     rows = {"measurements": summarise(raw, drive.poses), "ekf": summarise(run.estimates, drive.poses)}
     print(f"{'':14s}{'e_xy mean':>10s}{'median':>8s}{'max':>8s}{'e_theta':>9s}")

@@ -32,8 +32,18 @@ import gtsam
 import numpy as np
 
 from rslpf.cache import write_report
+from rslpf.cli import (
+    ArgumentParser,
+    cli_main,
+    existing_file,
+    float_in,
+    non_negative_int,
+    output_file,
+    positive_float,
+    positive_int,
+)
 from rslpf.data.drive import Drive
-from rslpf.errors import RslpfError, ShapeError
+from rslpf.errors import ShapeError
 from rslpf.estimators.gnss import valid_fix
 from rslpf.estimators.gnss_bias import GnssBias, biased_fix_factor, gauss_markov_factor
 from rslpf.estimators.mixture_factor import max_mixture_factor, mixture_components
@@ -205,31 +215,49 @@ def synthetic_inputs(frames: int, seed: int, outlier_rate: float) -> tuple[Drive
     return drive, list(synthetic_measurements(drive.poses, sensor, rng)), bias
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--frames", type=int, default=400, help="frames of the drive (4 Hz)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the synthetic drive and measurements")
-    parser.add_argument("--outlier-rate", type=float, default=0.1, help="share of wrong-place synthetic measurements")
+def _parser() -> ArgumentParser:
+    """The command line; options are checked while parsing (one ``error:`` line, status 2)."""
+    parser = ArgumentParser(prog="python examples/gtsam_own_graph.py", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--frames", type=_frame_count, default=400, help="frames of the drive (4 Hz; 1 to 10000)")
+    parser.add_argument("--seed", type=non_negative_int, default=0, help="seed of the synthetic drive and measurements")
+    parser.add_argument(
+        "--outlier-rate",
+        type=float_in(0.0, 1.0, high_closed=False),
+        default=0.1,
+        help="share of wrong-place synthetic measurements, in [0, 1)",
+    )
     parser.add_argument("--independent-fixes", action="store_true", help="every fix an independent prior, no bias")
-    parser.add_argument("--gnss-sigma-scale", type=float, default=1.0, help="scale on the fixes' (white) sigma")
-    parser.add_argument("--out", type=Path, default=None, help="write results and config as JSON here")
+    parser.add_argument(
+        "--gnss-sigma-scale", type=positive_float, default=1.0, help="scale (> 0) on the fixes' (white) sigma"
+    )
+    parser.add_argument("--out", type=output_file, default=None, help="write results and config as JSON here")
     parser.add_argument("--drive", default=None, help="use this rslpf drive and RSL-Net instead of synthetic data")
-    parser.add_argument("--weights", default=None, help="RSL-Net checkpoint for --drive (default: shipped)")
-    args = parser.parse_args(argv)
-    try:
-        if args.drive:
-            sys.path.insert(0, str(Path(__file__).resolve().parent))
-            from ekf_filterpy import sensor_inputs
+    parser.add_argument("--weights", type=existing_file, default=None, help="RSL-Net checkpoint for --drive")
+    return parser
 
-            drive, measurements = sensor_inputs(args.drive, args.frames, args.weights)
-            bias = GnssBias()  # a standalone receiver's usual figures, as rslpf.run
-        else:
-            drive, measurements, bias = synthetic_inputs(args.frames, args.seed, args.outlier_rate)
-        config = GraphConfig(gnss_bias=None if args.independent_fixes else bias, gnss_sigma_scale=args.gnss_sigma_scale)
-        run = run_graph(drive, measurements, config)
-    except RslpfError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
+
+def _frame_count(text: str) -> int:
+    """An argparse type: frames in [1, 10000] (every measurement's surface is kept, ~130 KB each)."""
+    value = positive_int(text)
+    if value > 10_000:
+        raise argparse.ArgumentTypeError(f"must be at most 10000 (each frame's surface is kept), got {text!r}")
+    return value
+
+
+@cli_main
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.drive:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from ekf_filterpy import sensor_inputs
+
+        weights = None if args.weights is None else str(args.weights)
+        drive, measurements = sensor_inputs(args.drive, args.frames, weights)
+        bias = GnssBias()  # a standalone receiver's usual figures, as rslpf.run
+    else:
+        drive, measurements, bias = synthetic_inputs(args.frames, args.seed, args.outlier_rate)
+    config = GraphConfig(gnss_bias=None if args.independent_fixes else bias, gnss_sigma_scale=args.gnss_sigma_scale)
+    run = run_graph(drive, measurements, config)
     raw = np.array([m.pose if m is not None else np.full(3, np.nan) for m in measurements])
     gnss = np.column_stack([drive.gnss, drive.gnss_course()])
     rows = {

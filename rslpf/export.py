@@ -17,7 +17,7 @@ from .cache import write_report
 from .cli import cli_main
 from .data.pairs import PairBank
 from .errors import RslpfError
-from .net.checkpoint import export_weights, load_model
+from .net.checkpoint import export_weights, file_sha256, load_model
 from .net.rescore import DEFAULT_HEADING_MODE, HeadingMode
 from .sensor.calibration import calibrate
 from .sensor.model import DEFAULT_WEIGHTS, SensorModel
@@ -183,7 +183,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(a.out)
     export_weights(model, out, meta)
     (out.parent / "README.md").write_text(model_card(meta))
-    write_report(out.with_suffix(".json"), meta)
+    write_report(out.with_suffix(".json"), {**meta, "sha256": file_sha256(out)})
     print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB) and its model card")
     print(json.dumps(meta["calibration_reports"], indent=2))
     return 0

@@ -23,54 +23,86 @@ import argparse
 import json
 from dataclasses import replace
 
-from .cli import cli_main
+from .cli import (
+    ArgumentParser,
+    cli_main,
+    existing_file,
+    int_at_least,
+    non_negative_float,
+    non_negative_int,
+    output_folder,
+    positive_float,
+    positive_int,
+    torch_device,
+)
 from .training.trainer import STAGE_MODULES, STAGES, TrainConfig, Trainer
 
 __all__ = ["TrainConfig", "Trainer", "main", "parse_args", "STAGES", "STAGE_MODULES"]
 
 
-def parse_args(argv: list[str] | None = None) -> TrainConfig:
-    p = argparse.ArgumentParser(prog="python -m rslpf.train", description=__doc__.split("\n\n")[0])
+def _parser() -> ArgumentParser:
+    """The command line; every option is checked while parsing (``rslpf.cli``'s validators)."""
+    p = ArgumentParser(prog="python -m rslpf.train", description=__doc__.split("\n\n")[0])
     p.add_argument(
-        "--train-bank", required=True, nargs="+", help="pair bank .npz (python -m rslpf.data.bank); several are merged"
+        "--train-bank",
+        required=True,
+        nargs="+",
+        type=existing_file,
+        help="pair bank .npz (python -m rslpf.data.bank); several are merged",
     )
-    p.add_argument("--val-bank", required=True, help="validation pair bank .npz (held-out worlds)")
-    p.add_argument("--out", required=True, help="run folder: checkpoint.pt, train_config.json, history")
+    p.add_argument("--val-bank", required=True, type=existing_file, help="validation pair bank .npz (held-out worlds)")
+    p.add_argument(
+        "--out", required=True, type=output_folder, help="run folder: checkpoint.pt, train_config.json, history"
+    )
     p.add_argument("--net", default="cpu", help="net config: cpu, paper, or a NetConfig JSON file")
-    p.add_argument("--device", default="cpu")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--batch-size", type=int, default=8)
-    p.add_argument("--lr", type=float, default=3e-4)
-    p.add_argument("--steps", type=int, nargs=3, metavar=("ROT", "GEN", "E2E"), help="step budget per stage")
-    p.add_argument("--minutes", type=float, nargs=3, metavar=("ROT", "GEN", "E2E"), help="time budget per stage")
-    p.add_argument("--train-headings", type=int, default=11)
+    p.add_argument("--device", default="cpu", type=torch_device, help="cpu, cuda, cuda:N (where this torch has it)")
+    p.add_argument("--seed", type=non_negative_int, default=0)
+    p.add_argument("--batch-size", type=positive_int, default=8)
+    p.add_argument("--lr", type=positive_float, default=3e-4)
+    p.add_argument(
+        "--steps", type=non_negative_int, nargs=3, metavar=("ROT", "GEN", "E2E"), help="step budget per stage"
+    )
+    p.add_argument(
+        "--minutes", type=non_negative_float, nargs=3, metavar=("ROT", "GEN", "E2E"), help="time budget per stage"
+    )
+    p.add_argument("--train-headings", type=int_at_least(2), default=11, help="headings per training sample (>= 2)")
     p.add_argument(
         "--rotation-nll-weight",
-        type=float,
+        type=non_negative_float,
         default=0.0,
         help="rotation stage: add this weight x -log alpha at the true heading to the paper's L1 loss",
     )
     p.add_argument(
         "--pretrained-lr-scale",
-        type=float,
+        type=non_negative_float,
         default=1.0,
         help="end-to-end stage: learning rate of the pre-trained h and g relative to --lr (0 freezes them)",
     )
-    p.add_argument("--val-every", type=int, default=250)
-    p.add_argument("--threads", type=int, default=0)
-    p.add_argument("--init-from", help="checkpoint whose --init-modules initialise a fresh run (e.g. a trained h)")
+    p.add_argument("--val-every", type=positive_int, default=250, help="validate every N steps (>= 1)")
+    p.add_argument("--threads", type=non_negative_int, default=0, help="torch threads (0: torch's default)")
+    p.add_argument(
+        "--init-from",
+        type=existing_file,
+        help="checkpoint whose --init-modules initialise a fresh run (e.g. a trained h)",
+    )
     p.add_argument(
         "--init-modules",
         nargs="+",
         default=["rotation"],
         choices=["rotation", "generator", "embed_a", "embed_b", "correlation"],
     )
-    p.add_argument("--stop-after-steps", type=int, default=0, help=argparse.SUPPRESS)
-    a = p.parse_args(argv)
+    p.add_argument("--stop-after-steps", type=non_negative_int, default=0, help=argparse.SUPPRESS)
+    return p
+
+
+def parse_args(argv: list[str] | None = None) -> TrainConfig:
+    """The TrainConfig of a command line; ConfigError (one line) for any bad option."""
+    a = _parser().parse_args(argv)
+    banks = [str(b) for b in a.train_bank]
     cfg = TrainConfig(
-        train_bank=a.train_bank[0] if len(a.train_bank) == 1 else tuple(a.train_bank),
-        val_bank=a.val_bank,
-        out=a.out,
+        train_bank=banks[0] if len(banks) == 1 else tuple(banks),
+        val_bank=str(a.val_bank),
+        out=str(a.out),
         net=a.net,
         device=a.device,
         seed=a.seed,
@@ -81,7 +113,7 @@ def parse_args(argv: list[str] | None = None) -> TrainConfig:
         pretrained_lr_scale=a.pretrained_lr_scale,
         val_every=a.val_every,
         threads=a.threads,
-        init_from=a.init_from,
+        init_from=None if a.init_from is None else str(a.init_from),
         init_modules=tuple(a.init_modules),
         stop_after_steps=a.stop_after_steps,
     )

@@ -18,7 +18,7 @@ from ..cache import write_report
 from ..cli import cli_main
 from ..data.pairs import PairBank
 from ..errors import RslpfError
-from ..net.checkpoint import load_checkpoint
+from ..net.checkpoint import file_sha256, load_checkpoint
 from ..sim import SIM_VERSION
 from .registry import MAX_SHIPPED_BYTES, load_baseline
 
@@ -103,7 +103,7 @@ def ship(run: str | Path, dest: str | Path = BASELINE_WEIGHTS, machine: str = "2
     dest.mkdir(parents=True, exist_ok=True)
     out = dest / f"{model.method}.pt"
     shutil.copyfile(weights, out)
-    write_report(dest / f"{model.method}.json", meta)
+    write_report(dest / f"{model.method}.json", {**meta, "sha256": file_sha256(out)})
     (dest / "README.md").write_text(model_card(dest))
     return out
 

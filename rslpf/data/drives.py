@@ -92,9 +92,30 @@ def _unknown(name: str, why: str) -> UnknownDriveError:
     return UnknownDriveError(f"{name!r}: {why}; valid: {', '.join(BUILTIN_DRIVES)}, {_PATTERNS}, or {_FOLDERS}")
 
 
+#: The longest simulated drive of each kind (m). The world is generated, and its imagery
+#: rendered, whole and in memory, at about 100-140 bytes per pixel of the imagery (measured:
+#: an 8 km urban loop peaks at 1.2 GB, a 12 km highway at 1.6 GB). An urban town's side grows
+#: with its loop (side ~ length / 3.6), so its memory with the length squared; a highway's strip
+#: is 640 m wide. These caps keep either under about 4 GB; ``urban:1:1e7`` would need terabytes.
+MAX_SIM_LENGTH_M = {"urban": 15_000.0, "highway": 40_000.0}
+
+
+def _check_length(name: str, kind: str, length: float) -> None:
+    """ConfigError unless ``length`` (m) is finite, > 0 and within the kind's cap."""
+    if not np.isfinite(length) or length <= 0:
+        raise ConfigError(f"{name}: drive length {length!r} m must be a finite number > 0")
+    cap = MAX_SIM_LENGTH_M[kind]
+    if length > cap:
+        raise ConfigError(
+            f"{name}: drive length {length:g} m exceeds the {cap:g} m cap of a simulated {kind} drive "
+            "(its world is generated in memory, ~4 GB at the cap)"
+        )
+
+
 def parse_drive_name(name: str, length_m: float | None = None) -> DriveSpec:
     """The DriveSpec of a built-in name or ``kind:SEED[:LENGTH_M]``; UnknownDriveError if
-    neither. ``length_m`` sets the length where the name does not."""
+    neither. ``length_m`` sets the length where the name does not; a length that is not
+    finite, not positive or above ``MAX_SIM_LENGTH_M`` is a ConfigError."""
     if name in BUILTIN_DRIVES:
         spec = BUILTIN_DRIVES[name]
         if length_m is not None and float(length_m) != spec.length_m:
@@ -117,6 +138,8 @@ def parse_drive_name(name: str, length_m: float | None = None) -> DriveSpec:
         raise ConfigError(f"{name}: length {named_length:g} m in the name but length_m={length_m}")
     length = named_length if named_length is not None else length_m
     length = float(length) if length is not None else None
+    if length is not None:
+        _check_length(name, parts[0], length)
     if length is None:
         canonical = f"{parts[0]}:{seed}"
     else:

@@ -25,6 +25,8 @@ from __future__ import annotations
 import json
 import logging
 import time
+import zipfile
+import zlib
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -128,6 +130,41 @@ def _to_u8(a: np.ndarray) -> np.ndarray:
     return np.clip(np.round(a * 255.0), 0, 255).astype(np.uint8)
 
 
+BANK_ARRAYS = ("radar", "satellite", "prior_heading", "true_heading", "offset")
+#: What numpy and zipfile raise on a file that is not a complete .npz.
+_UNREADABLE_NPZ = (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error, KeyError)
+
+
+def _read_bank(path: Path) -> tuple[dict[str, np.ndarray], dict]:
+    """The arrays and metadata of a bank file, checked: every array of ``BANK_ARRAYS`` with one
+    row per pair (at least one), and JSON metadata."""
+    try:
+        z = np.load(path, allow_pickle=False)
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise DataFormatError(f"{path}: a single .npy array, not a pair bank (.npz)")
+        with z:
+            arrays = {k: z[k] for k in z.files if k != "meta"}
+            meta_text = str(z["meta"]) if "meta" in z.files else None
+    except _UNREADABLE_NPZ as exc:
+        reason = str(exc).splitlines()[0][:120] if str(exc) else type(exc).__name__
+        if "pickled" in reason:  # numpy's guess for a file with no .npz/.npy header (never load that)
+            reason = "no .npz (zip) or .npy header"
+        raise DataFormatError(f"{path}: not a readable pair bank (.npz): {reason}") from exc
+    missing = [k for k in BANK_ARRAYS if k not in arrays] + (["meta"] if meta_text is None else [])
+    if missing:
+        raise DataFormatError(f"{path}: not a pair bank: no {', '.join(missing)} (build it with rslpf.data.bank)")
+    try:
+        meta = json.loads(meta_text)
+    except json.JSONDecodeError as exc:
+        raise DataFormatError(f"{path}: pair bank metadata is not valid JSON ({exc})") from exc
+    rows = {k: arrays[k].shape[0] if arrays[k].ndim else 0 for k in BANK_ARRAYS}
+    if len(set(rows.values())) != 1 or rows["offset"] == 0:
+        raise DataFormatError(f"{path}: pair bank arrays disagree or are empty (rows {rows})")
+    if not isinstance(meta, dict):
+        raise DataFormatError(f"{path}: pair bank metadata is not a JSON object")
+    return arrays, meta
+
+
 class PairBank:
     """A cached bank of training pairs: uint8 images plus float offsets and headings.
 
@@ -136,13 +173,18 @@ class PairBank:
     """
 
     def __init__(self, path: str | Path) -> None:
+        """Read a bank file; DataFormatError (one line naming the file) when it is missing, not
+        an .npz, truncated or corrupt, or lacks the arrays and metadata of a pair bank."""
         self.path = Path(path)
+        if self.path.is_dir():
+            raise DataFormatError(f"{self.path}: a folder, not a pair bank file (.npz)")
         if not self.path.is_file():
-            raise DataFormatError(f"{self.path}: no pair bank here (build it with PairBank.build)")
-        with np.load(self.path, allow_pickle=False) as z:
-            self.arrays = {k: z[k] for k in z.files if k != "meta"}
-            self.meta = json.loads(str(z["meta"]))
-        self.config = PairConfig(**self.meta["config"])
+            raise DataFormatError(f"{self.path}: no pair bank here (build it with python -m rslpf.data.bank)")
+        self.arrays, self.meta = _read_bank(self.path)
+        try:
+            self.config = PairConfig(**self.meta["config"])
+        except (KeyError, TypeError) as exc:
+            raise DataFormatError(f"{self.path}: pair bank metadata has no valid pair config ({exc})") from exc
 
     def __len__(self) -> int:
         return int(self.arrays["offset"].shape[0])

@@ -168,13 +168,25 @@ class Measurement:
         val = (1 - f) * np.log(dens[k0]) + f * np.log(dens[k0 + 1])
         return np.where(inside, np.logaddexp(np.log1p(-self.floor) + val, log_floor), log_floor)
 
+    @property
+    def log_floor(self) -> float:
+        """log of the floor alone (per m^2 and per radian): what a pose the measurement cannot
+        place (outside the search space, non-finite) gets."""
+        return float(np.log(self.floor / self.search_area) + np.log(self.floor / self.heading_span))
+
     def log_likelihood(self, poses: np.ndarray) -> np.ndarray:
-        """log p(x, y) + log p(theta) for poses (N, 3) (per m^2 and per radian); vectorised.
-        NaN poses get the floor, never NaN."""
-        p = as_poses(poses, "poses").reshape(-1, 3)
-        p = np.where(np.isfinite(p), p, 1e9)
-        out = self.log_likelihood_xy(p[:, :2]) + self.log_likelihood_theta(p[:, 2])
-        return out.reshape(np.shape(poses)[:-1])
+        """log p(x, y) + log p(theta) for poses (..., 3) (per m^2 and per radian); vectorised.
+        A pose with NaN or inf in any component gets ``log_floor``, never NaN, and never the
+        score of the angle a huge heading wraps to. ShapeError unless the last axis is 3."""
+        try:
+            arr = np.asarray(poses, np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ShapeError(f"poses: expected numbers of shape (..., 3) = (x, y, theta), got {exc}") from exc
+        p = as_poses(arr, "poses").reshape(-1, 3)
+        finite = np.isfinite(p).all(axis=1)
+        safe = np.where(finite[:, None], p, self.prior_pose[None, :])
+        out = self.log_likelihood_xy(safe[:, :2]) + self.log_likelihood_theta(safe[:, 2])
+        return np.where(finite, out, self.log_floor).reshape(arr.shape[:-1])
 
     # -- point estimates -----------------------------------------------------------------
     def _refined_peak(self, i: int, j: int) -> np.ndarray:

@@ -24,6 +24,7 @@ from ..net.rescore import HeadingMode
 from ..net.rslnet import RSLNet, RSLNetOutput
 from ..radar.scan import CartesianImage, RadarScan, polar_to_cartesian
 from .calibration import Calibration, default_heading_mode, stored_calibration
+from .inputs import as_prior, as_priors, as_velocity, check_batch, check_map
 from .measurement import Measurement
 
 __all__ = [
@@ -95,6 +96,7 @@ class SensorModel:
         velocity (vx, vy, omega) is given) and converted; a Cartesian image must already have
         the network's size and resolution (no silent resizing)."""
         n, res = self.config.image_size, self.config.resolution
+        velocity = as_velocity(velocity)
         if isinstance(radar, RadarScan):
             ok = velocity is not None and np.all(np.isfinite(velocity))
             return polar_to_cartesian(radar, n, res, velocity=velocity if ok else None).image
@@ -164,10 +166,12 @@ class SensorModel:
         prior_pose: np.ndarray,
         velocity: np.ndarray | None = None,
     ) -> Measurement:
-        """Localise one frame against the map around ``prior_pose`` (x0, y0, theta0)."""
-        return self.measure_batch(
-            [radar], satellite_map, np.asarray(prior_pose)[None], None if velocity is None else [velocity]
-        )[0]
+        """Localise one frame against the map around ``prior_pose`` (x0, y0, theta0; m, m, rad,
+        world frame); ``velocity`` (vx, vy, omega) in the vehicle frame, or None. Bad arguments
+        are one ShapeError naming the argument (``rslpf.sensor.inputs``)."""
+        prior = as_prior(prior_pose)
+        velocity = as_velocity(velocity)
+        return self.measure_batch([radar], satellite_map, prior[None], None if velocity is None else [velocity])[0]
 
     def measure_batch(
         self,
@@ -176,13 +180,12 @@ class SensorModel:
         prior_poses: np.ndarray,
         velocities: Sequence[np.ndarray | None] | None = None,
     ) -> list[Measurement]:
-        """Batched ``measure`` over frames sharing one map; prior_poses (B, 3)."""
-        prior = np.asarray(prior_poses, np.float64).reshape(-1, 3)
-        if len(radars) != prior.shape[0]:
-            raise ShapeError(f"measure_batch: {len(radars)} radars but {prior.shape[0]} prior poses")
-        if not np.all(np.isfinite(prior)):
-            raise ShapeError("measure_batch: prior poses contain NaN")
-        vels = velocities or [None] * len(radars)
+        """Batched ``measure`` over frames sharing one map; prior_poses (B, 3), velocities None
+        or B entries (each (3,) or None)."""
+        batch = check_batch(radars, velocities)
+        check_map(satellite_map)
+        prior = as_priors(prior_poses, batch)
+        vels = [None] * batch if velocities is None else list(velocities)
         t0 = time.perf_counter()
         images = np.stack([self.radar_image(r, v) for r, v in zip(radars, vels, strict=True)])
         crops = np.stack([self.satellite_crop(satellite_map, p[:2]) for p in prior])

@@ -18,13 +18,23 @@ import dataclasses
 import logging
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from ..cache import write_report
-from ..cli import cli_main
+from ..cli import (
+    ArgumentParser,
+    cli_main,
+    int_at_least,
+    non_negative_float,
+    non_negative_int,
+    output_file,
+    positive_float,
+)
+from ..errors import DataFormatError
 from ..radar.navtech import decode_navtech_png
 from ..radar.scan import RadarScan, polar_to_cartesian
 from .radar import RadarConfig, RadarSimulator
@@ -266,14 +276,56 @@ def sweep_poses(
 
 
 # ---------------------------------------------------------------------------- CLI
+WORLD_SPEC_KINDS = ("urban", "highway", "street")
+#: Every simulated scan is kept for the figures (400 x 3768 float32, about 6 MB each).
+MAX_SCANS = 200
+#: The side-by-side image holds four Cartesian images of this many pixels a side.
+MAX_IMAGE_SIZE = 4096
+DEFAULT_DATA = Path("../shared/data/oxford_radar_tiny")
+
+
+def world_spec(text: str) -> str:
+    """``KIND:SEED`` (or ``KIND``, seed 0) with KIND urban, highway or street and SEED an
+    integer >= 0; ArgumentTypeError otherwise (an ``argparse`` type)."""
+    kind, _, seed = text.partition(":")
+    if kind not in WORLD_SPEC_KINDS:
+        raise argparse.ArgumentTypeError(f"{text!r}: world kind {kind!r} is not one of {', '.join(WORLD_SPEC_KINDS)}")
+    if seed and not (seed.isdigit() and seed.isascii()):
+        raise argparse.ArgumentTypeError(f"{text!r}: SEED {seed!r} must be an integer >= 0 (KIND:SEED)")
+    return text
+
+
 def _load_world(spec: str) -> World:
-    kind, _, seed = spec.partition(":")
+    kind, _, seed = world_spec(spec).partition(":")
     seed_i = int(seed or 0)
     if kind == "street":
         return street_world(seed_i)
     from .world import generate_world
 
     return generate_world(kind, seed_i)
+
+
+def _real_scans(data: Path | None) -> list[RadarScan]:
+    """The real scans of ``data/radar/*.png``. An explicit folder must hold some; without
+    ``--data`` the default folder is used where it exists (else the simulated column only)."""
+    folder = data if data is not None else DEFAULT_DATA
+    if data is None and not folder.is_dir():
+        print(f"no real data at {folder}: simulated column only", file=sys.stderr)
+        return []
+    if not folder.is_dir():
+        raise DataFormatError(f"--data {folder}: no such folder (expected FOLDER/radar/*.png Navtech scans)")
+    files = sorted((folder / "radar").glob("*.png"))
+    if not files:
+        raise DataFormatError(f"--data {folder}: no radar scans (expected {folder / 'radar'}/*.png)")
+    return [decode_navtech_png(f, 0.0432, 0.0216)[0] for f in files]
+
+
+def png_file(text: str) -> Path:
+    """An ``output_file`` whose name ends in .png (the side-by-side image)."""
+    path = output_file(text)
+    if path.suffix.lower() != ".png":
+        raise argparse.ArgumentTypeError(f"{text!r}: the image is written as PNG; name it *.png")
+    return path
 
 
 def _table(real: dict, sim: dict) -> str:
@@ -305,39 +357,65 @@ def _side_by_side(real: list[RadarScan], sim: list[RadarScan], path: Path, size:
         rows.append(np.concatenate([img(r), gap, img(sim[i])], axis=1))
     out = np.concatenate([np.concatenate([row, np.full((8, row.shape[1]), 128, np.uint8)]) for row in rows])
     path.parent.mkdir(parents=True, exist_ok=True)
-    cv2.imwrite(str(path), out[:-8])
+    if not cv2.imwrite(str(path), out[:-8]):
+        raise DataFormatError(f"--image {path}: could not write the PNG")
+
+
+def _parser() -> ArgumentParser:
+    ap = ArgumentParser(
+        prog="python -m rslpf.sim.compare_real",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument(
+        "--data",
+        type=Path,
+        default=None,
+        help=f"folder with radar/*.png Navtech scans (default: {DEFAULT_DATA}, skipped where absent)",
+    )
+    ap.add_argument(
+        "--world",
+        type=world_spec,
+        default="urban:0",
+        help="KIND:SEED (urban, highway: generate_world; street: the small hand-made scene)",
+    )
+    ap.add_argument("--scans", type=_scan_count, default=6, help=f"simulated scans (1 to {MAX_SCANS})")
+    ap.add_argument("--seed", type=non_negative_int, default=0, help="seed of the poses and the sensor noise")
+    ap.add_argument("--speed", type=non_negative_float, default=9.0, help="m/s during the simulated sweeps")
+    ap.add_argument(
+        "--image",
+        type=png_file,
+        default=None,
+        help="side-by-side PNG (real | sim), with the statistics and config as JSON beside it",
+    )
+    ap.add_argument("--image-size", type=_image_size, default=512, help=f"px (1 to {MAX_IMAGE_SIZE})")
+    ap.add_argument("--image-res", type=positive_float, default=0.3, help="m/px of the image")
+    ap.add_argument("--json", type=output_file, default=None, help="write both tables as JSON here")
+    return ap
+
+
+def _bounded_int(low: int, high: int, what: str) -> Callable[[str], int]:
+    """An argparse type: an integer in [low, high] (``what`` says why the bound)."""
+
+    def check(text: str) -> int:
+        value = int_at_least(low)(text)
+        if value > high:
+            raise argparse.ArgumentTypeError(f"must be at most {high} ({what}), got {text!r}")
+        return value
+
+    return check
+
+
+_scan_count = _bounded_int(1, MAX_SCANS, "every simulated scan is kept in memory, about 6 MB each")
+_image_size = _bounded_int(1, MAX_IMAGE_SIZE, "pixels a side of each of the four images")
 
 
 @cli_main
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
-        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--data", type=Path, default=Path("../shared/data/oxford_radar_tiny"))
-    ap.add_argument(
-        "--world",
-        default="urban:0",
-        help="KIND:SEED (urban, highway: generate_world; street: the small hand-made scene)",
-    )
-    ap.add_argument("--scans", type=int, default=6)
-    ap.add_argument("--seed", type=int, default=0, help="seed of the poses and the sensor noise")
-    ap.add_argument("--speed", type=float, default=9.0, help="m/s during the simulated sweeps")
-    ap.add_argument(
-        "--image",
-        type=Path,
-        default=None,
-        help="side-by-side PNG (real | sim), with the statistics and config as JSON beside it",
-    )
-    ap.add_argument("--image-size", type=int, default=512)
-    ap.add_argument("--image-res", type=float, default=0.3)
-    ap.add_argument("--json", type=Path, default=None, help="write both tables as JSON here")
-    args = ap.parse_args(argv)
-    real_scans = []
-    if args.data.is_dir():
-        files = sorted((args.data / "radar").glob("*.png"))
-        real_scans = [decode_navtech_png(f, 0.0432, 0.0216)[0] for f in files]
-    else:
-        print(f"no real data at {args.data}: simulated column only", file=sys.stderr)
+    args = _parser().parse_args(argv)
+    if args.image is not None:
+        output_file(str(args.image.with_suffix(".json")))  # the record beside the image
+    real_scans = _real_scans(args.data)
     world = _load_world(args.world)
     config = RadarConfig()
     sim = RadarSimulator(world, config)
@@ -352,7 +430,7 @@ def main(argv: list[str] | None = None) -> int:
     real = scan_statistics([_u8(s) for s in real_scans]) if real_scans else {}
     simulated = scan_statistics([_u8(s) for s in sim_scans])
     print(
-        f"real: {len(real_scans)} scans from {args.data}; sim: {len(sim_scans)} scans of "
+        f"real: {len(real_scans)} scans from {args.data or DEFAULT_DATA}; sim: {len(sim_scans)} scans of "
         f"{args.world}, seed {args.seed}, {args.speed} m/s"
     )
     print(_table(real, simulated))

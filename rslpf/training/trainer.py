@@ -5,8 +5,10 @@ See ``python -m rslpf.train --help`` for the recipe; this module is the library 
 
 from __future__ import annotations
 
+import argparse
 import json
 import logging
+import math
 import os
 import sys
 from collections.abc import Iterator
@@ -20,16 +22,17 @@ from torch import nn
 from torch.utils.data import DataLoader, DistributedSampler, RandomSampler
 
 from ..cache import write_report
+from ..cli import torch_device
 from ..data.pairs import PairBank, PairDataset
-from ..errors import RslpfError
+from ..errors import ConfigError, RslpfError
 from ..geometry import wrap_angle
-from ..net.checkpoint import load_checkpoint, save_checkpoint
+from ..net.checkpoint import load_checkpoint, require_training_state, save_checkpoint
 from ..net.config import NetConfig, resolve_net_config
 from ..net.rslnet import RSLNet
 from .loop import StageBudget, run_stage
 from .losses import StageLoss
 
-__all__ = ["TrainConfig", "Trainer", "STAGES", "STAGE_MODULES"]
+__all__ = ["TrainConfig", "Trainer", "STAGES", "STAGE_MODULES", "check_train_config"]
 
 log = logging.getLogger(__name__)
 STAGES = ("rotation", "generator", "end_to_end")
@@ -68,6 +71,63 @@ class TrainConfig:
     init_modules: tuple = ("rotation",)  # which modules init_from provides
     stop_after_steps: int = 0  # testing aid: stop (as if killed) after this many steps
 
+    def __post_init__(self) -> None:
+        check_train_config(self)
+
+
+def _require(ok: bool, field_name: str, value: object, allowed: str) -> None:
+    if not ok:
+        raise ConfigError(f"TrainConfig.{field_name}: {value!r} is not allowed; {allowed}")
+
+
+def _finite_at_least(value: object, low: float) -> bool:
+    return isinstance(value, (int, float)) and math.isfinite(value) and value >= low
+
+
+def _check_budgets(config: TrainConfig) -> None:
+    """Steps and minutes name every stage with a budget >= 0; at least one stage has both."""
+    for name, low in (("steps", 0), ("minutes", 0.0)):
+        budget = getattr(config, name)
+        _require(isinstance(budget, dict) and set(budget) == set(STAGES), name, budget, f"one entry per {STAGES}")
+        for stage, value in budget.items():
+            _require(_finite_at_least(value, low), f"{name}[{stage!r}]", value, "must be a finite number >= 0")
+    if not any(config.steps[s] > 0 and config.minutes[s] > 0 for s in STAGES):
+        raise ConfigError(
+            f"TrainConfig: steps {config.steps} and minutes {config.minutes} give no stage a budget; "
+            "nothing would be trained (give one stage steps > 0 and minutes > 0)"
+        )
+
+
+def check_train_config(config: TrainConfig) -> None:
+    """ConfigError (one line, naming the field and the value) for a config no run can use."""
+    _require(isinstance(config.batch_size, int) and config.batch_size >= 1, "batch_size", config.batch_size, ">= 1")
+    _require(_finite_at_least(config.lr, 0.0) and config.lr > 0, "lr", config.lr, "must be > 0")
+    _require(_finite_at_least(config.weight_decay, 0.0), "weight_decay", config.weight_decay, "must be >= 0")
+    _require(
+        isinstance(config.train_headings, int) and config.train_headings >= 2,
+        "train_headings",
+        config.train_headings,
+        "must be an integer >= 2 (the true heading and at least one other)",
+    )
+    _require(isinstance(config.val_every, int) and config.val_every >= 1, "val_every", config.val_every, ">= 1")
+    _require(isinstance(config.val_samples, int) and config.val_samples >= 1, "val_samples", config.val_samples, ">= 1")
+    _require(
+        _finite_at_least(config.checkpoint_every_s, 0.0),
+        "checkpoint_every_s",
+        config.checkpoint_every_s,
+        "must be >= 0 s",
+    )
+    for name in ("rotation_nll_weight", "pretrained_lr_scale"):
+        _require(_finite_at_least(getattr(config, name), 0.0), name, getattr(config, name), "must be >= 0")
+    for name in ("seed", "threads", "stop_after_steps"):
+        value = getattr(config, name)
+        _require(isinstance(value, int) and value >= 0, name, value, "must be an integer >= 0")
+    _check_budgets(config)
+    try:
+        torch_device(config.device)
+    except argparse.ArgumentTypeError as exc:
+        raise ConfigError(f"TrainConfig.device: {exc}") from None
+
 
 class Trainer:
     """Runs the stages of a TrainConfig, resuming from ``out/checkpoint.pt`` when present."""
@@ -89,6 +149,12 @@ class Trainer:
             dist.init_process_group("nccl" if self.device.type == "cuda" else "gloo")
         self.train_set = PairDataset(PairBank.open(self.config.train_bank))
         self.val_set = PairDataset(PairBank(self.config.val_bank))
+        per_rank = len(self.train_set) // self.world
+        if self.config.batch_size > per_rank:
+            raise ConfigError(
+                f"batch size {self.config.batch_size} exceeds the {per_rank} training pairs per process of "
+                f"{self.config.train_bank}"
+            )
         bank_cfg = self.train_set.bank.config
         if bank_cfg.size != self.net_config.image_size or abs(bank_cfg.resolution - self.net_config.resolution) > 1e-9:
             raise RslpfError(
@@ -118,7 +184,9 @@ class Trainer:
             try:
                 module.load_state_dict(part)
             except RuntimeError as exc:
-                raise RslpfError(f"{path}: its {name} does not fit net config {self.net_config.name!r}: {exc}") from exc
+                reason = " ".join(line.strip() for line in str(exc).splitlines() if line.strip())[:200]
+                net = self.net_config.name
+                raise RslpfError(f"{path}: its {name} does not fit net config {net!r}: {reason}") from exc
         print(f"initialised {', '.join(modules)} from {path}", file=sys.stderr)
 
     def _optimizer_for(self, stage: str) -> torch.optim.Optimizer:
@@ -150,6 +218,7 @@ class Trainer:
         if not path.is_file():
             return
         data = load_checkpoint(path)
+        require_training_state(path, data)
         if data["net_config"] != self.net_config.to_dict():
             raise RslpfError(f"{path}: checkpoint is for another net config; use another --out")
         self.model.load_state_dict(data["model"])
@@ -165,6 +234,7 @@ class Trainer:
         )
 
     def _save(self) -> None:
+        """Write ``checkpoint.pt`` atomically, then its ``checkpoint.pt.sha256`` (checked at resume)."""
         if self.rank != 0:
             return
         save_checkpoint(
@@ -177,6 +247,7 @@ class Trainer:
                 "state": self.state,
                 "generator_state": self.gen.get_state(),
             },
+            write_digest=True,
         )
 
     # -- losses -----------------------------------------------------------------------------
