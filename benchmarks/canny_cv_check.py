@@ -27,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import network_inputs  # noqa: E402
 
-from rslpf.baselines.canny_cv import CannyCVConfig, localise  # noqa: E402
+from rslpf.baselines.canny_cv import CannyCVConfig, localise, map_grey  # noqa: E402
 from rslpf.cache import write_report  # noqa: E402
 from rslpf.data.drives import VAL_SEEDS, load_drive  # noqa: E402
 from rslpf.evaluation.metrics import summarise  # noqa: E402
@@ -52,7 +52,7 @@ def run(drive, frames: np.ndarray, priors: np.ndarray, config: CannyCVConfig, re
         radar, crop = network_inputs(
             drive, int(f), drive.scan(int(f)), prior[:2], size, resolution, drive.satellite.channels, allow_partial=True
         )
-        r = localise(radar, crop, float(prior[2]), resolution, config)
+        r = localise(radar, map_grey(crop, drive.satellite.channel_names), float(prior[2]), resolution, config)
         est[k] = [prior[0] + r.offset[0], prior[1] + r.offset[1], r.heading]
     return est
 
@@ -70,13 +70,15 @@ def main() -> None:
         default=get_config("cpu").correlation.search_radius_m,
         help="search space |dx|, |dy| <= R (m); default RSL-Net's CPU default's, as compare.py uses",
     )
-    p.add_argument("--out", default="benchmarks/results/canny_cv_check.json")
+    p.add_argument("--map", choices=("imagery", "osm"), default="imagery", help="the simulated worlds' map")
+    p.add_argument("--out", default=None, help="default benchmarks/results/canny_cv_check[_osm].json")
     a = p.parse_args()
+    a.out = a.out or f"benchmarks/results/canny_cv_check{'_osm' if a.map == 'osm' else ''}.json"
     rng = np.random.default_rng(a.seed)
 
     worlds = []
     for name in (f"urban:{VAL_SEEDS[0]}:1500", f"highway:{VAL_SEEDS[2]}"):
-        val = load_drive(name)
+        val = load_drive(name, map=a.map)
         vf = np.linspace(0, len(val) - 1, a.tune_frames).round().astype(int)
         worlds.append((val, vf, draw_priors(val.poses[vf], rng, 21.66, np.pi / 8)))
     grid = itertools.product(RESOLUTIONS, (0.8, 1.5), ((0.6, 0.85), (0.8, 0.95)), (1.0, 2.5))
@@ -98,7 +100,7 @@ def main() -> None:
             best, best_cfg, best_res = e, cfg, res
     print(f"tuning took {time.perf_counter() - t0:.0f} s; chosen {best_res} m/px, {best_cfg}")
 
-    drive = load_drive(a.drive)
+    drive = load_drive(a.drive, map=a.map)
     frames = np.arange(0, len(drive), a.every)[: a.frames]
     priors = draw_priors(drive.poses[frames], rng, 21.66, np.pi / 8)
     t0 = time.perf_counter()
@@ -128,6 +130,7 @@ def main() -> None:
             size=size_for(best_res),
             resolution=best_res,
             tuned_on=[w[0].name for w in worlds],
+            map=a.map,
             tuning=tuning,
             prior=prior_m,
             canny_cv=canny_m,

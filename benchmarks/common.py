@@ -15,7 +15,6 @@ import json
 import logging
 import os
 import sys
-import time
 from collections.abc import Callable, Sequence
 from functools import cache
 from pathlib import Path
@@ -24,11 +23,12 @@ from typing import Any
 import numpy as np
 
 import rslpf
-from rslpf.baselines.canny_cv import CannyCVConfig
+from rslpf.baselines.canny_cv import predict_canny
 from rslpf.cache import portable_path  # noqa: E402
-from rslpf.data.drive import Drive, frame_velocity
-from rslpf.errors import DataFormatError, OutsideMapError, ShapeError
-from rslpf.radar.scan import RadarScan, polar_to_cartesian
+from rslpf.data.drive import Drive
+from rslpf.errors import DataFormatError
+from rslpf.evaluation.matchers import network_inputs, predict_frames
+from rslpf.radar.scan import RadarScan
 
 __all__ = [
     "array_digest",
@@ -135,93 +135,6 @@ def load_predictions(path: str | Path, key: dict[str, Any] | None = None) -> dic
         log.info("%s: made for other settings; recomputing", path)
         return None
     return arrays
-
-
-def network_inputs(
-    drive: Drive,
-    frame: int,
-    scan: RadarScan,
-    prior_xy: np.ndarray,
-    size: int,
-    resolution: float,
-    channels: int = 3,
-    allow_partial: bool = False,
-) -> tuple[np.ndarray, np.ndarray]:
-    """A localiser's inputs for one frame: the forward-up radar image (N, N) of ``scan``,
-    motion-compensated with the drive's odometry as ``SensorModel`` does, and the north-up
-    satellite crop (C, N, N) at ``prior_xy`` (metres), single-band maps replicated to
-    ``channels``. N = ``size`` px at ``resolution`` m/px. Raises OutsideMapError when the crop
-    leaves the map, unless ``allow_partial`` (then zero-filled outside)."""
-    if drive.satellite is None:
-        raise DataFormatError(f"{drive.name}: no satellite map to crop")
-    velocity = frame_velocity(drive, frame)
-    ok = velocity is not None and bool(np.all(np.isfinite(velocity)))
-    radar = polar_to_cartesian(scan, size, resolution, velocity=velocity if ok else None).image
-    crop = drive.satellite.crop(prior_xy, size, resolution, allow_partial=allow_partial).image
-    if crop.shape[0] == 1 and channels > 1:
-        crop = np.repeat(crop, channels, axis=0)
-    if crop.shape[0] != channels:
-        raise ShapeError(f"{drive.satellite.source}: {crop.shape[0]} bands, the method needs {channels}")
-    return radar, crop
-
-
-def predict_frames(
-    drive: Drive,
-    frames: np.ndarray,
-    priors: np.ndarray,
-    inputs: Callable[[RadarScan, int, np.ndarray], tuple[np.ndarray, np.ndarray]],
-    localise: Callable[[list, np.ndarray], np.ndarray],
-    batch_size: int,
-    desc: str,
-) -> dict[str, np.ndarray]:
-    """Run a per-frame localiser over ``frames`` with ``priors`` (F, 3): ``inputs(scan, frame,
-    prior)`` builds one frame's inputs (OutsideMapError: that frame's estimate stays NaN),
-    ``localise(list of inputs, priors (B, 3))`` returns poses (B, 3). Returns the arrays of
-    rslpf.evaluate.predict: ``ms`` per frame for inputs + localisation, ``ms_data`` for
-    loading (simulating) the scan; ``soft`` is the estimate (no soft-argmax here)."""
-    from tqdm import tqdm
-
-    est = np.full((frames.size, 3), np.nan)
-    ms, ms_data = np.full(frames.size, np.nan), np.full(frames.size, np.nan)
-    for start in tqdm(range(0, frames.size, batch_size), desc=desc, leave=False):
-        idx = np.arange(start, min(start + batch_size, frames.size))
-        t0 = time.perf_counter()
-        scans = [drive.scan(int(frames[k])) for k in idx]
-        t1 = time.perf_counter()
-        ok, batch = [], []
-        for k, scan in zip(idx, scans, strict=True):
-            try:
-                batch.append(inputs(scan, int(frames[k]), priors[k]))
-                ok.append(k)
-            except OutsideMapError as exc:
-                log.warning("%s frame %d: %s", drive.name, frames[k], exc)
-        if ok:
-            est[ok] = localise(batch, priors[ok])
-        t2 = time.perf_counter()
-        ms[ok] = 1e3 * (t2 - t1) / max(len(ok), 1)
-        ms_data[idx] = 1e3 * (t1 - t0) / idx.size
-    return dict(frames=frames, priors=priors, estimate=est, soft=est.copy(), ms=ms, ms_data=ms_data)
-
-
-def predict_canny(
-    drive: Drive, frames: np.ndarray, priors: np.ndarray, size: int, resolution: float, config: CannyCVConfig
-) -> dict[str, np.ndarray]:
-    """Canny edges + cost volume (rslpf.baselines.canny_cv) at ``size`` px and ``resolution``
-    m/px; crops reaching off the map are zero-filled (canny_cv_check.py tunes it on the same inputs)."""
-    from rslpf.baselines.canny_cv import localise
-
-    def inputs(scan: RadarScan, frame: int, prior: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        channels = drive.satellite.channels
-        return network_inputs(drive, frame, scan, prior[:2], size, resolution, channels, allow_partial=True)
-
-    def run(batch: list, pri: np.ndarray) -> np.ndarray:
-        out = []
-        for (radar, crop), p in zip(batch, pri, strict=True):
-            r = localise(radar, crop, float(p[2]), resolution, config)
-            out.append([p[0] + r.offset[0], p[1] + r.offset[1], r.heading])
-        return np.array(out)
-
-    return predict_frames(drive, frames, priors, inputs, run, 1, f"Canny + CV {drive.name}")
 
 
 def predict_learned(

@@ -1,17 +1,22 @@
 """Per-frame RSL-Net evaluation as in the paper: ``python -m rslpf.evaluate --drive robotcar_01``.
 
 Every ``--every``-th frame (default 5), the prior is the truth plus a position offset uniform
-in [-21.66, 21.66] m in x and y and a heading offset uniform in [-pi/8, pi/8] (seeded). Two
-passes: predictions are exported to ``DIR/predictions.npz``, then scored into
-``DIR/metrics.json`` (the paper's Table I columns and the ratio under thresholds). Figures
-like the paper's Figure 1 go to ``DIR/frame_*.png``.
+in [-21.66, 21.66] m in x and y and a heading offset uniform in [-pi/8, pi/8] (seeded); with
+``--priors-per-frame K`` every frame is tried from the same K offsets. Two passes: predictions
+are exported to ``DIR/predictions.npz``, then scored into ``DIR/metrics.json`` (the paper's
+Table I columns and the ratio under thresholds) beside, on the same trials, the prior alone,
+the prior moved to the nearest mapped carriageway (OSM maps: where the map alone puts the
+vehicle) and the classical Canny + cost-volume matcher. ``--map`` takes overhead imagery or
+an OpenStreetMap file for a real drive (``imagery`` or ``osm`` for a simulated one), and the
+weights that fit the map's kind. Figures like the paper's Figure 1 go to ``DIR/frame_*.png``,
+the scan over the map at the truth and at the estimate to ``DIR/trial_*.png``.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +26,17 @@ from .cli import cli_main
 from .data.drive import frame_velocity
 from .errors import RslpfError
 from .evaluation.metrics import format_table
-from .evaluation.perframe import THRESHOLDS_M, draw_priors, figures, predict, score
+from .evaluation.perframe import (
+    THRESHOLDS_M,
+    block,
+    draw_priors,
+    draw_trials,
+    figures,
+    per_scan,
+    predict,
+    score,
+    trial_figures,
+)
 from .maps.alignment import known_map_alignment
 from .net.rescore import HEADING_MODE_HELP
 
@@ -52,26 +67,55 @@ class EvalConfig:
     max_heading_offset_rad: float = float(np.pi / 8)
     figures: int = 4
     device: str = "cpu"
-    satellite: str | None = None
+    satellite: str | None = None  # the map (older name of ``map``)
     batch_size: int = 4
     heading_mode: str | None = None  # HeadingMode key; None: the weights' default
+    map: str | None = None  # a map file, or "imagery" / "osm" for a simulated drive
+    priors_per_frame: int = 1
+    map_shift_m: tuple[float, float] | None = None  # a wrong map: the map moved by (dx, dy) m
+    classical: bool = True  # score the Canny + cost-volume matcher on the same trials
+    extrinsics: str | None = None  # an Oxford drive's extrinsics folder (radar.txt, ins.txt)
 
 
 def parse_args(argv: list[str] | None) -> EvalConfig:
     p = argparse.ArgumentParser(prog="python -m rslpf.evaluate", description=__doc__.split("\n\n")[0])
     p.add_argument("--drive", default="robotcar_01", help="built-in name, urban:SEED, highway:SEED, or a folder")
     p.add_argument("--out", default=None, help="output folder (default runs/eval-<drive>-<time>)")
-    p.add_argument("--weights", default=None, help="checkpoint (default: the shipped weights)")
+    p.add_argument("--weights", default=None, help="checkpoint (default: the shipped weights for the map's kind)")
     p.add_argument("--every", type=int, default=5)
     p.add_argument("--frames", type=int, default=0, help="evaluate at most N frames (0: all)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--max-offset", type=float, default=21.66, help="prior position offset bound (m)")
+    p.add_argument("--priors-per-frame", type=int, default=1, help="K trials per frame, the same K offsets for each")
     p.add_argument("--figures", type=int, default=4)
     p.add_argument("--device", default="cpu")
-    p.add_argument("--satellite", default=None, help="overhead imagery for a real drive folder")
+    p.add_argument(
+        "--map",
+        default=None,
+        help="the map: a file (overhead imagery, or OpenStreetMap .osm/.pbf) for a real drive; imagery or osm "
+        "for a simulated one (default imagery)",
+    )
+    p.add_argument("--satellite", default=None, help="overhead imagery for a real drive folder (as --map FILE)")
+    p.add_argument(
+        "--map-shift",
+        type=float,
+        nargs=2,
+        metavar=("DX", "DY"),
+        default=None,
+        help="a control: the map moved DX, DY metres east/north (a map of the wrong place)",
+    )
+    p.add_argument("--extrinsics", default=None, help="an Oxford drive's extrinsics folder (radar.txt, ins.txt)")
+    p.add_argument(
+        "--classical",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="also score the Canny + cost-volume matcher on the same trials",
+    )
     p.add_argument("--batch-size", type=int, default=4)
     p.add_argument("--heading-mode", default=None, help=HEADING_MODE_HELP)
     a = p.parse_args(argv)
+    if a.map and a.satellite:
+        raise RslpfError("--map and --satellite both name a map; give one")
     out = a.out or f"runs/eval-{a.drive.replace(':', '_').replace('/', '_')}-{time.strftime('%Y%m%d-%H%M%S')}"
     return EvalConfig(
         drive=a.drive,
@@ -86,52 +130,115 @@ def parse_args(argv: list[str] | None) -> EvalConfig:
         satellite=a.satellite,
         batch_size=a.batch_size,
         heading_mode=a.heading_mode,
+        map=a.map,
+        priors_per_frame=a.priors_per_frame,
+        map_shift_m=tuple(a.map_shift) if a.map_shift else None,
+        classical=a.classical,
+        extrinsics=a.extrinsics,
+    )
+
+
+def _load(cfg: EvalConfig):
+    from .data.drives import load_drive
+
+    kw = {"extrinsics_dir": cfg.extrinsics} if cfg.extrinsics else {}
+    drive = load_drive(cfg.drive, map=cfg.map or cfg.satellite, **kw)
+    if drive.satellite is None:
+        raise RslpfError(f"{cfg.drive}: no map; pass --map (imagery or an OpenStreetMap file)")
+    if cfg.map_shift_m is not None:
+        drive = replace(drive, satellite=drive.satellite.shifted(*cfg.map_shift_m))
+    return drive
+
+
+def _print_report(cfg: EvalConfig, drive, sensor, metrics: dict, scans: list[dict] | None) -> None:
+    trials = f", {cfg.priors_per_frame} priors per frame" if cfg.priors_per_frame > 1 else ""
+    print(
+        f"{drive.name}: every {cfg.every}th frame, {metrics['frames']} trials{trials}, prior seed {cfg.seed}; "
+        f"{drive.satellite.kind} map {drive.satellite.source}; {sensor.heading_mode.describe()}"
+    )
+    rows = {"prior (no localisation)": metrics["prior"]}
+    if "prior_on_road" in metrics:
+        rows["prior on the mapped road"] = metrics["prior_on_road"]
+    if "canny_cv" in metrics:
+        rows["Canny edges + CV"] = metrics["canny_cv"]
+    rows["RSL-Net"] = metrics
+    if "map_frame" in metrics:
+        rows["RSL-Net, map's frame"] = {**metrics["map_frame"], "e_xy_max": None}
+    print(format_table(rows))
+    if "map_frame" in metrics:
+        print("map's frame: against the truth as the simulated map shows it (its georeferencing error taken out)")
+    if scans:
+        print(f"\n{'scan':>6}{'trials':>7}{'consist.':>9}{'e_along':>9}{'e_across':>9}{'e_med':>7}{'step':>7}"
+              f"{'odo step':>9}{'step err':>9}")  # fmt: skip
+        for r in scans:
+            vals = [r.get(k) for k in ("consistency", "e_along_mean", "e_across_mean", "e_xy_median_estimate",
+                                       "step_m", "odometry_step_m", "step_error_m")]  # fmt: skip
+            cells = "".join(f"{v:>9.2f}" if v is not None else f"{'-':>9}" for v in vals)
+            print(f"{r['frame']:>6}{r['trials']:>7}{cells}")
+    quality = metrics.get("quality_mean")
+    print(
+        f"ms per localisation: {metrics['ms_per_localisation']:.1f}"
+        + (f"; mean quality {quality:.3f}" if quality else "")
     )
 
 
 @cli_main
 def main(argv: list[str] | None = None) -> int:
     cfg = parse_args(argv)
-    from .data.drives import load_drive
+    from .baselines.canny_cv import TUNED, predict_canny
+    from .maps.osm import road_direction, snap_to_roads
     from .sensor.model import SensorModel
 
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     write_report(out / "config.json", asdict(cfg))
-    drive = load_drive(cfg.drive, satellite=cfg.satellite)
-    if drive.satellite is None:
-        raise RslpfError(f"{cfg.drive}: no overhead imagery; pass --satellite")
-    sensor = SensorModel.pretrained(cfg.weights, device=cfg.device, heading_mode=cfg.heading_mode)
+    drive = _load(cfg)
+    sensor = SensorModel.pretrained(
+        cfg.weights, device=cfg.device, heading_mode=cfg.heading_mode, map_kind=drive.satellite
+    )
+    sensor.check_map_kind(drive.satellite)
     frames = np.arange(0, len(drive), cfg.every)
     if cfg.frames:
         frames = frames[: cfg.frames]
     rng = np.random.default_rng(cfg.seed)
-    priors = draw_priors(drive.poses[frames], rng, cfg.max_offset_m, cfg.max_heading_offset_rad)
+    trial_frames, priors = draw_trials(
+        frames, drive.poses[frames], rng, cfg.max_offset_m, cfg.max_heading_offset_rad, cfg.priors_per_frame
+    )
     pred_path = out / "predictions.npz"
-    pred = predict(drive, sensor, frames, priors, cfg.batch_size)
+    pred = predict(drive, sensor, trial_frames, priors, cfg.batch_size)
     np.savez(pred_path, **pred)
-    metrics = score(dict(np.load(pred_path)), drive.poses, known_map_alignment(drive.satellite))
+    pred = dict(np.load(pred_path))
+    gt = drive.poses[pred["frames"]]
+    metrics = score(pred, drive.poses, known_map_alignment(drive.satellite))
+    features = getattr(drive.satellite, "features", None)
+    if features is not None:
+        metrics["prior_on_road"] = block(snap_to_roads(pred["priors"], features), gt)
+    if cfg.classical:
+        setting = TUNED.get(drive.satellite.kind, TUNED["imagery"])
+        canny_cfg = replace(setting.config, search_radius_m=sensor.config.correlation.search_radius_m)
+        canny = predict_canny(drive, pred["frames"], pred["priors"], setting.size, setting.resolution, canny_cfg)
+        np.savez(out / "predictions_canny_cv.npz", **canny)
+        metrics["canny_cv"] = block(canny["estimate"], gt, canny["ms"])
+        metrics["canny_cv"]["tuned_on"] = list(setting.tuned_on)
+    scans = None
+    if cfg.priors_per_frame > 1:
+        dirs = road_direction(drive.poses[:, :2], features) if features is not None else None
+        scans = per_scan(pred, drive.poses, drive.odometry, dirs)
+        metrics["per_scan"] = scans
     metrics.update(
         drive=drive.name,
         seed=cfg.seed,
+        priors_per_frame=cfg.priors_per_frame,
+        map={"kind": drive.satellite.kind, "source": drive.satellite.source, "shift_m": cfg.map_shift_m},
         weights=str(cfg.weights or "shipped"),
         heading_mode=sensor.heading_mode.key,
         sensor_meta={k: v for k, v in sensor.meta.items() if k != "history"},
+        truth=drive.meta.get("note") or drive.meta.get("pose_source"),
     )
     write_report(out / "metrics.json", metrics)
     figures(drive, sensor, pred, out, cfg.figures)
-    print(
-        f"{drive.name}: every {cfg.every}th frame, {metrics['frames']} frames, prior seed {cfg.seed}, "
-        f"{sensor.heading_mode.describe()}"
-    )
-    prior = {**metrics["prior"], "within_2m": None, "within_5m": None}
-    rows = {"prior (no localisation)": prior, "RSL-Net": metrics}
-    if "map_frame" in metrics:
-        rows["RSL-Net, map's frame"] = metrics["map_frame"]
-    print(format_table(rows))
-    if "map_frame" in metrics:
-        print("map's frame: against the truth as the simulated map shows it (its georeferencing error taken out)")
-    print(f"ms per localisation: {metrics['ms_per_localisation']:.1f}")
+    trial_figures(drive, pred, out, cfg.figures)
+    _print_report(cfg, drive, sensor, metrics, scans)
     print(f"wrote {out}/metrics.json")
     return 0
 

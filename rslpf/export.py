@@ -40,9 +40,11 @@ def model_card(meta: dict) -> str:
         f"+-{meta['net_config']['correlation']['search_radius_m']:.1f} m. {meta['parameters']:,} parameters, "
         "stored in half precision.",
         "",
-        "**Trained on simulated data only** (rslpf's simulated worlds rendered as satellite imagery and",
+        f"Its map input: {_map_input(meta['net_config'])}.",
+        "",
+        f"**Trained on simulated data only** (rslpf's simulated worlds rendered as {_map_words(meta)} and",
         f"as Navtech radar, simulator version {meta['sim_version']}). It has never seen a real radar scan or",
-        "real imagery; expect a domain gap on real data.",
+        "a real map; expect a domain gap on real data.",
         "",
         "## How it was made",
         "",
@@ -69,6 +71,18 @@ def model_card(meta: dict) -> str:
         *_heading_modes(meta),
     ]
     return "\n".join(lines)
+
+
+def _map_input(net: dict) -> str:
+    """The weights' map input in words."""
+    if net.get("map_kind", "imagery") == "osm":
+        return "an OpenStreetMap raster with the channels " + ", ".join(f"`{c}`" for c in net.get("map_channels", ()))
+    return f"overhead imagery ({net.get('satellite_channels', 3)} bands)"
+
+
+def _map_words(meta: dict) -> str:
+    kind = meta["net_config"].get("map_kind", "imagery")
+    return "OpenStreetMap maps (with OSM's errors, rslpf.sim.osm_map)" if kind == "osm" else "satellite imagery"
 
 
 def _heading_modes(meta: dict) -> list[str]:
@@ -145,6 +159,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--val-bank", required=True)
     p.add_argument("--out", default=str(DEFAULT_WEIGHTS))
     p.add_argument("--name", default="rslnet_cpu")
+    p.add_argument(
+        "--card", default=None, help="model card (default: README.md beside the default weights, else <out>.md)"
+    )
     p.add_argument("--machine", default="2-core x86-64 CPU, no GPU")
     p.add_argument("--command", action="append", default=[], help="command that made the data/weights (repeat)")
     p.add_argument("--note", action="append", default=[], help="a line for the model card (repeat)")
@@ -182,7 +199,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     out = Path(a.out)
     export_weights(model, out, meta)
-    (out.parent / "README.md").write_text(model_card(meta))
+    default_card = out.parent / "README.md" if out.name == DEFAULT_WEIGHTS.name else out.with_suffix(".md")
+    card = Path(a.card) if a.card else default_card
+    card.write_text(model_card(meta))
     write_report(out.with_suffix(".json"), {**meta, "sha256": file_sha256(out)})
     print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB) and its model card")
     print(json.dumps(meta["calibration_reports"], indent=2))

@@ -52,7 +52,9 @@ class RunConfig:
     particles: int = 2000
     device: str = "cpu"
     weights: str | None = None
-    satellite: str | None = None
+    satellite: str | None = None  # the map (older name of ``map``)
+    map: str | None = None  # a map file, or "imagery" / "osm" for a simulated drive
+    extrinsics: str | None = None  # an Oxford drive's extrinsics folder (radar.txt, ins.txt)
     seed: int = 0
     per_frame: bool = True
     skip_first: int = 20  # frames excluded from the "after convergence" maximum
@@ -122,7 +124,8 @@ def _velocity(drive: Drive, i: int) -> np.ndarray | None:
 
 
 class FrameMeasurer:
-    """Measures frames with the sensor model, timing the network and the data separately."""
+    """Measures each frame once for all its priors: the scan is read (or simulated) once and the
+    priors go through the sensor model in one batched call. Times the data and the network."""
 
     def __init__(self, drive: Drive, sensor) -> None:
         self.drive, self.sensor = drive, sensor
@@ -130,29 +133,36 @@ class FrameMeasurer:
         self.seconds_sensor = 0.0
         self.calls = 0
         self.skipped: list[tuple[int, str]] = []
-        self._scans: dict[int, object] = {}
 
-    def scan(self, i: int):
-        if i not in self._scans:
-            t0 = time.perf_counter()
-            self._scans = {i: self.drive.scan(i)}  # keep one: frames are visited in order
-            self.seconds_data += time.perf_counter() - t0
-        return self._scans[i]
-
-    def __call__(self, i: int, prior: np.ndarray) -> Measurement | None:
-        if not np.all(np.isfinite(prior)):
+    def __call__(self, i: int, priors: list[np.ndarray | None]) -> list[Measurement | None]:
+        """One Measurement (or None: no finite prior, or the crop leaves the map) per prior."""
+        out: list[Measurement | None] = [None] * len(priors)
+        ok = [k for k, p in enumerate(priors) if p is not None and np.all(np.isfinite(p))]
+        if len(ok) < len(priors):
             self.skipped.append((i, "no prior"))
-            return None
-        scan = self.scan(i)
+        if not ok:
+            return out
         t0 = time.perf_counter()
+        scan = self.drive.scan(i)
+        t1 = time.perf_counter()
+        velocity = _velocity(self.drive, i)
+        chosen = np.stack([priors[k] for k in ok])
         try:
-            m = self.sensor.measure(scan, self.drive.satellite, prior, _velocity(self.drive, i))
-        except OutsideMapError as exc:
-            self.skipped.append((i, f"crop off the map: {exc}"))
-            m = None
-        self.seconds_sensor += time.perf_counter() - t0
+            measured = self.sensor.measure_batch([scan] * len(ok), self.drive.satellite, chosen, [velocity] * len(ok))
+        except OutsideMapError:  # one by one, so that only the crops off the map are lost
+            measured = []
+            for p in chosen:
+                try:
+                    measured.append(self.sensor.measure(scan, self.drive.satellite, p, velocity))
+                except OutsideMapError as exc:
+                    self.skipped.append((i, f"crop off the map: {exc}"))
+                    measured.append(None)
+        for k, m in zip(ok, measured, strict=True):
+            out[k] = m
+        self.seconds_data += t1 - t0
+        self.seconds_sensor += time.perf_counter() - t1
         self.calls += 1
-        return m
+        return out
 
 
 def estimator_configs(cfg: RunConfig) -> tuple[ParticleFilterConfig, SmootherConfig]:
@@ -175,7 +185,10 @@ def estimator_configs(cfg: RunConfig) -> tuple[ParticleFilterConfig, SmootherCon
 
 
 def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
-    """Run every method over ``drive``; returns trajectories, metrics and timings."""
+    """Run every method over ``drive`` in one pass per frame: each scan is read (or simulated)
+    once and measured in one batched call at the per-frame baseline's prior (the GNSS fix and
+    its course over ground) and at the particle filter's prediction; the smoother then uses the
+    filter's measurements. Returns trajectories, metrics and timings."""
     from tqdm import tqdm
 
     from .estimators.filter import run_filter
@@ -189,34 +202,31 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
     }
     timings: dict[str, float] = {}
     per_frame = np.full((n, 3), np.nan)
-    if cfg.per_frame:
-        pf_meas = FrameMeasurer(drive, sensor)
-        for i in tqdm(range(n), desc="per-frame RSL-Net", unit="frame"):
-            m = pf_meas(i, tracks["gnss"][i])
-            if m is not None:
-                per_frame[i] = m.pose
-        timings["per_frame_sensor_s"] = pf_meas.seconds_sensor
-    tracks["per_frame"] = per_frame
-
     measurer = FrameMeasurer(drive, sensor)
-    bar = tqdm(total=n, desc="particle filter", unit="frame")
     measurements: list[Measurement | None] = [None] * n
+    what = "per-frame RSL-Net and particle filter" if cfg.per_frame else "particle filter"
+    bar = tqdm(total=n, desc=what, unit="frame")
 
     def closed_loop(i: int, predicted: np.ndarray) -> Measurement | None:
-        measurements[i] = measurer(i, predicted)
-        bar.update(1)
+        baseline, measurements[i] = measurer(i, [tracks["gnss"][i] if cfg.per_frame else None, predicted])
+        if baseline is not None:
+            per_frame[i] = baseline.pose
+        bar.update(i + 1 - bar.n)
         return measurements[i]
 
     t0 = time.perf_counter()
     pf_config, smoother_config = estimator_configs(cfg)
     run = run_filter(drive, closed_loop, pf_config, seed=cfg.seed)
+    bar.update(n - bar.n)
     bar.close()
     timings["filter_total_s"] = time.perf_counter() - t0
-    timings["filter_sensor_s"] = measurer.seconds_sensor
+    timings["sensor_s"] = measurer.seconds_sensor
     timings["data_s"] = measurer.seconds_data
+    tracks["per_frame"] = per_frame
     tracks["particle_filter"] = run.estimates
 
     t0 = time.perf_counter()
+    print(f"smoothing {n} frames (GTSAM, Levenberg-Marquardt) ...", file=sys.stderr)
     smooth = smooth_drive(
         drive,
         measurements,
@@ -287,7 +297,14 @@ def parse_args(argv: list[str] | None) -> RunConfig:
     p.add_argument("--particles", type=int, default=2000)
     p.add_argument("--device", default="cpu")
     p.add_argument("--weights", default=None, help="RSL-Net checkpoint (default: shipped)")
-    p.add_argument("--satellite", default=None, help="overhead imagery for a real drive folder")
+    p.add_argument(
+        "--map",
+        default=None,
+        help="the map: a file (overhead imagery, or OpenStreetMap .osm/.pbf) for a real drive; imagery or osm "
+        "for a simulated one (default imagery)",
+    )
+    p.add_argument("--satellite", default=None, help="overhead imagery for a real drive folder (as --map FILE)")
+    p.add_argument("--extrinsics", default=None, help="an Oxford drive's extrinsics folder (radar.txt, ins.txt)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-per-frame", action="store_true", help="skip the per-frame RSL-Net baseline")
     p.add_argument(
@@ -327,6 +344,8 @@ def parse_args(argv: list[str] | None) -> RunConfig:
     p.add_argument("--heading-mode", default=None, help="RSL-Net's " + HEADING_MODE_HELP)
     p.add_argument("--out", default=None, help="output folder (default runs/<drive>-<time>)")
     a = p.parse_args(argv)
+    if a.map and a.satellite:
+        raise RslpfError("--map and --satellite both name a map; give one")
     out = a.out or f"runs/{a.drive.replace(':', '_').replace('/', '_')}-{time.strftime('%Y%m%d-%H%M%S')}"
     return RunConfig(
         drive=a.drive,
@@ -337,6 +356,8 @@ def parse_args(argv: list[str] | None) -> RunConfig:
         device=a.device,
         weights=a.weights,
         satellite=a.satellite,
+        map=a.map,
+        extrinsics=a.extrinsics,
         seed=a.seed,
         per_frame=not a.no_per_frame,
         gnss_exponent=a.gnss_exponent,
@@ -351,6 +372,7 @@ def parse_args(argv: list[str] | None) -> RunConfig:
 
 @cli_main
 def main(argv: list[str] | None = None) -> int:
+    t_start = time.perf_counter()
     cfg = parse_args(argv)
     from .data.drives import load_drive
     from .evaluation.metrics import format_table
@@ -363,12 +385,18 @@ def main(argv: list[str] | None = None) -> int:
     resolved = {**asdict(cfg), "particle_filter_config": asdict(pf_config), "smoother_config": asdict(smoother_config)}
     write_report(out / "config.json", resolved)
     t_load = time.perf_counter()
-    full = load_drive(cfg.drive, satellite=cfg.satellite)
+    kw = {"extrinsics_dir": cfg.extrinsics} if cfg.extrinsics else {}
+    full = load_drive(cfg.drive, map=cfg.map or cfg.satellite, **kw)
     if full.satellite is None:
-        raise RslpfError(f"{cfg.drive}: no overhead imagery; pass --satellite")
+        raise RslpfError(f"{cfg.drive}: no map; pass --map (imagery or an OpenStreetMap file)")
     drive, _ = subsample_drive(full, cfg.every, cfg.frames)
     t_load = time.perf_counter() - t_load
-    sensor = SensorModel.pretrained(cfg.weights, device=cfg.device, heading_mode=cfg.heading_mode)
+    sensor = SensorModel.pretrained(
+        cfg.weights, device=cfg.device, heading_mode=cfg.heading_mode, map_kind=drive.satellite
+    )
+    sensor.check_map_kind(drive.satellite)
+    if drive.meta.get("note"):
+        print(f"note: {drive.name}: {drive.meta['note']}", file=sys.stderr)
     print(
         f"{drive.name}: {len(drive)} frames, {drive.length_m:.0f} m, {drive.duration_s:.0f} s; weights "
         f"{sensor.meta.get('name', cfg.weights or 'shipped')}, heading mode {sensor.heading_mode.key}",
@@ -383,11 +411,14 @@ def main(argv: list[str] | None = None) -> int:
         frames=n,
         every=cfg.every,
         seed=cfg.seed,
+        map={"kind": drive.satellite.kind, "source": drive.satellite.source},
         heading_mode=sensor.heading_mode.key,
-        seconds_per_frame=(tm["filter_total_s"] - tm["data_s"] + tm["smoother_s"]) / n,
-        seconds_per_frame_network=tm["filter_sensor_s"] / n,
+        seconds_per_frame=(tm["filter_total_s"] + tm["smoother_s"]) / n,
         seconds_per_frame_data=tm["data_s"] / n,
+        seconds_per_frame_network=tm["sensor_s"] / n,
+        seconds_per_frame_estimators=(tm["filter_total_s"] - tm["data_s"] - tm["sensor_s"] + tm["smoother_s"]) / n,
         seconds_load_drive=t_load,
+        seconds_total=time.perf_counter() - t_start,
         peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         filter_skipped=res["filter"].skipped(),
         measurement_skipped=len(res["measurer"].skipped),
@@ -407,13 +438,13 @@ def main(argv: list[str] | None = None) -> int:
     t = (drive.timestamps - drive.timestamps[0]) * 1e-6
     error_figure(t, {k: pose_errors(tracks[k], drive.poses)[:, 3] for k in METHODS}, out / "errors.png", drive.name)
     print(format_table({k: metrics[k] for k in METHODS}))
-    spf, spd = metrics["seconds_per_frame"], metrics["seconds_per_frame_data"]
+    ms = {k: 1e3 * metrics[f"seconds_per_frame{k}"] for k in ("", "_data", "_network", "_estimators")}
     print(
-        f"{n} frames; {spf * 1e3:.0f} ms per frame for network + estimators "
-        f"({1.0 / max(spf, 1e-9):.1f} frames/s), {spd * 1e3:.0f} ms per frame to simulate/load data; "
-        f"peak memory {metrics['peak_rss_mb']:.0f} MB"
+        f"{n} frames in {metrics['seconds_total']:.0f} s: {ms['']:.0f} ms per frame ({ms['_data']:.0f} to simulate or "
+        f"read the scan, {ms['_network']:.0f} for the network at both priors, {ms['_estimators']:.0f} for the "
+        f"estimators); peak memory {metrics['peak_rss_mb']:.0f} MB"
     )
-    print(f"wrote {out}")
+    print(f"wrote {out}: metrics.json, trajectory.csv, trajectory.png, errors.png, config.json")
     return 0
 
 

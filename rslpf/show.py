@@ -2,8 +2,9 @@
 
 The frame figure shows the north-up satellite crop at the ground-truth pose, the radar scan
 in polar and in Cartesian form, and the radar rotated north-up and overlaid (red) on the
-crop, so that the alignment can be checked by eye. ``--map`` also writes the whole drive's
-ground-truth and GNSS tracks over the satellite map.
+crop, so that the alignment can be checked by eye. ``--tracks`` also writes the whole drive's
+ground-truth and GNSS tracks over the map. ``--map`` picks the map: for a simulated drive
+``imagery`` (default) or ``osm``, for a real one a file (imagery or an OpenStreetMap extract).
 """
 
 from __future__ import annotations
@@ -22,9 +23,10 @@ __all__ = ["frame_figure", "main"]
 log = logging.getLogger(__name__)
 
 
-def overlay(crop: np.ndarray, radar_north_up: np.ndarray, gain: float = 3.0) -> np.ndarray:
-    """(N, N, 3) RGB: the crop in grey with the radar's returns in red on top."""
-    grey = crop.mean(0) if crop.ndim == 3 else crop
+def overlay(picture: np.ndarray, radar_north_up: np.ndarray, gain: float = 3.0) -> np.ndarray:
+    """(N, N, 3) RGB: a map picture (N, N[, 3], ``MapRaster.preview``) in grey with the radar's
+    returns in red on top."""
+    grey = picture.mean(-1) if picture.ndim == 3 else picture
     r = np.clip(radar_north_up * gain, 0, 1)
     out = np.stack([grey * 0.6, grey * 0.6, grey * 0.6], -1)
     out[..., 0] = np.maximum(out[..., 0], r)
@@ -53,15 +55,15 @@ def frame_figure(drive, frame: int, out: str | Path, size: int = 256, resolution
     crop = drive.satellite.crop(pose[:2], size, resolution, allow_partial=True).image
     north_up = rotate_north_up(cart, float(pose[2]))
     fig, axes = plt.subplots(1, 4, figsize=(17, 4.6))
-    axes[0].imshow(np.clip(crop.transpose(1, 2, 0), 0, 1))
-    axes[0].set_title("satellite crop (north up)")
+    axes[0].imshow(drive.satellite.preview(crop), cmap="gray")
+    axes[0].set_title(f"{drive.satellite.kind} crop (north up)")
     axes[1].imshow(np.clip(scan.power * 3, 0, 1), aspect="auto", cmap="gray", extent=(0, scan.max_range, 360, 0))
     axes[1].set_title("radar, polar (azimuth vs range)")
     axes[1].set_xlabel("range (m)")
     axes[1].set_ylabel("azimuth (deg, clockwise)")
     axes[2].imshow(np.clip(cart * 3, 0, 1), cmap="gray")
     axes[2].set_title("radar, Cartesian (forward up)")
-    axes[3].imshow(overlay(crop, north_up))
+    axes[3].imshow(overlay(drive.satellite.preview(crop), north_up))
     axes[3].set_title("radar (red) on the crop at the true pose")
     for ax in (axes[0], axes[2], axes[3]):
         ax.set_axis_off()
@@ -84,21 +86,28 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--drive", default="robotcar_01")
     p.add_argument("--frame", type=int, default=100)
     p.add_argument("--out", default="frame.png")
-    p.add_argument("--map", default=None, help="also write the drive's tracks over the map here")
+    p.add_argument("--tracks", default=None, help="also write the drive's tracks over the map here (a PNG)")
+    p.add_argument(
+        "--map",
+        default=None,
+        help="the map: imagery or osm (a simulated drive), or a map file (.osm/.pbf or imagery; a real drive)",
+    )
     p.add_argument("--size", type=int, default=256, help="crop and radar image size (px)")
     p.add_argument("--resolution", type=float, default=0.8665, help="m/px")
-    p.add_argument("--satellite", default=None, help="overhead imagery for a real drive folder")
+    p.add_argument("--satellite", default=None, help="overhead imagery for a real drive folder (as --map FILE)")
     a = p.parse_args(argv)
+    if a.map and a.satellite:
+        raise RslpfError("--map and --satellite both name a map; give one")
     from .data.drives import load_drive
     from .evaluation.plots import trajectory_figure
 
-    drive = load_drive(a.drive, satellite=a.satellite)
+    drive = load_drive(a.drive, map=a.map or a.satellite)
     path = frame_figure(drive, a.frame, a.out, a.size, a.resolution)
     print(f"wrote {path}")
-    if a.map:
+    if a.tracks:
         tracks = {"ground truth": drive.poses, "GNSS": drive.gnss}
         title = f"{drive.name}: {drive.length_m:.0f} m, {len(drive)} frames"
-        print(f"wrote {trajectory_figure(drive.satellite, tracks, a.map, title)}")
+        print(f"wrote {trajectory_figure(drive.satellite, tracks, a.tracks, title)}")
     return 0
 
 

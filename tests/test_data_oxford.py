@@ -294,10 +294,14 @@ def test_synthetic_ins_heading_is_grid_heading(tmp_path):
 
 
 def test_satellite_argument(tmp_path, shared_data):
+    from rslpf.data.maps import map_in_crs
+    from rslpf.errors import OutsideMapError
+
     root, _ = _make_drive(tmp_path / "d", frames=8)
     tif = shared_data / "aerial" / "rotterdam_pan1.tif"
-    d = load_oxford_drive(root, satellite=tif)  # Rotterdam is in zone 31: reprojected into 30
-    assert d.satellite is not None and d.satellite.crs == "EPSG:32630"
+    assert map_in_crs(tif, "EPSG:32630").crs == "EPSG:32630"  # Rotterdam is in zone 31: reprojected into 30
+    with pytest.raises(OutsideMapError, match=r"rotterdam_pan1.tif covers .*EPSG:32630\) but drive d spans"):
+        load_oxford_drive(root, satellite=tif)  # imagery that does not cover the drive is refused
 
 
 # ---------------------------------------------------------------- bad input

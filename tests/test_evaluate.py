@@ -80,3 +80,51 @@ def test_cli_writes_metrics_and_figures(tmp_path, monkeypatch) -> None:
     assert metrics["frames"] == 6
     assert "e_xy_mean" in metrics["map_frame"]  # simulated maps record their georeferencing error
     assert len(list(out.glob("frame_*.png"))) == 1
+
+
+def test_trials_share_their_offsets_across_scans() -> None:
+    from rslpf.evaluation.perframe import draw_trials
+
+    frames = np.array([0, 5, 9])
+    truth = np.column_stack([np.arange(3.0) * 10, np.zeros(3), np.full(3, 0.3)])
+    rep, priors = draw_trials(frames, truth, np.random.default_rng(2), 21.66, np.pi / 8, per_frame=4)
+    assert rep.tolist() == [0] * 4 + [5] * 4 + [9] * 4 and priors.shape == (12, 3)
+    offsets = priors.reshape(3, 4, 3) - truth[:, None, :]
+    np.testing.assert_allclose(offsets[0], offsets[1]) and np.testing.assert_allclose(offsets[0], offsets[2])
+    assert np.all(np.abs(offsets[..., :2]) <= 21.66) and np.all(np.abs(offsets[..., 2]) <= np.pi / 8)
+    rep1, priors1 = draw_trials(frames, truth, np.random.default_rng(2), 21.66, np.pi / 8)
+    np.testing.assert_array_equal(priors1, draw_priors(truth, np.random.default_rng(2), 21.66, np.pi / 8))
+
+
+def test_cli_on_an_osm_map_with_trials_and_a_wrong_map(tmp_path, monkeypatch) -> None:
+    from rslpf.maps.osm import OSM_CHANNELS
+
+    monkeypatch.setenv("RSLPF_CACHE", str(tmp_path / "cache"))
+    torch.manual_seed(0)
+    weights = tmp_path / "osm.pt"
+    net = TINY.replace(satellite_channels=6, map_kind="osm", map_channels=OSM_CHANNELS)
+    export_weights(RSLNet(net), weights, {"name": "tiny-osm"})
+    args = ["--drive", "urban:3:300", "--map", "osm", "--frames", "2", "--every", "5", "--priors-per-frame", "3"]
+    args += ["--figures", "1", "--weights", str(weights)]
+    assert main([*args, "--out", str(tmp_path / "right")]) == 0
+    m = json.loads((tmp_path / "right" / "metrics.json").read_text())
+    assert m["frames"] == 6 and m["priors_per_frame"] == 3 and m["map"]["kind"] == "osm"
+    for name in ("prior", "prior_on_road", "canny_cv"):
+        assert {"e_theta_mean_deg", "e_x_mean", "e_y_mean", "e_xy_mean", "e_xy_median", "within_5m"} <= set(m[name])
+        assert "ms_per_localisation" in m[name] and m[name]["frames"] == 6
+    assert [r["frame"] for r in m["per_scan"]] == [0, 5] and m["per_scan"][0]["trials"] == 3
+    assert "odometry_step_m" in m["per_scan"][1] and "e_along_mean" in m["per_scan"][0]
+    assert list((tmp_path / "right").glob("trial_*.png"))
+    assert main([*args, "--map-shift", "0", "40", "--no-classical", "--out", str(tmp_path / "wrong")]) == 0
+    w = json.loads((tmp_path / "wrong" / "metrics.json").read_text())
+    assert w["map"]["shift_m"] == [0.0, 40.0] and "canny_cv" not in w
+    assert w["prior"]["e_xy_mean"] == pytest.approx(m["prior"]["e_xy_mean"])  # the same trials
+
+
+def test_imagery_weights_on_an_osm_map_are_refused(tmp_path, monkeypatch, capsys) -> None:
+    monkeypatch.setenv("RSLPF_CACHE", str(tmp_path / "cache"))
+    weights = tmp_path / "w.pt"
+    export_weights(RSLNet(TINY), weights, {"name": "tiny"})
+    args = ["--drive", "urban:3:300", "--map", "osm", "--frames", "1", "--weights", str(weights)]
+    assert main([*args, "--out", str(tmp_path / "e")]) == 2
+    assert "take imagery maps" in capsys.readouterr().err

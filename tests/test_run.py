@@ -126,3 +126,18 @@ def test_gnss_bias_model_is_on_by_default_with_its_exponent() -> None:
     pf, _ = estimator_configs(parse_args(["--drive", "robotcar_01", "--no-map-alignment"]))
     assert pf.gnss_exponent == 0.5 and pf.map_alignment is None  # the filter's bias lives in the alignment
     assert estimator_configs(parse_args(["--drive", "x", "--gnss-exponent", "0.3"]))[0].gnss_exponent == 0.3
+
+
+def test_pipeline_on_an_osm_map(tmp_path, monkeypatch, capsys) -> None:
+    from rslpf.maps.osm import OSM_CHANNELS
+
+    monkeypatch.setenv("RSLPF_CACHE", str(tmp_path / "cache"))
+    torch.manual_seed(0)
+    weights = tmp_path / "osm.pt"
+    export_weights(RSLNet(TINY.replace(satellite_channels=6, map_kind="osm", map_channels=OSM_CHANNELS)), weights, {})
+    out = tmp_path / "run"
+    args = ["--drive", "urban:3:300", "--map", "osm", "--frames", "6", "--particles", "200", "--weights", str(weights)]
+    assert main([*args, "--out", str(out)]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["frames"] == 6 and metrics["particle_filter"]["frames"] == 6
+    assert json.loads((out / "config.json").read_text())["map"] == "osm"

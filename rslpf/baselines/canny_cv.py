@@ -18,9 +18,24 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from ..radar.scan import rotate_north_up
+from ..data.drive import Drive
+from ..evaluation.matchers import network_inputs, predict_frames
+from ..radar.scan import RadarScan, rotate_north_up
 
-__all__ = ["CannyCVConfig", "CannyCVResult", "canny_edges", "localise", "correlate_shifts"]
+__all__ = [
+    "CannyCVConfig",
+    "CannyCVSetting",
+    "CannyCVResult",
+    "TUNED",
+    "canny_edges",
+    "localise",
+    "correlate_shifts",
+    "map_grey",
+    "predict_canny",
+]
+
+#: The channels of an OSM raster whose outlines a radar can see, summed into the matcher's image.
+OSM_STRUCTURE = ("building", "barrier", "vegetation")
 
 
 @dataclass(frozen=True)
@@ -40,6 +55,29 @@ class CannyCVConfig:
 
 
 @dataclass(frozen=True)
+class CannyCVSetting:
+    """A tuned matcher: its config and working geometry (crop ``size`` px at ``resolution``
+    m/px), and the validation worlds it was tuned on (``benchmarks/canny_cv_check.py``)."""
+
+    config: CannyCVConfig
+    size: int
+    resolution: float
+    tuned_on: tuple[str, ...]
+
+
+#: The settings chosen by ``python benchmarks/canny_cv_check.py [--map osm]`` on validation
+#: worlds, per kind of map (benchmarks/results/canny_cv_check[_osm].json).
+TUNED = {
+    "imagery": CannyCVSetting(
+        CannyCVConfig(blur_sigma_px=1.5, low_quantile=0.6, high_quantile=0.85, spread_sigma_px=1.0),
+        170,
+        1.3,
+        ("urban:2000:1500", "highway:2002"),
+    ),
+}
+
+
+@dataclass(frozen=True)
 class CannyCVResult:
     """Estimated offset d (m, east/north), heading (rad) and the best score per heading."""
 
@@ -47,6 +85,17 @@ class CannyCVResult:
     heading: float
     scores: np.ndarray
     headings: np.ndarray
+
+
+def map_grey(crop: np.ndarray, channel_names: tuple[str, ...]) -> np.ndarray:
+    """The matcher's image of a map crop (C, N, N): the mean of imagery's bands, or for an
+    OpenStreetMap raster the sum of its structure channels (``OSM_STRUCTURE``: footprints,
+    barriers, vegetation), clipped to [0, 1], whose edges are what a radar can return from."""
+    crop = np.asarray(crop, np.float32)
+    if any(name in channel_names for name in OSM_STRUCTURE):
+        idx = [channel_names.index(n) for n in OSM_STRUCTURE if n in channel_names]
+        return np.clip(crop[idx].sum(0), 0.0, 1.0)
+    return crop.mean(0) if crop.ndim == 3 else crop
 
 
 def canny_edges(image: np.ndarray, config: CannyCVConfig) -> np.ndarray:
@@ -105,3 +154,24 @@ def localise(
     k, i, j = np.unravel_index(np.argmax(corr), corr.shape)
     offset = np.array([(j - radius) * resolution, -(i - radius) * resolution])
     return CannyCVResult(offset, float(headings[k]), corr.reshape(len(headings), -1).max(1), headings)
+
+
+def predict_canny(
+    drive: Drive, frames: np.ndarray, priors: np.ndarray, size: int, resolution: float, config: CannyCVConfig
+) -> dict[str, np.ndarray]:
+    """Canny edges + cost volume (``rslpf.baselines.canny_cv``) at ``size`` px and ``resolution``
+    m/px; crops reaching off the map are zero-filled (canny_cv_check.py tunes it on the same inputs)."""
+    names = drive.satellite.channel_names
+
+    def inputs(scan: RadarScan, frame: int, prior: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        channels = drive.satellite.channels
+        return network_inputs(drive, frame, scan, prior[:2], size, resolution, channels, allow_partial=True)
+
+    def run(batch: list, pri: np.ndarray) -> np.ndarray:
+        out = []
+        for (radar, crop), p in zip(batch, pri, strict=True):
+            r = localise(radar, map_grey(crop, names), float(p[2]), resolution, config)
+            out.append([p[0] + r.offset[0], p[1] + r.offset[1], r.heading])
+        return np.array(out)
+
+    return predict_frames(drive, frames, priors, inputs, run, 1, f"Canny + CV {drive.name}")

@@ -50,7 +50,7 @@ def _build_part(args: tuple[str, int, PairConfig, int, str]) -> str:
     from .drives import load_drive
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    drive = load_drive(name)
+    drive = load_drive(name, map=config.map_kind)
     PairBank.build([drive], frames, path, config, seed, progress=False)
     return path
 
@@ -91,6 +91,7 @@ def build_bank(
         seconds_this_run=seconds,
         samples_per_second_generating_per_worker=rate,
         sim_version=parts[0].meta.get("drive_meta", [{}])[0].get("sim_version"),
+        map_channels=parts[0].meta.get("map_channels", []),
     )
     with atomic_path(out) as tmp:
         np.savez(tmp, meta=np.array(json.dumps(meta)), **arrays)
@@ -117,17 +118,26 @@ def main(argv: list[str] | None = None) -> int:
         help="offsets against the true pose (world; the shipped weights' banks) or against the pose "
         "as the map shows it, its simulated georeferencing error taken out (map)",
     )
+    p.add_argument(
+        "--map",
+        choices=("imagery", "osm"),
+        default="imagery",
+        help="the crops' map: the simulated imagery, or the world as an OpenStreetMap map (rslpf.sim.osm_map)",
+    )
     p.add_argument("--workers", type=int, default=1)
     a = p.parse_args(argv)
     from ..net.config import resolve_net_config
 
     net = resolve_net_config(a.net)
+    if net.map_kind != a.map:
+        raise RslpfError(f"--map {a.map}: net config {net.name!r} takes {net.map_kind} maps (--map {net.map_kind})")
     config = replace(
         PairConfig(),
         size=net.image_size,
         resolution=net.resolution,
         pairs_per_scan=a.pairs_per_scan,
         label_frame=a.label_frame,
+        map_kind=a.map,
     )
     names = world_names(a.split, a.worlds, a.length, a.highway_share, a.first_world)
     t0 = time.perf_counter()

@@ -23,12 +23,12 @@ import numpy as np
 
 from ..errors import DataFormatError
 from ..geometry import relative, wrap_angle
-from ..maps.satellite import SatelliteMap
+from ..maps.raster import MapRaster
 from ..radar.navtech import ScanFiles, decode_navtech_png
 from ..radar.scan import RadarScan
 from .csv_table import read_csv
 from .drive import Drive
-from .oxford import _satellite_in
+from .maps import drive_map
 
 __all__ = [
     "BOREAS_UPGRADE_TIME_S",
@@ -127,8 +127,9 @@ def read_radar_poses(path: str | Path) -> dict[str, np.ndarray]:
 
 def load_boreas_drive(
     folder: str | Path,
-    satellite: SatelliteMap | str | Path | None = None,
+    satellite: MapRaster | str | Path | None = None,
     crs: str = "EPSG:32617",
+    allow_partial_map: bool = False,
 ) -> Drive:
     """Load a Boreas sequence folder (``radar/<us>.png``, ``applanix/radar_poses.csv``).
 
@@ -136,6 +137,8 @@ def load_boreas_drive(
     when none). Boreas has no raw GNSS and no radar odometry here: ``gnss`` and
     ``gnss_sigma`` are NaN, ``odometry`` is the ground truth's relative motion (exact).
     Positions that are not UTM-like (a local ENU frame in older releases) get crs "local".
+    ``satellite``: the drive's map (imagery or an OSM file, ``rslpf.data.maps.drive_map``); it
+    must cover every pose unless ``allow_partial_map``.
     """
     folder = Path(folder)
     radar_dir = folder / "radar"
@@ -172,7 +175,7 @@ def load_boreas_drive(
         gnss=np.stack([nan, nan], 1),
         gnss_sigma=nan.copy(),
         odometry=odometry,
-        satellite=_satellite_in(satellite, crs),
+        satellite=drive_map(satellite, crs, poses, folder.name, allow_partial_map),
         scan_source=ScanFiles(tuple(pngs), load_scan),
         meta={
             "kind": "boreas",

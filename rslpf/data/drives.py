@@ -33,10 +33,12 @@ import numpy as np
 from .. import cache as _cache
 from ..errors import ConfigError, DataFormatError, UnknownDriveError
 from ..geometry import RasterGeoref
+from ..maps.raster import MapRaster
 from ..maps.satellite import SatelliteMap
 from ..radar.navtech import decode_navtech_png, encode_navtech_png
 from ..radar.scan import RadarScan
 from .drive import Drive
+from .maps import MAP_CHOICES, OSM_RESOLUTION, load_map
 
 __all__ = [
     "Drive",
@@ -315,18 +317,19 @@ def _as_sensor_output(scan: RadarScan, source: str) -> RadarScan:
 
 def _load_sim(
     spec: DriveSpec,
-    satellite: SatelliteMap | bool | None,
+    satellite: MapRaster | bool | None,
     use_cache: bool,
     resolution: float,
     config: Any,
     cache_scans: bool,
     scan_cache_mb: float,
+    map_kind: str = "imagery",
 ) -> Drive:
     from ..sim.drive import simulate_drive
 
     config = _sim_config(spec.kind, config)
     folder = drive_cache_dir(spec, resolution, config)
-    want_render = satellite is None or satellite is True
+    want_render = map_kind == "imagery" and (satellite is None or satellite is True)
     arrays = meta = sat = None
     if use_cache and (folder / "meta.json").is_file():
         try:
@@ -365,8 +368,14 @@ def _load_sim(
             _write_satellite(folder, img8, rendered)
     if use_cache and sim is not None:
         _cache.write_json(folder / "meta.json", meta)  # last: marks the entry complete
-    if isinstance(satellite, SatelliteMap):
+    if isinstance(satellite, MapRaster):
         sat = satellite
+    elif map_kind == "osm":
+        from ..sim.osm_map import render_world_osm
+
+        if sim is None:
+            sim = simulate_drive(spec.kind, spec.seed, spec.length_m, config=config)
+        sat = render_world_osm(sim.world, OSM_RESOLUTION)
     scans = SimulatedScans(
         spec.name,
         spec.kind,
@@ -378,7 +387,13 @@ def _load_sim(
         folder=folder / "scans" if (use_cache and cache_scans) else None,
         budget_mb=scan_cache_mb,
     )
-    meta = dict(meta, name=spec.name, cache_dir=str(folder) if use_cache else None, satellite_resolution=resolution)
+    meta = dict(
+        meta,
+        name=spec.name,
+        cache_dir=str(folder) if use_cache else None,
+        satellite_resolution=resolution,
+        map_kind=map_kind if not isinstance(satellite, MapRaster) else satellite.kind,
+    )
     return Drive(spec.name, *(arrays[k] for k in _ARRAYS), satellite=sat, scan_source=scans, meta=meta)
 
 
@@ -396,38 +411,47 @@ def _load_folder(path: Path, satellite: Any, **kw: Any) -> Drive:
 
 def load_drive(
     name_or_path: str | Path,
-    satellite: SatelliteMap | str | Path | bool | None = None,
+    satellite: MapRaster | str | Path | bool | None = None,
     length_m: float | None = None,
     cache: bool = True,
+    map: MapRaster | str | Path | None = None,  # noqa: A002 - the map a user passes
     **kw: Any,
 ) -> Drive:
     """Load a drive by name (see the module docstring) or from a dataset folder.
 
-    ``satellite``: None renders (simulated drives) or lets the loader decide (folders); a
-    SatelliteMap, or a path that rslpf.data.imagery.load_imagery reads, is used as the
-    drive's map; False skips the imagery (faster). ``length_m``
-    sets a simulated drive's length. ``cache``: read and write the drive cache. Simulated
-    drives also take ``resolution`` (m/px of the rendered map), ``config`` (a
+    ``map`` (or its older name ``satellite``): for a simulated drive, the kind of map it renders
+    ("imagery", the default, or "osm": the world as an OpenStreetMap map with OSM's errors,
+    ``rslpf.sim.osm_map``), or the user's own map; for a folder, a map file (imagery or an
+    OpenStreetMap extract, ``rslpf.data.maps.load_map``) or a MapRaster, which must cover the
+    drive (``allow_partial_map=True`` lets it cover only part). False skips the map (faster).
+    ``length_m`` sets a simulated drive's length. ``cache``: read and write the drive cache.
+    Simulated drives also take ``resolution`` (m/px of the rendered imagery), ``config`` (a
     rslpf.sim.drive.DriveSimConfig), ``cache_scans`` (keep simulated scans as PNGs, ~0.4 MB
     each) and ``scan_cache_mb`` (stop adding scans to that cache beyond this size);
     other keywords go to the folder loaders. Raises UnknownDriveError for an unknown name.
     """
+    if map is not None and satellite is not None:
+        raise ConfigError("load_drive: pass the map as map= or as satellite=, not both")
+    chosen = map if map is not None else satellite
     text = str(name_or_path)
     path = Path(text).expanduser()
     is_name = text in BUILTIN_DRIVES or text.split(":")[0] in ("urban", "highway")
     if not is_name and path.is_dir():
-        return _load_folder(path, satellite, **kw)
+        if isinstance(chosen, str) and chosen in MAP_CHOICES:
+            raise ConfigError(f"{text}: a real drive's map is a file (imagery or .osm), not {chosen!r}")
+        return _load_folder(path, chosen, **kw)
     if not is_name and (path.exists() or "/" in text or "\\" in text):
         raise _unknown(text, "no such folder" if not path.exists() else "not a folder")
     spec = parse_drive_name(text, length_m)
-    if isinstance(satellite, (str, Path)):  # the user's own map of the simulated world
-        from .imagery import load_imagery
-
-        satellite = load_imagery(satellite)
+    map_kind = "imagery"
+    if isinstance(chosen, str) and chosen in MAP_CHOICES:
+        map_kind, chosen = chosen, None
+    elif isinstance(chosen, (str, Path)):  # the user's own map of the simulated world
+        chosen = load_map(chosen)
     resolution = float(kw.pop("resolution", SATELLITE_RESOLUTION))
     config = kw.pop("config", None)
     cache_scans = bool(kw.pop("cache_scans", False))
     scan_cache_mb = float(kw.pop("scan_cache_mb", SCAN_CACHE_MB))
     if kw:
         raise ConfigError(f"{text}: unexpected arguments for a simulated drive: {sorted(kw)}")
-    return _load_sim(spec, satellite, cache, resolution, config, cache_scans, scan_cache_mb)
+    return _load_sim(spec, chosen, cache, resolution, config, cache_scans, scan_cache_mb, map_kind)

@@ -23,11 +23,12 @@ from tqdm import tqdm
 
 from ..errors import ConfigError, DataFormatError
 from ..geometry import compose, inverse, relative, transform_points
-from ..maps.satellite import SatelliteMap
+from ..maps.raster import MapRaster
 from ..radar.navtech import ScanFiles, decode_navtech_png
 from ..radar.scan import RadarScan
 from .csv_table import read_csv
 from .drive import Drive, course_over_ground
+from .maps import drive_map
 from .oxford_files import (
     GpsTrack,
     InsTrack,
@@ -188,11 +189,12 @@ def _scan_paths(folder: Path) -> tuple[list[Path], np.ndarray]:
 
 def load_oxford_drive(
     folder: str | Path,
-    satellite: SatelliteMap | str | Path | None = None,
+    satellite: MapRaster | str | Path | None = None,
     pose_source: PoseSource = "auto",
     mid_sweep: Literal["azimuth", "odometry"] = "azimuth",
     extrinsics_dir: str | Path | None = None,
     window_s: float = 30.0,
+    allow_partial_map: bool = False,
 ) -> Drive:
     """Load an Oxford Radar RobotCar drive folder (``radar/``, ``gps/``, ``gt/``) as a Drive.
 
@@ -216,8 +218,9 @@ def load_oxford_drive(
     ``gnss`` is gps.csv interpolated to each frame (NaN outside it), ``gnss_sigma`` its
     per-axis sigma. Extrinsics: ``<extrinsics_dir or folder/extrinsics>/radar.txt`` and
     ``ins.txt`` (the SDK's, relative to the vehicle) give T_ins_radar, applied to the INS/GPS
-    poses and the GPS lever arm. ``satellite``: a SatelliteMap (reprojected into the drive's
-    CRS if needed) or a path for :func:`rslpf.data.imagery.load_imagery`.
+    poses and the GPS lever arm. ``satellite``: the drive's map, a MapRaster (imagery is
+    reprojected into the drive's CRS if needed) or a path for :func:`rslpf.data.maps.load_map`
+    (imagery or an OpenStreetMap file); it must cover every pose unless ``allow_partial_map``.
     """
     folder = Path(folder)
     if not folder.is_dir():
@@ -285,7 +288,8 @@ def load_oxford_drive(
         meta.update(
             window_s=window_s,
             alignment_rms_m=float(np.median(finite)) if finite.size else None,
-            note="truth = radar odometry aligned to gps.csv: odometry matches it by construction",
+            note="truth = radar odometry aligned to gps.csv: the odometry matches it by construction and "
+            "the GNSS fixes are its own source (not an independent check)",
         )
     elif pose_source == "gps":
         cog = np.unwrap(course_over_ground(gps.xy, min_distance=3.0))
@@ -321,7 +325,7 @@ def load_oxford_drive(
         gnss=gnss,
         gnss_sigma=sigma,
         odometry=odometry,
-        satellite=_satellite_in(satellite, crs),
+        satellite=drive_map(satellite, crs, poses, folder.name, allow_partial_map),
         scan_source=ScanFiles(tuple(pngs), load_scan),
         meta=meta,
     )
@@ -345,18 +349,3 @@ def _frame_odometry(
             if chain.segment[a] == chain.segment[b]:
                 out[i] = relative(chain.poses[a], chain.poses[b])
     return out, int((~np.isfinite(out).all(1)).sum())
-
-
-def _satellite_in(satellite: SatelliteMap | str | Path | None, crs: str) -> SatelliteMap | None:
-    """The drive's map in its CRS (None or False: no map)."""
-    if satellite is None or satellite is False:
-        return None
-    from .imagery import load_imagery, reproject_map
-
-    if not isinstance(satellite, SatelliteMap):
-        return load_imagery(satellite, crs=crs)
-    if satellite.crs == crs:
-        return satellite
-    if satellite.crs == "local":
-        raise ConfigError(f"{satellite.source}: a 'local' map cannot be placed in the drive's {crs}")
-    return reproject_map(satellite, crs)

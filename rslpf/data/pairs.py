@@ -60,10 +60,13 @@ class PairConfig:
     pairs_per_scan: int = 3
     motion_compensation: bool = True
     label_frame: str = "world"  # "world" or "map" (see the module docstring)
+    map_kind: str = "imagery"  # the map the crops come from: "imagery" or "osm" (rslpf.data.maps.MAP_CHOICES)
 
     def __post_init__(self) -> None:
         if self.label_frame not in LABEL_FRAMES:
             raise ConfigError(f"PairConfig: label_frame must be one of {LABEL_FRAMES}, got {self.label_frame!r}")
+        if self.map_kind not in ("imagery", "osm"):
+            raise ConfigError(f"PairConfig: map_kind must be 'imagery' or 'osm', got {self.map_kind!r}")
 
 
 def cartesian_radar(drive: Drive, frame: int, size: int, resolution: float, motion: bool = True) -> np.ndarray:
@@ -99,7 +102,11 @@ def shift_image(image: np.ndarray, offset_m: np.ndarray, resolution: float) -> n
 def make_pairs(drive: Drive, frame: int, rng: np.random.Generator, config: PairConfig) -> list[dict]:
     """``config.pairs_per_scan`` pairs for one frame (one simulated scan, several priors)."""
     if drive.satellite is None:
-        raise DataFormatError(f"{drive.name}: training pairs need a satellite map")
+        raise DataFormatError(f"{drive.name}: training pairs need a map")
+    if drive.satellite.kind != config.map_kind:
+        raise ConfigError(
+            f"{drive.name}: its map is {drive.satellite.kind}, the pair config asks for {config.map_kind}"
+        )
     pose = drive.poses[frame]
     if config.label_frame == "map":
         alignment = known_map_alignment(drive.satellite)
@@ -249,6 +256,7 @@ class PairBank:
             seed=seed,
             drives=[d.name for d in drives],
             drive_meta=[{k: v for k, v in d.meta.items() if isinstance(v, (int, float, str))} for d in drives],
+            map_channels=list(drives[0].satellite.channel_names) if drives and drives[0].satellite is not None else [],
             frames_per_drive=frames_per_drive,
             samples=n,
             seconds=seconds,

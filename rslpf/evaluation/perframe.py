@@ -17,7 +17,17 @@ from ..maps.alignment import MapAlignment
 from ..radar.scan import rotate_north_up
 from .metrics import pose_errors, ratio_under_threshold, summarise
 
-__all__ = ["THRESHOLDS_M", "draw_priors", "predict", "score", "figures"]
+__all__ = [
+    "THRESHOLDS_M",
+    "draw_priors",
+    "draw_trials",
+    "predict",
+    "score",
+    "block",
+    "per_scan",
+    "figures",
+    "trial_figures",
+]
 
 log = logging.getLogger(__name__)
 THRESHOLDS_M = np.arange(0.5, 20.01, 0.5)
@@ -30,8 +40,32 @@ def draw_priors(truth: np.ndarray, rng: np.random.Generator, max_offset_m: float
     return np.column_stack([truth[:, :2] + off, truth[:, 2] + dth])
 
 
+def draw_trials(
+    frames: np.ndarray,
+    truth: np.ndarray,
+    rng: np.random.Generator,
+    max_offset_m: float,
+    max_heading: float,
+    per_frame: int = 1,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(frames, priors) of the trials: one prior per frame drawn frame by frame (``draw_priors``)
+    when ``per_frame`` is 1; else ``per_frame`` offsets (x, y, heading) drawn once and added to
+    every frame's truth, so that every scan is tried from the same priors. ``truth`` is the
+    truth of ``frames`` (F, 3); the frames come back repeated, each one's trials together."""
+    if per_frame < 1:
+        raise ValueError(f"per_frame must be >= 1, got {per_frame}")
+    if per_frame == 1:
+        return frames, draw_priors(truth, rng, max_offset_m, max_heading)
+    off = rng.uniform(-max_offset_m, max_offset_m, size=(per_frame, 2))
+    dth = rng.uniform(-max_heading, max_heading, size=per_frame)
+    offsets = np.column_stack([off, dth])
+    priors = (truth[:, None, :] + offsets[None]).reshape(-1, 3)
+    return np.repeat(frames, per_frame), priors
+
+
 def predict(drive, sensor, frames: np.ndarray, priors: np.ndarray, batch_size: int = 4, progress: bool = True) -> dict:
-    """Pass 1: run the sensor model on each frame; returns arrays keyed like predictions.npz."""
+    """Pass 1: run the sensor model on each frame (a frame listed several times in a row, once
+    per prior, is read once); returns arrays keyed like predictions.npz."""
     from tqdm import tqdm
 
     est = np.full((frames.size, 3), np.nan)
@@ -39,10 +73,15 @@ def predict(drive, sensor, frames: np.ndarray, priors: np.ndarray, batch_size: i
     quality = np.full(frames.size, np.nan)
     ms = np.full(frames.size, np.nan)
     ms_data = np.full(frames.size, np.nan)
+    last = None
     for start in tqdm(range(0, frames.size, batch_size), desc=f"evaluate {drive.name}", disable=not progress):
         idx = np.arange(start, min(start + batch_size, frames.size))
         t0 = time.perf_counter()
-        scans = [drive.scan(int(frames[k])) for k in idx]
+        scans = []
+        for k in idx:
+            if last is None or last[0] != int(frames[k]):
+                last = (int(frames[k]), drive.scan(int(frames[k])))
+            scans.append(last[1])
         t1 = time.perf_counter()
         vels = [frame_velocity(drive, int(frames[k])) for k in idx]
         try:
@@ -82,7 +121,7 @@ def score(pred: dict, truth: np.ndarray, map_alignment: MapAlignment | None = No
             if k.startswith("e_") or k.startswith("within")
         }
     out["soft_argmax"] = {k: v for k, v in summarise(pred["soft"], gt).items() if k.startswith("e_")}
-    out["prior"] = {k: v for k, v in summarise(pred["priors"], gt).items() if k.startswith("e_")}
+    out["prior"] = block(pred["priors"], gt)
     ratios = ratio_under_threshold(pred["estimate"], gt, THRESHOLDS_M)
     out["ratio_thresholds_m"] = THRESHOLDS_M.tolist()
     out["ratio_under_threshold"] = ratios.tolist()
@@ -94,7 +133,67 @@ def score(pred: dict, truth: np.ndarray, map_alignment: MapAlignment | None = No
     out["ratio_theta_under_5deg"] = float(np.mean(np.degrees(np.abs(np.nan_to_num(err[:, 2], nan=np.inf))) < 5.0))
     out["ms_per_localisation"] = float(np.nanmean(pred["ms"])) if np.isfinite(pred["ms"]).any() else None
     out["ms_per_frame_data"] = float(np.nanmean(pred["ms_data"])) if np.isfinite(pred["ms_data"]).any() else None
+    q = pred.get("quality")
+    if q is not None and np.isfinite(q).any():
+        out["quality_mean"], out["quality_median"] = float(np.nanmean(q)), float(np.nanmedian(q))
     return out
+
+
+def block(estimate: np.ndarray, truth: np.ndarray, ms: np.ndarray | None = None) -> dict:
+    """A method's scores on the same trials as the network's (``summarise``'s keys, and its
+    ``ms_per_localisation`` when timed; None for methods that take no time, like the prior)."""
+    out = summarise(estimate, truth)
+    out["ms_per_localisation"] = float(np.nanmean(ms)) if ms is not None and np.isfinite(ms).any() else None
+    return out
+
+
+def per_scan(pred: dict, truth: np.ndarray, odometry: np.ndarray, road_dirs: np.ndarray | None = None) -> list[dict]:
+    """Per scan of the trials (``pred["frames"]`` repeated, one trial per prior):
+
+    - ``consistency``: share of the trials within 3 m of that scan's median estimate;
+    - ``e_along_mean`` / ``e_across_mean``: mean absolute error along and across the road at
+      the truth (``road_dirs`` (F,) rad per frame of the drive; NaN without a road);
+    - ``e_xy_median_estimate``: error of the median estimate;
+    - ``step_m`` / ``odometry_step_m`` / ``step_error_m``: the displacement from the previous
+      evaluated scan's median estimate to this one's, the radar odometry's displacement over
+      the same frames (``odometry`` (F, 3) of the drive, composed), and the norm of their
+      difference with the odometry turned by the previous median estimate's heading: a check
+      that needs no absolute truth.
+    """
+    from ..geometry import compose, rotation_matrix
+
+    frames = np.asarray(pred["frames"])
+    rows, prev = [], None
+    for f in dict.fromkeys(int(v) for v in frames):
+        k = np.flatnonzero(frames == f)
+        est = pred["estimate"][k]
+        ok = np.isfinite(est[:, :2]).all(1)
+        g = truth[f]
+        row: dict = {"frame": f, "trials": int(k.size), "estimated": int(ok.sum())}
+        if ok.any():
+            med = np.median(est[ok], axis=0)
+            med[2] = float(np.arctan2(np.median(np.sin(est[ok, 2])), np.median(np.cos(est[ok, 2]))))
+            row["consistency"] = float(np.mean(np.linalg.norm(est[ok, :2] - med[:2], axis=1) <= 3.0))
+            row["e_xy_median_estimate"] = float(np.linalg.norm(med[:2] - g[:2]))
+            d = est[ok, :2] - g[:2]
+            a = road_dirs[f] if road_dirs is not None else np.nan
+            if np.isfinite(a):
+                along = d @ np.array([np.cos(a), np.sin(a)])
+                across = d @ np.array([-np.sin(a), np.cos(a)])
+                row["e_along_mean"], row["e_across_mean"] = float(np.abs(along).mean()), float(np.abs(across).mean())
+            if prev is not None:
+                pf, pmed = prev
+                odo = np.zeros(3)
+                for j in range(pf + 1, f + 1):
+                    odo = compose(odo, odometry[j])
+                step = med[:2] - pmed[:2]
+                odo_world = rotation_matrix(pmed[2]) @ odo[:2]
+                row["step_m"] = float(np.linalg.norm(step))
+                row["odometry_step_m"] = float(np.linalg.norm(odo[:2]))
+                row["step_error_m"] = float(np.linalg.norm(step - odo_world))
+            prev = (f, med)
+        rows.append(row)
+    return rows
 
 
 def figures(drive, sensor, pred: dict, out: Path, count: int, prefix: str = "frame") -> list[Path]:
@@ -121,7 +220,7 @@ def figures(drive, sensor, pred: dict, out: Path, count: int, prefix: str = "fra
         truth_img = shift_image(rotate_north_up(radar, float(truth[2])), truth[:2] - prior[:2], res_m)
         with torch.no_grad():
             panels = {
-                "satellite I_S": crop,
+                "map I_S": drive.satellite.preview(crop),
                 "radar I_R": radar,
                 "rotated radar": res.rotated[0, 0].cpu().numpy(),
                 "true radar, crop pose": truth_img,
@@ -132,4 +231,39 @@ def figures(drive, sensor, pred: dict, out: Path, count: int, prefix: str = "fra
         e = pose_errors(pred["estimate"][k : k + 1], truth[None])[0]
         title = f"{drive.name} frame {f}: e_x {e[0]:.1f} m, e_y {e[1]:.1f} m, e_theta {np.degrees(e[2]):.1f} deg"
         paths.append(stage_figure(panels, out / f"{prefix}_{f:05d}.png", title))
+    return paths
+
+
+def trial_figures(drive, pred: dict, out: Path, count: int, prefix: str = "trial") -> list[Path]:
+    """For ``count`` trials spread over the run: the scan (north-up, red) over the map at the
+    truth and at the trial's estimate, written to ``out/<prefix>_<k>.png``."""
+    import matplotlib.pyplot as plt
+
+    from ..radar.scan import polar_to_cartesian
+
+    size, res = 192, 0.8665
+    paths = []
+    picks = np.unique(np.linspace(0, pred["frames"].size - 1, count).round().astype(int)) if count else []
+    for k in picks:
+        f, est = int(pred["frames"][k]), pred["estimate"][k]
+        if not np.isfinite(est).all():
+            continue
+        cart = polar_to_cartesian(drive.scan(f), size, res, velocity=frame_velocity(drive, f)).image
+        gain = 1.0 / max(float(np.percentile(cart, 99.5)), 1e-6)
+        fig, axes = plt.subplots(1, 2, figsize=(8.4, 4.4))
+        for ax, pose, name in ((axes[0], drive.poses[f], "truth"), (axes[1], est, "estimate")):
+            crop = drive.satellite.crop(pose[:2], size, res, allow_partial=True).image
+            picture = drive.satellite.preview(crop)
+            picture = picture if picture.ndim == 3 else np.repeat(picture[..., None], 3, -1)
+            radar = np.clip(rotate_north_up(cart, float(pose[2])) * gain, 0, 1)[..., None]
+            ax.imshow(picture * (1 - radar) + radar * np.array([0.9, 0.0, 0.0]))
+            e = pose_errors(pose[None], drive.poses[f][None])[0]
+            ax.set_title(f"at the {name} (e_xy {e[3]:.1f} m, e_theta {np.degrees(e[2]):.1f} deg)", fontsize=9)
+            ax.set_axis_off()
+        fig.suptitle(f"{drive.name} frame {f}, trial {k}: radar (red) over the {drive.satellite.kind} map", fontsize=10)
+        fig.tight_layout()
+        path = Path(out) / f"{prefix}_{k:04d}.png"
+        fig.savefig(path, dpi=90)
+        plt.close(fig)
+        paths.append(path)
     return paths

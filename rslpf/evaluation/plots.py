@@ -96,7 +96,7 @@ def trajectory_figure(
         step = max(1, int(np.ceil(max(satellite.image.shape[:2]) / max_pixels)))
         img = satellite.image[::step, ::step]
         x0, y0, x1, y1 = satellite.bounds
-        ax.imshow(_rgb(img), extent=(x0, x1, y0, y1), origin="upper", cmap="gray")
+        ax.imshow(satellite.preview(img), extent=(x0, x1, y0, y1), origin="upper", cmap="gray")
     styles = ["-", "--", "-.", ":", "-", "--"]
     for k, (name, t) in enumerate(tracks.items()):
         t = np.asarray(t)

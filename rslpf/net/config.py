@@ -34,8 +34,10 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError, RslpfError
+from ..maps.osm import OSM_CHANNELS
 
 __all__ = [
+    "MAP_KINDS",
     "NORMS",
     "RotationSelectorConfig",
     "GeneratorConfig",
@@ -47,6 +49,7 @@ __all__ = [
     "CONFIG_NAMES",
 ]
 
+MAP_KINDS = ("imagery", "osm")
 NORMS = ("group", "instance", "batch", "none")
 UPSAMPLERS = ("transpose", "resize")
 OUTPUT_ACTIVATIONS = ("sigmoid", "clamp")
@@ -198,13 +201,17 @@ class NetConfig:
     cannot print the transposed convolution's checkerboard into images and embeddings).
     ``standardise_inputs`` scales each module's input image to zero mean and unit variance
     per sample and channel: a radar image is mostly near-black (median ~0.02 on [0, 1]), and
-    its gain varies. The dataclass defaults reproduce the first shipped checkpoints.
+    its gain varies. ``map_kind`` and ``map_channels`` name the map input the weights were
+    trained on (a map of another kind, or with other channels, is refused at the door). The
+    dataclass defaults reproduce the first shipped checkpoints.
     """
 
     name: str = "custom"
     image_size: int = 256
     resolution: float = 0.8665
     satellite_channels: int = 3
+    map_kind: str = "imagery"  # the kind of map the weights take ("imagery", "osm"; rslpf.maps)
+    map_channels: tuple[str, ...] = ()  # what each map channel holds; () for unnamed imagery bands
     heading_range_rad: float = math.pi / 8
     heading_step_rad: float = math.pi / 180
     norm: str = "group"
@@ -228,6 +235,12 @@ class NetConfig:
             f"resolution must be positive (m/px), got {self.resolution!r}",
         )
         _positive_int(self.satellite_channels, where, "satellite_channels")
+        _require(self.map_kind in MAP_KINDS, where, f"map_kind must be one of {MAP_KINDS}, got {self.map_kind!r}")
+        _require(
+            not self.map_channels or len(self.map_channels) == self.satellite_channels,
+            where,
+            f"map_channels {self.map_channels} must name satellite_channels = {self.satellite_channels} channels",
+        )
         _require(
             0 <= self.heading_range_rad < math.pi,
             where,
@@ -307,6 +320,8 @@ class NetConfig:
                 if bad:
                     raise ConfigError(f"NetConfig.from_dict: unknown keys in {key}: {sorted(bad)}")
                 kwargs[key] = sub_cls(**value)
+            elif key == "map_channels":
+                kwargs[key] = tuple(value)
             else:
                 kwargs[key] = value
         try:
@@ -350,12 +365,19 @@ def _cpu() -> NetConfig:
     )
 
 
-_CONFIGS = {"paper": _paper, "cpu": _cpu}
+def _cpu_osm() -> NetConfig:
+    # The cpu config with an OpenStreetMap raster as its map (rslpf.maps.osm's channels).
+    return dataclasses.replace(
+        _cpu(), name="cpu_osm", satellite_channels=len(OSM_CHANNELS), map_kind="osm", map_channels=OSM_CHANNELS
+    )
+
+
+_CONFIGS = {"paper": _paper, "cpu": _cpu, "cpu_osm": _cpu_osm}
 CONFIG_NAMES = tuple(_CONFIGS)
 
 
 def get_config(name: str) -> NetConfig:
-    """The named configuration (``paper`` or ``cpu``)."""
+    """The named configuration (``paper``, ``cpu`` or ``cpu_osm``)."""
     try:
         return _CONFIGS[name]()
     except KeyError:

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..errors import ShapeError
-from ..maps.satellite import SatelliteMap
+from ..errors import ConfigError, ShapeError
+from ..maps.raster import MapRaster
 from ..net.checkpoint import load_model
 from ..net.rescore import HeadingMode
 from ..net.rslnet import RSLNet, RSLNetOutput
@@ -39,7 +39,10 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-DEFAULT_WEIGHTS = Path(__file__).resolve().parent.parent / "weights" / "rslnet_cpu.pt"
+WEIGHTS_DIR = Path(__file__).resolve().parent.parent / "weights"
+DEFAULT_WEIGHTS = WEIGHTS_DIR / "rslnet_cpu.pt"
+#: The shipped weights for each kind of map (``MapRaster.kind``).
+WEIGHTS_FOR_MAP = {"imagery": DEFAULT_WEIGHTS, "osm": WEIGHTS_DIR / "rslnet_cpu_osm.pt"}
 
 
 class SensorModel:
@@ -78,11 +81,24 @@ class SensorModel:
         device: str | torch.device = "cpu",
         channels_last: bool | None = None,
         heading_mode: HeadingMode | str | None = None,
+        map_kind: str | MapRaster | None = None,
     ) -> SensorModel:
-        """Load the shipped weights (``rslpf/weights/rslnet_cpu.pt``) or a given checkpoint with
-        its calibration for the chosen heading mode. ``heading_mode`` defaults to the one the
-        checkpoint was exported with (argmax where it names none); ``channels_last`` to on for CPU."""
-        model, data = load_model(path or DEFAULT_WEIGHTS, device=device)
+        """Load the shipped weights for a kind of map, or a given checkpoint, with its
+        calibration for the chosen heading mode. ``map_kind`` ("imagery", "osm", or a map whose
+        kind it takes) picks the shipped weights: ``rslpf/weights/rslnet_cpu.pt`` for imagery
+        (the default), ``rslnet_cpu_osm.pt`` for OpenStreetMap rasters. ``heading_mode``
+        defaults to the one the checkpoint was exported with (argmax where it names none);
+        ``channels_last`` to on for CPU."""
+        kind = map_kind.kind if isinstance(map_kind, MapRaster) else (map_kind or "imagery")
+        if path is None:
+            if kind not in WEIGHTS_FOR_MAP:
+                raise ConfigError(f"SensorModel.pretrained: no shipped weights for maps of kind {kind!r}")
+            path = WEIGHTS_FOR_MAP[kind]
+            if not path.is_file():
+                raise ConfigError(
+                    f"SensorModel.pretrained: no shipped weights for {kind} maps ({path.name} is missing)"
+                )
+        model, data = load_model(path, device=device)
         meta = data.get("meta") or {}
         mode = default_heading_mode(meta) if heading_mode is None else HeadingMode.parse(heading_mode)
         calibration = stored_calibration(meta, mode)
@@ -112,9 +128,27 @@ class SensorModel:
             return img
         raise ShapeError(f"SensorModel: radar must be a RadarScan or CartesianImage, got {type(radar).__name__}")
 
-    def satellite_crop(self, satellite_map: SatelliteMap, prior_xy: np.ndarray) -> np.ndarray:
-        """The north-up crop (C, N, N) at the prior position; single-band maps are replicated
-        to the network's channels. Raises OutsideMapError when the crop leaves the map."""
+    def check_map_kind(self, map_: MapRaster) -> None:
+        """ConfigError (one line) when the weights do not take this map: another kind (imagery
+        weights on an OSM raster), or other channels."""
+        cfg = self.config
+        kind = getattr(map_, "kind", None)
+        if kind != cfg.map_kind:
+            raise ConfigError(
+                f"{getattr(map_, 'source', map_)}: a map of kind {kind!r}, but the weights ({cfg.name}) take "
+                f"{cfg.map_kind} maps; use SensorModel.pretrained(map_kind={kind!r}) or weights trained on {kind}"
+            )
+        names = tuple(getattr(map_, "channel_names", ()))
+        if cfg.map_channels and names != tuple(cfg.map_channels):
+            raise ConfigError(
+                f"{map_.source}: channels {names}, but the weights ({cfg.name}) take {tuple(cfg.map_channels)}"
+            )
+
+    def satellite_crop(self, satellite_map: MapRaster, prior_xy: np.ndarray) -> np.ndarray:
+        """The north-up crop (C, N, N) of the map at the prior position; single-band imagery is
+        replicated to the network's channels. Raises ConfigError for a map the weights do not
+        take (``check_map_kind``), OutsideMapError when the crop leaves the map."""
+        self.check_map_kind(satellite_map)
         crop = satellite_map.crop(prior_xy, self.config.image_size, self.config.resolution).image
         c = self.config.satellite_channels
         if crop.shape[0] == 1 and c > 1:
@@ -162,7 +196,7 @@ class SensorModel:
     def measure(
         self,
         radar: RadarScan | CartesianImage,
-        satellite_map: SatelliteMap,
+        satellite_map: MapRaster,
         prior_pose: np.ndarray,
         velocity: np.ndarray | None = None,
     ) -> Measurement:
@@ -176,7 +210,7 @@ class SensorModel:
     def measure_batch(
         self,
         radars: Sequence[RadarScan | CartesianImage],
-        satellite_map: SatelliteMap,
+        satellite_map: MapRaster,
         prior_poses: np.ndarray,
         velocities: Sequence[np.ndarray | None] | None = None,
     ) -> list[Measurement]:
