@@ -29,6 +29,7 @@ from .evaluation.metrics import format_table
 from .evaluation.perframe import (
     THRESHOLDS_M,
     block,
+    check_not_trained_on,
     draw_priors,
     draw_trials,
     figures,
@@ -75,6 +76,7 @@ class EvalConfig:
     map_shift_m: tuple[float, float] | None = None  # a wrong map: the map moved by (dx, dy) m
     classical: bool = True  # score the Canny + cost-volume matcher on the same trials
     extrinsics: str | None = None  # an Oxford drive's extrinsics folder (radar.txt, ins.txt)
+    threads: int = 0  # torch intra-op threads (0: torch's default)
 
 
 def parse_args(argv: list[str] | None) -> EvalConfig:
@@ -112,6 +114,7 @@ def parse_args(argv: list[str] | None) -> EvalConfig:
         help="also score the Canny + cost-volume matcher on the same trials",
     )
     p.add_argument("--batch-size", type=int, default=4)
+    p.add_argument("--threads", type=int, default=0, help="torch intra-op threads (0: torch's default)")
     p.add_argument("--heading-mode", default=None, help=HEADING_MODE_HELP)
     a = p.parse_args(argv)
     if a.map and a.satellite:
@@ -135,6 +138,7 @@ def parse_args(argv: list[str] | None) -> EvalConfig:
         map_shift_m=tuple(a.map_shift) if a.map_shift else None,
         classical=a.classical,
         extrinsics=a.extrinsics,
+        threads=a.threads,
     )
 
 
@@ -192,11 +196,16 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     write_report(out / "config.json", asdict(cfg))
+    if cfg.threads:
+        import torch
+
+        torch.set_num_threads(cfg.threads)
     drive = _load(cfg)
     sensor = SensorModel.pretrained(
         cfg.weights, device=cfg.device, heading_mode=cfg.heading_mode, map_kind=drive.satellite
     )
     sensor.check_map_kind(drive.satellite)
+    check_not_trained_on(sensor.meta, drive.name, cfg.weights or "the shipped weights")
     frames = np.arange(0, len(drive), cfg.every)
     if cfg.frames:
         frames = frames[: cfg.frames]

@@ -55,6 +55,7 @@ class RunConfig:
     satellite: str | None = None  # the map (older name of ``map``)
     map: str | None = None  # a map file, or "imagery" / "osm" for a simulated drive
     extrinsics: str | None = None  # an Oxford drive's extrinsics folder (radar.txt, ins.txt)
+    threads: int = 0  # torch intra-op threads (0: torch's default)
     seed: int = 0
     per_frame: bool = True
     skip_first: int = 20  # frames excluded from the "after convergence" maximum
@@ -296,6 +297,7 @@ def parse_args(argv: list[str] | None) -> RunConfig:
     p.add_argument("--every", type=int, default=1, help="use every K-th frame")
     p.add_argument("--particles", type=int, default=2000)
     p.add_argument("--device", default="cpu")
+    p.add_argument("--threads", type=int, default=0, help="torch intra-op threads (0: torch's default)")
     p.add_argument("--weights", default=None, help="RSL-Net checkpoint (default: shipped)")
     p.add_argument(
         "--map",
@@ -358,6 +360,7 @@ def parse_args(argv: list[str] | None) -> RunConfig:
         satellite=a.satellite,
         map=a.map,
         extrinsics=a.extrinsics,
+        threads=a.threads,
         seed=a.seed,
         per_frame=not a.no_per_frame,
         gnss_exponent=a.gnss_exponent,
@@ -376,6 +379,7 @@ def main(argv: list[str] | None = None) -> int:
     cfg = parse_args(argv)
     from .data.drives import load_drive
     from .evaluation.metrics import format_table
+    from .evaluation.perframe import check_not_trained_on
     from .evaluation.plots import error_figure, trajectory_figure
     from .sensor.model import SensorModel
 
@@ -384,6 +388,10 @@ def main(argv: list[str] | None = None) -> int:
     pf_config, smoother_config = estimator_configs(cfg)
     resolved = {**asdict(cfg), "particle_filter_config": asdict(pf_config), "smoother_config": asdict(smoother_config)}
     write_report(out / "config.json", resolved)
+    if cfg.threads:
+        import torch
+
+        torch.set_num_threads(cfg.threads)
     t_load = time.perf_counter()
     kw = {"extrinsics_dir": cfg.extrinsics} if cfg.extrinsics else {}
     full = load_drive(cfg.drive, map=cfg.map or cfg.satellite, **kw)
@@ -395,6 +403,7 @@ def main(argv: list[str] | None = None) -> int:
         cfg.weights, device=cfg.device, heading_mode=cfg.heading_mode, map_kind=drive.satellite
     )
     sensor.check_map_kind(drive.satellite)
+    check_not_trained_on(sensor.meta, drive.name, cfg.weights or "the shipped weights")
     if drive.meta.get("note"):
         print(f"note: {drive.name}: {drive.meta['note']}", file=sys.stderr)
     print(

@@ -9,6 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from oxford_folder import GPS_HEADER, ODO_HEADER, T0, make_drive, write_scan
 
 from rslpf.data.oxford import (
     OXFORD_BINS,
@@ -24,27 +25,13 @@ from rslpf.data.oxford import (
 from rslpf.errors import DataFormatError
 from rslpf.geometry import (
     compose,
-    inverse,
     radar_pixel_from_vehicle,
     relative,
     transform_points,
     vehicle_from_radar_pixel,
     wrap_angle,
 )
-from rslpf.radar.navtech import encode_navtech_png
-from rslpf.radar.scan import RadarScan, polar_to_cartesian
-
-GPS_HEADER = (
-    "timestamp,num_satellites,latitude,longitude,altitude,latitude_sigma,longitude_sigma,"
-    "altitude_sigma,northing,easting,down,utm_zone"
-)
-ODO_HEADER = (
-    "source_timestamp,destination_timestamp,x,y,z,roll,pitch,yaw,source_radar_timestamp,destination_radar_timestamp"
-)
-INS_HEADER = (
-    "timestamp,ins_status,latitude,longitude,altitude,northing,easting,down,utm_zone,"
-    "velocity_north,velocity_east,velocity_down,roll,pitch,yaw"
-)
+from rslpf.radar.scan import polar_to_cartesian
 
 
 @pytest.fixture(scope="module")
@@ -195,85 +182,13 @@ def test_meridian_convergence():
 # ---------------------------------------------------------------- synthetic drives
 
 
-T0 = 1_600_000_000_000_000
-
-
-def _arc(t_us: np.ndarray) -> np.ndarray:
-    """A left-hand arc at 8 m/s, 0.05 rad/s: radar poses in UTM 30 near Oxford."""
-    t = (t_us - T0) * 1e-6
-    v, w, th0 = 8.0, 0.05, 0.4
-    th = th0 + w * t
-    return np.stack(
-        [620000 + v / w * (np.sin(th) - np.sin(th0)), 5736000 - v / w * (np.cos(th) - np.cos(th0)), wrap_angle(th)], -1
-    )
-
-
-def _write_scan(path: Path, t0: int, bins: int = OXFORD_BINS) -> None:
-    a = 400
-    scan = RadarScan(
-        timestamps=t0 + np.arange(a, dtype=np.int64) * 625,
-        azimuths=(np.arange(a) * 14 + 13) * 2 * np.pi / 5600,
-        valid=np.ones(a, bool),
-        power=np.zeros((a, bins), np.float32),
-        range_resolution=0.0432,
-        first_bin_range=0.0216,
-    )
-    encode_navtech_png(scan, path)
-
-
-def _make_drive(
-    root: Path, frames: int = 12, T_ins_radar=(0.0, 0.0, 0.0), ins: bool = False, gps_noise: float = 0.0, seed: int = 0
-) -> tuple[Path, np.ndarray]:
-    """A drive folder with blank scans, gps.csv (and ins.csv) and radar_odometry.csv on the arc."""
-    import pyproj
-
-    rng = np.random.default_rng(seed)
-    (root / "radar").mkdir(parents=True)
-    (root / "gps").mkdir()
-    (root / "gt").mkdir()
-    starts = T0 + np.arange(frames, dtype=np.int64) * 250_000
-    mids = starts + 200 * 625  # the middle azimuth
-    for s in starts:
-        _write_scan(root / "radar" / f"{s}.png", int(s))
-    (root / "radar.timestamps").write_text("".join(f"{s} 1\n" for s in starts))
-    truth = _arc(mids)
-    to_ll = pyproj.Transformer.from_crs("EPSG:32630", "EPSG:4326", always_xy=True)
-    tg = np.arange(T0 - 2_000_000, int(mids[-1]) + 2_000_000, 200_000, dtype=np.int64)
-    ins_pose = compose(_arc(tg), inverse(np.asarray(T_ins_radar, float)))
-    xy = ins_pose[:, :2] + rng.normal(0, gps_noise, (tg.size, 2)) if gps_noise else ins_pose[:, :2]
-    lon, lat = to_ll.transform(xy[:, 0], xy[:, 1])
-    lines = [GPS_HEADER] + [
-        f"{t:019d},7,{la:.8f},{lo:.8f},65.0,0.5,0.5,0.9,{y:.4f},{x:.4f},-65.0,30U"
-        for t, la, lo, x, y in zip(tg, lat, lon, xy[:, 0], xy[:, 1], strict=True)
-    ]
-    (root / "gps" / "gps.csv").write_text("\n".join(lines) + "\n")
-    if ins:  # yaw to TRUE north, from geodesic azimuths (independent of the projection maths)
-        geod = pyproj.Geod(ellps="WGS84")
-        ahead = transform_points(ins_pose, np.array([1.0, 0.0]))
-        lon2, lat2 = to_ll.transform(ahead[:, 0], ahead[:, 1])
-        lon1, lat1 = to_ll.transform(ins_pose[:, 0], ins_pose[:, 1])
-        az, _, _ = geod.inv(lon1, lat1, lon2, lat2)
-        rows = [INS_HEADER] + [
-            f"{t},INS_SOLUTION_GOOD,{la:.9f},{lo:.9f},65.0,{p[1]:.4f},{p[0]:.4f},-65.0,30U,0,0,0,0,0,{math.radians(a):.8f}"
-            for t, la, lo, p, a in zip(tg, lat1, lon1, ins_pose, az, strict=True)
-        ]
-        (root / "gps" / "ins.csv").write_text("\n".join(rows) + "\n")
-    rel = relative(truth[:-1], truth[1:])
-    rows = [ODO_HEADER] + [
-        f"{mids[i + 1]},{mids[i]},{r[0]:.6f},{-r[1]:.6f},0,0,0,{-r[2]:.6f},{starts[i + 1]},{starts[i]}"
-        for i, r in enumerate(rel)
-    ]
-    (root / "gt" / "radar_odometry.csv").write_text("\n".join(rows) + "\n")
-    return root, truth
-
-
 def test_synthetic_odometry_alignment_with_lever_arm(tmp_path):
     (tmp_path / "d" / "extrinsics").mkdir(parents=True)
     # SDK frame (x forward, y right, z down, yaw clockwise): radar 1.5 m ahead, 0.4 m right of the INS.
     (tmp_path / "d" / "extrinsics" / "radar.txt").write_text("1.5 0.4 -0.5 0 0.05 0.02\n")
     (tmp_path / "d" / "extrinsics" / "ins.txt").write_text("0 0 0 0 0 0\n")
     T_ins_radar = np.array([1.5, -0.4, -0.02])
-    root, truth = _make_drive(tmp_path / "d", T_ins_radar=T_ins_radar, gps_noise=0.3)
+    root, truth = make_drive(tmp_path / "d", T_ins_radar=T_ins_radar, gps_noise=0.3)
     d = load_oxford_drive(root)
     assert d.meta["pose_source"] == "odometry"
     np.testing.assert_allclose(d.meta["T_ins_radar"], T_ins_radar, atol=1e-12)
@@ -286,7 +201,7 @@ def test_synthetic_odometry_alignment_with_lever_arm(tmp_path):
 
 
 def test_synthetic_ins_heading_is_grid_heading(tmp_path):
-    root, truth = _make_drive(tmp_path / "d", ins=True)
+    root, truth = make_drive(tmp_path / "d", ins=True)
     d = load_oxford_drive(root)
     assert d.meta["pose_source"] == "ins" and d.meta["convergence_deg"] == pytest.approx(1.37, abs=0.05)
     assert np.hypot(*(d.poses[:, :2] - truth[:, :2]).T).max() < 0.01
@@ -297,7 +212,7 @@ def test_satellite_argument(tmp_path, shared_data):
     from rslpf.data.maps import map_in_crs
     from rslpf.errors import OutsideMapError
 
-    root, _ = _make_drive(tmp_path / "d", frames=8)
+    root, _ = make_drive(tmp_path / "d", frames=8)
     tif = shared_data / "aerial" / "rotterdam_pan1.tif"
     assert map_in_crs(tif, "EPSG:32630").crs == "EPSG:32630"  # Rotterdam is in zone 31: reprojected into 30
     with pytest.raises(OutsideMapError, match=r"rotterdam_pan1.tif covers .*EPSG:32630\) but drive d spans"):
@@ -309,7 +224,7 @@ def test_satellite_argument(tmp_path, shared_data):
 
 def test_bad_scans(tmp_path):
     good = tmp_path / "good.png"
-    _write_scan(good, T0)
+    write_scan(good, T0)
     corrupt = tmp_path / "corrupt.png"
     corrupt.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(range(256)) * 4)
     with pytest.raises(DataFormatError, match="corrupt.png"):
@@ -319,7 +234,7 @@ def test_bad_scans(tmp_path):
     with pytest.raises(DataFormatError, match="truncated.png.*corrupt or truncated"):
         load_scan(truncated)
     narrow = tmp_path / "narrow.png"
-    _write_scan(narrow, T0, bins=3000)
+    write_scan(narrow, T0, bins=3000)
     with pytest.raises(DataFormatError, match="narrow.png: 3000 range bins.*expected 3768"):
         load_scan(narrow)
     assert load_scan(narrow, expected_bins=None).num_bins == 3000
@@ -329,7 +244,7 @@ def test_bad_drive_folders(tmp_path):
     (tmp_path / "empty" / "radar").mkdir(parents=True)
     with pytest.raises(DataFormatError, match="no radar scans"):
         load_oxford_drive(tmp_path / "empty")
-    root, _ = _make_drive(tmp_path / "d", frames=8)
+    root, _ = make_drive(tmp_path / "d", frames=8)
     bad = sorted((root / "radar").glob("*.png"))[2]
     bad.write_bytes(bad.read_bytes()[:1000])
     with pytest.raises(DataFormatError, match=rf"frame 2: .*{bad.name}"):

@@ -4,8 +4,14 @@ Training worlds come from ``TRAIN_SEEDS`` and validation worlds from ``VAL_SEEDS
 ``rslpf.data.drives``); the built-in test drives' seeds are never among them. Worlds
 alternate between urban and highway (``--highway-share``). Each world gives a drive of
 ``--length`` metres, of which ``--frames-per-drive`` evenly spaced frames are simulated; each
-simulated scan gives ``pairs_per_scan`` pairs with different priors. ``--workers`` builds
-drives in parallel processes; the bank records its seeds, sizes and samples per second.
+simulated scan gives ``pairs_per_scan`` pairs with different priors. ``--map osm`` crops the
+worlds' OpenStreetMap maps instead of their imagery.
+
+Your own real data: ``--drive FOLDER [FOLDER ...] --map FILE`` builds the same pairs from real
+drives (Oxford or Boreas folders) and their map (an OpenStreetMap file or imagery), the truth
+of each drive as its loader gives it; ``python -m rslpf.train --init-from`` then fine-tunes
+shipped weights on such a bank. ``--workers`` builds drives in parallel processes; the bank
+records its drives, sizes and samples per second.
 """
 
 from __future__ import annotations
@@ -45,20 +51,34 @@ def world_names(split: str, worlds: int, length_m: float, highway_share: float, 
     return names
 
 
-def _build_part(args: tuple[str, int, PairConfig, int, str]) -> str:
-    name, frames, config, seed, path = args
+def _build_part(args: tuple[str, int, PairConfig, int, str, str, dict]) -> str:
+    name, frames, config, seed, path, map_source, loader_kw = args
     from .drives import load_drive
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    drive = load_drive(name, map=config.map_kind)
+    drive = load_drive(name, map=map_source, **loader_kw)
     PairBank.build([drive], frames, path, config, seed, progress=False)
     return path
 
 
+def _part_name(name: str) -> str:
+    """A file-name-safe form of a drive name or folder."""
+    return Path(name).name.replace(":", "_") if Path(name).is_dir() else name.replace(":", "_").replace("/", "_")
+
+
 def build_bank(
-    names: list[str], frames_per_drive: int, out: str | Path, config: PairConfig, seed: int, workers: int = 1
+    names: list[str],
+    frames_per_drive: int,
+    out: str | Path,
+    config: PairConfig,
+    seed: int,
+    workers: int = 1,
+    map_source: str | None = None,
+    loader_kw: dict | None = None,
 ) -> PairBank:
-    """Build one bank from the named drives (in parallel parts, then merged atomically)."""
+    """Build one bank from the named drives (in parallel parts, then merged atomically):
+    simulated names or real drive folders, with ``map_source`` ("imagery", "osm" or a map file
+    for real drives; default the pair config's kind) and ``loader_kw`` for the folder loaders."""
     from tqdm import tqdm
 
     out = Path(out)
@@ -66,9 +86,10 @@ def build_bank(
     parts_dir.mkdir(parents=True, exist_ok=True)
     jobs = []
     for k, name in enumerate(names):
-        part = parts_dir / f"{k:04d}_{name.replace(':', '_')}.npz"
+        part = parts_dir / f"{k:04d}_{_part_name(name)}.npz"
         if not part.is_file():  # parts already built survive an interruption
-            jobs.append((name, frames_per_drive, config, seed * 100_003 + k, str(part)))
+            source = map_source or config.map_kind
+            jobs.append((name, frames_per_drive, config, seed * 100_003 + k, str(part), source, dict(loader_kw or {})))
     t0 = time.perf_counter()
     if workers > 1 and len(jobs) > 1:
         with ProcessPoolExecutor(workers) as pool:
@@ -78,7 +99,7 @@ def build_bank(
         for job in tqdm(jobs, desc="drives", unit="drive"):
             _build_part(job)
     seconds = time.perf_counter() - t0
-    parts = [PairBank(parts_dir / f"{k:04d}_{n.replace(':', '_')}.npz") for k, n in enumerate(names)]
+    parts = [PairBank(parts_dir / f"{k:04d}_{_part_name(n)}.npz") for k, n in enumerate(names)]
     arrays = {key: np.concatenate([p.arrays[key] for p in parts]) for key in parts[0].arrays}
     n = len(arrays["offset"])
     rate = float(np.mean([p.meta["samples_per_second"] for p in parts]))
@@ -101,7 +122,9 @@ def build_bank(
 @cli_main
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m rslpf.data.bank", description=__doc__.split("\n\n")[0])
-    p.add_argument("--split", choices=("train", "val"), required=True)
+    source = p.add_mutually_exclusive_group(required=True)
+    source.add_argument("--split", choices=("train", "val"), help="simulated training or validation worlds")
+    source.add_argument("--drive", nargs="+", help="real drive folders (Oxford, Boreas) to take pairs from")
     p.add_argument("--out", required=True, help="bank file (.npz)")
     p.add_argument("--worlds", type=int, default=12)
     p.add_argument("--first-world", type=int, default=0, help="index of the first seed of the split")
@@ -120,31 +143,44 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument(
         "--map",
-        choices=("imagery", "osm"),
         default="imagery",
-        help="the crops' map: the simulated imagery, or the world as an OpenStreetMap map (rslpf.sim.osm_map)",
+        help="the crops' map: for simulated worlds imagery or osm (the world as an OpenStreetMap map, "
+        "rslpf.sim.osm_map); for --drive a map file (.osm/.pbf or imagery)",
     )
+    p.add_argument("--extrinsics", default=None, help="with --drive: an Oxford drive's extrinsics folder")
     p.add_argument("--workers", type=int, default=1)
     a = p.parse_args(argv)
     from ..net.config import resolve_net_config
+    from .maps import MAP_CHOICES, is_osm_path
 
     net = resolve_net_config(a.net)
-    if net.map_kind != a.map:
-        raise RslpfError(f"--map {a.map}: net config {net.name!r} takes {net.map_kind} maps (--map {net.map_kind})")
+    if a.drive and a.map in MAP_CHOICES:
+        raise RslpfError(f"--drive: a real drive's map is a file (.osm/.pbf or imagery), not {a.map!r}")
+    if not a.drive and a.map not in MAP_CHOICES:
+        raise RslpfError(f"--map {a.map}: simulated worlds take imagery or osm")
+    kind = ("osm" if is_osm_path(a.map) else "imagery") if a.drive else a.map
+    if net.map_kind != kind:
+        raise RslpfError(f"--map {a.map}: net config {net.name!r} takes {net.map_kind} maps, this is {kind}")
     config = replace(
         PairConfig(),
         size=net.image_size,
         resolution=net.resolution,
         pairs_per_scan=a.pairs_per_scan,
         label_frame=a.label_frame,
-        map_kind=a.map,
+        map_kind=kind,
     )
-    names = world_names(a.split, a.worlds, a.length, a.highway_share, a.first_world)
-    t0 = time.perf_counter()
-    bank = build_bank(names, a.frames_per_drive, a.out, config, a.seed, a.workers)
+    if a.drive:
+        names = [str(Path(d)) for d in a.drive]
+        loader_kw = {"extrinsics_dir": a.extrinsics} if a.extrinsics else {}
+        t0 = time.perf_counter()
+        bank = build_bank(names, a.frames_per_drive, a.out, config, a.seed, a.workers, a.map, loader_kw)
+    else:
+        names = world_names(a.split, a.worlds, a.length, a.highway_share, a.first_world)
+        t0 = time.perf_counter()
+        bank = build_bank(names, a.frames_per_drive, a.out, config, a.seed, a.workers)
     dt = time.perf_counter() - t0
     print(
-        f"{a.out}: {len(bank)} pairs from {len(names)} worlds in {dt:.0f} s "
+        f"{a.out}: {len(bank)} pairs from {len(names)} drives in {dt:.0f} s "
         f"({len(bank) / max(dt, 1e-9):.2f} pairs/s with {a.workers} workers)"
     )
     t0 = time.perf_counter()

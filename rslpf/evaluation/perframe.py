@@ -27,10 +27,24 @@ __all__ = [
     "per_scan",
     "figures",
     "trial_figures",
+    "check_not_trained_on",
 ]
 
 log = logging.getLogger(__name__)
 THRESHOLDS_M = np.arange(0.5, 20.01, 0.5)
+
+
+def check_not_trained_on(weights_meta: dict, drive_name: str, weights: str) -> None:
+    """RslpfError when the weights' training bank holds this drive (a real drive folder or a
+    simulated world): weights tuned on a bank never evaluate its own scans."""
+    from pathlib import PurePath
+
+    drives = (weights_meta.get("train_bank") or {}).get("drives") or []
+    mine = PurePath(drive_name).name
+    if any(PurePath(str(d)).name == mine for d in drives):
+        from ..errors import ConfigError
+
+        raise ConfigError(f"{weights}: trained on a bank that holds {drive_name}; its scans are not a test for them")
 
 
 def draw_priors(truth: np.ndarray, rng: np.random.Generator, max_offset_m: float, max_heading: float) -> np.ndarray:
