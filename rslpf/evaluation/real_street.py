@@ -1,0 +1,274 @@
+"""The real street through the simulator: simulated against real scans at the same poses.
+
+    python -m rslpf.evaluation.real_street --drive ../shared/data/oxford_radar_tiny \\
+        --map ../shared/data/osm/oxford.osm --extrinsics ../shared/data/oxford_sdk_extrinsics
+
+builds the simulator's world from the OpenStreetMap map around the drive
+(``rslpf.sim.osm_world``), renders a scan at each real scan's pose (its sweep from the radar
+odometry's velocity) and compares the two, each pairwise statistic beside its chance level,
+the same statistic against scans rendered at ``--shifts`` random places 20-60 m away:
+
+- ``cartesian_correlation``: Pearson correlation of the two Cartesian images (forward up,
+  0.65 m/px, smoothed by 1 px);
+- ``first_return_agreement``: share of azimuths whose first strong return (uint8 > 60, beyond
+  3 m) lies within 2 m in both, among azimuths where both have one;
+- ``near_mapped_structure`` (real scans only, and per range band): share of the real scan's
+  strong returns within 2 m of a mapped building outline or barrier, at the truth and with the
+  map shifted (the chance level).
+
+and, scan against scan, structure statistics: the share of strong returns more than 5 m
+behind their azimuth's first, strong peaks per azimuth, the median range of strong returns,
+the number of bright azimuth streaks (azimuths with over 30% of their bins above 40), and the
+realism statistics of ``rslpf.sim.compare_real``. Writes ``DIR/real_street.json`` and prints
+the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..cache import write_report
+from ..cli import cli_main
+from ..data.drive import Drive, frame_velocity
+from ..errors import RslpfError
+from ..radar.scan import RadarScan, polar_to_cartesian
+from ..sim.compare_real import scan_statistics, sweep_poses
+from ..sim.osm_world import OsmWorldConfig, to_local, world_from_osm
+from ..sim.radar import RadarSimulator
+
+__all__ = ["STRONG", "structure_statistics", "pair_statistics", "near_structure", "compare", "main"]
+
+STRONG = 60  # uint8 power of a strong return (2% of the real Oxford bins exceed it)
+MIN_RANGE_M = 3.0
+STREAK_LEVEL, STREAK_SHARE = 40, 0.3
+CART_SIZE, CART_RES = 256, 0.65
+
+
+def _nanmean(values: list[float] | np.ndarray) -> float:
+    """The mean of the finite values; NaN (without a warning) when there is none."""
+    v = np.asarray(values, np.float64)
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if v.size else float("nan")
+
+
+def _u8(scan: RadarScan) -> np.ndarray:
+    return np.round(np.clip(scan.power, 0, 1) * 255.0)
+
+
+def _ranges(scan: RadarScan) -> np.ndarray:
+    return scan.first_bin_range + np.arange(scan.power.shape[1]) * scan.range_resolution
+
+
+def _first_strong(p: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Range (m) of each azimuth's first strong bin beyond MIN_RANGE_M (NaN where none)."""
+    strong = (p > STRONG) & (r[None, :] >= MIN_RANGE_M)
+    have = strong.any(1)
+    return np.where(have, r[np.argmax(strong, axis=1)], np.nan)
+
+
+def structure_statistics(scan: RadarScan) -> dict[str, float]:
+    """Strong returns behind the first, peaks per azimuth, median range of strong returns,
+    bright azimuth streaks, of one scan."""
+    p, r = _u8(scan), _ranges(scan)
+    strong = (p > STRONG) & (r[None, :] >= MIN_RANGE_M)
+    first = _first_strong(p, r)
+    behind = strong & (r[None, :] > first[:, None] + 5.0)
+    rising = (p[:, 1:-1] > p[:, :-2]) & (p[:, 1:-1] >= p[:, 2:]) & strong[:, 1:-1]
+    return {
+        "strong_share": float(strong.mean()),
+        "behind_first_share": float(behind.sum() / max(strong.sum(), 1)),
+        "peaks_per_azimuth": float(rising.sum(1).mean()),
+        "median_strong_range_m": float(np.median(np.broadcast_to(r, p.shape)[strong]))
+        if strong.any()
+        else float("nan"),
+        "streaks": int(((p > STREAK_LEVEL).mean(1) > STREAK_SHARE).sum()),
+    }
+
+
+def _cartesian(scan: RadarScan, velocity: np.ndarray | None) -> np.ndarray:
+    img = polar_to_cartesian(scan, CART_SIZE, CART_RES, velocity=velocity).image
+    return cv2.GaussianBlur(img, (0, 0), 1.0)
+
+
+def pair_statistics(real: RadarScan, sim: RadarScan, velocity: np.ndarray | None) -> dict[str, float]:
+    """Cartesian correlation and first-strong-return agreement of two scans."""
+    a, b = _cartesian(real, velocity).ravel(), _cartesian(sim, None).ravel()
+    corr = float(np.corrcoef(a, b)[0, 1]) if a.std() > 0 and b.std() > 0 else float("nan")
+    fr, fs = _first_strong(_u8(real), _ranges(real)), _first_strong(_u8(sim), _ranges(sim))
+    both = np.isfinite(fr) & np.isfinite(fs)
+    agree = float(np.mean(np.abs(fr[both] - fs[both]) <= 2.0)) if both.any() else float("nan")
+    return {"cartesian_correlation": corr, "first_return_agreement": agree}
+
+
+def _structure_distance(map_) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]]:
+    """Distance (m) to the nearest mapped building outline or barrier, as a lookup of world points."""
+    names = map_.channel_names
+    layers = [map_.image[..., names.index(n)] for n in ("building_edge", "barrier") if n in names]
+    mask = (np.max(layers, axis=0) > 0.25).astype(np.uint8)
+    dist = cv2.distanceTransform(1 - mask, cv2.DIST_L2, 5) * map_.resolution
+
+    def lookup(xy: np.ndarray) -> np.ndarray:
+        rc = np.round(map_.georef.pixel_from_world(xy)).astype(int)
+        ok = (rc[:, 0] >= 0) & (rc[:, 0] < dist.shape[0]) & (rc[:, 1] >= 0) & (rc[:, 1] < dist.shape[1])
+        out = np.full(len(xy), np.inf)
+        out[ok] = dist[rc[ok, 0], rc[ok, 1]]
+        return out
+
+    return dist, lookup
+
+
+def near_structure(scan: RadarScan, pose: np.ndarray, lookup, shift: np.ndarray, near_m: float = 60.0) -> dict:
+    """Share of a scan's strong returns within 2 m of mapped structure (all, and nearer and
+    farther than ``near_m``), the radar at ``pose`` (world) and the map moved by ``shift``."""
+    p, r = _u8(scan), _ranges(scan)
+    ai, bi = np.nonzero((p > STRONG) & (r[None, :] >= MIN_RANGE_M))
+    rng_m, phi = r[bi], scan.azimuths[ai]
+    fwd, right = rng_m * np.cos(phi), rng_m * np.sin(phi)  # azimuth clockwise from forward
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    xy = np.stack([pose[0] + c * fwd + s * right, pose[1] + s * fwd - c * right], -1) - shift
+    close = lookup(xy) <= 2.0
+    near = rng_m < near_m
+
+    def share(m: np.ndarray) -> float:
+        return float(close[m].mean()) if m.any() else float("nan")
+
+    return {"all": share(np.ones_like(near)), "near": share(near), "far": share(~near)}
+
+
+def _shifts(rng: np.random.Generator, k: int) -> np.ndarray:
+    angle, dist = rng.uniform(0, 2 * np.pi, k), rng.uniform(20.0, 60.0, k)
+    return np.stack([dist * np.cos(angle), dist * np.sin(angle)], -1)
+
+
+def compare(drive: Drive, shifts: int = 3, seed: int = 0, config: OsmWorldConfig | None = None) -> dict:
+    """Every statistic of the module docstring for every scan of ``drive`` (which must carry an
+    OSM map with its features), with the chance levels."""
+    features = getattr(drive.satellite, "features", None)
+    if features is None or drive.satellite.kind != "osm":
+        raise RslpfError(f"{drive.name}: the real street needs an OpenStreetMap map (--map FILE.osm)")
+    xy = drive.poses[:, :2]
+    box = (xy[:, 0].min() - 260, xy[:, 1].min() - 260, xy[:, 0].max() + 260, xy[:, 1].max() + 260)
+    world, origin = world_from_osm(features, box, seed, config)
+    sim = RadarSimulator(world)
+    rng = np.random.default_rng(seed)
+    _, lookup = _structure_distance(drive.satellite)
+    rows, real_u8, sim_u8 = [], [], []
+    t0 = time.perf_counter()
+    for i in range(len(drive)):
+        velocity = frame_velocity(drive, i)
+        v = velocity if velocity is not None and np.all(np.isfinite(velocity)) else np.zeros(3)
+        real = drive.scan(i)
+
+        def render(pose: np.ndarray, k: int, v: np.ndarray = v, i: int = i) -> RadarScan:
+            poses, ts = sweep_poses(to_local(pose, origin), float(v[0]), float(v[2]), sim.config)
+            return sim.simulate(poses, ts, np.random.default_rng([seed, i, k]), None)
+
+        at_truth = render(drive.poses[i], 0)
+        offsets = _shifts(rng, shifts)
+        chance = [pair_statistics(real, render(drive.poses[i] + [*d, 0.0], k + 1), v) for k, d in enumerate(offsets)]
+        row = {
+            "frame": i,
+            **pair_statistics(real, at_truth, v),
+            **{f"{k}_chance": float(_nanmean([c[k] for c in chance])) for k in chance[0]},
+            "near_mapped_structure": near_structure(real, drive.poses[i], lookup, np.zeros(2)),
+            "near_mapped_structure_chance": {
+                band: float(_nanmean([near_structure(real, drive.poses[i], lookup, d)[band] for d in offsets]))
+                for band in ("all", "near", "far")
+            },
+            "real": structure_statistics(real),
+            "sim": structure_statistics(at_truth),
+        }
+        rows.append(row)
+        real_u8.append(_u8(real))
+        sim_u8.append(_u8(at_truth))
+    return {
+        "drive": drive.name,
+        "map": drive.satellite.source,
+        "world": world.meta,
+        "seconds": time.perf_counter() - t0,
+        "scans": rows,
+        "summary": _summary(rows),
+        "realism": {"real": scan_statistics(real_u8), "sim": scan_statistics(sim_u8)},
+    }
+
+
+def _summary(rows: list[dict]) -> dict:
+    """Means over scans; structure statistics with the simulated / real ratio."""
+
+    def mean(key: str) -> float:
+        return float(_nanmean([r[key] for r in rows]))
+
+    out = {k: mean(k) for k in ("cartesian_correlation", "first_return_agreement")}
+    out.update({f"{k}_chance": mean(f"{k}_chance") for k in ("cartesian_correlation", "first_return_agreement")})
+    for band in ("all", "near", "far"):
+        out[f"near_structure_{band}"] = float(_nanmean([r["near_mapped_structure"][band] for r in rows]))
+        out[f"near_structure_{band}_chance"] = float(
+            _nanmean([r["near_mapped_structure_chance"][band] for r in rows])
+        )
+    for key in rows[0]["real"]:
+        real = float(_nanmean([r["real"][key] for r in rows]))
+        sim = float(_nanmean([r["sim"][key] for r in rows]))
+        out[f"{key}_real"], out[f"{key}_sim"] = real, sim
+        out[f"{key}_ratio"] = sim / real if real else float("nan")
+    return out
+
+
+def format_summary(s: dict) -> str:
+    """The table the command prints (Markdown)."""
+    lines = ["| statistic | simulated vs real, same pose | chance (sim 20-60 m away) |", "|---|---|---|"]
+    lines += [
+        f"| Cartesian correlation | {s['cartesian_correlation']:.3f} | {s['cartesian_correlation_chance']:.3f} |",
+        f"| first strong return within 2 m | {s['first_return_agreement']:.3f} | "
+        f"{s['first_return_agreement_chance']:.3f} |",
+    ]
+    lines += ["", "| real strong returns within 2 m of mapped structure | at the truth | map shifted (chance) |"]
+    lines += ["|---|---|---|"]
+    for band, name in (("all", "all ranges"), ("near", "under 60 m"), ("far", "60 m and beyond")):
+        lines.append(f"| {name} | {s[f'near_structure_{band}']:.3f} | {s[f'near_structure_{band}_chance']:.3f} |")
+    lines += ["", "| structure statistic | real | simulated | simulated / real |", "|---|---|---|---|"]
+    names = {
+        "strong_share": "share of bins strong (> 60)",
+        "behind_first_share": "strong returns > 5 m behind the first",
+        "peaks_per_azimuth": "strong peaks per azimuth",
+        "median_strong_range_m": "median range of strong returns (m)",
+        "streaks": "bright azimuth streaks per scan",
+    }
+    for key, name in names.items():
+        lines.append(f"| {name} | {s[f'{key}_real']:.3f} | {s[f'{key}_sim']:.3f} | {s[f'{key}_ratio']:.2f} |")
+    return "\n".join(lines)
+
+
+@cli_main
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m rslpf.evaluation.real_street", description=__doc__.split("\n\n")[0])
+    p.add_argument("--drive", required=True, help="a real drive folder (Oxford or Boreas)")
+    p.add_argument("--map", required=True, help="its OpenStreetMap file (.osm / .pbf)")
+    p.add_argument("--extrinsics", default=None, help="an Oxford drive's extrinsics folder (radar.txt, ins.txt)")
+    p.add_argument("--shifts", type=int, default=3, help="renders per scan at random places, for chance levels")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="runs/real_street", help="output folder")
+    a = p.parse_args(argv)
+    if a.shifts < 1:
+        raise RslpfError(f"--shifts must be >= 1, got {a.shifts}")
+    from ..data.drives import load_drive
+
+    kw = {"extrinsics_dir": a.extrinsics} if a.extrinsics else {}
+    drive = load_drive(a.drive, map=a.map, **kw)
+    result = compare(drive, a.shifts, a.seed)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_report(out / "real_street.json", result)
+    print(f"{drive.name}: {len(drive)} scans, the simulated street from {drive.satellite.source} ({result['world']})")
+    print(format_summary(result["summary"]))
+    print(f"wrote {out / 'real_street.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,64 @@
+"""rslpf.sim.osm_world and rslpf.evaluation.real_street: the real street through the simulator."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rslpf.data.drives import load_drive
+from rslpf.evaluation.real_street import compare, format_summary, structure_statistics
+from rslpf.maps.vector import OsmLine, OsmMapData, OsmPolygon
+from rslpf.radar.scan import RadarScan
+from rslpf.run import subsample_drive
+from rslpf.sim.osm_world import TYPICAL_HEIGHT_M, to_local, world_from_osm
+
+pytest.importorskip("shapely")
+
+
+def test_world_from_osm_heights_lines_and_what_the_map_lacks() -> None:
+    tall = OsmPolygon(np.array([[1000.0, 1000.0], [1020.0, 1000.0], [1020.0, 1020.0], [1000.0, 1020.0]]), (), "yes",
+                      "w1", height_m=21.0)  # fmt: skip
+    levels = OsmPolygon(tall.exterior + [40.0, 0.0], (), "house", "w2", levels=3.0)
+    plain = OsmPolygon(tall.exterior + [80.0, 0.0], (), "church", "w3")
+    road = OsmLine(np.array([[900.0, 990.0], [1200.0, 990.0]]), "residential", "w4", width_m=7.0)
+    wall = OsmLine(np.array([[1000.0, 1030.0], [1100.0, 1030.0]]), "wall", "w5")
+    data = OsmMapData("EPSG:32630", "t", (850.0, 900.0, 1250.0, 1100.0), (np.nan,) * 4, None,
+                      buildings=(tall, levels, plain), highways=(road,), barriers=(wall,))  # fmt: skip
+    world, origin = world_from_osm(data, data.bounds, seed=1)
+    assert [b.height for b in world.buildings] == [21.0, 10.0, TYPICAL_HEIGHT_M["church"]]
+    np.testing.assert_allclose(world.buildings[0].footprint + origin, tall.exterior)
+    assert world.lines[0].kind == "wall" and len(world.roads) == 1
+    assert len(world.cars_drive) > 10 and len(world.poles) > 3  # parked cars and lamps along the street
+    inside = [(c[0] > 1000 - origin[0]) & (c[0] < 1020 - origin[0]) for c in world.cars_drive.xy]
+    assert not any(inside[k] and 1000 - origin[1] < world.cars_drive.xy[k, 1] < 1020 - origin[1]
+                   for k in range(len(inside)))  # fmt: skip
+    again, _ = world_from_osm(data, data.bounds, seed=1)
+    np.testing.assert_array_equal(again.cars_drive.xy, world.cars_drive.xy)
+    np.testing.assert_allclose(to_local(np.array([1000.0, 1000.0, 0.3]), origin)[:2], [1000.0, 1000.0] - origin)
+
+
+def test_structure_statistics_of_a_known_scan() -> None:
+    power = np.zeros((400, 1000), np.float32)
+    power[:, 200] = 0.5  # a ring at bin 200 on every azimuth: first return, nothing behind
+    power[:10, 500] = 0.5  # something 13 m behind it on ten azimuths
+    power[20] = 0.2  # one bright streak (above 40, below the strong level)
+    scan = RadarScan(np.arange(400, dtype=np.int64), np.arange(400) * 2 * np.pi / 400, np.ones(400, bool), power,
+                     0.0432, 0.0216)  # fmt: skip
+    s = structure_statistics(scan)
+    assert s["streaks"] == 1 and s["behind_first_share"] == pytest.approx(
+        10 / 409, abs=1e-6
+    )  # the streak hides one ring bin
+    assert s["median_strong_range_m"] == pytest.approx(0.0216 + 200 * 0.0432)
+
+
+def test_the_real_street(shared_data: Path) -> None:
+    drive = load_drive(shared_data / "oxford_radar_tiny", map=shared_data / "osm" / "oxford.osm",
+                       extrinsics_dir=shared_data / "oxford_sdk_extrinsics")  # fmt: skip
+    sub, _ = subsample_drive(drive, every=5)
+    result = compare(sub, shifts=1)
+    s = result["summary"]
+    assert len(result["scans"]) == 3 and result["world"]["buildings"] > 100
+    assert -1 <= s["cartesian_correlation"] <= 1 and 0 <= s["near_structure_all"] <= 1
+    assert s["streaks_real"] >= 0 and "| Cartesian correlation |" in format_summary(s)
