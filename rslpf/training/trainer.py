@@ -93,8 +93,8 @@ def _check_budgets(config: TrainConfig) -> None:
             _require(_finite_at_least(value, low), f"{name}[{stage!r}]", value, "must be a finite number >= 0")
     if not any(config.steps[s] > 0 and config.minutes[s] > 0 for s in STAGES):
         raise ConfigError(
-            f"TrainConfig: steps {config.steps} and minutes {config.minutes} give no stage a budget; "
-            "nothing would be trained (give one stage steps > 0 and minutes > 0)"
+            f"TrainConfig: no stage has both steps > 0 and minutes > 0 (steps {config.steps}, "
+            f"minutes {config.minutes}); nothing would be trained"
         )
 
 

@@ -1,0 +1,143 @@
+"""benchmarks/faults.py: its figures (ROC AUC, recovery time) on hand-checked numbers, the
+injected faults land where they should, the wrong-place map keeps the right georeferencing, and
+--help runs. (The benchmark itself runs for minutes; docs/faults.md has its table.)"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rslpf.data.drive import Drive
+from rslpf.geometry import RasterGeoref
+from rslpf.maps.satellite import SatelliteMap
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+sys.path.insert(0, str(BENCHMARKS))
+
+import faults  # noqa: E402
+
+
+def straight_drive(frames: int = 300) -> Drive:
+    """10 m/s east, GNSS = truth (sigma 2 m), exact odometry, 4 Hz."""
+    x = np.arange(frames) * 2.5
+    poses = np.column_stack([x, np.zeros(frames), np.zeros(frames)])
+    odometry = np.column_stack([np.r_[0.0, np.full(frames - 1, 2.5)], np.zeros(frames), np.zeros(frames)])
+    return Drive(
+        name="straight",
+        timestamps=np.arange(frames, dtype=np.int64) * 250_000,
+        poses=poses,
+        gnss=poses[:, :2].copy(),
+        gnss_sigma=np.full(frames, 2.0),
+        odometry=odometry,
+        satellite=None,
+    )
+
+
+class TestRocAuc:
+    def test_hand_checked(self) -> None:
+        assert faults.roc_auc(np.array([3.0, 4.0]), np.array([1.0, 2.0])) == 1.0
+        assert faults.roc_auc(np.array([1.0, 2.0]), np.array([3.0, 4.0])) == 0.0
+        # pairs (pos, neg): (2,1) win, (2,3) loss, (4,1) win, (4,3) win -> 3/4
+        assert faults.roc_auc(np.array([2.0, 4.0]), np.array([1.0, 3.0])) == 0.75
+
+    def test_ties_count_half_and_nan_is_dropped(self) -> None:
+        assert faults.roc_auc(np.array([1.0, 1.0]), np.array([1.0])) == 0.5
+        assert faults.roc_auc(np.array([2.0, np.nan]), np.array([1.0, 2.0])) == 0.75
+        assert math.isnan(faults.roc_auc(np.array([np.nan]), np.array([1.0])))
+
+    def test_matches_the_pairwise_definition(self) -> None:
+        rng = np.random.default_rng(0)
+        pos, neg = rng.integers(0, 5, 40).astype(float), rng.integers(0, 5, 30).astype(float)
+        pairs = (pos[:, None] > neg[None, :]).mean() + 0.5 * (pos[:, None] == neg[None, :]).mean()
+        assert faults.roc_auc(pos, neg) == pytest.approx(pairs)
+
+
+class TestRecovery:
+    times = np.arange(200) * 0.25
+    window = (times >= 10.0) & (times < 20.0)
+
+    def test_already_within_the_bound_is_zero(self) -> None:
+        e = np.ones(200)
+        assert faults.recovery_s(e, self.times, self.window, 1.0) == 0.0
+
+    def test_recovers_after_the_bound_holds_for_five_seconds(self) -> None:
+        e = np.ones(200)
+        e[self.times >= 20.0] = 9.0
+        e[self.times >= 23.0] = 4.0
+        e[(self.times >= 25.0) & (self.times < 26.0)] = 9.0  # a relapse: not yet recovered
+        assert faults.recovery_s(e, self.times, self.window, 1.0) == pytest.approx(6.0)
+
+    def test_the_bound_is_twice_the_reference_at_least_five_metres(self) -> None:
+        e = np.full(200, 7.0)
+        assert faults.recovery_s(e, self.times, self.window, 4.0) == 0.0  # bound 8 m
+        assert faults.recovery_s(e, self.times, self.window, 1.0) == math.inf  # bound 5 m
+
+    def test_no_after_window(self) -> None:
+        assert faults.recovery_s(np.ones(200), self.times, np.ones(200, bool), 1.0) is None
+
+
+class TestInject:
+    def test_each_fault_lands_in_its_window(self) -> None:
+        drive = straight_drive()
+        t = faults.frame_times(drive)
+        by_kind = {f.kind + ("_whole" if math.isinf(f.duration_s) else ""): f for f in faults.FAULTS}
+        outage = faults.inject(drive, by_kind["gnss_outage"], True, 0)
+        assert np.isnan(outage.drive.gnss[(t >= 10) & (t < 70)]).all() and np.isfinite(outage.drive.gnss[t < 10]).all()
+        jump = faults.inject(drive, by_kind["gnss_jump"], True, 0)
+        moved = np.hypot(*(jump.drive.gnss - drive.gnss).T)
+        np.testing.assert_allclose(moved[(t >= 20) & (t < 25)], 30.0)
+        assert (moved[(t < 20) | (t >= 25)] == 0).all() and (jump.drive.gnss_sigma == 2.0).all()
+        spike = faults.inject(drive, by_kind["odometry_spike"], True, 0)
+        assert np.flatnonzero(spike.drive.odometry[:, 0] != drive.odometry[:, 0]).tolist() == [80]
+        dropped = faults.inject(drive, by_kind["dropped"], True, 0)
+        assert dropped.dropped.sum() == 24 and dropped.window[dropped.dropped].all()
+        blank = faults.inject(drive, by_kind["blank"], True, 0)
+        assert blank.blank.sum() == 20 and blank.blank[80:100].all()
+        wrong = faults.inject(drive, by_kind["wrong_map_whole"], True, 0)
+        assert wrong.wrong_map.all() and wrong.window.all()
+        assert np.allclose(wrong.drive.gnss, drive.gnss) and wrong.drive.gnss is not drive.gnss
+
+    def test_gnss_off_keeps_the_first_ten_seconds(self) -> None:
+        drive = straight_drive()
+        off = faults.inject(drive, faults.FAULTS[0], False, 0)
+        t = faults.frame_times(drive)
+        assert np.isfinite(off.drive.gnss[t < 10]).all() and np.isnan(off.drive.gnss_sigma[t >= 10]).all()
+
+    def test_runs_skip_the_gnss_faults_without_gnss(self) -> None:
+        args = faults._parser().parse_args(["--gnss", "off"])
+        assert [f.kind for f, on in faults.runs_of(args)] == [
+            "none",
+            "odometry_spike",
+            "dropped",
+            "blank",
+            "wrong_map",
+            "wrong_map",
+        ]
+
+
+def test_wrong_place_map_keeps_the_georeferencing() -> None:
+    right = SatelliteMap(
+        np.zeros((40, 50, 3), np.float32), RasterGeoref(0.0, 40.0, 1.0, 40, 50), source="right", meta={"k": 1}
+    )
+    other = SatelliteMap(np.ones((30, 60, 3), np.float32), RasterGeoref(5.0, 30.0, 0.5, 30, 60), source="other")
+    wrong = faults.wrong_place_map(right, other)
+    assert wrong.image.shape == right.image.shape and (wrong.image == 1.0).all()
+    assert wrong.georef == right.georef and wrong.meta == right.meta and wrong.meta is not right.meta
+
+
+def test_help_runs_as_a_script() -> None:
+    out = subprocess.run(
+        [sys.executable, str(BENCHMARKS / "faults.py"), "--help"], capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0, out.stderr
+    assert "--reuse-m" in out.stdout and "--gnss" in out.stdout
+
+
+def test_bad_options_are_one_line() -> None:
+    assert faults.main(["--frames", "10"]) == 2
+    assert faults.main(["--reuse-m", "-1"]) == 2
