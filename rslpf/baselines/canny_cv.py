@@ -74,6 +74,12 @@ TUNED = {
         1.3,
         ("urban:2000:1500", "highway:2002"),
     ),
+    "osm": CannyCVSetting(
+        CannyCVConfig(blur_sigma_px=0.8, low_quantile=0.6, high_quantile=0.85, spread_sigma_px=1.0),
+        256,
+        0.8665,
+        ("urban:2000:1500", "highway:2002"),
+    ),
 }
 
 
