@@ -29,7 +29,16 @@ from common import network_inputs  # noqa: E402
 
 from rslpf.baselines.canny_cv import CannyCVConfig, localise, map_grey  # noqa: E402
 from rslpf.cache import write_report  # noqa: E402
+from rslpf.cli import (  # noqa: E402
+    ArgumentParser,
+    cli_main,
+    non_negative_int,
+    output_file,
+    positive_float,
+    positive_int,
+)
 from rslpf.data.drives import VAL_SEEDS, load_drive  # noqa: E402
+from rslpf.errors import ConfigError  # noqa: E402
 from rslpf.evaluation.metrics import summarise  # noqa: E402
 from rslpf.evaluation.perframe import draw_priors  # noqa: E402
 from rslpf.net.config import get_config  # noqa: E402
@@ -57,23 +66,28 @@ def run(drive, frames: np.ndarray, priors: np.ndarray, config: CannyCVConfig, re
     return est
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+@cli_main
+def main(argv: list[str] | None = None) -> int:
+    p = ArgumentParser(prog="python benchmarks/canny_cv_check.py", description=__doc__.split("\n\n")[0])
     p.add_argument("--drive", default="robotcar_01")
-    p.add_argument("--every", type=int, default=5)
-    p.add_argument("--frames", type=int, default=200)
-    p.add_argument("--tune-frames", type=int, default=30)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--every", type=positive_int, default=5)
+    p.add_argument("--frames", type=positive_int, default=200)
+    p.add_argument("--tune-frames", type=positive_int, default=30)
+    p.add_argument("--seed", type=non_negative_int, default=0)
     p.add_argument(
         "--search-radius",
-        type=float,
+        type=positive_float,
         default=get_config("cpu").correlation.search_radius_m,
         help="search space |dx|, |dy| <= R (m); default RSL-Net's CPU default's, as compare.py uses",
     )
     p.add_argument("--map", choices=("imagery", "osm"), default="imagery", help="the simulated worlds' map")
-    p.add_argument("--out", default=None, help="default benchmarks/results/canny_cv_check[_osm].json")
-    a = p.parse_args()
-    a.out = a.out or f"benchmarks/results/canny_cv_check{'_osm' if a.map == 'osm' else ''}.json"
+    p.add_argument("--out", type=output_file, default=None, help="default benchmarks/results/canny_cv_check[_osm].json")
+    a = p.parse_args(argv)
+    if a.out is None:  # the default place must be writable too
+        try:
+            a.out = output_file(f"benchmarks/results/canny_cv_check{'_osm' if a.map == 'osm' else ''}.json")
+        except argparse.ArgumentTypeError as exc:
+            raise ConfigError(f"--out (default): {exc}") from None
     rng = np.random.default_rng(a.seed)
 
     worlds = []
@@ -137,7 +151,8 @@ def main() -> None:
             ms_per_frame=ms,
         ),
     )
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -53,7 +53,18 @@ from common import (  # noqa: E402
 
 from rslpf.baselines.canny_cv import CannyCVConfig  # noqa: E402
 from rslpf.cache import portable_path, write_report  # noqa: E402
-from rslpf.cli import cli_main  # noqa: E402
+from rslpf.cli import (  # noqa: E402
+    ArgumentParser,
+    cli_main,
+    existing_file,
+    existing_folder,
+    int_at_least,
+    non_negative_float,
+    non_negative_int,
+    output_folder,
+    positive_int,
+    torch_device,
+)
 from rslpf.data.drive import Drive  # noqa: E402
 from rslpf.errors import ConfigError, RslpfError  # noqa: E402
 from rslpf.evaluation.metrics import pose_errors, ratio_under_threshold, summarise  # noqa: E402
@@ -482,8 +493,25 @@ def _run_compare(cfg: CompareConfig, loader: Callable[[str], Drive] | None) -> d
     return results
 
 
+def satellite_argument(text: str) -> tuple[str, str]:
+    """``--satellite DRIVE=IMAGERY``: a drive and its overhead imagery file (which must exist)."""
+    name, sep, path = text.partition("=")
+    if not sep or not name or not path:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected DRIVE=IMAGERY")
+    return name, str(existing_file(path))
+
+
+def not_a_folder(text: str) -> str:
+    """A file that may be absent (then defaults are used) but is not a folder."""
+    if Path(text).expanduser().is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is a folder, expected a file")
+    return text
+
+
 def parse_args(argv: list[str] | None = None) -> CompareConfig:
-    p = argparse.ArgumentParser(
+    """The CompareConfig of a command line; every option is checked while parsing (one
+    ConfigError line for any bad one)."""
+    p = ArgumentParser(
         prog="python benchmarks/compare.py",
         description=__doc__.split("\n\n")[0],
         epilog="Outputs and caching: see the module docstring.",
@@ -494,55 +522,60 @@ def parse_args(argv: list[str] | None = None) -> CompareConfig:
         default=["robotcar_01", "highway_01"],
         help="built-in names, urban:SEED[:LENGTH_M], highway:SEED[:LENGTH_M] or folders",
     )
-    p.add_argument("--every", type=int, default=5, help="evaluate every K-th frame (the paper: 5)")
-    p.add_argument("--frames", type=int, default=0, help="at most N evaluated frames per drive (0: all)")
+    p.add_argument("--every", type=positive_int, default=5, help="evaluate every K-th frame (the paper: 5)")
+    p.add_argument("--frames", type=non_negative_int, default=0, help="at most N evaluated frames per drive (0: all)")
     p.add_argument(
         "--quick",
         action="store_true",
         help="first look / CI: the first --quick-frames evaluated frames of each drive (and the "
         "pipeline on that stretch only); output into benchmarks/results/quick by default",
     )
-    p.add_argument("--quick-frames", type=int, default=20)
-    p.add_argument("--seed", type=int, default=0, help="seed of the priors (the same for every method)")
-    p.add_argument("--max-offset", type=float, default=21.66, help="prior position offset bound (m)")
-    p.add_argument("--weights", default=None, help="RSL-Net checkpoint (default: the shipped weights)")
-    p.add_argument("--baseline-dir", default=str(BASELINE_DIR), help="folder of <method>.pt baseline weights")
+    p.add_argument("--quick-frames", type=positive_int, default=20)
+    p.add_argument("--seed", type=non_negative_int, default=0, help="seed of the priors (the same for every method)")
+    p.add_argument("--max-offset", type=non_negative_float, default=21.66, help="prior position offset bound (m)")
+    p.add_argument(
+        "--weights", type=existing_file, default=None, help="RSL-Net checkpoint (default: the shipped weights)"
+    )
+    p.add_argument(
+        "--baseline-dir", type=existing_folder, default=str(BASELINE_DIR), help="folder of <method>.pt baseline weights"
+    )
     p.add_argument("--methods", nargs="+", default=[], help="only these per-frame methods (default: all)")
     p.add_argument("--overwrite", action="store_true", help="recompute predictions even when cached")
     p.add_argument("--train-missing", action="store_true", help="train learned methods without weights")
-    p.add_argument("--train-bank", default=None, help="training pair bank for --train-missing")
-    p.add_argument("--val-bank", default=None, help="validation pair bank for --train-missing")
-    p.add_argument("--train-steps", type=int, default=3000)
-    p.add_argument("--train-minutes", type=float, default=30.0)
+    p.add_argument("--train-bank", type=existing_file, default=None, help="training pair bank for --train-missing")
+    p.add_argument("--val-bank", type=existing_file, default=None, help="validation pair bank for --train-missing")
+    p.add_argument("--train-steps", type=non_negative_int, default=3000)
+    p.add_argument("--train-minutes", type=non_negative_float, default=30.0)
     p.add_argument(
         "--canny-config",
+        type=not_a_folder,
         default=str(RESULTS / "canny_cv_check.json"),
         help="canny_cv_check.py's JSON with the tuned matcher settings",
     )
     p.add_argument("--no-pipeline", action="store_true", help="skip GNSS/odometry/filter/smoother rows")
-    p.add_argument("--pipeline-every", type=int, default=1, help="run the filter on every K-th frame")
-    p.add_argument("--particles", type=int, default=2000)
-    p.add_argument("--figures", type=int, default=4, help="example frames per drive")
-    p.add_argument("--batch-size", type=int, default=4)
-    p.add_argument("--device", default="cpu")
-    p.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
-    p.add_argument("--scan-cache-mb", type=float, default=300.0, help="PNG scan cache per simulated drive")
+    p.add_argument("--pipeline-every", type=positive_int, default=1, help="run the filter on every K-th frame")
+    p.add_argument("--particles", type=int_at_least(2), default=2000)
+    p.add_argument("--figures", type=non_negative_int, default=4, help="example frames per drive")
+    p.add_argument("--batch-size", type=positive_int, default=4)
+    p.add_argument("--device", default="cpu", type=torch_device)
+    p.add_argument("--threads", type=non_negative_int, default=0, help="torch threads (0: torch's default)")
+    p.add_argument("--scan-cache-mb", type=non_negative_float, default=300.0, help="PNG scan cache per simulated drive")
     p.add_argument(
         "--satellite",
+        type=satellite_argument,
         action="append",
         default=[],
         metavar="DRIVE=IMAGERY",
         help="overhead imagery of a real drive folder (repeatable)",
     )
-    p.add_argument("--out", default=None, help="output folder (default benchmarks/results[/quick])")
+    p.add_argument("--out", type=output_folder, default=None, help="output folder (default benchmarks/results[/quick])")
     a = p.parse_args(argv)
-    satellites = []
-    for item in a.satellite:
-        name, sep, path = item.partition("=")
-        if not sep or not name or not path:
-            raise ConfigError(f"--satellite {item!r}: expected DRIVE=IMAGERY")
-        satellites.append((name, path))
-    out = a.out or str(RESULTS / "quick" if a.quick else RESULTS)
+    if a.every % a.pipeline_every:
+        raise ConfigError(f"--every {a.every} must be a multiple of --pipeline-every {a.pipeline_every}")
+    if a.train_missing and not (a.train_bank and a.val_bank):
+        raise ConfigError("--train-missing needs --train-bank and --val-bank (python -m rslpf.data.bank)")
+    satellites = list(a.satellite)
+    out = str(a.out) if a.out else str(RESULTS / "quick" if a.quick else RESULTS)
     return CompareConfig(
         drives=tuple(a.drives),
         out=out,
@@ -552,13 +585,13 @@ def parse_args(argv: list[str] | None = None) -> CompareConfig:
         quick_frames=a.quick_frames,
         seed=a.seed,
         max_offset_m=a.max_offset,
-        weights=a.weights,
-        baseline_dir=a.baseline_dir,
+        weights=None if a.weights is None else str(a.weights),
+        baseline_dir=str(a.baseline_dir),
         methods=tuple(a.methods),
         overwrite=a.overwrite,
         train_missing=a.train_missing,
-        train_bank=a.train_bank,
-        val_bank=a.val_bank,
+        train_bank=None if a.train_bank is None else str(a.train_bank),
+        val_bank=None if a.val_bank is None else str(a.val_bank),
         train_steps=a.train_steps,
         train_minutes=a.train_minutes,
         canny_config=a.canny_config,

@@ -9,7 +9,6 @@ with its ms per frame. ``python benchmarks/fixed_lag.py [--frames 600] [--lags 1
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from dataclasses import replace
@@ -20,7 +19,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from rslpf.cache import write_report  # noqa: E402
-from rslpf.cli import cli_main  # noqa: E402
+from rslpf.cli import ArgumentParser, cli_main, int_at_least, non_negative_int, output_file, positive_float  # noqa: E402
 from rslpf.estimators.smoother import PoseGraphSmoother, SmootherConfig, smooth_drive  # noqa: E402
 from rslpf.estimators.synthetic import (  # noqa: E402
     SyntheticDriveConfig,
@@ -67,11 +66,11 @@ def fixed_lag_rows(frames: int, lags_s: tuple[float, ...], seed: int, config: Sm
 
 @cli_main
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--frames", type=int, default=600, help="frames of the synthetic drive (4 Hz)")
-    parser.add_argument("--lags", type=float, nargs="+", default=[10.0, 30.0, 60.0], help="lags (s)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--json", type=Path, default=None, help="write the rows as JSON here")
+    parser = ArgumentParser(prog="python benchmarks/fixed_lag.py", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--frames", type=int_at_least(2), default=600, help="frames of the synthetic drive (4 Hz)")
+    parser.add_argument("--lags", type=positive_float, nargs="+", default=[10.0, 30.0, 60.0], help="lags (s)")
+    parser.add_argument("--seed", type=non_negative_int, default=0)
+    parser.add_argument("--json", type=output_file, default=None, help="write the rows as JSON here")
     args = parser.parse_args(argv)
     config = estimator_configs(RunConfig("robotcar_01", ""))[1]
     res = fixed_lag_rows(args.frames, tuple(args.lags), args.seed, config)

@@ -18,7 +18,6 @@ headings), and ONNX Runtime against PyTorch on the convolutional networks (speed
 
 from __future__ import annotations
 
-import argparse
 import logging
 import os
 import platform
@@ -41,7 +40,14 @@ from speed_net import stage_calls, time_ms  # noqa: E402
 from speed_onnx import onnx_runtime_rows  # noqa: E402
 
 from rslpf.cache import write_report  # noqa: E402
-from rslpf.cli import cli_main  # noqa: E402
+from rslpf.cli import (  # noqa: E402
+    ArgumentParser,
+    cli_main,
+    non_negative_int,
+    output_folder,
+    positive_int,
+    torch_device,
+)
 from rslpf.net.config import NetConfig  # noqa: E402
 from rslpf.net.rescore import DEFAULT_HEADING_MODE  # noqa: E402
 from rslpf.net.rslnet import RSLNet  # noqa: E402
@@ -685,25 +691,33 @@ def run_speed(cfg: SpeedConfig) -> dict:
 
 
 def parse_args(argv: list[str] | None = None) -> SpeedConfig:
-    p = argparse.ArgumentParser(prog="python benchmarks/speed.py", description=__doc__.split("\n\n")[0])
+    """The SpeedConfig of a command line; every option is checked while parsing."""
+    p = ArgumentParser(prog="python benchmarks/speed.py", description=__doc__.split("\n\n")[0])
     p.add_argument(
         "--configs",
         nargs="+",
         default=None,
         help="net configs: cpu, paper or NetConfig JSON files (default cpu paper; --quick: cpu)",
     )
-    p.add_argument("--threads", type=int, default=2)
-    p.add_argument("--repeats", type=int, default=None, help="timed runs per measurement (default 10; quick 2)")
-    p.add_argument("--warmup", type=int, default=None, help="untimed runs first (default 3; quick 1)")
+    p.add_argument("--threads", type=positive_int, default=2, help="torch threads (>= 1)")
+    p.add_argument(
+        "--repeats", type=positive_int, default=None, help="timed runs per measurement (default 10; quick 2)"
+    )
+    p.add_argument("--warmup", type=non_negative_int, default=None, help="untimed runs first (default 3; quick 1)")
     p.add_argument("--quick", action="store_true", help="few repeats, short sweeps, no torch.compile (CI)")
     p.add_argument("--no-compile", action="store_true", help="skip torch.compile (it can take minutes)")
     p.add_argument("--no-onnx", action="store_true", help="skip the ONNX Runtime comparison")
-    p.add_argument("--device", default="cpu")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default=str(RESULTS), help="folder for speed.md and speed.json")
+    p.add_argument("--device", default="cpu", type=torch_device)
+    p.add_argument("--seed", type=non_negative_int, default=0)
+    p.add_argument("--out", type=output_folder, default=str(RESULTS), help="folder for speed.md and speed.json")
     a = p.parse_args(argv)
+    if a.configs:
+        from rslpf.net.config import resolve_net_config
+
+        for name in a.configs:  # unknown names and unreadable files, before any timing
+            resolve_net_config(name)
     cfg = SpeedConfig(
-        out=a.out,
+        out=str(a.out),
         threads=a.threads,
         quick=a.quick,
         compile=not (a.no_compile or a.quick),

@@ -15,16 +15,39 @@ the scan over the map at the truth and at the estimate to ``DIR/trial_*.png``.
 from __future__ import annotations
 
 import argparse
+import os
+import sys
+import tempfile
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from .cache import write_report
-from .cli import cli_main
+from .cache import atomic_path, write_report
+from .cli import (
+    ArgumentParser,
+    cli_main,
+    existing_file,
+    existing_folder,
+    finite_float,
+    non_negative_float,
+    non_negative_int,
+    output_folder,
+    positive_int,
+    torch_device,
+)
+from .data.bank import (
+    check_priors_on_map,
+    heading_mode_argument,
+    loader_kwargs,
+    made_folder,
+    map_argument,
+    map_kind_of,
+    with_cli_hint,
+)
 from .data.drive import frame_velocity
-from .errors import RslpfError
+from .errors import ConfigError, OutsideMapError
 from .evaluation.metrics import format_table
 from .evaluation.perframe import (
     THRESHOLDS_M,
@@ -77,78 +100,111 @@ class EvalConfig:
     classical: bool = True  # score the Canny + cost-volume matcher on the same trials
     extrinsics: str | None = None  # an Oxford drive's extrinsics folder (radar.txt, ins.txt)
     threads: int = 0  # torch intra-op threads (0: torch's default)
+    allow_partial: bool = False  # a drive folder's map may cover only part of it (trials off it are skipped)
 
 
 def parse_args(argv: list[str] | None) -> EvalConfig:
-    p = argparse.ArgumentParser(prog="python -m rslpf.evaluate", description=__doc__.split("\n\n")[0])
+    """The EvalConfig of a command line; every option is checked while parsing (one
+    ConfigError line for any bad one), then what depends on several of them."""
+    p = ArgumentParser(prog="python -m rslpf.evaluate", description=__doc__.split("\n\n")[0])
     p.add_argument("--drive", default="robotcar_01", help="built-in name, urban:SEED, highway:SEED, or a folder")
-    p.add_argument("--out", default=None, help="output folder (default runs/eval-<drive>-<time>)")
-    p.add_argument("--weights", default=None, help="checkpoint (default: the shipped weights for the map's kind)")
-    p.add_argument("--every", type=int, default=5)
-    p.add_argument("--frames", type=int, default=0, help="evaluate at most N frames (0: all)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--max-offset", type=float, default=21.66, help="prior position offset bound (m)")
-    p.add_argument("--priors-per-frame", type=int, default=1, help="K trials per frame, the same K offsets for each")
-    p.add_argument("--figures", type=int, default=4)
-    p.add_argument("--device", default="cpu")
+    p.add_argument("--out", type=output_folder, default=None, help="output folder (default runs/eval-<drive>-<time>)")
+    p.add_argument(
+        "--weights", type=existing_file, default=None, help="checkpoint (default: the shipped weights for the map)"
+    )
+    p.add_argument("--every", type=positive_int, default=5, help="evaluate every K-th frame (>= 1)")
+    p.add_argument("--frames", type=non_negative_int, default=0, help="evaluate at most N frames (0: all)")
+    p.add_argument("--seed", type=non_negative_int, default=0)
+    p.add_argument("--max-offset", type=non_negative_float, default=21.66, help="prior position offset bound (m)")
+    p.add_argument(
+        "--priors-per-frame", type=positive_int, default=1, help="K trials per frame, the same K offsets for each"
+    )
+    p.add_argument("--figures", type=non_negative_int, default=4, help="example figures of each kind (0: none)")
+    p.add_argument("--device", default="cpu", type=torch_device, help="cpu, cuda, cuda:N (where this torch has it)")
     p.add_argument(
         "--map",
+        type=map_argument,
         default=None,
         help="the map: a file (overhead imagery, or OpenStreetMap .osm/.pbf) for a real drive; imagery or osm "
         "for a simulated one (default imagery)",
     )
-    p.add_argument("--satellite", default=None, help="overhead imagery for a real drive folder (as --map FILE)")
+    p.add_argument(
+        "--satellite", type=existing_file, default=None, help="overhead imagery for a real drive folder (as --map FILE)"
+    )
     p.add_argument(
         "--map-shift",
-        type=float,
+        type=finite_float,
         nargs=2,
         metavar=("DX", "DY"),
         default=None,
         help="a control: the map moved DX, DY metres east/north (a map of the wrong place)",
     )
-    p.add_argument("--extrinsics", default=None, help="an Oxford drive's extrinsics folder (radar.txt, ins.txt)")
+    p.add_argument(
+        "--extrinsics",
+        type=existing_folder,
+        default=None,
+        help="an Oxford drive's extrinsics folder (radar.txt, ins.txt)",
+    )
+    p.add_argument(
+        "--allow-partial",
+        action="store_true",
+        help="a drive folder's map may cover only part of the drive: trials whose crop leaves it are skipped "
+        "(and counted)",
+    )
     p.add_argument(
         "--classical",
         action=argparse.BooleanOptionalAction,
         default=True,
         help="also score the Canny + cost-volume matcher on the same trials",
     )
-    p.add_argument("--batch-size", type=int, default=4)
-    p.add_argument("--threads", type=int, default=0, help="torch intra-op threads (0: torch's default)")
-    p.add_argument("--heading-mode", default=None, help=HEADING_MODE_HELP)
+    p.add_argument("--batch-size", type=positive_int, default=4, help="trials per network call (>= 1)")
+    p.add_argument("--threads", type=non_negative_int, default=0, help="torch intra-op threads (0: torch's default)")
+    p.add_argument("--heading-mode", type=heading_mode_argument, default=None, help=HEADING_MODE_HELP)
     a = p.parse_args(argv)
     if a.map and a.satellite:
-        raise RslpfError("--map and --satellite both name a map; give one")
+        raise ConfigError("--map and --satellite both name a map; give one")
     out = a.out or f"runs/eval-{a.drive.replace(':', '_').replace('/', '_')}-{time.strftime('%Y%m%d-%H%M%S')}"
-    return EvalConfig(
+    if a.out is None:  # the default place must be writable too
+        try:
+            output_folder(out)
+        except argparse.ArgumentTypeError as exc:
+            raise ConfigError(f"--out (default): {exc}") from None
+    cfg = EvalConfig(
         drive=a.drive,
-        out=out,
-        weights=a.weights,
+        out=str(out),
+        weights=None if a.weights is None else str(a.weights),
         every=a.every,
         frames=a.frames,
         seed=a.seed,
         max_offset_m=a.max_offset,
         figures=a.figures,
         device=a.device,
-        satellite=a.satellite,
+        satellite=None if a.satellite is None else str(a.satellite),
         batch_size=a.batch_size,
         heading_mode=a.heading_mode,
         map=a.map,
         priors_per_frame=a.priors_per_frame,
         map_shift_m=tuple(a.map_shift) if a.map_shift else None,
         classical=a.classical,
-        extrinsics=a.extrinsics,
+        extrinsics=None if a.extrinsics is None else str(a.extrinsics),
         threads=a.threads,
+        allow_partial=a.allow_partial,
     )
+    loader_kwargs(cfg.drive, cfg.extrinsics, cfg.allow_partial, cfg.map or cfg.satellite)
+    return cfg
 
 
 def _load(cfg: EvalConfig):
     from .data.drives import load_drive
 
-    kw = {"extrinsics_dir": cfg.extrinsics} if cfg.extrinsics else {}
-    drive = load_drive(cfg.drive, map=cfg.map or cfg.satellite, **kw)
+    map_source = cfg.map or cfg.satellite
+    kw = loader_kwargs(cfg.drive, cfg.extrinsics, cfg.allow_partial, map_source)
+    try:
+        drive = load_drive(cfg.drive, map=map_source, **kw)
+    except OutsideMapError as exc:
+        raise with_cli_hint(exc) from None
     if drive.satellite is None:
-        raise RslpfError(f"{cfg.drive}: no map; pass --map (imagery or an OpenStreetMap file)")
+        raise ConfigError(f"{cfg.drive}: no map; pass --map (imagery or an OpenStreetMap file)")
     if cfg.map_shift_m is not None:
         drive = replace(drive, satellite=drive.satellite.shifted(*cfg.map_shift_m))
     return drive
@@ -179,11 +235,22 @@ def _print_report(cfg: EvalConfig, drive, sensor, metrics: dict, scans: list[dic
                                        "step_m", "odometry_step_m", "step_error_m")]  # fmt: skip
             cells = "".join(f"{v:>9.2f}" if v is not None else f"{'-':>9}" for v in vals)
             print(f"{r['frame']:>6}{r['trials']:>7}{cells}")
-    quality = metrics.get("quality_mean")
+    ms, quality = metrics.get("ms_per_localisation"), metrics.get("quality_mean")
     print(
-        f"ms per localisation: {metrics['ms_per_localisation']:.1f}"
-        + (f"; mean quality {quality:.3f}" if quality else "")
+        f"ms per localisation: {'-' if ms is None else f'{ms:.1f}'}"
+        + (f"; mean quality {quality:.3f}" if quality is not None else "")
     )
+
+
+def _write_figures(out: Path, draw) -> list[Path]:
+    """Figures drawn by ``draw(folder)`` into a temporary folder inside ``out``, then each moved
+    into ``out`` whole (no half-written PNG under its final name)."""
+    with tempfile.TemporaryDirectory(prefix=".figures.", dir=out) as tmp:
+        paths = []
+        for path in draw(Path(tmp)):
+            os.replace(path, out / path.name)
+            paths.append(out / path.name)
+    return paths
 
 
 @cli_main
@@ -193,17 +260,16 @@ def main(argv: list[str] | None = None) -> int:
     from .maps.osm import road_direction, snap_to_roads
     from .sensor.model import SensorModel
 
-    out = Path(cfg.out)
-    out.mkdir(parents=True, exist_ok=True)
-    write_report(out / "config.json", asdict(cfg))
     if cfg.threads:
         import torch
 
         torch.set_num_threads(cfg.threads)
+    # Everything that can refuse the evaluation is checked before its folder is made: the
+    # weights (read before any drive is simulated), the drive and its map, the map against the
+    # weights, the weights against the drive, the crops at the priors.
+    kind = map_kind_of(cfg.map or cfg.satellite)
+    sensor = SensorModel.pretrained(cfg.weights, device=cfg.device, heading_mode=cfg.heading_mode, map_kind=kind)
     drive = _load(cfg)
-    sensor = SensorModel.pretrained(
-        cfg.weights, device=cfg.device, heading_mode=cfg.heading_mode, map_kind=drive.satellite
-    )
     sensor.check_map_kind(drive.satellite)
     check_not_trained_on(sensor.meta, drive.name, cfg.weights or "the shipped weights")
     frames = np.arange(0, len(drive), cfg.every)
@@ -213,40 +279,56 @@ def main(argv: list[str] | None = None) -> int:
     trial_frames, priors = draw_trials(
         frames, drive.poses[frames], rng, cfg.max_offset_m, cfg.max_heading_offset_rad, cfg.priors_per_frame
     )
-    pred_path = out / "predictions.npz"
-    pred = predict(drive, sensor, trial_frames, priors, cfg.batch_size)
-    np.savez(pred_path, **pred)
-    pred = dict(np.load(pred_path))
-    gt = drive.poses[pred["frames"]]
-    metrics = score(pred, drive.poses, known_map_alignment(drive.satellite))
-    features = getattr(drive.satellite, "features", None)
-    if features is not None:
-        metrics["prior_on_road"] = block(snap_to_roads(pred["priors"], features), gt)
-    if cfg.classical:
-        setting = TUNED.get(drive.satellite.kind, TUNED["imagery"])
-        canny_cfg = replace(setting.config, search_radius_m=sensor.config.correlation.search_radius_m)
-        canny = predict_canny(drive, pred["frames"], pred["priors"], setting.size, setting.resolution, canny_cfg)
-        np.savez(out / "predictions_canny_cv.npz", **canny)
-        metrics["canny_cv"] = block(canny["estimate"], gt, canny["ms"])
-        metrics["canny_cv"]["tuned_on"] = list(setting.tuned_on)
-    scans = None
-    if cfg.priors_per_frame > 1:
-        dirs = road_direction(drive.poses[:, :2], features) if features is not None else None
-        scans = per_scan(pred, drive.poses, drive.odometry, dirs)
-        metrics["per_scan"] = scans
-    metrics.update(
-        drive=drive.name,
-        seed=cfg.seed,
-        priors_per_frame=cfg.priors_per_frame,
-        map={"kind": drive.satellite.kind, "source": drive.satellite.source, "shift_m": cfg.map_shift_m},
-        weights=str(cfg.weights or "shipped"),
-        heading_mode=sensor.heading_mode.key,
-        sensor_meta={k: v for k, v in sensor.meta.items() if k != "history"},
-        truth=drive.meta.get("note") or drive.meta.get("pose_source"),
-    )
-    write_report(out / "metrics.json", metrics)
-    figures(drive, sensor, pred, out, cfg.figures)
-    trial_figures(drive, pred, out, cfg.figures)
+    what = f"the spread of {drive.name}'s priors"
+    off_map = check_priors_on_map(drive, sensor, priors[:, :2], what, cfg.allow_partial)
+    warnings = []
+    if off_map:
+        warnings.append(
+            f"{off_map} of {len(priors)} trials skipped: their crop left the map ({drive.satellite.source})"
+        )
+    out = Path(cfg.out)
+    with made_folder(out):
+        write_report(out / "config.json", asdict(cfg))
+        pred_path = out / "predictions.npz"
+        pred = predict(drive, sensor, trial_frames, priors, cfg.batch_size)
+        with atomic_path(pred_path) as tmp:
+            np.savez(tmp, **pred)
+        pred = dict(np.load(pred_path))
+        gt = drive.poses[pred["frames"]]
+        metrics = score(pred, drive.poses, known_map_alignment(drive.satellite))
+        features = getattr(drive.satellite, "features", None)
+        if features is not None:
+            metrics["prior_on_road"] = block(snap_to_roads(pred["priors"], features), gt)
+        if cfg.classical:
+            setting = TUNED.get(drive.satellite.kind, TUNED["imagery"])
+            canny_cfg = replace(setting.config, search_radius_m=sensor.config.correlation.search_radius_m)
+            canny = predict_canny(drive, pred["frames"], pred["priors"], setting.size, setting.resolution, canny_cfg)
+            with atomic_path(out / "predictions_canny_cv.npz") as tmp:
+                np.savez(tmp, **canny)
+            metrics["canny_cv"] = block(canny["estimate"], gt, canny["ms"])
+            metrics["canny_cv"]["tuned_on"] = list(setting.tuned_on)
+        scans = None
+        if cfg.priors_per_frame > 1:
+            dirs = road_direction(drive.poses[:, :2], features) if features is not None else None
+            scans = per_scan(pred, drive.poses, drive.odometry, dirs)
+            metrics["per_scan"] = scans
+        metrics.update(
+            drive=drive.name,
+            seed=cfg.seed,
+            priors_per_frame=cfg.priors_per_frame,
+            map={"kind": drive.satellite.kind, "source": drive.satellite.source, "shift_m": cfg.map_shift_m},
+            weights=str(cfg.weights or "shipped"),
+            heading_mode=sensor.heading_mode.key,
+            sensor_meta={k: v for k, v in sensor.meta.items() if k != "history"},
+            truth=drive.meta.get("note") or drive.meta.get("pose_source"),
+            trials_off_map=off_map,
+            warnings=warnings,
+        )
+        write_report(out / "metrics.json", metrics)
+        _write_figures(out, lambda folder: figures(drive, sensor, pred, folder, cfg.figures))
+        _write_figures(out, lambda folder: trial_figures(drive, pred, folder, cfg.figures))
+    for w in warnings:
+        print(f"warning: {w}", file=sys.stderr)
     _print_report(cfg, drive, sensor, metrics, scans)
     print(f"wrote {out}/metrics.json")
     return 0

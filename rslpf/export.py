@@ -13,18 +13,19 @@ import json
 from dataclasses import asdict
 from pathlib import Path
 
-from .cache import write_report
-from .cli import cli_main
+from .cache import atomic_open, write_report
+from .cli import ArgumentParser, cli_main, existing_file, existing_folder, output_file
+from .data.bank import check_bank_fits, heading_mode_argument
 from .data.pairs import PairBank
-from .errors import RslpfError
-from .net.checkpoint import export_weights, file_sha256, load_model
+from .errors import ConfigError
+from .net.checkpoint import export_weights, file_sha256, load_model, require_training_state
 from .net.rescore import DEFAULT_HEADING_MODE, HeadingMode
 from .sensor.calibration import calibrate
 from .sensor.model import DEFAULT_WEIGHTS, SensorModel
 from .sim import SIM_VERSION
 from .training.trainer import STAGE_MODULES
 
-__all__ = ["main", "model_card"]
+__all__ = ["main", "model_card", "weights_file"]
 
 
 def model_card(meta: dict) -> str:
@@ -152,15 +153,26 @@ def _training_choices(train: dict) -> list[str]:
     return lines
 
 
-@cli_main
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m rslpf.export", description=__doc__.split("\n\n")[0])
-    p.add_argument("--run", required=True, help="training run folder (with checkpoint.pt)")
-    p.add_argument("--val-bank", required=True)
-    p.add_argument("--out", default=str(DEFAULT_WEIGHTS))
+def weights_file(text: str) -> Path:
+    """An ``output_file`` whose name ends in .pt (its provenance goes beside it as <stem>.json)."""
+    path = output_file(text)
+    if path.suffix.lower() != ".pt":
+        raise argparse.ArgumentTypeError(f"{text!r}: weights are written as a .pt file; name it *.pt")
+    return path
+
+
+def _parser() -> ArgumentParser:
+    """The command line; every option is checked while parsing (``rslpf.cli``'s validators)."""
+    p = ArgumentParser(prog="python -m rslpf.export", description=__doc__.split("\n\n")[0])
+    p.add_argument("--run", required=True, type=existing_folder, help="training run folder (with checkpoint.pt)")
+    p.add_argument("--val-bank", required=True, type=existing_file, help="pair bank of validation worlds")
+    p.add_argument("--out", type=weights_file, default=str(DEFAULT_WEIGHTS), help="the weights to write (*.pt)")
     p.add_argument("--name", default="rslnet_cpu")
     p.add_argument(
-        "--card", default=None, help="model card (default: README.md beside the default weights, else <out>.md)"
+        "--card",
+        type=output_file,
+        default=None,
+        help="model card (default: README.md beside the default weights, else <out>.md)",
     )
     p.add_argument("--machine", default="2-core x86-64 CPU, no GPU")
     p.add_argument("--command", action="append", default=[], help="command that made the data/weights (repeat)")
@@ -168,18 +180,34 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--heading-modes",
         nargs="+",
+        type=heading_mode_argument,
         default=[DEFAULT_HEADING_MODE.key],
         help="heading modes to calibrate (argmax, topK, argmax+volume, topK+volume); the first is the weights' default",
     )
-    a = p.parse_args(argv)
-    run = Path(a.run)
-    model, data = load_model(run / "checkpoint.pt")
+    return p
+
+
+@cli_main
+def main(argv: list[str] | None = None) -> int:
+    a = _parser().parse_args(argv)
+    out = Path(a.out)
+    default_card = out.parent / "README.md" if out.name == DEFAULT_WEIGHTS.name else out.with_suffix(".md")
+    card = Path(a.card) if a.card else default_card
+    if a.card is None:  # the default card's place must be writable too
+        try:
+            output_file(str(card))
+        except argparse.ArgumentTypeError as exc:
+            raise ConfigError(f"--card (default): {exc}") from None
+    checkpoint = Path(a.run) / "checkpoint.pt"
+    model, data = load_model(checkpoint)
+    require_training_state(checkpoint, data)
     if data["state"]["stage"] < 3:
-        raise RslpfError(f"{run}: training has not finished all three stages (stage {data['state']['stage']})")
+        raise ConfigError(f"{a.run}: training has not finished all three stages (stage {data['state']['stage']})")
     train_cfg = data["train_config"]
     banks = {k: PairBank.open(train_cfg[k]) for k in ("train_bank", "val_bank")}
     val = PairBank(a.val_bank)
-    modes = list(dict.fromkeys(HeadingMode.parse(m).key for m in a.heading_modes))
+    check_bank_fits(val, model.config)
+    modes = list(dict.fromkeys(a.heading_modes))
     fitted = {k: calibrate(SensorModel(model, heading_mode=k), val) for k in modes}
     meta = dict(
         name=a.name,
@@ -197,11 +225,9 @@ def main(argv: list[str] | None = None) -> int:
         train_bank={k: banks["train_bank"].meta[k] for k in ("drives", "samples", "seed")},
         val_bank={k: banks["val_bank"].meta[k] for k in ("drives", "samples", "seed")},
     )
-    out = Path(a.out)
     export_weights(model, out, meta)
-    default_card = out.parent / "README.md" if out.name == DEFAULT_WEIGHTS.name else out.with_suffix(".md")
-    card = Path(a.card) if a.card else default_card
-    card.write_text(model_card(meta))
+    with atomic_open(card, "w") as f:
+        f.write(model_card(meta))
     write_report(out.with_suffix(".json"), {**meta, "sha256": file_sha256(out)})
     print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB) and its model card")
     print(json.dumps(meta["calibration_reports"], indent=2))

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import io
 import logging
 import resource
 import sys
@@ -21,10 +22,30 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .cache import write_report
-from .cli import cli_main
+from .cache import atomic_open, atomic_path, write_report
+from .cli import (
+    ArgumentParser,
+    cli_main,
+    existing_file,
+    existing_folder,
+    float_in,
+    int_at_least,
+    non_negative_int,
+    output_folder,
+    positive_int,
+    torch_device,
+)
+from .data.bank import (
+    check_priors_on_map,
+    heading_mode_argument,
+    loader_kwargs,
+    made_folder,
+    map_argument,
+    map_kind_of,
+    with_cli_hint,
+)
 from .data.drive import Drive
-from .errors import OutsideMapError, RslpfError
+from .errors import ConfigError, OutsideMapError
 from .evaluation.metrics import pose_errors, summarise
 from .geometry import compose
 from .maps.alignment import MapAlignment, known_map_alignment
@@ -35,7 +56,14 @@ if TYPE_CHECKING:
     from .estimators.filter import ParticleFilterConfig
     from .estimators.smoother import SmootherConfig
 
-__all__ = ["RunConfig", "estimator_configs", "subsample_drive", "dead_reckoning", "main"]
+__all__ = [
+    "RunConfig",
+    "estimator_configs",
+    "subsample_drive",
+    "dead_reckoning",
+    "run_warnings",
+    "main",
+]
 
 log = logging.getLogger(__name__)
 METHODS = ("gnss", "odometry", "per_frame", "particle_filter", "smoother")
@@ -69,6 +97,7 @@ class RunConfig:
     smoother_factor: str = "max_mixture"  # rslpf.estimators.smoother's measurement_factor: "gaussian" or "max_mixture"
     heading_mode: str | None = None  # RSL-Net HeadingMode key; None: the weights' default
     map_alignment: bool = True  # estimate the map's georeferencing error (rslpf.estimators.map_alignment)
+    allow_partial: bool = False  # a drive folder's map may cover only part of it (frames off it are skipped)
 
 
 def subsample_drive(drive: Drive, every: int = 1, frames: int = 0) -> tuple[Drive, np.ndarray]:
@@ -272,48 +301,115 @@ def score_tracks(drive: Drive, tracks: dict[str, np.ndarray], skip_first: int) -
 
 
 def write_trajectory_csv(path: Path, drive: Drive, tracks: dict[str, np.ndarray]) -> None:
+    """The ground truth and every method's track, one row per frame (written atomically)."""
     cols = ["time_s", "gt_x", "gt_y", "gt_theta"]
     for name in METHODS:
         cols += [f"{name}_x", f"{name}_y", f"{name}_theta"]
     t = (drive.timestamps - drive.timestamps[0]) * 1e-6
-    with path.open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(cols)
-        for i in range(len(drive)):
-            row = [f"{t[i]:.3f}", *(f"{v:.3f}" for v in drive.poses[i])]
-            for name in METHODS:
-                row += ["" if not np.isfinite(v) else f"{v:.3f}" for v in tracks[name][i]]
-            w.writerow(row)
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(cols)
+    for i in range(len(drive)):
+        row = [f"{t[i]:.3f}", *(f"{v:.3f}" for v in drive.poses[i])]
+        for name in METHODS:
+            row += ["" if not np.isfinite(v) else f"{v:.3f}" for v in tracks[name][i]]
+        w.writerow(row)
+    with atomic_open(path, "w") as fh:
+        fh.write(buf.getvalue())
+
+
+def run_warnings(drive: Drive, run, measurer: FrameMeasurer, max_sigma_xy_m: float = 5.0,
+                 max_sigma_theta_deg: float = 10.0) -> tuple[list[str], dict]:  # fmt: skip
+    """What makes a run's figures unreliable, one sentence each: frames whose crop left the map,
+    no GNSS course over ground before the last frame (no heading prior: the car has not moved
+    far enough yet), a filter that never initialised or has not converged by the last frame
+    (posterior xy sigma over ``max_sigma_xy_m``, heading sigma over ``max_sigma_theta_deg``, or
+    lost: its Augmented-MCL ratio under the recovery threshold, or injecting). Also returns
+    the filter's final state."""
+    n = len(drive)
+    out: list[str] = []
+    off_map = sorted({i for i, why in measurer.skipped if why.startswith("crop off the map")})
+    if off_map:
+        out.append(f"{len(off_map)} of {n} frames lost a measurement: the crop left the map ({drive.satellite.source})")
+    course = drive.gnss_course()
+    if n < 2 or not np.isfinite(course[:-1]).any():
+        out.append(
+            f"no GNSS course over ground before the last frame ({drive.length_m:.0f} m driven): the filter "
+            "started without a heading prior and the per-frame baseline had none; headings are unreliable"
+        )
+    done = np.flatnonzero(np.isfinite(run.estimates).all(1))
+    final: dict = {"initialised": bool(done.size)}
+    if not done.size:
+        out.append("the particle filter never initialised (no valid GNSS fix): no fused estimate")
+        return out, final
+    cov = run.covariances[done[-1]]
+    sigma_xy = float(np.sqrt(max(np.linalg.eigvalsh(cov[:2, :2]).max(), 0.0)))
+    sigma_theta = float(np.degrees(np.sqrt(max(cov[2, 2], 0.0))))
+    last = run.log[-1]
+    lost = bool(last.recovery_ratio < run.config.recovery_ratio or last.injected > 0)
+    final.update(sigma_xy_m=sigma_xy, sigma_theta_deg=sigma_theta, recovery_ratio=float(last.recovery_ratio),
+                 lost=lost, converged=True)  # fmt: skip
+    why = []
+    if sigma_xy > max_sigma_xy_m:
+        why.append(f"posterior xy sigma {sigma_xy:.1f} m > {max_sigma_xy_m:g} m")
+    if sigma_theta > max_sigma_theta_deg:
+        why.append(f"heading sigma {sigma_theta:.1f} deg > {max_sigma_theta_deg:g} deg")
+    if lost:
+        why.append(f"lost: recovery ratio {last.recovery_ratio:.2f} < {run.config.recovery_ratio:g}")
+    if why:
+        final["converged"] = False
+        out.append(
+            f"the particle filter has not converged by the last frame ({'; '.join(why)}): its estimates "
+            "and the smoother's are unreliable"
+        )
+    return out, final
 
 
 def parse_args(argv: list[str] | None) -> RunConfig:
+    """The RunConfig of a command line; every option is checked while parsing (one
+    ConfigError line for any bad one), then what depends on several of them."""
     from .estimators.smoother import MEASUREMENT_FACTORS  # gtsam loads with the estimators, not on import
 
-    p = argparse.ArgumentParser(prog="python -m rslpf.run", description=__doc__.split("\n\n")[0])
+    p = ArgumentParser(prog="python -m rslpf.run", description=__doc__.split("\n\n")[0])
     p.add_argument(
         "--drive", default="robotcar_01", help="robotcar_01, highway_01, urban:SEED, highway:SEED or a folder"
     )
-    p.add_argument("--frames", type=int, default=0, help="use at most N frames (0: all)")
-    p.add_argument("--every", type=int, default=1, help="use every K-th frame")
-    p.add_argument("--particles", type=int, default=2000)
-    p.add_argument("--device", default="cpu")
-    p.add_argument("--threads", type=int, default=0, help="torch intra-op threads (0: torch's default)")
-    p.add_argument("--weights", default=None, help="RSL-Net checkpoint (default: shipped)")
+    p.add_argument("--frames", type=non_negative_int, default=0, help="use at most N frames (0: all)")
+    p.add_argument("--every", type=positive_int, default=1, help="use every K-th frame (>= 1)")
+    p.add_argument("--particles", type=int_at_least(2), default=2000, help="particles of the filter (>= 2)")
+    p.add_argument("--device", default="cpu", type=torch_device, help="cpu, cuda, cuda:N (where this torch has it)")
+    p.add_argument("--threads", type=non_negative_int, default=0, help="torch intra-op threads (0: torch's default)")
+    p.add_argument("--weights", type=existing_file, default=None, help="RSL-Net checkpoint (default: shipped)")
     p.add_argument(
         "--map",
+        type=map_argument,
         default=None,
         help="the map: a file (overhead imagery, or OpenStreetMap .osm/.pbf) for a real drive; imagery or osm "
         "for a simulated one (default imagery)",
     )
-    p.add_argument("--satellite", default=None, help="overhead imagery for a real drive folder (as --map FILE)")
-    p.add_argument("--extrinsics", default=None, help="an Oxford drive's extrinsics folder (radar.txt, ins.txt)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--satellite", type=existing_file, default=None, help="overhead imagery for a real drive folder (as --map FILE)"
+    )
+    p.add_argument(
+        "--extrinsics",
+        type=existing_folder,
+        default=None,
+        help="an Oxford drive's extrinsics folder (radar.txt, ins.txt)",
+    )
+    p.add_argument(
+        "--allow-partial",
+        action="store_true",
+        help="a drive folder's map may cover only part of the drive: frames whose crop leaves it are skipped "
+        "(and counted)",
+    )
+    p.add_argument("--seed", type=non_negative_int, default=0)
     p.add_argument("--no-per-frame", action="store_true", help="skip the per-frame RSL-Net baseline")
     p.add_argument(
         "--gnss-exponent",
-        type=float,
+        type=float_in(0.0, 1.0),
         default=None,
-        help="GNSS likelihood weight in the filter (default: the preset's, 1 with the GNSS bias model, else 0.5)",
+        help="GNSS likelihood weight in the filter, in [0, 1] (default: the preset's, 1 with the GNSS bias "
+        "model, else 0.5)",
     )
     p.add_argument(
         "--gnss-bias",
@@ -322,13 +418,17 @@ def parse_args(argv: list[str] | None) -> RunConfig:
         help="model the GNSS error as a wandering (Gauss-Markov) bias plus white noise",
     )
     p.add_argument(
-        "--likelihood-exponent", type=float, default=None, help="RSL-Net likelihood tempering (default: 0.5)"
+        "--likelihood-exponent",
+        type=float_in(0.0, 1.0, low_closed=False),
+        default=None,
+        help="RSL-Net likelihood tempering, in (0, 1] (default: 0.5)",
     )
     p.add_argument(
         "--gnss-outlier-weight",
-        type=float,
+        type=float_in(0.0, 1.0, high_closed=False),
         default=None,
-        help="weight of the filter's wide GNSS component (multipath outliers; default 0.05); 0: a plain Gaussian",
+        help="weight of the filter's wide GNSS component, in [0, 1) (multipath outliers; default 0.05); "
+        "0: a plain Gaussian",
     )
     p.add_argument(
         "--map-alignment",
@@ -343,23 +443,28 @@ def parse_args(argv: list[str] | None) -> RunConfig:
         help="the smoother's measurement factor: the mode as a Gaussian, or a max-mixture of the "
         "surface's peaks and its floor",
     )
-    p.add_argument("--heading-mode", default=None, help="RSL-Net's " + HEADING_MODE_HELP)
-    p.add_argument("--out", default=None, help="output folder (default runs/<drive>-<time>)")
+    p.add_argument("--heading-mode", type=heading_mode_argument, default=None, help="RSL-Net's " + HEADING_MODE_HELP)
+    p.add_argument("--out", type=output_folder, default=None, help="output folder (default runs/<drive>-<time>)")
     a = p.parse_args(argv)
     if a.map and a.satellite:
-        raise RslpfError("--map and --satellite both name a map; give one")
+        raise ConfigError("--map and --satellite both name a map; give one")
     out = a.out or f"runs/{a.drive.replace(':', '_').replace('/', '_')}-{time.strftime('%Y%m%d-%H%M%S')}"
-    return RunConfig(
+    if a.out is None:  # the default place must be writable too
+        try:
+            output_folder(out)
+        except argparse.ArgumentTypeError as exc:
+            raise ConfigError(f"--out (default): {exc}") from None
+    cfg = RunConfig(
         drive=a.drive,
-        out=out,
+        out=str(out),
         frames=a.frames,
         every=a.every,
         particles=a.particles,
         device=a.device,
-        weights=a.weights,
-        satellite=a.satellite,
+        weights=None if a.weights is None else str(a.weights),
+        satellite=None if a.satellite is None else str(a.satellite),
         map=a.map,
-        extrinsics=a.extrinsics,
+        extrinsics=None if a.extrinsics is None else str(a.extrinsics),
         threads=a.threads,
         seed=a.seed,
         per_frame=not a.no_per_frame,
@@ -370,40 +475,55 @@ def parse_args(argv: list[str] | None) -> RunConfig:
         map_alignment=a.map_alignment,
         gnss_outlier_weight=a.gnss_outlier_weight,
         gnss_bias=a.gnss_bias,
+        allow_partial=a.allow_partial,
     )
+    estimator_configs(cfg)  # what the estimators refuse, and what no drive loader takes, before any work
+    loader_kwargs(cfg.drive, cfg.extrinsics, cfg.allow_partial, cfg.map or cfg.satellite)
+    return cfg
+
+
+def _load_drive(cfg: RunConfig) -> Drive:
+    """The drive and its map (a partial map refused unless ``--allow-partial``), every
+    ``every``-th frame, at most ``frames``."""
+    from .data.drives import load_drive
+
+    map_source = cfg.map or cfg.satellite
+    kw = loader_kwargs(cfg.drive, cfg.extrinsics, cfg.allow_partial, map_source)
+    try:
+        full = load_drive(cfg.drive, map=map_source, **kw)
+    except OutsideMapError as exc:
+        raise with_cli_hint(exc) from None
+    if full.satellite is None:
+        raise ConfigError(f"{cfg.drive}: no map; pass --map (imagery or an OpenStreetMap file)")
+    drive, _ = subsample_drive(full, cfg.every, cfg.frames)
+    return drive
 
 
 @cli_main
 def main(argv: list[str] | None = None) -> int:
     t_start = time.perf_counter()
     cfg = parse_args(argv)
-    from .data.drives import load_drive
     from .evaluation.metrics import format_table
     from .evaluation.perframe import check_not_trained_on
     from .evaluation.plots import error_figure, trajectory_figure
     from .sensor.model import SensorModel
 
-    out = Path(cfg.out)
-    out.mkdir(parents=True, exist_ok=True)
-    pf_config, smoother_config = estimator_configs(cfg)
-    resolved = {**asdict(cfg), "particle_filter_config": asdict(pf_config), "smoother_config": asdict(smoother_config)}
-    write_report(out / "config.json", resolved)
     if cfg.threads:
         import torch
 
         torch.set_num_threads(cfg.threads)
+    pf_config, smoother_config = estimator_configs(cfg)
+    # Everything that can refuse the run is checked before its folder is made: the weights
+    # (read first: no drive is simulated for weights that cannot be read), the drive and its
+    # map, the map against the weights, the weights against the drive, the GNSS priors' crops.
+    kind = map_kind_of(cfg.map or cfg.satellite)
+    sensor = SensorModel.pretrained(cfg.weights, device=cfg.device, heading_mode=cfg.heading_mode, map_kind=kind)
     t_load = time.perf_counter()
-    kw = {"extrinsics_dir": cfg.extrinsics} if cfg.extrinsics else {}
-    full = load_drive(cfg.drive, map=cfg.map or cfg.satellite, **kw)
-    if full.satellite is None:
-        raise RslpfError(f"{cfg.drive}: no map; pass --map (imagery or an OpenStreetMap file)")
-    drive, _ = subsample_drive(full, cfg.every, cfg.frames)
+    drive = _load_drive(cfg)
     t_load = time.perf_counter() - t_load
-    sensor = SensorModel.pretrained(
-        cfg.weights, device=cfg.device, heading_mode=cfg.heading_mode, map_kind=drive.satellite
-    )
     sensor.check_map_kind(drive.satellite)
     check_not_trained_on(sensor.meta, drive.name, cfg.weights or "the shipped weights")
+    check_priors_on_map(drive, sensor, drive.gnss, f"{drive.name}'s GNSS track", cfg.allow_partial)
     if drive.meta.get("note"):
         print(f"note: {drive.name}: {drive.meta['note']}", file=sys.stderr)
     print(
@@ -411,41 +531,55 @@ def main(argv: list[str] | None = None) -> int:
         f"{sensor.meta.get('name', cfg.weights or 'shipped')}, heading mode {sensor.heading_mode.key}",
         file=sys.stderr,
     )
-    res = run_pipeline(drive, sensor, cfg)
-    tracks, tm = res["tracks"], res["timings"]
-    metrics = score_tracks(drive, tracks, cfg.skip_first)
-    n = len(drive)
-    metrics.update(
-        drive=drive.name,
-        frames=n,
-        every=cfg.every,
-        seed=cfg.seed,
-        map={"kind": drive.satellite.kind, "source": drive.satellite.source},
-        heading_mode=sensor.heading_mode.key,
-        seconds_per_frame=(tm["filter_total_s"] + tm["smoother_s"]) / n,
-        seconds_per_frame_data=tm["data_s"] / n,
-        seconds_per_frame_network=tm["sensor_s"] / n,
-        seconds_per_frame_estimators=(tm["filter_total_s"] - tm["data_s"] - tm["sensor_s"] + tm["smoother_s"]) / n,
-        seconds_load_drive=t_load,
-        seconds_total=time.perf_counter() - t_start,
-        peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-        filter_skipped=res["filter"].skipped(),
-        measurement_skipped=len(res["measurer"].skipped),
-        smoother_counts=res["smoother"].counts,
-        smoother_outlier_frames=len(res["smoother"].outlier_frames),
-        smoother_secondary_peak_frames=len(res["smoother"].secondary_peak_frames),
-        map_alignment=alignment_report(drive, res["filter"].map_alignment, res["smoother"].map_alignment),
-    )
-    write_report(out / "metrics.json", metrics)
-    write_trajectory_csv(out / "trajectory.csv", drive, tracks)
-    trajectory_figure(
-        drive.satellite,
-        {"ground truth": drive.poses, **{k: tracks[k] for k in METHODS}},
-        out / "trajectory.png",
-        drive.name,
-    )
-    t = (drive.timestamps - drive.timestamps[0]) * 1e-6
-    error_figure(t, {k: pose_errors(tracks[k], drive.poses)[:, 3] for k in METHODS}, out / "errors.png", drive.name)
+    out = Path(cfg.out)
+    with made_folder(out):
+        resolved = {
+            **asdict(cfg),
+            "particle_filter_config": asdict(pf_config),
+            "smoother_config": asdict(smoother_config),
+        }
+        write_report(out / "config.json", resolved)
+        res = run_pipeline(drive, sensor, cfg)
+        tracks, tm = res["tracks"], res["timings"]
+        warnings, final = run_warnings(drive, res["filter"], res["measurer"])
+        for w in warnings:
+            print(f"warning: {w}", file=sys.stderr)
+        metrics = score_tracks(drive, tracks, cfg.skip_first)
+        n = len(drive)
+        metrics.update(
+            drive=drive.name,
+            frames=n,
+            every=cfg.every,
+            seed=cfg.seed,
+            map={"kind": drive.satellite.kind, "source": drive.satellite.source},
+            heading_mode=sensor.heading_mode.key,
+            warnings=warnings,
+            filter_final=final,
+            seconds_per_frame=(tm["filter_total_s"] + tm["smoother_s"]) / n,
+            seconds_per_frame_data=tm["data_s"] / n,
+            seconds_per_frame_network=tm["sensor_s"] / n,
+            seconds_per_frame_estimators=(tm["filter_total_s"] - tm["data_s"] - tm["sensor_s"] + tm["smoother_s"]) / n,
+            seconds_load_drive=t_load,
+            seconds_total=time.perf_counter() - t_start,
+            peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+            filter_skipped=res["filter"].skipped(),
+            measurement_skipped=len(res["measurer"].skipped),
+            frames_off_map=len({i for i, why in res["measurer"].skipped if why.startswith("crop off the map")}),
+            smoother_counts=res["smoother"].counts,
+            smoother_outlier_frames=len(res["smoother"].outlier_frames),
+            smoother_secondary_peak_frames=len(res["smoother"].secondary_peak_frames),
+            map_alignment=alignment_report(drive, res["filter"].map_alignment, res["smoother"].map_alignment),
+        )
+        write_report(out / "metrics.json", metrics)
+        write_trajectory_csv(out / "trajectory.csv", drive, tracks)
+        with atomic_path(out / "trajectory.png") as tmp:
+            trajectory_figure(
+                drive.satellite, {"ground truth": drive.poses, **{k: tracks[k] for k in METHODS}}, tmp, drive.name
+            )
+        t = (drive.timestamps - drive.timestamps[0]) * 1e-6
+        errors = {k: pose_errors(tracks[k], drive.poses)[:, 3] for k in METHODS}
+        with atomic_path(out / "errors.png") as tmp:
+            error_figure(t, errors, tmp, drive.name)
     print(format_table({k: metrics[k] for k in METHODS}))
     ms = {k: 1e3 * metrics[f"seconds_per_frame{k}"] for k in ("", "_data", "_network", "_estimators")}
     print(

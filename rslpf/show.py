@@ -15,10 +15,21 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli import cli_main
-from .errors import RslpfError
+from .cache import atomic_path
+from .cli import (
+    ArgumentParser,
+    cli_main,
+    existing_file,
+    existing_folder,
+    int_at_least,
+    non_negative_int,
+    output_file,
+    positive_float,
+)
+from .data.bank import loader_kwargs, map_argument, with_cli_hint
+from .errors import ConfigError, OutsideMapError, RslpfError
 
-__all__ = ["frame_figure", "main"]
+__all__ = ["frame_figure", "png_file", "main"]
 
 log = logging.getLogger(__name__)
 
@@ -36,7 +47,8 @@ def overlay(picture: np.ndarray, radar_north_up: np.ndarray, gain: float = 3.0) 
 
 
 def frame_figure(drive, frame: int, out: str | Path, size: int = 256, resolution: float = 0.8665) -> Path:
-    """The four-panel check of one frame (see the module docstring); returns the PNG path."""
+    """The four-panel check of one frame (see the module docstring), written as a PNG to ``out``
+    exactly (atomically, whatever its suffix); returns that path."""
     import matplotlib.pyplot as plt
 
     from .data.drive import frame_velocity
@@ -74,40 +86,69 @@ def frame_figure(drive, frame: int, out: str | Path, size: int = 256, resolution
     )
     fig.tight_layout()
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=100)
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, dpi=100, format="png")
     plt.close(fig)
     return out
 
 
-@cli_main
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m rslpf.show", description=__doc__.split("\n\n")[0])
-    p.add_argument("--drive", default="robotcar_01")
-    p.add_argument("--frame", type=int, default=100)
-    p.add_argument("--out", default="frame.png")
-    p.add_argument("--tracks", default=None, help="also write the drive's tracks over the map here (a PNG)")
+def png_file(text: str) -> Path:
+    """An ``output_file`` whose name ends in .png (the figures are PNGs)."""
+    path = output_file(text)
+    if path.suffix.lower() != ".png":
+        raise argparse.ArgumentTypeError(f"{text!r}: the figure is written as PNG; name it *.png")
+    return path
+
+
+def _parser() -> ArgumentParser:
+    """The command line; every option is checked while parsing (``rslpf.cli``'s validators)."""
+    p = ArgumentParser(prog="python -m rslpf.show", description=__doc__.split("\n\n")[0])
+    p.add_argument("--drive", default="robotcar_01", help="built-in name, urban:SEED, highway:SEED, or a folder")
+    p.add_argument("--frame", type=non_negative_int, default=100, help="the frame to show (0 .. frames - 1)")
+    p.add_argument("--out", type=png_file, default="frame.png", help="the frame figure (*.png)")
+    p.add_argument("--tracks", type=png_file, default=None, help="also write the drive's tracks over the map (*.png)")
     p.add_argument(
         "--map",
+        type=map_argument,
         default=None,
         help="the map: imagery or osm (a simulated drive), or a map file (.osm/.pbf or imagery; a real drive)",
     )
-    p.add_argument("--size", type=int, default=256, help="crop and radar image size (px)")
-    p.add_argument("--resolution", type=float, default=0.8665, help="m/px")
-    p.add_argument("--satellite", default=None, help="overhead imagery for a real drive folder (as --map FILE)")
-    a = p.parse_args(argv)
+    p.add_argument("--size", type=int_at_least(8), default=256, help="crop and radar image size (px, >= 8)")
+    p.add_argument("--resolution", type=positive_float, default=0.8665, help="m/px")
+    p.add_argument(
+        "--satellite", type=existing_file, default=None, help="overhead imagery for a real drive folder (as --map FILE)"
+    )
+    p.add_argument("--extrinsics", type=existing_folder, default=None, help="an Oxford drive's extrinsics folder")
+    p.add_argument("--allow-partial", action="store_true", help="a drive folder's map may cover only part of the drive")
+    return p
+
+
+@cli_main
+def main(argv: list[str] | None = None) -> int:
+    a = _parser().parse_args(argv)
     if a.map and a.satellite:
-        raise RslpfError("--map and --satellite both name a map; give one")
+        raise ConfigError("--map and --satellite both name a map; give one")
+    map_source = a.map or (None if a.satellite is None else str(a.satellite))
+    kw = loader_kwargs(a.drive, None if a.extrinsics is None else str(a.extrinsics), a.allow_partial, map_source)
     from .data.drives import load_drive
     from .evaluation.plots import trajectory_figure
 
-    drive = load_drive(a.drive, map=a.map or a.satellite)
+    try:
+        drive = load_drive(a.drive, map=map_source, **kw)
+    except OutsideMapError as exc:
+        raise with_cli_hint(exc) from None
+    if drive.satellite is None:
+        raise ConfigError(f"{a.drive}: no map; pass --map (imagery or an OpenStreetMap file)")
+    if a.frame >= len(drive):
+        raise ConfigError(f"--frame {a.frame}: {drive.name} has frames 0 to {len(drive) - 1}")
     path = frame_figure(drive, a.frame, a.out, a.size, a.resolution)
     print(f"wrote {path}")
     if a.tracks:
         tracks = {"ground truth": drive.poses, "GNSS": drive.gnss}
         title = f"{drive.name}: {drive.length_m:.0f} m, {len(drive)} frames"
-        print(f"wrote {trajectory_figure(drive.satellite, tracks, a.tracks, title)}")
+        with atomic_path(a.tracks) as tmp:
+            trajectory_figure(drive.satellite, tracks, tmp, title)
+        print(f"wrote {a.tracks}")
     return 0
 
 

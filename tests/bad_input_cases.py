@@ -8,8 +8,15 @@ temporary folder: ``{train}`` / ``{val}`` (small valid pair banks), ``{net}`` (t
 JSON), ``{truncated_bank}``, ``{garbage_bank}``, ``{missing}`` (a path that does not exist),
 ``{file}`` (an existing file), ``{folder}`` (an empty existing folder), ``{out}`` (a fresh run
 folder), ``{shipped_run}`` (a run folder whose checkpoint.pt is the shipped inference weights),
-``{garbage_weights}``. To cover another command, append rows to ``CASES`` (or a list of your
-own) and, where it needs other inputs, a placeholder to ``bad_input_files``.
+``{garbage_weights}``, ``{weights}`` / ``{osm_weights}`` (the tiny net's inference weights for
+imagery / OSM maps), ``{oxford}`` (a 12-frame synthetic Oxford drive folder) with ``{near_osm}``
+(an OSM map around it, 20 m beyond its poses: each crop of the tiny net would leave it) and
+``{far_osm}`` (an OSM map 5 km away), ``{unfinished_run}`` (a training checkpoint still in its
+first stage), ``{garbage_run}`` (a run folder whose checkpoint.pt is garbage) and
+``{shipped_baseline_run}`` (a folder with a weights.pt and, as checkpoint.pt, inference weights).
+Modules are dotted names, ``examples/<name>.py`` or ``benchmarks/<name>.py``. To cover another
+command, append rows to ``CASES`` (or a list of your own) and, where it needs other inputs, a
+placeholder to ``bad_input_files``.
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ from __future__ import annotations
 import importlib
 import json
 import shutil
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,10 +32,17 @@ from pathlib import Path
 import numpy as np
 import torch
 from example_helpers import load_example
+from oxford_folder import make_drive
 from tiny_net import TINY
 
 from rslpf.data.pairs import PairConfig
+from rslpf.maps.osm import OSM_CHANNELS
+from rslpf.net.checkpoint import export_weights, save_checkpoint
+from rslpf.net.rslnet import RSLNet
 from rslpf.sensor.model import DEFAULT_WEIGHTS
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+TINY_OSM = TINY.replace(satellite_channels=6, map_kind="osm", map_channels=OSM_CHANNELS)
 
 #: A folder no one may create files in, even root (Linux; absent elsewhere).
 UNWRITABLE = Path("/proc")
@@ -53,10 +68,34 @@ class Case:
 
 
 def main_of(module: str) -> Callable[[list[str]], int]:
-    """The ``main(argv)`` of a module or of an example script."""
+    """The ``main(argv)`` of a module, an example script or a benchmark script."""
     if module.startswith("examples/"):
         return load_example(Path(module).stem).main
+    if module.startswith("benchmarks/"):
+        if str(BENCHMARKS) not in sys.path:
+            sys.path.insert(0, str(BENCHMARKS))  # as tests/test_benchmarks.py imports them
+        return importlib.import_module(Path(module).stem).main
     return importlib.import_module(module).main
+
+
+def write_osm_square(path: Path, centre_xy: tuple[float, float], half_m: float) -> None:
+    """An OSM file whose bounds are a UTM 30 square of half-side ``half_m`` around
+    ``centre_xy``, one building in it."""
+    import pyproj
+
+    to_ll = pyproj.Transformer.from_crs("EPSG:32630", "EPSG:4326", always_xy=True)
+    x, y = centre_xy
+    (lon0, lat0), (lon1, lat1) = (to_ll.transform(x + s * half_m, y + s * half_m) for s in (-1, 1))
+    corners = [(x + 2, y + 2), (x + 6, y + 2), (x + 6, y + 6), (x + 2, y + 6)]
+    nodes = "".join(
+        f'<node id="{k + 1}" lat="{la:.8f}" lon="{lo:.8f}"/>'
+        for k, (lo, la) in enumerate(to_ll.transform(*c) for c in corners)
+    )
+    path.write_text(
+        f'<?xml version="1.0"?><osm version="0.6"><bounds minlat="{lat0}" minlon="{lon0}" maxlat="{lat1}" '
+        f'maxlon="{lon1}"/>{nodes}<way id="10"><nd ref="1"/><nd ref="2"/><nd ref="3"/><nd ref="4"/>'
+        '<nd ref="1"/><tag k="building" v="yes"/></way></osm>'
+    )
 
 
 def write_bank(path: Path, n: int, seed: int) -> None:
@@ -90,6 +129,13 @@ def bad_input_files(root: Path) -> dict[str, Path]:
         "shipped_run": root / "shipped_run",
         "garbage_weights": root / "garbage.pt",
         "unwritable": UNWRITABLE,
+        "weights": root / "tiny.pt",
+        "osm_weights": root / "tiny_osm.pt",
+        "near_osm": root / "near.osm",
+        "far_osm": root / "far.osm",
+        "unfinished_run": root / "unfinished_run",
+        "garbage_run": root / "garbage_run",
+        "shipped_baseline_run": root / "shipped_baseline_run",
     }
     write_bank(files["train"], 24, 0)
     write_bank(files["val"], 8, 1)
@@ -102,6 +148,24 @@ def bad_input_files(root: Path) -> dict[str, Path]:
     files["folder"].mkdir()
     files["shipped_run"].mkdir()
     shutil.copyfile(DEFAULT_WEIGHTS, files["shipped_run"] / "checkpoint.pt")
+    torch.manual_seed(0)
+    export_weights(RSLNet(TINY), files["weights"], {"name": "tiny-random"})
+    export_weights(RSLNet(TINY_OSM), files["osm_weights"], {"name": "tiny-osm-random"})
+    files["oxford"], truth = make_drive(root / "oxford", frames=12)
+    centre = truth[:, :2].mean(0)
+    write_osm_square(files["near_osm"], tuple(centre), 20.0)  # poses inside, crops (32 m half-width) not
+    write_osm_square(files["far_osm"], (centre[0] + 5000.0, centre[1]), 300.0)
+    files["unfinished_run"].mkdir()
+    model = RSLNet(TINY)
+    state = {"stage": 0, "step": 3, "elapsed_s": 1.0, "history": []}
+    payload = {"net_config": TINY.to_dict(), "model": model.state_dict(), "optimizer": None, "state": state}
+    payload.update(generator_state=torch.Generator().get_state(), train_config={"train_bank": str(files["train"])})
+    save_checkpoint(files["unfinished_run"] / "checkpoint.pt", payload)
+    files["garbage_run"].mkdir()
+    shutil.copyfile(files["garbage_weights"], files["garbage_run"] / "checkpoint.pt")
+    files["shipped_baseline_run"].mkdir()
+    files["shipped_baseline_run"].joinpath("weights.pt").write_bytes(b"weights")
+    shutil.copyfile(files["weights"], files["shipped_baseline_run"] / "checkpoint.pt")
     return files
 
 
@@ -232,4 +296,275 @@ DRIVE_CASES = [
     Case("rslpf.run", ("--drive", "urban:1:inf"), "drive length inf m must be a finite number > 0"),
 ]
 
-CASES = TRAIN_CASES + COMPARE_CASES + EXAMPLE_CASES + DRIVE_CASES
+_NO_CUDA = not torch.cuda.is_available()
+
+
+def _cases(module: str, *rows: tuple[tuple[str, ...], str] | None) -> list[Case]:
+    """Cases of one module from (argv, fragment) rows; None rows (not on this machine) are left out."""
+    return [Case(module, argv, fragment) for argv, fragment in (r for r in rows if r is not None)]
+
+
+def _unwritable(row: tuple[tuple[str, ...], str]) -> tuple[tuple[str, ...], str] | None:
+    return row if UNWRITABLE.is_dir() else None
+
+
+def _no_cuda(row: tuple[tuple[str, ...], str]) -> tuple[tuple[str, ...], str] | None:
+    return row if _NO_CUDA else None
+
+
+_OUT = ("--out", "{out}")
+_W = ("--weights", "{weights}")
+_OX = ("--drive", "{oxford}")
+
+#: rslpf.run and rslpf.evaluate share these (the same options, the same checks)
+_RUN_AND_EVALUATE = [
+    (("--frames", "-5", *_OUT), "argument --frames: must be an integer >= 0, got '-5'"),
+    (("--every", "0", *_OUT), "argument --every: must be an integer >= 1, got '0'"),
+    (("--every", "-1", *_OUT), "argument --every: must be an integer >= 1, got '-1'"),
+    (("--device", "banana", *_OUT), "argument --device: 'banana' is not a torch device"),
+    _no_cuda((("--device", "cuda", *_OUT), "argument --device: 'cuda': ")),
+    (("--threads", "-1", *_OUT), "argument --threads: must be an integer >= 0"),
+    (("--seed", "-1", *_OUT), "argument --seed: must be an integer >= 0"),
+    (("--out", "{file}"), "argument --out: "),
+    (("--out", "{file}/run"), "is a file, not a folder"),
+    _unwritable((("--out", "{unwritable}/rslpf_run"), "is not writable")),
+    (("--weights", "{missing}", *_OUT), "argument --weights: "),
+    (("--weights", "{folder}", *_OUT), "is a folder, expected a file"),
+    (("--weights", "{garbage_weights}", *_OUT), "garbage.pt: not a readable checkpoint"),
+    (("--map", "banana", *_OUT), "argument --map: 'banana' is neither imagery nor osm nor a map file"),
+    (("--map", "osm", "--satellite", "{file}", *_OUT), "--map and --satellite both name a map"),
+    (("--heading-mode", "sideways", *_OUT), "argument --heading-mode: unknown heading mode 'sideways'"),
+    (("--heading-mode", "top1", *_OUT), "argument --heading-mode: HeadingMode: candidates must be 0 or >= 2"),
+    (("--extrinsics", "{missing}", *_OUT), "argument --extrinsics: "),
+    (("--extrinsics", "{folder}", *_OUT), "only an Oxford drive folder takes extrinsics, not 'robotcar_01'"),
+    ((*_OX, *_OUT), "a real drive needs its map; pass --map"),
+    ((*_OX, "--map", "osm", *_OUT), "--map osm: a real drive's map is a file"),
+    ((*_OX, "--map", "{far_osm}", *_W, *_OUT), "far.osm covers ["),
+    ((*_OX, "--map", "{far_osm}", "--allow-partial", *_W, *_OUT), "0 of 12 points lie 0 m inside it"),
+    ((*_OX, "--map", "{near_osm}", "--weights", "{osm_weights}", *_OUT), "(--allow-partial skips the others)"),
+    ((*_OX, "--map", "{near_osm}", *_W, *_OUT), "the weights (tiny) take imagery maps"),
+    (("--drive", "{folder}", "--map", "{near_osm}", *_W, *_OUT), "holds no gt/radar_odometry.csv, gps/ or applanix/"),
+    (("--drive", "banana", *_W, *_OUT), "'banana': not a drive name"),
+]
+
+RUN_CASES = _cases(
+    "rslpf.run",
+    *_RUN_AND_EVALUATE,
+    (("--particles", "1", *_OUT), "argument --particles: must be an integer >= 2, got '1'"),
+    (("--gnss-exponent", "2", *_OUT), "argument --gnss-exponent: must be in [0, 1], got '2'"),
+    (("--likelihood-exponent", "0", *_OUT), "argument --likelihood-exponent: must be in (0, 1], got '0'"),
+    (("--gnss-outlier-weight", "1", *_OUT), "argument --gnss-outlier-weight: must be in [0, 1), got '1'"),
+    (("--smoother-factor", "banana", *_OUT), "argument --smoother-factor: invalid choice: 'banana'"),
+)
+
+EVALUATE_CASES = _cases(
+    "rslpf.evaluate",
+    *_RUN_AND_EVALUATE,
+    (("--max-offset", "-10", *_OUT), "argument --max-offset: must be a number >= 0, got '-10'"),
+    (("--batch-size", "0", *_OUT), "argument --batch-size: must be an integer >= 1, got '0'"),
+    (("--priors-per-frame", "0", *_OUT), "argument --priors-per-frame: must be an integer >= 1, got '0'"),
+    (("--figures", "-1", *_OUT), "argument --figures: must be an integer >= 0"),
+    (("--map-shift", "1", "nan", *_OUT), "argument --map-shift: must be a finite number, got 'nan'"),
+)
+
+_SHOW_OUT = ("--out", "{out}/frame.png")
+SHOW_CASES = _cases(
+    "rslpf.show",
+    (("--frame", "-1", *_SHOW_OUT), "argument --frame: must be an integer >= 0, got '-1'"),
+    ((*_OX, "--map", "{near_osm}", "--frame", "12", *_SHOW_OUT), "--frame 12: oxford has frames 0 to 11"),
+    (("--out", "{folder}"), "argument --out: "),
+    (("--out", "{out}/frame"), "the figure is written as PNG; name it *.png"),
+    (("--out", "{out}/frame.jpg"), "name it *.png"),
+    (("--out", "{file}/frame.png"), "is a file, not a folder"),
+    _unwritable((("--out", "{unwritable}/frame.png"), "is not writable")),
+    (("--tracks", "{folder}", *_SHOW_OUT), "argument --tracks: "),
+    (("--size", "0", *_SHOW_OUT), "argument --size: must be an integer >= 8"),
+    (("--resolution", "0", *_SHOW_OUT), "argument --resolution: must be a number > 0"),
+    (("--map", "banana", *_SHOW_OUT), "argument --map: 'banana' is neither imagery nor osm nor a map file"),
+    ((*_OX, *_SHOW_OUT), "a real drive needs its map; pass --map"),
+    ((*_OX, "--map", "{far_osm}", *_SHOW_OUT), "far.osm covers ["),
+    (("--drive", "banana", *_SHOW_OUT), "'banana': not a drive name"),
+)
+
+_BANK_OUT = ("--out", "{out}/bank.npz")
+_SPLIT = ("--split", "train")
+BANK_CASES = _cases(
+    "rslpf.data.bank",
+    ((*_SPLIT, "--worlds", "0", *_BANK_OUT), "argument --worlds: must be an integer >= 1, got '0'"),
+    ((*_SPLIT, "--worlds", "-1", *_BANK_OUT), "argument --worlds: must be an integer >= 1, got '-1'"),
+    ((*_SPLIT, "--frames-per-drive", "0", *_BANK_OUT), "argument --frames-per-drive: must be an integer >= 1"),
+    ((*_SPLIT, "--highway-share", "2", *_BANK_OUT), "argument --highway-share: must be in [0, 1], got '2'"),
+    ((*_SPLIT, "--pairs-per-scan", "0", *_BANK_OUT), "argument --pairs-per-scan: must be an integer >= 1"),
+    ((*_SPLIT, "--workers", "0", *_BANK_OUT), "argument --workers: must be an integer >= 1"),
+    ((*_SPLIT, "--length", "-5", *_BANK_OUT), "argument --length: must be a number > 0"),
+    ((*_SPLIT, "--length", "1e7", *_BANK_OUT), "drive length 1e+07 m exceeds the 15000 m cap"),
+    ((*_SPLIT, "--length", "0.5", *_BANK_OUT), "--length 0.5: a drive is at least 1 m long"),
+    ((*_SPLIT, "--first-world", "5000", *_BANK_OUT), "train: only "),
+    ((*_SPLIT, "--out", "{folder}"), "argument --out: "),
+    ((*_SPLIT, "--out", "{out}/bank"), "a pair bank is an .npz file; name it *.npz"),
+    ((*_SPLIT, "--out", "{file}/bank.npz"), "is a file, not a folder"),
+    _unwritable(((*_SPLIT, "--out", "{unwritable}/bank.npz"), "is not writable")),
+    ((*_SPLIT, "--map", "{near_osm}", *_BANK_OUT), "--map "),
+    ((*_SPLIT, "--extrinsics", "{folder}", *_BANK_OUT), "only with --drive"),
+    ((*_SPLIT, "--net", "banana", *_BANK_OUT), "unknown net config 'banana'"),
+    ((*_BANK_OUT,), "one of the arguments --split --drive is required"),
+    ((*_OX, *_BANK_OUT), "--map imagery: a real drive's map is a file"),
+    (("--drive", "{missing}", *_BANK_OUT), "argument --drive: "),
+    ((*_OX, "--map", "{missing}", *_BANK_OUT), "argument --map: "),
+    ((*_OX, "--map", "{near_osm}", "--extrinsics", "{missing}", *_BANK_OUT), "argument --extrinsics: "),
+)
+
+_VAL = ("--val-bank", "{val}")
+CALIBRATE_CASES = _cases(
+    "rslpf.calibrate",
+    ((*_VAL, *_W, "--samples", "0"), "argument --samples: must be an integer >= 1, got '0'"),
+    ((*_VAL, *_W, "--heading-mode", "sideways"), "argument --heading-mode: unknown heading mode 'sideways'"),
+    (("--val-bank", "{missing}", *_W), "argument --val-bank: "),
+    (("--val-bank", "{garbage_bank}", *_W), "garbage.npz: not a readable pair bank (.npz)"),
+    ((*_VAL, "--weights", "{garbage_weights}"), "garbage.pt: not a readable checkpoint"),
+    ((*_VAL,), "bank images are 64 px at 1 m/px but net config 'cpu' needs 128 px at 1.3 m/px"),
+    ((*_VAL, "--weights", "{osm_weights}"), "bank crops are imagery; net 'tiny' takes osm maps"),
+    ((*_VAL, *_W, "--out", "{folder}"), "argument --out: "),
+    ((*_VAL, *_W, "--out", "{file}/calibration.json"), "is a file, not a folder"),
+    _unwritable(((*_VAL, *_W, "--out", "{unwritable}/calibration.json"), "is not writable")),
+    ((*_W,), "the following arguments are required: --val-bank"),
+)
+
+_EXPORT_OUT = ("--out", "{out}/weights.pt")
+EXPORT_CASES = _cases(
+    "rslpf.export",
+    (("--run", "{shipped_run}", *_VAL, *_EXPORT_OUT), "inference weights without training state"),
+    (("--run", "{unfinished_run}", *_VAL, *_EXPORT_OUT), "training has not finished all three stages (stage 0)"),
+    (("--run", "{garbage_run}", *_VAL, *_EXPORT_OUT), "checkpoint.pt: not a readable checkpoint"),
+    (("--run", "{folder}", *_VAL, *_EXPORT_OUT), "checkpoint.pt: no such checkpoint"),
+    (("--run", "{missing}", *_VAL, *_EXPORT_OUT), "argument --run: "),
+    (("--run", "{file}", *_VAL, *_EXPORT_OUT), "argument --run: "),
+    (("--run", "{shipped_run}", "--val-bank", "{missing}", *_EXPORT_OUT), "argument --val-bank: "),
+    (("--run", "{shipped_run}", *_VAL, "--out", "{out}/weights.json"), "weights are written as a .pt file"),
+    (("--run", "{shipped_run}", *_VAL, "--out", "{folder}"), "argument --out: "),
+    _unwritable((("--run", "{shipped_run}", *_VAL, "--out", "{unwritable}/w.pt"), "is not writable")),
+    (("--run", "{shipped_run}", *_VAL, *_EXPORT_OUT, "--card", "{folder}"), "argument --card: "),
+    (("--run", "{shipped_run}", *_VAL, *_EXPORT_OUT, "--heading-modes", "argmax", "sideways"), "heading mode"),
+)
+
+_BT = ("--method", "direct_regression", "--train-bank", "{train}", "--val-bank", "{val}")
+BASELINE_TRAIN_CASES = _cases(
+    "rslpf.baselines.train",
+    ((*_BT, *_OUT, "--batch-size", "0"), "argument --batch-size: must be an integer >= 1, got '0'"),
+    ((*_BT, *_OUT, "--lr", "0"), "argument --lr: must be a number > 0, got '0'"),
+    ((*_BT, *_OUT, "--steps", "-1"), "argument --steps: must be an integer >= 0, got '-1'"),
+    ((*_BT, *_OUT, "--steps", "0"), "nothing would be trained"),
+    ((*_BT, *_OUT, "--minutes", "-1"), "argument --minutes: must be a number >= 0"),
+    ((*_BT, *_OUT, "--minutes", "0", "0"), "nothing would be trained"),
+    ((*_BT, *_OUT, "--val-every", "0"), "argument --val-every: must be an integer >= 1"),
+    ((*_BT, *_OUT, "--val-samples", "0"), "argument --val-samples: must be an integer >= 1"),
+    ((*_BT, *_OUT, "--checkpoint-every", "0"), "argument --checkpoint-every: must be a number > 0"),
+    ((*_BT, *_OUT, "--device", "banana"), "argument --device: 'banana' is not a torch device"),
+    ((*_BT, *_OUT, "--seed", "-1"), "argument --seed: must be an integer >= 0"),
+    ((*_BT, *_OUT, "--method", "banana"), "argument --method: invalid choice: 'banana'"),
+    (("--method", "direct_regression", "--train-bank", "{missing}", "--val-bank", "{val}", *_OUT), "--train-bank"),
+    (
+        ("--method", "direct_regression", "--train-bank", "{garbage_bank}", "--val-bank", "{val}", *_OUT),
+        "garbage.npz: not a readable pair bank (.npz)",
+    ),
+    ((*_BT, "--out", "{file}"), "argument --out: "),
+    _unwritable(((*_BT, "--out", "{unwritable}/rslpf_run"), "is not writable")),
+    ((*_BT, "--out", "{shipped_run}"), "not a baseline checkpoint; use another --out"),
+    ((*_BT, *_OUT, "--init-from", "{garbage_weights}"), "garbage.pt: not a readable checkpoint"),
+    ((*_BT, *_OUT, "--init-from", "{missing}"), "argument --init-from: "),
+    ((*_BT, *_OUT, "--options", "{file}"), "a_file.txt: line 1: not valid JSON"),
+    ((*_BT, *_OUT, "--options", "{garbage_bank}"), "garbage.npz: not a text file"),
+    ((*_BT, *_OUT, "--options", "{missing}"), "argument --options: "),
+)
+
+SHIP_CASES = _cases(
+    "rslpf.baselines.ship",
+    (("--run", "{missing}", "--dest", "{out}"), "argument --run: "),
+    (("--run", "{shipped_run}", "--dest", "{out}"), "no weights.pt (has its training finished?)"),
+    (("--run", "{shipped_baseline_run}", "--dest", "{out}"), "inference weights without training state"),
+    (("--run", "{shipped_baseline_run}", "--dest", "{file}"), "argument --dest: "),
+    _unwritable((("--run", "{shipped_baseline_run}", "--dest", "{unwritable}/baselines"), "is not writable")),
+)
+
+REGISTRY_CASES = _cases("rslpf.baselines.registry", (("--net", "banana"), "unknown net config 'banana'"))
+
+_RS = ("--drive", "{oxford}", "--map", "{near_osm}")
+_RS_OUT = ("--out", "{out}")
+REAL_STREET_CASES = _cases(
+    "rslpf.evaluation.real_street",
+    (("--drive", "{missing}", "--map", "{near_osm}", *_RS_OUT), "argument --drive: "),
+    (("--drive", "{oxford}", "--map", "{file}", *_RS_OUT), "a_file.txt': not an OpenStreetMap file"),
+    (("--drive", "{oxford}", "--map", "{missing}", *_RS_OUT), "argument --map: "),
+    (("--drive", "{oxford}", "--map", "{far_osm}", *_RS_OUT), "far.osm covers ["),
+    ((*_RS, "--shifts", "0", *_RS_OUT), "argument --shifts: must be an integer >= 1, got '0'"),
+    ((*_RS, "--seed", "-1", *_RS_OUT), "argument --seed: must be an integer >= 0"),
+    ((*_RS, "--extrinsics", "{missing}", *_RS_OUT), "argument --extrinsics: "),
+    ((*_RS, "--out", "{file}"), "argument --out: "),
+    ((*_RS, "--out", "{file}/street"), "is a file, not a folder"),
+    _unwritable(((*_RS, "--out", "{unwritable}/street"), "is not writable")),
+    ((*_RS_OUT,), "the following arguments are required: --drive, --map"),
+)
+
+BENCHMARK_CASES = [
+    *_cases(
+        "benchmarks/compare.py",
+        (("--every", "0", *_OUT), "argument --every: must be an integer >= 1, got '0'"),
+        (("--every", "5", "--pipeline-every", "2", *_OUT), "--every 5 must be a multiple of --pipeline-every 2"),
+        (("--frames", "-1", *_OUT), "argument --frames: must be an integer >= 0"),
+        (("--quick-frames", "0", *_OUT), "argument --quick-frames: must be an integer >= 1"),
+        (("--max-offset", "-1", *_OUT), "argument --max-offset: must be a number >= 0"),
+        (("--particles", "1", *_OUT), "argument --particles: must be an integer >= 2"),
+        (("--batch-size", "0", *_OUT), "argument --batch-size: must be an integer >= 1"),
+        (("--device", "banana", *_OUT), "argument --device: 'banana' is not a torch device"),
+        (("--weights", "{missing}", *_OUT), "argument --weights: "),
+        (("--baseline-dir", "{missing}", *_OUT), "argument --baseline-dir: "),
+        (("--satellite", "no-equals-sign", *_OUT), "argument --satellite: 'no-equals-sign': expected DRIVE=IMAGERY"),
+        (("--satellite", "d={missing}", *_OUT), "argument --satellite: "),
+        (("--canny-config", "{folder}", *_OUT), "argument --canny-config: "),
+        (("--train-missing", *_OUT), "--train-missing needs --train-bank and --val-bank"),
+        (("--out", "{file}"), "argument --out: "),
+        (("--out", "{file}/results"), "is a file, not a folder"),
+    ),
+    *_cases(
+        "benchmarks/speed.py",
+        (("--threads", "0", *_OUT), "argument --threads: must be an integer >= 1, got '0'"),
+        (("--repeats", "0", *_OUT), "argument --repeats: must be an integer >= 1"),
+        (("--warmup", "-1", *_OUT), "argument --warmup: must be an integer >= 0"),
+        (("--device", "banana", *_OUT), "argument --device: 'banana' is not a torch device"),
+        (("--configs", "banana", *_OUT), "unknown net config 'banana'"),
+        (("--out", "{file}"), "argument --out: "),
+    ),
+    *_cases(
+        "benchmarks/canny_cv_check.py",
+        (("--every", "0", "--out", "{out}/c.json"), "argument --every: must be an integer >= 1"),
+        (("--tune-frames", "0", "--out", "{out}/c.json"), "argument --tune-frames: must be an integer >= 1"),
+        (("--search-radius", "0", "--out", "{out}/c.json"), "argument --search-radius: must be a number > 0"),
+        (("--map", "banana", "--out", "{out}/c.json"), "argument --map: invalid choice: 'banana'"),
+        (("--out", "{folder}"), "argument --out: "),
+    ),
+    *_cases(
+        "benchmarks/fixed_lag.py",
+        (("--frames", "1"), "argument --frames: must be an integer >= 2, got '1'"),
+        (("--lags", "10", "0"), "argument --lags: must be a number > 0, got '0'"),
+        (("--json", "{folder}"), "argument --json: "),
+        (("--json", "{file}/lag.json"), "is a file, not a folder"),
+    ),
+]
+
+CASES = (
+    TRAIN_CASES
+    + COMPARE_CASES
+    + EXAMPLE_CASES
+    + DRIVE_CASES
+    + RUN_CASES
+    + EVALUATE_CASES
+    + SHOW_CASES
+    + BANK_CASES
+    + CALIBRATE_CASES
+    + EXPORT_CASES
+    + BASELINE_TRAIN_CASES
+    + SHIP_CASES
+    + REGISTRY_CASES
+    + REAL_STREET_CASES
+    + BENCHMARK_CASES
+)

@@ -1,7 +1,9 @@
 """Bad input ends in one line: every case of ``tests/bad_input_cases.py`` (the command lines of
-rslpf.train, rslpf.sim.compare_real, the examples, the drive-length cap) exits with status 2 and
-prints exactly one ``error:`` line holding the expected fragment, never a traceback; one case
-runs as a real subprocess."""
+rslpf.train, rslpf.run, rslpf.evaluate, rslpf.show, rslpf.calibrate, rslpf.export,
+rslpf.data.bank, rslpf.baselines.train / ship / registry, rslpf.evaluation.real_street,
+rslpf.sim.compare_real, the examples and the benchmark scripts, the drive-length cap) exits with
+status 2 and prints exactly one ``error:`` line holding the expected fragment, never a
+traceback, and leaves no output behind; one case runs as a real subprocess."""
 
 from __future__ import annotations
 

@@ -210,8 +210,10 @@ class TestCompare:
 
     def test_cli_errors_and_quick_default_out(self, tmp_path, capsys) -> None:
         assert compare.parse_args(["--quick"]).out.endswith("results/quick")
-        cfg = compare.parse_args(["--drives", "/data/oxford_01", "--satellite", "/data/oxford_01=/maps/ox.tif"])
-        assert cfg.satellites == (("/data/oxford_01", "/maps/ox.tif"),) and cfg.out.endswith("results")
+        imagery = tmp_path / "ox.tif"
+        imagery.write_bytes(b"")
+        cfg = compare.parse_args(["--drives", "/data/oxford_01", "--satellite", f"/data/oxford_01={imagery}"])
+        assert cfg.satellites == (("/data/oxford_01", str(imagery)),) and cfg.out.endswith("results")
         assert compare.main(["--satellite", "no-equals-sign"]) == 2
         code = compare.main(["--weights", str(tmp_path / "missing.pt"), "--out", str(tmp_path)])
         assert code == 2 and "missing.pt" in capsys.readouterr().err

@@ -6,13 +6,12 @@ counts (what is shipped, what is trained) at a net configuration.
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 from typing import Any
 
 import torch
 
-from ..cli import cli_main
+from ..cli import ArgumentParser, cli_main
 from ..errors import ConfigError
 from ..net.checkpoint import load_checkpoint, save_checkpoint
 from ..net.config import NetConfig, resolve_net_config
@@ -149,8 +148,7 @@ def parameter_table(net: NetConfig) -> str:
 
 @cli_main
 def main(argv: list[str] | None = None) -> int:
-
-    p = argparse.ArgumentParser(prog="python -m rslpf.baselines.registry", description=__doc__.split("\n\n")[0])
+    p = ArgumentParser(prog="python -m rslpf.baselines.registry", description=__doc__.split("\n\n")[0])
     p.add_argument("--net", default="cpu", help="net config: cpu, paper, or a NetConfig JSON file")
     a = p.parse_args(argv)
     print(parameter_table(resolve_net_config(a.net)))

@@ -9,20 +9,19 @@ shipped method's JSON.
 
 from __future__ import annotations
 
-import argparse
 import json
 import shutil
 from pathlib import Path
 
-from ..cache import write_report
-from ..cli import cli_main
+from ..cache import atomic_open, atomic_path, write_report
+from ..cli import ArgumentParser, cli_main, existing_folder, output_folder
 from ..data.pairs import PairBank
 from ..errors import RslpfError
-from ..net.checkpoint import file_sha256, load_checkpoint
+from ..net.checkpoint import file_sha256, load_checkpoint, require_training_state
 from ..sim import SIM_VERSION
 from .registry import MAX_SHIPPED_BYTES, load_baseline
 
-__all__ = ["BASELINE_WEIGHTS", "ship", "training_command", "model_card", "main"]
+__all__ = ["BASELINE_WEIGHTS", "check_run", "ship", "training_command", "model_card", "main"]
 
 BASELINE_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "baselines"
 
@@ -63,15 +62,26 @@ def training_command(train: dict) -> str:
     return " ".join(parts)
 
 
-def ship(run: str | Path, dest: str | Path = BASELINE_WEIGHTS, machine: str = "2-core x86-64 CPU, no GPU") -> Path:
-    """Check and copy a finished run's weights into ``dest``; write its JSON and the card."""
-    run, dest = Path(run), Path(dest)
+def check_run(run: str | Path) -> None:
+    """RslpfError (one line) unless ``run`` is a finished ``rslpf.baselines.train`` run whose
+    weights fit the shipping limit and whose checkpoint holds its training state."""
+    run = Path(run)
     weights = run / "weights.pt"
     if not weights.is_file():
         raise RslpfError(f"{run}: no weights.pt (has its training finished?)")
     size = weights.stat().st_size
     if size > MAX_SHIPPED_BYTES:
         raise RslpfError(f"{weights}: {size} bytes exceeds the {MAX_SHIPPED_BYTES}-byte limit")
+    checkpoint = run / "checkpoint.pt"
+    require_training_state(checkpoint, load_checkpoint(checkpoint), ("state", "train_config"))
+
+
+def ship(run: str | Path, dest: str | Path = BASELINE_WEIGHTS, machine: str = "2-core x86-64 CPU, no GPU") -> Path:
+    """Check and copy a finished run's weights into ``dest``; write its JSON and the card."""
+    run, dest = Path(run), Path(dest)
+    check_run(run)
+    weights = run / "weights.pt"
+    size = weights.stat().st_size
     model, payload = load_baseline(weights)
     state = load_checkpoint(run / "checkpoint.pt")
     train = state["train_config"]
@@ -102,9 +112,12 @@ def ship(run: str | Path, dest: str | Path = BASELINE_WEIGHTS, machine: str = "2
     )
     dest.mkdir(parents=True, exist_ok=True)
     out = dest / f"{model.method}.pt"
-    shutil.copyfile(weights, out)
+    with atomic_path(out) as tmp:
+        shutil.copyfile(weights, tmp)
     write_report(dest / f"{model.method}.json", {**meta, "sha256": file_sha256(out)})
-    (dest / "README.md").write_text(model_card(dest))
+    card = model_card(dest)
+    with atomic_open(dest / "README.md", "w") as f:
+        f.write(card)
     return out
 
 
@@ -155,11 +168,15 @@ def model_card(dest: str | Path = BASELINE_WEIGHTS) -> str:
 
 @cli_main
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m rslpf.baselines.ship", description=__doc__.split("\n\n")[0])
-    p.add_argument("--run", required=True, nargs="+", help="finished rslpf.baselines.train run folder(s)")
-    p.add_argument("--dest", default=str(BASELINE_WEIGHTS))
+    p = ArgumentParser(prog="python -m rslpf.baselines.ship", description=__doc__.split("\n\n")[0])
+    p.add_argument(
+        "--run", required=True, nargs="+", type=existing_folder, help="finished rslpf.baselines.train run folder(s)"
+    )
+    p.add_argument("--dest", type=output_folder, default=str(BASELINE_WEIGHTS), help="folder of the shipped weights")
     p.add_argument("--machine", default="2-core x86-64 CPU, no GPU")
     a = p.parse_args(argv)
+    for run in a.run:  # every run is checked before any is shipped
+        check_run(run)
     for run in a.run:
         out = ship(run, a.dest, a.machine)
         print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB)")

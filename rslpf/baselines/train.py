@@ -28,7 +28,17 @@ import torch
 from torch.utils.data import DataLoader, RandomSampler, Subset
 
 from ..cache import write_report
-from ..cli import cli_main
+from ..cli import (
+    ArgumentParser,
+    cli_main,
+    existing_file,
+    non_negative_float,
+    non_negative_int,
+    output_folder,
+    positive_float,
+    positive_int,
+    torch_device,
+)
 from ..data.pairs import PairBank, PairDataset
 from ..errors import ConfigError, RslpfError
 from ..evaluation.metrics import summarise
@@ -311,50 +321,67 @@ class BaselineTrainer:
         return {"weights": str(path), "weights_bytes": size}
 
 
-def parse_args(argv: list[str] | None = None) -> BaselineTrainConfig:
-    p = argparse.ArgumentParser(prog="python -m rslpf.baselines.train", description=__doc__.split("\n\n")[0])
+def _parser() -> ArgumentParser:
+    """The command line; every option is checked while parsing (``rslpf.cli``'s validators)."""
+    p = ArgumentParser(prog="python -m rslpf.baselines.train", description=__doc__.split("\n\n")[0])
     p.add_argument("--method", required=True, choices=sorted(METHODS))
-    p.add_argument("--train-bank", required=True, help="pair bank .npz (python -m rslpf.data.bank)")
-    p.add_argument("--val-bank", required=True, help="validation pair bank .npz (held-out worlds)")
-    p.add_argument("--out", required=True, help="run folder: checkpoint.pt, train_config.json, weights.pt")
+    p.add_argument("--train-bank", required=True, type=existing_file, help="pair bank .npz (python -m rslpf.data.bank)")
+    p.add_argument("--val-bank", required=True, type=existing_file, help="validation pair bank .npz (held-out worlds)")
+    p.add_argument(
+        "--out", required=True, type=output_folder, help="run folder: checkpoint.pt, train_config.json, weights.pt"
+    )
     p.add_argument(
         "--net",
         default=None,
         help="net config: cpu (default), paper, or a NetConfig JSON file; with --init-from, the checkpoint's",
     )
-    p.add_argument("--options", default=None, help="JSON file of BaselineConfig fields to override")
-    p.add_argument("--init-from", default=None, help="RSL-Net checkpoint whose h (and g) the method reuses")
+    p.add_argument("--options", type=existing_file, default=None, help="JSON file of BaselineConfig fields to override")
+    p.add_argument(
+        "--init-from", type=existing_file, default=None, help="RSL-Net checkpoint whose h (and g) the method reuses"
+    )
     p.add_argument("--fine-tune", action="store_true", help="train the modules taken from RSL-Net too")
-    p.add_argument("--device", default="cpu")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--batch-size", type=int, default=8)
-    p.add_argument("--lr", type=float, default=2e-4)
-    p.add_argument("--steps", type=int, nargs="+", default=[3000], help="total, or one per stage")
-    p.add_argument("--minutes", type=float, nargs="+", default=[30.0], help="total, or one per stage")
-    p.add_argument("--val-every", type=int, default=250)
-    p.add_argument("--val-samples", type=int, default=96)
-    p.add_argument("--checkpoint-every", type=float, default=90.0, help="seconds between checkpoints")
-    p.add_argument("--threads", type=int, default=0)
+    p.add_argument("--device", default="cpu", type=torch_device, help="cpu, cuda, cuda:N (where this torch has it)")
+    p.add_argument("--seed", type=non_negative_int, default=0)
+    p.add_argument("--batch-size", type=positive_int, default=8)
+    p.add_argument("--lr", type=positive_float, default=2e-4)
+    p.add_argument("--steps", type=non_negative_int, nargs="+", default=[3000], help="total, or one per stage")
+    p.add_argument("--minutes", type=non_negative_float, nargs="+", default=[30.0], help="total, or one per stage")
+    p.add_argument("--val-every", type=positive_int, default=250, help="validate every N steps (>= 1)")
+    p.add_argument("--val-samples", type=positive_int, default=96, help="validation pairs (>= 1)")
+    p.add_argument("--checkpoint-every", type=positive_float, default=90.0, help="seconds between checkpoints")
+    p.add_argument("--threads", type=non_negative_int, default=0, help="torch threads (0: torch's default)")
     p.add_argument("--precision", default="auto", choices=["auto", "float", "half", "int8"])
-    p.add_argument("--stop-after-steps", type=int, default=0, help=argparse.SUPPRESS)
-    a = p.parse_args(argv)
+    p.add_argument("--stop-after-steps", type=non_negative_int, default=0, help=argparse.SUPPRESS)
+    return p
+
+
+def parse_args(argv: list[str] | None = None) -> BaselineTrainConfig:
+    """The BaselineTrainConfig of a command line; ConfigError (one line) for any bad option."""
+    a = _parser().parse_args(argv)
+    if not any(a.steps) or not any(a.minutes):
+        raise ConfigError(
+            f"--steps {' '.join(map(str, a.steps))} --minutes {' '.join(f'{m:g}' for m in a.minutes)}: "
+            "no stage has both steps > 0 and minutes > 0; nothing would be trained"
+        )
     options: dict = {}
     if a.options:
         path = Path(a.options)
-        if not path.is_file():
-            raise RslpfError(f"{path}: no such options file")
         try:
             options = json.loads(path.read_text())
         except json.JSONDecodeError as exc:
             raise RslpfError(f"{path}: line {exc.lineno}: not valid JSON ({exc.msg})") from exc
+        except UnicodeDecodeError:
+            raise RslpfError(f"{path}: not a text file (expected a JSON object of BaselineConfig fields)") from None
+        if not isinstance(options, dict):
+            raise RslpfError(f"{path}: expected a JSON object of BaselineConfig fields, got {type(options).__name__}")
     return BaselineTrainConfig(
         method=a.method,
-        train_bank=a.train_bank,
-        val_bank=a.val_bank,
-        out=a.out,
+        train_bank=str(a.train_bank),
+        val_bank=str(a.val_bank),
+        out=str(a.out),
         net=a.net,
         options=options,
-        init_from=a.init_from,
+        init_from=None if a.init_from is None else str(a.init_from),
         fine_tune=a.fine_tune,
         device=a.device,
         seed=a.seed,

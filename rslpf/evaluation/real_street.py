@@ -34,7 +34,15 @@ import cv2
 import numpy as np
 
 from ..cache import write_report
-from ..cli import cli_main
+from ..cli import (
+    ArgumentParser,
+    cli_main,
+    existing_file,
+    existing_folder,
+    non_negative_int,
+    output_folder,
+    positive_int,
+)
 from ..data.drive import Drive, frame_velocity
 from ..errors import RslpfError
 from ..radar.scan import RadarScan, polar_to_cartesian
@@ -244,21 +252,37 @@ def format_summary(s: dict) -> str:
     return "\n".join(lines)
 
 
+def osm_file(text: str) -> Path:
+    """An existing OpenStreetMap file (.osm, .osm.pbf, ...): the street is built from its vectors."""
+    from ..data.maps import OSM_SUFFIXES, is_osm_path
+
+    path = existing_file(text)
+    if not is_osm_path(path):
+        raise argparse.ArgumentTypeError(f"{text!r}: not an OpenStreetMap file ({', '.join(OSM_SUFFIXES)})")
+    return path
+
+
 @cli_main
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m rslpf.evaluation.real_street", description=__doc__.split("\n\n")[0])
-    p.add_argument("--drive", required=True, help="a real drive folder (Oxford or Boreas)")
-    p.add_argument("--map", required=True, help="its OpenStreetMap file (.osm / .pbf)")
-    p.add_argument("--extrinsics", default=None, help="an Oxford drive's extrinsics folder (radar.txt, ins.txt)")
-    p.add_argument("--shifts", type=int, default=3, help="renders per scan at random places, for chance levels")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default="runs/real_street", help="output folder")
+    p = ArgumentParser(prog="python -m rslpf.evaluation.real_street", description=__doc__.split("\n\n")[0])
+    p.add_argument("--drive", required=True, type=existing_folder, help="a real drive folder (Oxford or Boreas)")
+    p.add_argument("--map", required=True, type=osm_file, help="its OpenStreetMap file (.osm / .pbf)")
+    p.add_argument(
+        "--extrinsics",
+        type=existing_folder,
+        default=None,
+        help="an Oxford drive's extrinsics folder (radar.txt, ins.txt)",
+    )
+    p.add_argument(
+        "--shifts", type=positive_int, default=3, help="renders per scan at random places, for chance levels (>= 1)"
+    )
+    p.add_argument("--seed", type=non_negative_int, default=0)
+    p.add_argument("--out", type=output_folder, default="runs/real_street", help="output folder")
     a = p.parse_args(argv)
-    if a.shifts < 1:
-        raise RslpfError(f"--shifts must be >= 1, got {a.shifts}")
+    from ..data.bank import loader_kwargs
     from ..data.drives import load_drive
 
-    kw = {"extrinsics_dir": a.extrinsics} if a.extrinsics else {}
+    kw = loader_kwargs(str(a.drive), None if a.extrinsics is None else str(a.extrinsics), False, str(a.map))
     drive = load_drive(a.drive, map=a.map, **kw)
     result = compare(drive, a.shifts, a.seed)
     out = Path(a.out)
