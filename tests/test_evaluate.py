@@ -9,6 +9,7 @@ import pytest
 import torch
 from tiny_net import TINY
 
+from rslpf.errors import ConfigError
 from rslpf.evaluate import draw_priors, main, score
 from rslpf.maps.alignment import MapAlignment
 from rslpf.net.checkpoint import export_weights
@@ -128,3 +129,72 @@ def test_imagery_weights_on_an_osm_map_are_refused(tmp_path, monkeypatch, capsys
     args = ["--drive", "urban:3:300", "--map", "osm", "--frames", "1", "--weights", str(weights)]
     assert main([*args, "--out", str(tmp_path / "e")]) == 2
     assert "take imagery maps" in capsys.readouterr().err
+
+
+def test_trials_that_all_missed_score_and_print_as_dashes(capsys) -> None:
+    """Every estimate missing (e.g. every crop off the map): None everywhere, '-' in the tables."""
+    from types import SimpleNamespace
+
+    from rslpf.evaluate import EvalConfig, _print_report, format_table
+
+    truth = np.array([[0.0, 0.0, 0.3]] * 3)
+    nan3, nan = np.full((3, 3), np.nan), np.full(3, np.nan)
+    pred = dict(frames=np.arange(3), priors=truth + 5.0, estimate=nan3, soft=nan3, quality=nan, ms=nan, ms_data=nan)
+    metrics = score(pred, truth)
+    assert metrics["e_xy_mean"] is None and metrics["frames_missing"] == 3 and metrics["ms_per_localisation"] is None
+    assert metrics["ratio_theta_under_5deg"] == 0.0
+    row = format_table({"RSL-Net": metrics}).splitlines()[-1]
+    assert row.split()[1:] == ["-"] * 11
+    drive = SimpleNamespace(name="d", satellite=SimpleNamespace(kind="osm", source="m.osm"))
+    sensor = SimpleNamespace(heading_mode=SimpleNamespace(describe=lambda: "argmax alpha (paper)"))
+    _print_report(EvalConfig(drive="d", out="x"), drive, sensor, {**metrics, "frames": 3}, None)
+    assert capsys.readouterr().out.splitlines()[-1] == "ms per localisation: -"
+
+
+@pytest.fixture(scope="module")
+def real_drive(tmp_path_factory) -> dict:
+    """A 40-frame synthetic Oxford drive whose OSM map covers only its first frames, tiny OSM weights."""
+    from bad_input_cases import TINY_OSM, write_osm_square
+    from oxford_folder import make_drive
+
+    root = tmp_path_factory.mktemp("real")
+    folder, truth = make_drive(root / "oxford", frames=40)
+    osm = root / "partial.osm"
+    write_osm_square(osm, tuple(truth[0, :2] + [8.0, 0.0]), 45.0)
+    torch.manual_seed(0)
+    weights = root / "tiny_osm.pt"
+    export_weights(RSLNet(TINY_OSM), weights, {"name": "tiny-osm"})
+    args = ["--drive", str(folder), "--map", str(osm), "--weights", str(weights), "--every", "4", "--figures", "1"]
+    return {"args": [*args, "--no-classical", "--max-offset", "2"]}
+
+
+def test_a_partial_map_skips_and_counts_the_trials_off_it(real_drive, tmp_path, capsys) -> None:
+    out = tmp_path / "eval"
+    assert main([*real_drive["args"], "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "(--allow-partial skips the others)" in err[0] and not out.exists()
+    assert main([*real_drive["args"], "--allow-partial", "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    metrics = json.loads((out / "metrics.json").read_text())
+    skipped = metrics["trials_off_map"]
+    assert 0 < skipped < 10 and metrics["frames_missing"] == skipped and metrics["frames"] == 10 - skipped
+    warning = f"warning: {skipped} of 10 trials skipped: their crop left the map (partial.osm)"
+    assert warning in captured.err.splitlines() and metrics["warnings"] == [warning.removeprefix("warning: ")]
+    assert "ms per localisation:" in captured.out and not list(out.glob(".figures.*"))
+
+
+@pytest.mark.parametrize("failure, status", [(ConfigError("bad scan"), 2), (KeyboardInterrupt(), 130)])
+def test_a_failed_evaluation_removes_the_folder_it_made(real_drive, tmp_path, monkeypatch, failure, status) -> None:
+    import rslpf.evaluate as evaluate
+
+    def fail(*args, **kwargs):
+        raise failure
+
+    monkeypatch.setattr(evaluate, "predict", fail)
+    out = tmp_path / "runs" / "eval"
+    assert main([*real_drive["args"], "--allow-partial", "--out", str(out)]) == status
+    assert not (tmp_path / "runs").exists()
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    assert main([*real_drive["args"], "--allow-partial", "--out", str(kept)]) == status
+    assert kept.is_dir() and (kept / "config.json").is_file()

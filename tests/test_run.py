@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from landmark_scene import landmark_drive
 from tiny_net import TINY
 
 import rslpf
+import rslpf.errors
 from rslpf.estimators.filter import ParticleFilter, ParticleFilterConfig
 from rslpf.estimators.presets import PRESETS, filter_preset, smoother_preset
 from rslpf.estimators.smoother import PoseGraphSmoother, SmootherConfig
@@ -141,3 +143,136 @@ def test_pipeline_on_an_osm_map(tmp_path, monkeypatch, capsys) -> None:
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["frames"] == 6 and metrics["particle_filter"]["frames"] == 6
     assert json.loads((out / "config.json").read_text())["map"] == "osm"
+
+
+# -- short runs, partial maps, failed runs ---------------------------------------------------
+def test_a_short_run_says_why_its_figures_are_unreliable(tmp_path, monkeypatch, tiny_weights, capsys) -> None:
+    """4 frames of urban:3:300: the car has not yet moved 10 m (no course over ground, so no
+    heading prior) and the filter's heading is still spread: one warning line each, on stderr
+    and in metrics.json."""
+    monkeypatch.setenv("RSLPF_CACHE", str(tmp_path / "cache"))
+    out = tmp_path / "run"
+    args = ["--drive", "urban:3:300", "--frames", "4", "--particles", "300", "--weights", str(tiny_weights)]
+    assert main([*args, "--out", str(out)]) == 0
+    err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("warning: ")]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert [f"warning: {w}" for w in metrics["warnings"]] == err and len(err) == 2
+    assert err[0].startswith("warning: no GNSS course over ground before the last frame (0 m driven)")
+    assert err[1].startswith("warning: the particle filter has not converged by the last frame (heading sigma")
+    final = metrics["filter_final"]
+    assert final["converged"] is False and final["initialised"] is True and final["sigma_theta_deg"] > 10.0
+
+
+def _moving_drive(n: int = 8, step_m: float = 5.0):
+    from rslpf.data.drive import Drive
+
+    poses = np.column_stack([step_m * np.arange(n), np.zeros(n), np.zeros(n)])
+    odometry = np.vstack([np.zeros(3), np.tile([step_m, 0.0, 0.0], (n - 1, 1))])
+    sat = landmark_drive().satellite
+    return Drive("east", np.arange(n) * 250_000, poses, poses[:, :2], np.ones(n), odometry, sat)
+
+
+def _filter_run(n: int, sigma_xy: float, sigma_theta_deg: float, ratio: float, injected: int = 0):
+    from types import SimpleNamespace
+
+    from rslpf.estimators.filter import FrameLog
+
+    cov = np.diag([sigma_xy**2, (0.5 * sigma_xy) ** 2, np.radians(sigma_theta_deg) ** 2])
+    log = [FrameLog(i, "ok", "ok", "fused", 100.0, False, 0, 1.0) for i in range(n - 1)]
+    log.append(FrameLog(n - 1, "ok", "ok", "fused", 100.0, False, injected, ratio))
+    return SimpleNamespace(
+        estimates=np.zeros((n, 3)), covariances=np.tile(cov, (n, 1, 1)), log=log, config=ParticleFilterConfig()
+    )
+
+
+def test_run_warnings_of_converged_spread_and_lost_filters() -> None:
+    from types import SimpleNamespace
+
+    from rslpf.run import run_warnings
+
+    drive = _moving_drive()
+    none = SimpleNamespace(skipped=[])
+    warnings, final = run_warnings(drive, _filter_run(8, 1.0, 2.0, 0.9), none)
+    assert warnings == [] and final["converged"] and not final["lost"]
+    assert final["sigma_xy_m"] == pytest.approx(1.0) and final["sigma_theta_deg"] == pytest.approx(2.0)
+    warnings, final = run_warnings(drive, _filter_run(8, 7.5, 2.0, 0.9), none)
+    assert warnings == [
+        "the particle filter has not converged by the last frame (posterior xy sigma 7.5 m > 5 m): its "
+        "estimates and the smoother's are unreliable"
+    ]
+    warnings, final = run_warnings(drive, _filter_run(8, 1.0, 2.0, 0.2), none)
+    assert "lost: recovery ratio 0.20 < 0.5" in warnings[0] and final["lost"] and not final["converged"]
+    assert run_warnings(drive, _filter_run(8, 1.0, 2.0, 0.9, injected=50), none)[1]["lost"]
+    skipped = SimpleNamespace(skipped=[(2, "crop off the map: x"), (2, "crop off the map: y"), (3, "no prior")])
+    assert run_warnings(drive, _filter_run(8, 1.0, 2.0, 0.9), skipped)[0] == [
+        "1 of 8 frames lost a measurement: the crop left the map (landmarks)"
+    ]
+    standing = _moving_drive(step_m=0.5)  # 3.5 m in all: no course over ground
+    assert run_warnings(standing, _filter_run(8, 1.0, 2.0, 0.9), none)[0][0].startswith(
+        "no GNSS course over ground before the last frame (4 m driven)"
+    )
+    never = _filter_run(8, 1.0, 2.0, 0.9)
+    never.estimates[:] = np.nan
+    warnings, final = run_warnings(drive, never, none)
+    assert final == {"initialised": False} and "never initialised" in warnings[0]
+
+
+@pytest.fixture(scope="module")
+def real_drive(tmp_path_factory) -> dict:
+    """A 40-frame synthetic Oxford drive (blank scans, 8 m/s), an OSM map that covers its first
+    frames with the tiny net's crop (its second half lies off the map), and tiny OSM weights."""
+    from bad_input_cases import TINY_OSM, write_osm_square
+    from oxford_folder import make_drive
+
+    root = tmp_path_factory.mktemp("real")
+    folder, truth = make_drive(root / "oxford", frames=40)
+    osm = root / "partial.osm"
+    write_osm_square(osm, tuple(truth[0, :2] + [8.0, 0.0]), 45.0)
+    torch.manual_seed(0)
+    weights = root / "tiny_osm.pt"
+    export_weights(RSLNet(TINY_OSM), weights, {"name": "tiny-osm"})
+    return {"folder": folder, "truth": truth, "map": osm, "weights": weights}
+
+
+def _real_args(real_drive: dict, *extra: str) -> list[str]:
+    return ["--drive", str(real_drive["folder"]), "--map", str(real_drive["map"]), "--weights",
+            str(real_drive["weights"]), "--particles", "200", *extra]  # fmt: skip
+
+
+def test_a_partial_map_is_refused_unless_allowed_and_its_skipped_frames_counted(real_drive, tmp_path, capsys) -> None:
+    out = tmp_path / "runs" / "partial"
+    assert main([*_real_args(real_drive), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: partial.osm covers [") and "(--allow-partial skips" in err[0]
+    assert not out.parent.exists()
+    assert main([*_real_args(real_drive, "--allow-partial"), "--out", str(out)]) == 0
+    warnings = [line for line in capsys.readouterr().err.splitlines() if line.startswith("warning: ")]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert 0 < metrics["frames_off_map"] < 40 and metrics["frames"] == 40
+    off = f"warning: {metrics['frames_off_map']} of 40 frames lost a measurement: the crop left the map (partial.osm)"
+    assert off in warnings and f"warning: {metrics['warnings'][0]}" == off
+    assert json.loads((out / "config.json").read_text())["allow_partial"] is True
+
+
+@pytest.mark.parametrize("failure, status", [(rslpf.errors.ConfigError("bad scan"), 2), (KeyboardInterrupt(), 130)])
+def test_a_failed_run_removes_the_folder_it_made(real_drive, tmp_path, monkeypatch, failure, status) -> None:
+    """The run folder (and the parents the run made) go when the run fails or is interrupted
+    after making it; a folder that was there before stays, with what it held."""
+    import rslpf.run as run_module
+
+    made = []
+
+    def fail(drive, sensor, cfg):
+        made.append(sorted(p.name for p in Path(cfg.out).iterdir()))
+        raise failure
+
+    monkeypatch.setattr(run_module, "run_pipeline", fail)
+    out = tmp_path / "runs" / "new" / "run"
+    assert main([*_real_args(real_drive, "--allow-partial"), "--out", str(out)]) == status
+    assert made == [["config.json"]]  # the folder was made, its config written, then the run failed
+    assert not (tmp_path / "runs").exists() and tmp_path.is_dir()
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    (kept / "notes.txt").write_text("mine\n")
+    assert main([*_real_args(real_drive, "--allow-partial"), "--out", str(kept)]) == status
+    assert (kept / "notes.txt").read_text() == "mine\n"
