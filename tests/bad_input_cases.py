@@ -469,7 +469,7 @@ BASELINE_TRAIN_CASES = _cases(
     ),
     ((*_BT, "--out", "{file}"), "argument --out: "),
     _unwritable(((*_BT, "--out", "{unwritable}/rslpf_run"), "is not writable")),
-    ((*_BT, "--out", "{shipped_run}"), "not a baseline checkpoint; use another --out"),
+    ((*_BT, "--out", "{shipped_run}"), "inference weights without training state"),
     ((*_BT, *_OUT, "--init-from", "{garbage_weights}"), "garbage.pt: not a readable checkpoint"),
     ((*_BT, *_OUT, "--init-from", "{missing}"), "argument --init-from: "),
     ((*_BT, *_OUT, "--options", "{file}"), "a_file.txt: line 1: not valid JSON"),

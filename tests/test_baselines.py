@@ -381,6 +381,28 @@ def test_interrupted_pix2pix_run_resumes_and_exports(banks: dict, tmp_path: Path
     assert json.loads((out / "weights.json").read_text())["meta"]["stages"] == ["generator", "embedding"]
 
 
+def test_checkpoints_carry_a_digest_and_inference_weights_are_not_resumed(banks: dict, tmp_path: Path) -> None:
+    """As the RSL-Net trainer: each checkpoint is followed by its SHA-256 file, which a resumed
+    run checks; a run folder whose checkpoint.pt is inference weights is refused in one line."""
+    from rslpf.errors import ConfigError
+    from rslpf.net.checkpoint import digest_path, file_sha256
+
+    out = tmp_path / "dr"
+    BaselineTrainer(train_config(banks, out, "direct_regression", stop_after_steps=2)).run()
+    checkpoint = out / "checkpoint.pt"
+    assert digest_path(checkpoint).read_text() == f"{file_sha256(checkpoint)}  checkpoint.pt\n"
+    data = bytearray(checkpoint.read_bytes())
+    data[-100] ^= 0xFF  # one flipped byte: the resumed run refuses the checkpoint
+    checkpoint.write_bytes(bytes(data))
+    with pytest.raises(ConfigError, match="differs from .* recorded in checkpoint.pt.sha256"):
+        BaselineTrainer(train_config(banks, out, "direct_regression")).run()
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    export_weights(RSLNet(NET32), shipped / "checkpoint.pt", {})
+    with pytest.raises(ConfigError, match="inference weights without training state"):
+        BaselineTrainer(train_config(banks, shipped, "direct_regression")).run()
+
+
 def test_rs_stn_from_an_rslnet_checkpoint_keeps_h_and_g(banks: dict, tmp_path: Path) -> None:
     torch.manual_seed(1)
     rsl = RSLNet(NET32)

@@ -42,7 +42,7 @@ from ..cli import (
 from ..data.pairs import PairBank, PairDataset
 from ..errors import ConfigError, RslpfError
 from ..evaluation.metrics import summarise
-from ..net.checkpoint import load_checkpoint, load_model, save_checkpoint
+from ..net.checkpoint import load_checkpoint, load_model, require_training_state, save_checkpoint
 from ..net.config import resolve_net_config
 from ..training.loop import StageBudget, run_stage
 from .common import Baseline, BaselineConfig, from_rslnet
@@ -141,6 +141,7 @@ class BaselineTrainer:
         path = self.out / "checkpoint.pt"
         data = load_checkpoint(path) if path.is_file() else None
         if data is not None:
+            require_training_state(path, data)
             if "baseline_config" not in data:
                 raise RslpfError(f"{path}: not a baseline checkpoint; use another --out")
             bcfg = BaselineConfig.from_dict(data["baseline_config"])
@@ -195,6 +196,7 @@ class BaselineTrainer:
                 "state": self.state,
                 "generator_state": self.gen.get_state(),
             },
+            write_digest=True,
         )
 
     def _batch(self, batch: dict) -> dict:
