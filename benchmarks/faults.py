@@ -17,9 +17,11 @@ whole drive. Per fault and estimator: the mean e_xy (m) during the fault and aft
 time (s) from the fault's end until e_xy stays within max(5 m, 2 x the fault-free run's mean
 e_xy after that time) for 5 s; whether the system said it was in trouble: the measurements'
 mean ``quality()`` during the fault and outside it, and the share of frames the filter is
-lost (its Augmented-MCL ratio under the recovery threshold, when it injects particles);
-on a wrong map, the share of frames the filter claims convergence (posterior xy sigma under
-2 m and not lost) and of those the share more than 5 m off; and how well ``quality()``
+lost (its Augmented-MCL ratio under the recovery threshold, when it injects particles) and
+the share it does not trust its map (``ParticleFilter.map_trusted``: its averaged measurement
+quality under ``trust_quality``); on a wrong map, the share of frames the filter has
+converged (posterior xy sigma under 2 m and not lost) and of those the share more than 5 m off,
+and the share it is confident (converged and trusting its map); and how well ``quality()``
 separates right-map frames from wrong-map frames (ROC AUC over frames: the fault-free run's
 measurements against the whole-drive wrong-map run's).
 
@@ -211,7 +213,7 @@ class Trace:
     """A run's per-frame record: e_xy (m) of the filter and the smoother, the measurement's
     quality (NaN where none), whether the filter said it was lost (it injected particles, or
     its Augmented-MCL ratio was under the recovery threshold), particles injected, the
-    filter's posterior xy sigma (m)."""
+    filter's posterior xy sigma (m) and its averaged measurement quality (``map_quality``)."""
 
     e_filter: np.ndarray
     e_smoother: np.ndarray
@@ -219,6 +221,7 @@ class Trace:
     lost: np.ndarray
     injected: np.ndarray
     sigma_xy: np.ndarray
+    map_quality: np.ndarray
 
     def arrays(self) -> dict[str, np.ndarray]:
         return asdict(self)
@@ -259,7 +262,10 @@ def run_once(inputs: Inputs, truth: np.ndarray, measurer: Measurer, configs: tup
     injected = np.array([r.injected for r in run.log], np.int64)
     lost = np.array([r.recovery_ratio < pf_config.recovery_ratio for r in run.log]) | (injected > 0)
     sigma = np.sqrt(np.maximum(np.linalg.eigvalsh(np.nan_to_num(run.covariances[:, :2, :2], nan=1e6))[:, -1], 0))
-    return Trace(xy_errors(run.estimates, truth), xy_errors(smooth.estimates, truth), quality, lost, injected, sigma)
+    map_quality = np.array([r.map_quality for r in run.log])
+    return Trace(
+        xy_errors(run.estimates, truth), xy_errors(smooth.estimates, truth), quality, lost, injected, sigma, map_quality
+    )
 
 
 # ------------------------------------------------------------------------------ figures
@@ -301,8 +307,9 @@ def recovery_s(e: np.ndarray, times: np.ndarray, window: np.ndarray, reference: 
     return math.inf
 
 
-def summarise(trace: Trace, fault: Fault, times: np.ndarray, baseline: Trace | None) -> dict:
-    """The table's figures for one run (``baseline``: the fault-free run with the same GNSS)."""
+def summarise(trace: Trace, fault: Fault, times: np.ndarray, baseline: Trace | None, trust_quality: float) -> dict:
+    """The table's figures for one run (``baseline``: the fault-free run with the same GNSS;
+    ``trust_quality``: the filter's, see ``ParticleFilterConfig``)."""
     window = fault.window(times)
     after = times >= (times[window].max() + FRAME_S) if window.any() else np.zeros_like(window)
     row: dict = {"fault": fault.name, "frames_in_fault": int(window.sum())}
@@ -322,12 +329,16 @@ def summarise(trace: Trace, fault: Fault, times: np.ndarray, baseline: Trace | N
     row["lost_in"] = _mean(trace.lost.astype(float), window)
     row["lost_out"] = _mean(trace.lost.astype(float), outside)
     row["injected_in"], row["injected_out"] = int(trace.injected[window].sum()), int(trace.injected[outside].sum())
+    untrusted = ~(trace.map_quality >= trust_quality)
+    row["untrusted_in"] = _mean(untrusted.astype(float), window)
+    row["untrusted_out"] = _mean(untrusted.astype(float), outside)
     if fault.kind == "wrong_map":
         claims = window & (trace.sigma_xy < CONVERGED_SIGMA_M) & ~trace.lost
         row["claims_converged"] = float(claims.sum() / max(window.sum(), 1))
         row["claims_converged_and_wrong"] = (
             float((claims & (trace.e_filter > WRONG_M)).sum() / claims.sum()) if claims.any() else None
         )
+        row["claims_confident"] = float((claims & ~untrusted).sum() / max(window.sum(), 1))
         row["quality_auc_in_run"] = roc_auc(trace.quality[outside], trace.quality[window])
     return row
 
@@ -371,8 +382,10 @@ TRACE_CODE = (
 )
 
 
-def run_key(args, fault: Fault, gnss_on: bool, weights_sha: str) -> str:
-    """What a run's trace depends on."""
+def run_key(args, fault: Fault, gnss_on: bool, weights_sha: str, configs: tuple) -> str:
+    """What a run's trace depends on (the estimators' configs less ``trust_quality``, which
+    only the table reads)."""
+    pf_config, sm_config = configs
     code = digest([inspect.getsource(f) for f in TRACE_CODE])
     return digest(
         dict(
@@ -385,6 +398,8 @@ def run_key(args, fault: Fault, gnss_on: bool, weights_sha: str) -> str:
             particles=args.particles,
             reuse=(args.reuse_m, args.reuse_deg),
             weights=weights_sha,
+            filter=repr(replace(pf_config, trust_quality=0.0)),
+            smoother=repr(sm_config),
             code=code,
         )
     )
@@ -416,20 +431,23 @@ def table(rows: list[dict]) -> str:
     """The Markdown table of every run."""
     head = (
         "| fault | GNSS | PF e_xy during / after (m) | PF recovery (s) | smoother e_xy during / after (m) | "
-        "smoother recovery (s) | quality in / out | PF lost in / out | "
-        "PF converged on the wrong map (of those > 5 m off) |"
+        "smoother recovery (s) | quality in / out | PF lost in / out | PF map untrusted in / out | "
+        "PF converged on the wrong map (of those > 5 m off) | PF confident on the wrong map |"
     )
-    lines = [head, "|" + "---|" * 9]
+    lines = [head, "|" + "---|" * 11]
     for r in rows:
         f, s = r["filter"], r["smoother"]
-        wrong = "-"
+        wrong = confident = "-"
         if "claims_converged" in r:
             wrong = f"{r['claims_converged']:.0%} ({_cell(r['claims_converged_and_wrong'], '{:.0%}')})"
+            confident = f"{r['claims_confident']:.0%}"
         lost = f"{_cell(r['lost_in'], '{:.0%}')} / {_cell(r['lost_out'], '{:.0%}')}"
+        untrusted = f"{_cell(r['untrusted_in'], '{:.0%}')} / {_cell(r['untrusted_out'], '{:.0%}')}"
         lines.append(
             f"| {r['fault']} | {r['gnss']} | {_errors(r, f)} | {_cell(f['recovery_s'])} | "
             f"{_errors(r, s)} | {_cell(s['recovery_s'])} | "
-            f"{_cell(r['quality_in'], '{:.2f}')} / {_cell(r['quality_out'], '{:.2f}')} | {lost} | {wrong} |"
+            f"{_cell(r['quality_in'], '{:.2f}')} / {_cell(r['quality_out'], '{:.2f}')} | {lost} | {untrusted} | "
+            f"{wrong} | {confident} |"
         )
     return "\n".join(lines)
 
@@ -488,14 +506,15 @@ def main(argv: list[str] | None = None) -> int:
     rows, baselines, traces = [], {}, {}
     for fault, gnss_on in runs_of(args):
         inputs = inject(drive, fault, gnss_on, args.seed)
-        path = folder / f"{run_key(args, fault, gnss_on, sha)}.npz"
+        path = folder / f"{run_key(args, fault, gnss_on, sha, (pf_config, sm_config))}.npz"
         trace, hit = cached_run(
             path, lambda i=inputs: run_once(i, drive.poses, measurer, (pf_config, sm_config), args.seed)
         )
         if fault.kind == "none":
             baselines[gnss_on] = trace
         traces[(fault.name, gnss_on)] = trace
-        row = {**summarise(trace, fault, times, baselines.get(gnss_on)), "gnss": "on" if gnss_on else "off"}
+        row = summarise(trace, fault, times, baselines.get(gnss_on), pf_config.trust_quality)
+        row["gnss"] = "on" if gnss_on else "off"
         rows.append(row)
         print(f"{fault.name}, GNSS {row['gnss']}: {'cached' if hit else 'ran'}", file=sys.stderr)
     auc = {

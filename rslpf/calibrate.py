@@ -13,7 +13,8 @@ from dataclasses import asdict
 
 from .cache import write_report
 from .cli import ArgumentParser, cli_main, existing_file, output_file, positive_int
-from .data.bank import check_bank_fits, heading_mode_argument
+from .data.arguments import heading_mode_argument
+from .data.bank import check_bank_fits
 from .data.pairs import PairBank
 from .net.rescore import HEADING_MODE_HELP
 from .sensor.calibration import calibrate, collect, coverage, fit_temperature

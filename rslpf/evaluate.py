@@ -37,7 +37,7 @@ from .cli import (
     positive_int,
     torch_device,
 )
-from .data.bank import (
+from .data.arguments import (
     check_priors_on_map,
     heading_mode_argument,
     loader_kwargs,

@@ -15,7 +15,8 @@ from pathlib import Path
 
 from .cache import atomic_open, write_report
 from .cli import ArgumentParser, cli_main, existing_file, existing_folder, output_file
-from .data.bank import check_bank_fits, heading_mode_argument
+from .data.arguments import heading_mode_argument
+from .data.bank import check_bank_fits
 from .data.pairs import PairBank
 from .errors import ConfigError
 from .net.checkpoint import export_weights, file_sha256, load_model, require_training_state

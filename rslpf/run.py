@@ -35,7 +35,7 @@ from .cli import (
     positive_int,
     torch_device,
 )
-from .data.bank import (
+from .data.arguments import (
     check_priors_on_map,
     heading_mode_argument,
     loader_kwargs,
@@ -324,8 +324,10 @@ def run_warnings(drive: Drive, run, measurer: FrameMeasurer, max_sigma_xy_m: flo
     no GNSS course over ground before the last frame (no heading prior: the car has not moved
     far enough yet), a filter that never initialised or has not converged by the last frame
     (posterior xy sigma over ``max_sigma_xy_m``, heading sigma over ``max_sigma_theta_deg``, or
-    lost: its Augmented-MCL ratio under the recovery threshold, or injecting). Also returns
-    the filter's final state."""
+    lost: its Augmented-MCL ratio under the recovery threshold, or injecting), and a filter that
+    does not trust its map at the last frame (its averaged measurement quality under
+    ``trust_quality``: a map of the wrong place, or a radar the map does not explain). Also
+    returns the filter's final state."""
     n = len(drive)
     out: list[str] = []
     off_map = sorted({i for i, why in measurer.skipped if why.startswith("crop off the map")})
@@ -361,6 +363,15 @@ def run_warnings(drive: Drive, run, measurer: FrameMeasurer, max_sigma_xy_m: flo
         out.append(
             f"the particle filter has not converged by the last frame ({'; '.join(why)}): its estimates "
             "and the smoother's are unreliable"
+        )
+    trusted = np.array([r.map_trusted for r in run.log[done[0] :]])
+    final.update(map_quality=float(last.map_quality), map_trusted=bool(last.map_trusted),
+                 map_untrusted_share=float(1.0 - trusted.mean()))  # fmt: skip
+    if not last.map_trusted:
+        out.append(
+            f"the measurements disagree with the map at the last frame (averaged quality {last.map_quality:.2f} < "
+            f"trust_quality {run.config.trust_quality:g}; untrusted on {1.0 - trusted.mean():.0%} of the frames): "
+            "a map of the wrong place, or a radar the map does not explain; the fused estimates are unreliable"
         )
     return out, final
 

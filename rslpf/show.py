@@ -26,7 +26,7 @@ from .cli import (
     output_file,
     positive_float,
 )
-from .data.bank import loader_kwargs, map_argument, with_cli_hint
+from .data.arguments import loader_kwargs, map_argument, with_cli_hint
 from .errors import ConfigError, OutsideMapError, RslpfError
 
 __all__ = ["frame_figure", "png_file", "main"]

@@ -549,6 +549,20 @@ BENCHMARK_CASES = [
         (("--json", "{folder}"), "argument --json: "),
         (("--json", "{file}/lag.json"), "is a file, not a folder"),
     ),
+    *_cases(
+        "benchmarks/quality_gate.py",
+        (("--frames", "10"), "argument --frames: must be an integer >= 160, got '10'"),
+        (("--false-alarms", "1"), "argument --false-alarms: must be in [0, 1), got '1'"),
+        (("--particles", "1"), "argument --particles: must be an integer >= 2"),
+        (("--json", "{folder}"), "argument --json: "),
+    ),
+    *_cases(
+        "benchmarks/worlds.py",
+        (("--split", "train"), "argument --split: invalid choice: 'train'"),
+        (("--urban-length", "0"), "argument --urban-length: must be a number > 0, got '0'"),
+        (("--particles", "1"), "argument --particles: must be an integer >= 2, got '1'"),
+        (("--json", "{folder}"), "argument --json: "),
+    ),
 ]
 
 CASES = (

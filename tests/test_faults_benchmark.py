@@ -141,3 +141,76 @@ def test_help_runs_as_a_script() -> None:
 def test_bad_options_are_one_line() -> None:
     assert faults.main(["--frames", "10"]) == 2
     assert faults.main(["--reuse-m", "-1"]) == 2
+
+
+class TestMapTrust:
+    """The table's trust columns: untrusted shares and confident claims on a wrong map."""
+
+    def _trace(self, n: int, quality: float, sigma: float = 1.0) -> faults.Trace:
+        return faults.Trace(
+            e_filter=np.full(n, 10.0),
+            e_smoother=np.full(n, 10.0),
+            quality=np.full(n, quality),
+            lost=np.zeros(n, bool),
+            injected=np.zeros(n, np.int64),
+            sigma_xy=np.full(n, sigma),
+            map_quality=np.full(n, quality),
+        )
+
+    def test_converged_on_an_untrusted_map_is_not_confident(self) -> None:
+        fault = next(f for f in faults.FAULTS if f.name == "wrong map, whole drive")
+        times = np.arange(40) * faults.FRAME_S
+        row = faults.summarise(self._trace(40, 0.1), fault, times, None, trust_quality=0.3)
+        assert row["claims_converged"] == 1.0 and row["claims_converged_and_wrong"] == 1.0
+        assert row["claims_confident"] == 0.0 and row["untrusted_in"] == 1.0
+        trusted = faults.summarise(self._trace(40, 0.5), fault, times, None, trust_quality=0.3)
+        assert trusted["claims_confident"] == 1.0 and trusted["untrusted_in"] == 0.0
+        assert "| 100% / - |" in faults.table([{**row, "gnss": "on"}])
+
+
+class TestQualityGate:
+    def test_threshold_leaves_the_allowed_share_below_it(self) -> None:
+        import quality_gate
+
+        right = np.linspace(0.0, 1.0, 101)  # 0.00, 0.01, ..., 1.00
+        assert quality_gate.choose_threshold(right, 0.05) == pytest.approx(0.05)
+        assert quality_gate.choose_threshold(np.array([np.nan, 0.9, 0.8]), 0.0) == pytest.approx(0.8)
+        assert quality_gate.choose_threshold(right, 0.0) == pytest.approx(0.01)  # the grid's first
+
+    def test_no_frames_is_one_error(self) -> None:
+        import quality_gate
+
+        from rslpf.errors import ConfigError
+
+        with pytest.raises(ConfigError, match="no right-map frames"):
+            quality_gate.choose_threshold(np.array([np.nan]), 0.05)
+
+
+class TestWorldsSuite:
+    def test_suites_are_disjoint_from_training_and_named_seeds(self) -> None:
+        import worlds
+
+        from rslpf.data.drives import TEST_SEEDS, TRAIN_SEEDS, VAL_SEEDS
+
+        test = [s for seeds in worlds.SUITES["test"].values() for s in seeds]
+        val = [s for seeds in worlds.SUITES["validation"].values() for s in seeds]
+        assert all(s in TEST_SEEDS for s in test) and all(s in VAL_SEEDS for s in val)
+        assert not set(test) & ({0, 1, 777} | set(TRAIN_SEEDS)) and len(set(test)) == len(test) == 10
+        names = worlds.world_names("test", 1200, 3000)
+        assert names[0] == "urban:421:1200" and names[-1] == "highway:487:3000"
+
+    def test_summary_means_spreads_and_shares(self) -> None:
+        import worlds
+
+        def record(name: str, pf: float, gnss: float) -> dict:
+            methods = {m: {"e_xy_mean": 2.0} for m in worlds.METHODS}
+            methods["particle_filter"] = {"e_xy_mean": pf}
+            methods["gnss"] = {"e_xy_mean": gnss}
+            return {"drive": name, "methods": methods}
+
+        summary = worlds.summarise_suite([record("urban:1:1", 1.0, 2.0), record("urban:2:1", 3.0, 2.0)])
+        assert set(summary) == {"urban"}
+        urban = summary["urban"]
+        assert urban["worlds"] == 2 and urban["particle_filter"]["mean"] == pytest.approx(2.0)
+        assert urban["particle_filter"]["std"] == pytest.approx(np.sqrt(2.0))
+        assert urban["filter_below_gnss"] == 0.5 and urban["smoother_below_gnss"] == 0.0

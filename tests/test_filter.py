@@ -149,6 +149,36 @@ class TestParticleFilter:
         assert meas[0].quality() < 0.1 and pf.update(meas[0]) == "low_quality"
         assert pf.counts["measurement_low_quality"] == 1
 
+    def test_map_trust_follows_the_averaged_quality(self) -> None:
+        drive, good = scenario(seed=4, n_frames=40)
+        _, flat = scenario(seed=4, n_frames=40, sensor=SyntheticSensorConfig(flat_rate=1.0, outlier_rate=0.0))
+        config = basic_filter_config(trust_quality=0.3, trust_alpha=0.25)
+        pf = ParticleFilter(config)
+        pf.initialise(drive.gnss[0], 3.0, drive.poses[0, 2], 0.1, np.random.default_rng(0))
+        assert np.isnan(pf.map_quality) and not pf.map_trusted  # nothing measured yet
+        pf.update(good[0])
+        assert pf.map_quality == pytest.approx(good[0].quality()) and pf.map_trusted
+        expected = good[0].quality()
+        for m in flat[1:12]:  # a map the scans do not match: the average decays geometrically
+            pf.update(m)
+            expected += 0.25 * (m.quality() - expected)
+        assert pf.map_quality == pytest.approx(expected) and not pf.map_trusted
+        pf.update(None)  # no measurement leaves the average as it is
+        assert pf.map_quality == pytest.approx(expected)
+
+    def test_run_logs_map_trust(self, drive_and_measurements) -> None:
+        drive, meas = drive_and_measurements
+        run = run_filter(drive, meas, basic_filter_config(), seed=7)
+        quality = np.array([r.map_quality for r in run.log])
+        trusted = np.array([r.map_trusted for r in run.log])
+        assert np.all(np.isfinite(quality[1:])) and np.all((quality[1:] >= 0) & (quality[1:] <= 1))
+        np.testing.assert_array_equal(trusted, quality >= basic_filter_config().trust_quality)
+
+    @pytest.mark.parametrize("field, value", [("trust_quality", 1.5), ("trust_alpha", 0.0)])
+    def test_bad_trust_settings_are_refused(self, field: str, value: float) -> None:
+        with pytest.raises(ConfigError, match=field):
+            basic_filter_config(**{field: value})
+
     def test_accuracy_beats_single_frames(self, drive_and_measurements) -> None:
         drive, meas = drive_and_measurements
         run = run_filter(drive, meas, basic_filter_config(), seed=7)

@@ -148,19 +148,21 @@ def test_pipeline_on_an_osm_map(tmp_path, monkeypatch, capsys) -> None:
 # -- short runs, partial maps, failed runs ---------------------------------------------------
 def test_a_short_run_says_why_its_figures_are_unreliable(tmp_path, monkeypatch, tiny_weights, capsys) -> None:
     """4 frames of urban:3:300: the car has not yet moved 10 m (no course over ground, so no
-    heading prior) and the filter's heading is still spread: one warning line each, on stderr
-    and in metrics.json."""
+    heading prior), the filter's heading is still spread and the tiny untrained weights'
+    surfaces agree with no map: one warning line each, on stderr and in metrics.json."""
     monkeypatch.setenv("RSLPF_CACHE", str(tmp_path / "cache"))
     out = tmp_path / "run"
     args = ["--drive", "urban:3:300", "--frames", "4", "--particles", "300", "--weights", str(tiny_weights)]
     assert main([*args, "--out", str(out)]) == 0
     err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("warning: ")]
     metrics = json.loads((out / "metrics.json").read_text())
-    assert [f"warning: {w}" for w in metrics["warnings"]] == err and len(err) == 2
+    assert [f"warning: {w}" for w in metrics["warnings"]] == err and len(err) == 3
     assert err[0].startswith("warning: no GNSS course over ground before the last frame (0 m driven)")
     assert err[1].startswith("warning: the particle filter has not converged by the last frame (heading sigma")
+    assert err[2].startswith("warning: the measurements disagree with the map at the last frame (averaged quality")
     final = metrics["filter_final"]
     assert final["converged"] is False and final["initialised"] is True and final["sigma_theta_deg"] > 10.0
+    assert final["map_trusted"] is False and final["map_quality"] < ParticleFilterConfig().trust_quality
 
 
 def _moving_drive(n: int = 8, step_m: float = 5.0):
@@ -172,14 +174,15 @@ def _moving_drive(n: int = 8, step_m: float = 5.0):
     return Drive("east", np.arange(n) * 250_000, poses, poses[:, :2], np.ones(n), odometry, sat)
 
 
-def _filter_run(n: int, sigma_xy: float, sigma_theta_deg: float, ratio: float, injected: int = 0):
+def _filter_run(n: int, sigma_xy: float, sigma_theta_deg: float, ratio: float, injected: int = 0, quality: float = 0.8):
     from types import SimpleNamespace
 
     from rslpf.estimators.filter import FrameLog
 
     cov = np.diag([sigma_xy**2, (0.5 * sigma_xy) ** 2, np.radians(sigma_theta_deg) ** 2])
-    log = [FrameLog(i, "ok", "ok", "fused", 100.0, False, 0, 1.0) for i in range(n - 1)]
-    log.append(FrameLog(n - 1, "ok", "ok", "fused", 100.0, False, injected, ratio))
+    trusted = quality >= ParticleFilterConfig().trust_quality
+    log = [FrameLog(i, "ok", "ok", "fused", 100.0, False, 0, 1.0, 0.8, True) for i in range(n - 1)]
+    log.append(FrameLog(n - 1, "ok", "ok", "fused", 100.0, False, injected, ratio, quality, trusted))
     return SimpleNamespace(
         estimates=np.zeros((n, 3)), covariances=np.tile(cov, (n, 1, 1)), log=log, config=ParticleFilterConfig()
     )
@@ -211,6 +214,13 @@ def test_run_warnings_of_converged_spread_and_lost_filters() -> None:
     assert run_warnings(standing, _filter_run(8, 1.0, 2.0, 0.9), none)[0][0].startswith(
         "no GNSS course over ground before the last frame (4 m driven)"
     )
+    warnings, final = run_warnings(drive, _filter_run(8, 1.0, 2.0, 0.9, quality=0.05), none)
+    assert warnings == [
+        "the measurements disagree with the map at the last frame (averaged quality 0.05 < trust_quality "
+        f"{ParticleFilterConfig().trust_quality:g}; untrusted on 12% of the frames): a map of the wrong place, or a "
+        "radar the map does not explain; the fused estimates are unreliable"
+    ]
+    assert final["converged"] and not final["map_trusted"] and final["map_untrusted_share"] == pytest.approx(1 / 8)
     never = _filter_run(8, 1.0, 2.0, 0.9)
     never.estimates[:] = np.nan
     warnings, final = run_warnings(drive, never, none)

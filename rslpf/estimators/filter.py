@@ -66,6 +66,10 @@ _UNKNOWN_GAP_S = 1e6
 
 _CHI2_2DOF_99 = 9.21  # chi-square, 2 dof, 99%
 
+# ParticleFilterConfig.trust_quality: the largest threshold that leaves at most 5% of the right-map
+# frames of validation drives urban:2001 and highway:2002 untrusted (benchmarks/quality_gate.py).
+TRUST_QUALITY = 0.38
+
 
 @dataclass(frozen=True)
 class ParticleFilterConfig:
@@ -82,6 +86,13 @@ class ParticleFilterConfig:
         (0.5). gnss_outlier_weight / gnss_outlier_scale: its Gaussian mixed with a wider one
         (multipath outliers: the reported sigma is optimistic exactly then).
     quality_threshold: measurements whose quality() is below it are skipped.
+    trust_quality, trust_alpha: the filter trusts its map while the exponential average (weight
+        ``trust_alpha`` per measurement) of its measurements' quality() is at least
+        ``trust_quality`` (``map_trusted``). A map of the wrong place, or a radar that sees
+        nothing the map has, gives flat or multimodal surfaces; the particles may still look
+        converged, since odometry and the last good measurements hold them together, but a
+        converged filter on an untrusted map is no answer to be confident in. Chosen on
+        validation worlds (``benchmarks/quality_gate.py``).
     resample_threshold: resample when ESS < resample_threshold * N.
     alpha_slow, alpha_fast, recovery_ratio, max_inject_fraction: Augmented MCL; inject
         min(max_inject_fraction, 1 - w_fast / w_slow) of the particles while the ratio is
@@ -104,6 +115,8 @@ class ParticleFilterConfig:
     motion: MotionNoise = field(default_factory=MotionNoise)
     likelihood_exponent: float = 0.5
     quality_threshold: float = 0.0
+    trust_quality: float = TRUST_QUALITY
+    trust_alpha: float = 0.25
     fuse_gnss: bool = True
     gnss_sigma_scale: float = 1.0
     gnss_exponent: float = 1.0
@@ -135,6 +148,11 @@ class ParticleFilterConfig:
             raise ConfigError("ParticleFilterConfig: need 0 < alpha_slow < alpha_fast <= 1")
         if not 0 <= self.gnss_outlier_weight < 1 or self.gnss_outlier_scale <= 1:
             raise ConfigError("ParticleFilterConfig: need 0 <= gnss_outlier_weight < 1 and gnss_outlier_scale > 1")
+        if not 0 <= self.trust_quality <= 1 or not 0 < self.trust_alpha <= 1:
+            raise ConfigError(
+                f"ParticleFilterConfig: need trust_quality in [0, 1] and trust_alpha in (0, 1], got "
+                f"{self.trust_quality}, {self.trust_alpha}"
+            )
         if not 0 <= self.max_inject_fraction <= 1 or not 0 < self.resample_threshold <= 1:
             raise ConfigError("ParticleFilterConfig: fractions must lie in [0, 1]")
 
@@ -157,6 +175,7 @@ class ParticleFilter:
         self._predicted: np.ndarray | None = None
         self._peak: tuple[Measurement | None, float] = (None, 0.0)
         self._speed = np.inf  # m/s by the last odometry; unknown before the first predict
+        self._quality_average = np.nan  # of the measurements' quality(); NaN before the first
         self.alignment = OnlineMapAlignment(self.config.map_alignment) if self.config.map_alignment else None
         self.time_s = 0.0  # since initialisation, by the predicts' dt (s)
 
@@ -228,7 +247,9 @@ class ParticleFilter:
         self._require_init("update")
         if measurement is None:
             return self._skip("measurement_none", "none")
-        if self.config.quality_threshold > 0 and measurement.quality() < self.config.quality_threshold:
+        quality = measurement.quality()
+        self._average_quality(quality)
+        if self.config.quality_threshold > 0 and quality < self.config.quality_threshold:
             return self._skip("measurement_low_quality", "low_quality")
         ll = measurement.log_likelihood(self.map_pose(self.particles))
         peak = self._peak_log_likelihood(measurement)
@@ -242,6 +263,25 @@ class ParticleFilter:
         self.log_weights = log_w - total
         self._last_measurement = measurement
         return "ok"
+
+    def _average_quality(self, quality: float) -> None:
+        if not np.isfinite(quality):
+            return
+        if np.isnan(self._quality_average):
+            self._quality_average = quality
+        else:
+            self._quality_average += self.config.trust_alpha * (quality - self._quality_average)
+
+    @property
+    def map_quality(self) -> float:
+        """The exponential average of the measurements' quality() in [0, 1]; NaN before the first."""
+        return float(self._quality_average)
+
+    @property
+    def map_trusted(self) -> bool:
+        """Whether the recent measurements agree with the map well enough to trust the filter's
+        estimate (``map_quality`` >= ``trust_quality``); False before any measurement."""
+        return bool(self._quality_average >= self.config.trust_quality)
 
     def map_pose(self, poses: np.ndarray) -> np.ndarray:
         """World poses (..., 3) in the map's frame under the current alignment estimate (as is
@@ -442,7 +482,8 @@ class FrameLog:
     """What the filter did in one frame: odometry "ok" / "missing" / "spike" / "initialised"
     / "not_initialised"; measurement "ok" / "none" / "nan" / "low_quality" / "not_initialised";
     gnss "fused" / "stored" / "outage" / "not_initialised"; the ESS after the updates; whether
-    it resampled and how many particles it injected; w_fast / w_slow."""
+    it resampled and how many particles it injected; w_fast / w_slow; the averaged measurement
+    quality and whether the filter trusted its map (``ParticleFilter.map_trusted``)."""
 
     frame: int
     odometry: str
@@ -452,6 +493,8 @@ class FrameLog:
     resampled: bool
     injected: int
     recovery_ratio: float
+    map_quality: float = np.nan
+    map_trusted: bool = False
 
 
 @dataclass(frozen=True)
@@ -529,7 +572,20 @@ def run_filter(
         est[i], cov[i] = pf.estimate()
         ess = pf.effective_sample_size
         resampled, injected = pf.resample_if_needed(rng)
-        logs.append(FrameLog(i, odo_status, m_status, g_status, ess, resampled, injected, pf.recovery_ratio))
+        logs.append(
+            FrameLog(
+                i,
+                odo_status,
+                m_status,
+                g_status,
+                ess,
+                resampled,
+                injected,
+                pf.recovery_ratio,
+                pf.map_quality,
+                pf.map_trusted,
+            )  # fmt: skip
+        )
     run = FilterRun(est, cov, pred, logs, config, seed, None if pf.alignment is None else pf.alignment.estimate)
     log.info("%s: filtered %d frames; skipped %s", drive.name, n, run.skipped())
     return run

@@ -216,9 +216,7 @@ def _summary(rows: list[dict]) -> dict:
     out.update({f"{k}_chance": mean(f"{k}_chance") for k in ("cartesian_correlation", "first_return_agreement")})
     for band in ("all", "near", "far"):
         out[f"near_structure_{band}"] = float(_nanmean([r["near_mapped_structure"][band] for r in rows]))
-        out[f"near_structure_{band}_chance"] = float(
-            _nanmean([r["near_mapped_structure_chance"][band] for r in rows])
-        )
+        out[f"near_structure_{band}_chance"] = float(_nanmean([r["near_mapped_structure_chance"][band] for r in rows]))
     for key in rows[0]["real"]:
         real = float(_nanmean([r["real"][key] for r in rows]))
         sim = float(_nanmean([r["sim"][key] for r in rows]))
@@ -279,7 +277,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=non_negative_int, default=0)
     p.add_argument("--out", type=output_folder, default="runs/real_street", help="output folder")
     a = p.parse_args(argv)
-    from ..data.bank import loader_kwargs
+    from ..data.arguments import loader_kwargs
     from ..data.drives import load_drive
 
     kw = loader_kwargs(str(a.drive), None if a.extrinsics is None else str(a.extrinsics), False, str(a.map))

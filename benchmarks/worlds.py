@@ -1,0 +1,179 @@
+"""Figures over many worlds: ``rslpf.run``'s pipeline on a suite of simulated worlds nobody tuned on.
+
+``python benchmarks/worlds.py [--split test|validation]``
+
+The test suite is six urban and four highway worlds from the test seeds (0-999) that no test,
+document or benchmark names otherwise and no choice was made on; the validation suite takes
+seeds from the validation range (2000-2099) for choices. Each world is one drive (``--urban-length``
+/ ``--highway-length`` metres, every frame at 4 Hz) through the whole ``rslpf.run`` pipeline
+(the shipped RSL-Net imagery weights, the tuned filter and smoother presets): per-frame RSL-Net at
+the GNSS prior, the particle filter, the smoother and GNSS alone, scored against the truth.
+Printed: each world's mean e_xy per method, and per kind the mean and the spread (standard
+deviation) over worlds, with the share of worlds whose fused error lies below its GNSS-alone error.
+
+Each world's figures are cached (``$RSLPF_CACHE/worlds``, keyed by the code, the weights and the
+settings), so an interrupted suite resumes with the worlds it has not finished.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from common import code_digest  # noqa: E402
+
+from rslpf.cache import atomic_path, cache_root, digest, write_report  # noqa: E402
+from rslpf.cli import ArgumentParser, cli_main, int_at_least, non_negative_int, output_file, positive_float  # noqa: E402
+
+RESULTS = Path(__file__).resolve().parent / "results"
+#: Seeds of the suites: the test seeds appear nowhere else in the repository.
+SUITES = {
+    "test": {"urban": (421, 433, 457, 479, 491, 503), "highway": (431, 447, 463, 487)},
+    "validation": {"urban": (2010, 2011, 2012, 2013, 2014, 2015), "highway": (2016, 2017, 2018, 2019)},
+}
+METHODS = ("per_frame", "particle_filter", "smoother", "gnss")
+
+
+def world_names(split: str, urban_length: float, highway_length: float) -> list[str]:
+    """The suite's drive names, KIND:SEED:LENGTH."""
+    lengths = {"urban": urban_length, "highway": highway_length}
+    return [f"{kind}:{seed}:{lengths[kind]:g}" for kind, seeds in SUITES[split].items() for seed in seeds]
+
+
+def run_world(name: str, particles: int, seed: int) -> dict:
+    """One world through ``rslpf.run``'s pipeline: each method's figures, the run's timings and
+    warnings."""
+    from rslpf.data.drives import load_drive
+    from rslpf.run import RunConfig, run_pipeline, run_warnings, score_tracks
+    from rslpf.sensor.model import SensorModel
+
+    t0 = time.perf_counter()
+    cfg = RunConfig(name, "", particles=particles, seed=seed)
+    sensor = SensorModel.pretrained()
+    drive = load_drive(name)
+    res = run_pipeline(drive, sensor, cfg)
+    warnings, final = run_warnings(drive, res["filter"], res["measurer"])
+    scores = score_tracks(drive, res["tracks"], cfg.skip_first)
+    return dict(
+        drive=name,
+        frames=len(drive),
+        length_m=float(drive.length_m),
+        methods={k: scores[k] for k in METHODS},
+        warnings=warnings,
+        filter_final=final,
+        timings=res["timings"],
+        seconds=time.perf_counter() - t0,
+    )
+
+
+def cached_world(name: str, particles: int, seed: int, weights_sha: str) -> tuple[dict, bool]:
+    """``run_world``'s record from the cache, or computed and cached."""
+    key = dict(drive=name, particles=particles, seed=seed, weights=weights_sha, code=code_digest())
+    path = cache_root() / "worlds" / f"{name.replace(':', '_')}_{digest(key)}.json"
+    if path.is_file():
+        return json.loads(path.read_text()), True
+    record = run_world(name, particles, seed)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(json.dumps(record, default=float))
+    return record, False
+
+
+def summarise_suite(records: list[dict]) -> dict:
+    """Per kind (urban, highway): each method's mean e_xy, averaged over worlds, with the spread
+    over worlds (standard deviation), and the share of worlds whose fused estimate beats GNSS."""
+    out: dict = {}
+    for kind in ("urban", "highway"):
+        rows = [r for r in records if r["drive"].startswith(kind)]
+        if not rows:
+            continue
+        e = {m: np.array([r["methods"][m]["e_xy_mean"] for r in rows], float) for m in METHODS}
+        out[kind] = {
+            "worlds": len(rows),
+            **{m: {"mean": float(v.mean()), "std": float(v.std(ddof=1)) if v.size > 1 else 0.0} for m, v in e.items()},
+            "filter_below_gnss": float(np.mean(e["particle_filter"] < e["gnss"])),
+            "smoother_below_gnss": float(np.mean(e["smoother"] < e["gnss"])),
+        }
+    return out
+
+
+def _table(records: list[dict], summary: dict) -> str:
+    lines = [
+        "| world | frames | per-frame RSL-Net | particle filter | smoother | GNSS | warnings |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in records:
+        e = [f"{r['methods'][m]['e_xy_mean']:.2f}" for m in METHODS]
+        lines.append(f"| {r['drive']} | {r['frames']} | {' | '.join(e)} | {len(r['warnings'])} |")
+    for kind, s in summary.items():
+        cells = [f"{s[m]['mean']:.2f} +- {s[m]['std']:.2f}" for m in METHODS]
+        lines.append(f"| **{kind}, {s['worlds']} worlds** | | {' | '.join(cells)} | |")
+    return "\n".join(lines)
+
+
+def _parser() -> ArgumentParser:
+    p = ArgumentParser(prog="python benchmarks/worlds.py", description=__doc__.split("\n\n")[0])
+    p.add_argument("--split", choices=sorted(SUITES), default="test", help="the suite of worlds")
+    p.add_argument("--urban-length", type=positive_float, default=1200.0, help="each urban drive's length (m)")
+    p.add_argument("--highway-length", type=positive_float, default=3000.0, help="each highway drive's length (m)")
+    p.add_argument("--particles", type=int_at_least(2), default=2000)
+    p.add_argument("--seed", type=non_negative_int, default=0, help="the filter's seed")
+    p.add_argument("--threads", type=non_negative_int, default=1, help="torch threads (0: torch's default)")
+    p.add_argument(
+        "--json", type=output_file, default=None, help="write every figure here (default results/worlds_SPLIT.json)"
+    )
+    return p
+
+
+@cli_main
+def main(argv: list[str] | None = None) -> int:
+    import torch
+
+    from rslpf.net.checkpoint import file_sha256
+    from rslpf.sensor.model import DEFAULT_WEIGHTS
+
+    args = _parser().parse_args(argv)
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    t0 = time.perf_counter()
+    sha = file_sha256(DEFAULT_WEIGHTS)
+    records = []
+    for name in world_names(args.split, args.urban_length, args.highway_length):
+        record, hit = cached_world(name, args.particles, args.seed, sha)
+        done = "cached" if hit else f"ran in {record['seconds']:.0f} s"
+        print(f"{name}: {done}", file=sys.stderr)
+        records.append(record)
+    summary = summarise_suite(records)
+    print(f"{args.split} worlds; shipped RSL-Net, rslpf.run's filter ({args.particles} particles, seed {args.seed})")
+    print("mean e_xy (m) per world; per kind the mean +- standard deviation over worlds")
+    print(_table(records, summary))
+    for kind, s in summary.items():
+        print(
+            f"{kind}: particle filter below GNSS on {s['filter_below_gnss']:.0%} of the worlds, "
+            f"smoother on {s['smoother_below_gnss']:.0%}"
+        )
+    seconds = time.perf_counter() - t0
+    print(f"{seconds:.0f} s")
+    write_report(
+        args.json or RESULTS / f"worlds_{args.split}.json",
+        dict(
+            split=args.split,
+            settings={k: v for k, v in vars(args).items() if k != "json"},
+            worlds=records,
+            summary=summary,
+            seconds=seconds,
+            command="python benchmarks/worlds.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+        ),
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
