@@ -50,7 +50,7 @@ from .evaluation.metrics import pose_errors, summarise
 from .geometry import compose
 from .maps.alignment import MapAlignment, known_map_alignment
 from .net.rescore import HEADING_MODE_HELP
-from .sensor.measurement import Measurement
+from .sensor.measurement import Measurement, MeasurementSummary
 
 if TYPE_CHECKING:
     from .estimators.filter import ParticleFilterConfig
@@ -233,19 +233,23 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
     timings: dict[str, float] = {}
     per_frame = np.full((n, 3), np.nan)
     measurer = FrameMeasurer(drive, sensor)
-    measurements: list[Measurement | None] = [None] * n
+    # The smoother keeps what it reads of each measurement, not its surface: memory stays that of
+    # the drive's arrays however long the drive.
+    measurements: list[MeasurementSummary | None] = [None] * n
     what = "per-frame RSL-Net and particle filter" if cfg.per_frame else "particle filter"
     bar = tqdm(total=n, desc=what, unit="frame")
+    pf_config, smoother_config = estimator_configs(cfg)
 
     def closed_loop(i: int, predicted: np.ndarray) -> Measurement | None:
-        baseline, measurements[i] = measurer(i, [tracks["gnss"][i] if cfg.per_frame else None, predicted])
+        baseline, m = measurer(i, [tracks["gnss"][i] if cfg.per_frame else None, predicted])
         if baseline is not None:
             per_frame[i] = baseline.pose
+        if m is not None:
+            measurements[i] = m.summary(smoother_config.max_modes, smoother_config.mode_separation_m)
         bar.update(i + 1 - bar.n)
-        return measurements[i]
+        return m
 
     t0 = time.perf_counter()
-    pf_config, smoother_config = estimator_configs(cfg)
     run = run_filter(drive, closed_loop, pf_config, seed=cfg.seed)
     bar.update(n - bar.n)
     bar.close()

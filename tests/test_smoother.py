@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from estimation_helpers import basic_smoother_config, faulted, head, measurement_xy_errors, scenario, xy_errors
 
-from rslpf.errors import ConfigError
+from rslpf.errors import ConfigError, ShapeError
 from rslpf.estimators.gnss_bias import GnssBias
 from rslpf.estimators.smoother import (
     PoseGraphSmoother,
@@ -178,6 +178,32 @@ class TestSmoother:
             basic_smoother_config(kernel="tukey-ish")
         with pytest.raises(ConfigError):
             PoseGraphSmoother(basic_smoother_config()).estimate()
+
+
+class TestMeasurementSummary:
+    """The smoother on measurement summaries (no surfaces) gives exactly what it gives on the
+    measurements themselves."""
+
+    def test_same_estimates_without_the_surfaces(self, drive_and_measurements) -> None:
+        drive, meas = drive_and_measurements
+        drive, meas = head(drive, 80), meas[:80]
+        config = SmootherConfig()  # the tuned preset: max-mixture factors, map alignment, GNSS bias
+        summaries = [None if m is None else m.summary(config.max_modes, config.mode_separation_m) for m in meas]
+        full = smooth_drive(drive, meas, config, covariances=False)
+        light = smooth_drive(drive, summaries, config, covariances=False)
+        np.testing.assert_array_equal(full.estimates, light.estimates)
+        assert full.counts == light.counts
+
+    def test_summary_holds_the_measurements_values(self, drive_and_measurements) -> None:
+        m = drive_and_measurements[1][5]
+        s = m.summary(3, 6.0)
+        np.testing.assert_array_equal(s.pose, m.pose)
+        np.testing.assert_array_equal(s.covariance(), m.covariance())
+        assert s.quality() == m.quality() and s.heading_variance() == m.heading_variance()
+        for a, b in zip(s.position_modes(3, 6.0), m.position_modes(max_modes=3, separation_m=6.0), strict=True):
+            np.testing.assert_array_equal(a, b)
+        with pytest.raises(ShapeError, match="made with position_modes"):
+            s.position_modes(4, 8.0)
 
 
 class TestFixedLag:

@@ -18,7 +18,7 @@ from scipy.special import logsumexp
 from ..errors import ShapeError
 from ..geometry import as_poses, wrap_angle
 
-__all__ = ["Measurement"]
+__all__ = ["Measurement", "MeasurementSummary"]
 
 
 def _parabolic_peak(values: np.ndarray, i: int) -> float:
@@ -303,3 +303,65 @@ class Measurement:
         if side.size < 2:
             return float("inf")
         return float((self.log_surface.max() - side.mean()) / max(side.std(), 1e-12))
+
+    def summary(self, max_modes: int = 4, separation_m: float = 8.0) -> MeasurementSummary:
+        """What the smoother and the map alignment read of this measurement, without its
+        surface (about 1 KB instead of the surface's 130 KB): a long drive keeps one per frame."""
+        try:
+            modes = self.position_modes(max_modes=max_modes, separation_m=separation_m)
+        except ShapeError:  # no finite cell: the smoother skips it as non-finite anyway
+            modes = None
+        return MeasurementSummary(
+            pose=self.pose,
+            position_covariance=self.covariance(),
+            quality_value=self.quality(),
+            floor=self.floor,
+            search_area=self.search_area,
+            heading=self.heading,
+            heading_span=self.heading_span,
+            heading_var=self.heading_variance(),
+            modes=modes,
+            modes_args=(max_modes, separation_m),
+        )
+
+
+@dataclass(frozen=True)
+class MeasurementSummary:
+    """A measurement reduced to what ``rslpf.estimators.smoother`` and the map alignment use:
+    the mode ``pose`` (3,) and its ``covariance()`` (world frame, m and rad), ``quality()``,
+    the floor, the search space's area (m^2) and heading span (rad), the heading variance
+    (rad^2) and the position peaks of ``position_modes`` for the (max_modes, separation_m) it
+    was made with (``Measurement.summary``). Every value is the full measurement's, exactly."""
+
+    pose: np.ndarray
+    position_covariance: np.ndarray
+    quality_value: float
+    floor: float
+    search_area: float
+    heading: float
+    heading_span: float
+    heading_var: float
+    modes: tuple[np.ndarray, np.ndarray, np.ndarray] | None
+    modes_args: tuple[int, float]
+
+    def covariance(self) -> np.ndarray:
+        return self.position_covariance.copy()
+
+    def quality(self) -> float:
+        return self.quality_value
+
+    def heading_variance(self) -> float:
+        return self.heading_var
+
+    def position_modes(
+        self, max_modes: int = 4, separation_m: float = 8.0
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The peaks it was made with; ShapeError for other arguments (the surface is gone)."""
+        if (max_modes, separation_m) != self.modes_args:
+            raise ShapeError(
+                f"MeasurementSummary: made with position_modes(max_modes, separation_m) = {self.modes_args}, "
+                f"asked for ({max_modes}, {separation_m}); summarise with the smoother's settings"
+            )
+        if self.modes is None:
+            raise ShapeError("MeasurementSummary.position_modes: the surface had no finite cell")
+        return tuple(a.copy() for a in self.modes)  # type: ignore[return-value]
