@@ -272,3 +272,37 @@ def test_scan_of_a_generated_world():
     poses, ts = sweep_poses(mid, 10.0, 0.0, RadarConfig())
     scan = RadarSimulator(world).simulate(poses, ts, np.random.default_rng(0))
     assert scan.power.max() > 80 / 255
+
+
+def test_quantisation_table_matches_the_formula():
+    """The level table gives round(19.8 log10 k) / 255 of every count, as computed directly,
+    for small and strong counts alike, and NaN or negative counts as the formula does."""
+    from rslpf.sim.radar import _quantise
+
+    def direct(counts: np.ndarray) -> np.ndarray:
+        level = np.rint(19.8 * np.log10(np.maximum(counts, 1.0)))
+        return (np.clip(level, 0, 255) / 255.0).astype(np.float32)
+
+    rng = np.random.default_rng(3)
+    small = np.rint(rng.exponential(20.0, (40, 300))).astype(np.float32)
+    strong = small.copy()
+    strong[::7, ::11] = np.rint(rng.uniform(1 << 20, 10**7.1, strong[::7, ::11].shape)).astype(np.float32)
+    odd = small.copy()
+    odd[0, :3] = (np.nan, -4.0, 0.0)
+    everything = np.arange(1 << 21, dtype=np.float32)
+    for counts in (small, strong, odd, everything):
+        np.testing.assert_array_equal(_quantise(counts.copy(), 19.8), direct(counts))
+
+
+def test_pixel_maps_match_remap_coordinate():
+    """ScatterWindow.pixel_maps (in blocks) is remap_coordinate of x / res - 0.5 and -y / res - 0.5."""
+    from rslpf.geometry import RasterGeoref
+    from rslpf.sim.scatter import ScatterWindow, remap_coordinate
+
+    window = ScatterWindow(None, None, RasterGeoref(-812.25, 903.5, 0.25, 2000, 2100))  # type: ignore[arg-type]
+    rng = np.random.default_rng(5)
+    x = rng.uniform(-810.0, -300.0, (300, 500)).astype(np.float32)
+    y = rng.uniform(410.0, 900.0, (300, 500)).astype(np.float32)
+    col, row = window.pixel_maps(x, y)
+    np.testing.assert_array_equal(col, remap_coordinate(x.astype(np.float64) / 0.25 - 0.5, round(-812.25 / 0.25)))
+    np.testing.assert_array_equal(row, remap_coordinate(-y.astype(np.float64) / 0.25 - 0.5, -round(903.5 / 0.25)))

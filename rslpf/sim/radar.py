@@ -146,6 +146,51 @@ def _circular_blur_rows(img: np.ndarray, sigma: float | None = None, box: int | 
     return out[half:-half]
 
 
+def _levels(counts: np.ndarray, units_per_decade: float) -> np.ndarray:
+    """float32 uint8 level / 255, round(units log10 k), of float32 power counts k (below 1 as 1)."""
+    level = np.rint(units_per_decade * np.log10(np.maximum(counts, 1.0)))
+    return (np.clip(level, 0, 255) / 255.0).astype(np.float32)
+
+
+_LEVEL_TABLE_SIZE = 1 << 20
+_level_tables: dict[float, np.ndarray] = {}
+
+
+def _quantise(counts: np.ndarray, units_per_decade: float) -> np.ndarray:
+    """``_levels`` of float32 integer counts: looked up in a table of the same elementwise
+    computation for the counts below 2^20, computed for the rest (strong returns)."""
+    table = _level_tables.get(units_per_decade)
+    if table is None:
+        table = _levels(np.arange(_LEVEL_TABLE_SIZE, dtype=np.float32), units_per_decade)
+        _level_tables[units_per_decade] = table
+    lo, hi = counts.min(), counts.max()
+    if not (lo >= 0.0 and hi < float(1 << 24)):  # NaN, infinite or negative counts
+        return _levels(counts, units_per_decade)
+    k = counts.astype(np.int32)
+    if hi < _LEVEL_TABLE_SIZE:
+        return table[k]
+    big = np.flatnonzero(k >= _LEVEL_TABLE_SIZE)
+    k.reshape(-1)[big] = 0
+    out = table[k]
+    out.reshape(-1)[big] = _levels(counts.reshape(-1)[big], units_per_decade)
+    return out
+
+
+_ROWS_PER_BLOCK = 32  # rays per block of the elementwise passes (blocks stay in cache)
+
+
+def _row_blocks(n: int) -> list[slice]:
+    """Slices of ``_ROWS_PER_BLOCK`` rows covering ``n`` rows."""
+    return [slice(i, min(i + _ROWS_PER_BLOCK, n)) for i in range(0, n, _ROWS_PER_BLOCK)]
+
+
+def _gather_pixels(img: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """(N, 4) uint8 pixels of (H, W, 4) uint8 ``img`` at flat pixel indices ``at`` (gathered
+    as 4-byte words, much faster than fancy indexing of rows)."""
+    words = np.ascontiguousarray(img).reshape(-1).view(np.uint32)
+    return np.take(words, at).view(np.uint8).reshape(-1, 4)
+
+
 class RadarSimulator:
     """Simulates Navtech polar scans of a World; rasterisation is lazy and cached."""
 
@@ -192,16 +237,27 @@ class RadarSimulator:
         cars = self._vehicles(traffic, poses)
         if len(cars):
             self._add_vehicles(cars, ray_pose, world, ranges)
-        visible = self._visibility(world, ranges)
         ground_gain = (
             _db(c.ground_db) * dr * (c.reference_range / np.maximum(ranges, c.min_range)) ** (c.ground_range_exponent)
         )
-        returns = self._seen(visible, np.maximum(world["height"], np.float32(0.1))) * world["weight"]
-        returns += (
-            self._seen(visible, np.float32(c.ground_clutter_height))
-            * world["ground"]
-            * (ground_gain[None, :].astype(np.float32))
-        )
+        ground_gain32 = ground_gain[None, :].astype(np.float32)
+        grid = world["tau"].shape
+        visible = {name: np.empty(grid, np.float32) for name in ("shadow_opaque", "shadow_partial", "partial")}
+        returns = np.empty(grid, np.float32)
+        for rows in _row_blocks(grid[0]):
+            part = self._visibility(
+                {name: world[name][rows] for name in ("tau", "slope", "above")},
+                ranges,
+                {name: v[rows] for name, v in visible.items()},
+            )
+            ground = self._seen(part, np.float32(c.ground_clutter_height))
+            ground *= world["ground"][rows]
+            ground *= ground_gain32
+            returns[rows] = ground
+        # structure returns where the weight is non-zero: elsewhere they add an exact +0
+        at = np.flatnonzero(world["weight"] != 0)
+        height_at = np.maximum(world["height"].reshape(-1)[at], np.float32(0.1))
+        returns.reshape(-1)[at] += self._seen(visible, height_at, at) * world["weight"].reshape(-1)[at]
         self._add_points(returns, visible, ray_pose, ray_phi, ranges)
         gain = self.range_gain(ranges)
         returns *= gain[None, :].astype(np.float32)
@@ -232,7 +288,8 @@ class RadarSimulator:
         """Per (ray, sample) from the raster: ``tau`` optical depth of partial occluders in the
         step, ``weight`` intercepted-and-returned fraction, ``ground`` relative ground
         backscatter, ``slope`` (h - beam height) / r of opaque structure (-inf elsewhere),
-        ``height`` of the structure (m); and ``heading``, each ray's world angle (rad)."""
+        ``height`` of the structure (m), ``above`` its (h - beam height) / r everywhere; and
+        ``heading``, each ray's world angle (rad)."""
         from .scatter import EXTINCTION_SCALE, GROUND_SCALE, HEIGHT_SCALE, REFLECTIVITY_SCALE
 
         c = self.config
@@ -254,30 +311,46 @@ class RadarSimulator:
             window.shape, col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=(128, 128, 0, 0)
         )
         dr = float(ranges[1] - ranges[0])
-        opaque = shape[..., 3] >= 128
-        alpha_dr = layers[..., 0].astype(np.float32) * np.float32(dr / EXTINCTION_SCALE)
-        # cos^2(incidence) from doubled angles: (1 + cos 2(h - n)) / 2
-        c2n = shape[..., 0].astype(np.float32) * np.float32(1 / 127.5) - 1.0
-        s2n = shape[..., 1].astype(np.float32) * np.float32(1 / 127.5) - 1.0
-        cos2 = 0.5 * (
-            1.0
-            + np.cos(2 * heading)[:, None].astype(np.float32) * c2n
-            + np.sin(2 * heading)[:, None].astype(np.float32) * s2n
-        )
-        lobe = np.power(np.clip(cos2, 0.0, 1.0), np.float32(c.specular_exponent / 2.0))
-        refl = (layers[..., 1].astype(np.float32) + layers[..., 2].astype(np.float32) * lobe) * np.float32(
+        alpha = layers[..., 0]
+        extinction_dr = np.float32(dr / EXTINCTION_SCALE)
+        # The weight -expm1(-alpha dr) x reflectivity is exactly +0 where alpha is 0 or both
+        # reflectivity layers are 0 (leafless canopies), and the specular term adds an exact
+        # +0 where the specular layer is 0: both are evaluated only where they can be
+        # non-zero, element by element as over the whole grid.
+        at = np.flatnonzero((alpha != 0) & ((layers[..., 1] | layers[..., 2]) != 0))
+        rows = at // ranges.size
+        layers_at = _gather_pixels(layers, at)
+        specular = layers_at[:, 2]
+        lobe = np.zeros(at.size, np.float32)
+        lit = np.flatnonzero(specular)
+        if lit.size:
+            # cos^2(incidence) from doubled angles: (1 + cos 2(h - n)) / 2
+            normal = _gather_pixels(shape, at[lit])
+            c2n = normal[:, 0].astype(np.float32) * np.float32(1 / 127.5) - 1.0
+            s2n = normal[:, 1].astype(np.float32) * np.float32(1 / 127.5) - 1.0
+            ray = rows[lit]
+            cos2 = 0.5 * (
+                1.0
+                + np.cos(2 * heading).astype(np.float32)[ray] * c2n
+                + np.sin(2 * heading).astype(np.float32)[ray] * s2n
+            )
+            lobe[lit] = np.power(np.clip(cos2, 0.0, 1.0), np.float32(c.specular_exponent / 2.0))
+        refl = (layers_at[:, 1].astype(np.float32) + specular.astype(np.float32) * lobe) * np.float32(
             1.0 / REFLECTIVITY_SCALE
         )
-        height = shape[..., 2].astype(np.float32) * np.float32(1.0 / HEIGHT_SCALE)
-        slope = np.where(opaque, (height - np.float32(c.beam_height)) / r32, np.float32(-np.inf))
-        return {
-            "tau": np.where(opaque, np.float32(0.0), alpha_dr),
-            "weight": -np.expm1(-alpha_dr) * refl,
-            "ground": layers[..., 3].astype(np.float32) * np.float32(1.0 / GROUND_SCALE),
-            "slope": slope.astype(np.float32),
-            "height": height,
-            "heading": heading,
-        }
+        weight = np.zeros(alpha.shape, np.float32)
+        weight.reshape(-1)[at] = -np.expm1(-(layers_at[:, 0].astype(np.float32) * extinction_dr)) * refl
+        out = {name: np.empty(alpha.shape, np.float32) for name in ("tau", "ground", "slope", "height", "above")}
+        for rows in _row_blocks(alpha.shape[0]):
+            opaque = shape[rows, :, 3] >= 128
+            out["tau"][rows] = np.where(opaque, np.float32(0.0), alpha[rows].astype(np.float32) * extinction_dr)
+            out["ground"][rows] = layers[rows, :, 3].astype(np.float32) * np.float32(1.0 / GROUND_SCALE)
+            height = out["height"][rows]
+            np.multiply(shape[rows, :, 2].astype(np.float32), np.float32(1.0 / HEIGHT_SCALE), out=height)
+            above = np.subtract(height, np.float32(c.beam_height), out=out["above"][rows])
+            above /= r32
+            out["slope"][rows] = np.where(opaque, above, np.float32(-np.inf))
+        return {**out, "weight": weight, "heading": heading}
 
     def _vehicles(self, traffic: CarSet | None, poses: np.ndarray) -> CarSet:
         """Parked and moving vehicles within reach of the scan."""
@@ -331,30 +404,39 @@ class RadarSimulator:
         h = cars.height[car]
         np.add.at(world["weight"].reshape(-1), flat, refl.astype(np.float32))
         np.maximum.at(world["height"].reshape(-1), flat, h.astype(np.float32))
+        world["above"].reshape(-1)[flat] = (world["height"].reshape(-1)[flat] - np.float32(c.beam_height)) / ranges[
+            k
+        ].astype(np.float32)
         np.maximum.at(world["slope"].reshape(-1), flat, ((h - c.beam_height) / ranges[k]).astype(np.float32))
 
-    def _visibility(self, world: dict[str, np.ndarray], ranges: np.ndarray) -> dict[str, np.ndarray]:
+    def _visibility(
+        self, world: dict[str, np.ndarray], ranges: np.ndarray, out: dict[str, np.ndarray] | None = None
+    ) -> dict[str, np.ndarray]:
         """Line-of-sight terms per (ray, sample): ``shadow_opaque`` / ``shadow_partial``, the
         height (m) below which a target is hidden by opaque structure / by partial occluders
         in front of it (the running maximum of their elevation slopes, so a low wall or fence
         hides little of a house well behind it), and ``partial``, the two-way transmission
-        exp(-2 x optical depth) of the partial occluders in front."""
+        exp(-2 x optical depth) of the partial occluders in front. ``out``: arrays to fill."""
         c = self.config
         r = ranges[None, :].astype(np.float32)
-        first = np.full((world["slope"].shape[0], 1), -np.inf, np.float32)
-
-        def shadow(slope: np.ndarray) -> np.ndarray:
-            horizon = np.maximum.accumulate(slope, axis=1)
-            return np.float32(c.beam_height) + np.concatenate([first, horizon[:, :-1]], 1) * r
-
         tau = world["tau"]
-        above = (world["height"] - np.float32(c.beam_height)) / r
-        slope_partial = np.where(tau > 0, above, np.float32(-np.inf))
-        return {
-            "shadow_opaque": shadow(world["slope"]),
-            "shadow_partial": shadow(slope_partial.astype(np.float32)),
-            "partial": np.exp(-2.0 * (np.cumsum(tau, axis=1) - tau)),
-        }
+        if out is None:
+            out = {name: np.empty(tau.shape, np.float32) for name in ("shadow_opaque", "shadow_partial", "partial")}
+
+        def shadow(slope: np.ndarray, horizon: np.ndarray) -> None:
+            # beam height + (running maximum of the slopes before each sample) x r
+            horizon[:, 0] = -np.inf
+            np.maximum.accumulate(slope[:, :-1], axis=1, out=horizon[:, 1:])
+            horizon *= r
+            horizon += np.float32(c.beam_height)
+
+        shadow(world["slope"], out["shadow_opaque"])
+        shadow(np.where(tau > 0, world["above"], np.float32(-np.inf)), out["shadow_partial"])
+        partial = np.cumsum(tau, axis=1, out=out["partial"])
+        partial -= tau
+        partial *= -2.0
+        np.exp(partial, out=partial)
+        return out
 
     def _seen(
         self, visible: dict[str, np.ndarray], height: np.ndarray | float, at: np.ndarray | None = None
@@ -368,10 +450,18 @@ class RadarSimulator:
             return v if at is None else v.reshape(-1)[at]
 
         leak = np.float32(_db(self.config.opaque_leak_db))
-        hidden_opaque = np.clip(get("shadow_opaque") / height, 0.0, 1.0)
-        hidden_partial = np.clip(get("shadow_partial") / height, 0.0, 1.0)
-        hidden = np.maximum(hidden_opaque, hidden_partial)
-        return (1.0 - hidden) + (hidden - hidden_opaque) * get("partial") + leak * hidden_opaque
+        hidden_opaque = get("shadow_opaque") / height
+        np.clip(hidden_opaque, 0.0, 1.0, out=hidden_opaque)
+        hidden = get("shadow_partial") / height
+        np.clip(hidden, 0.0, 1.0, out=hidden)
+        np.maximum(hidden_opaque, hidden, out=hidden)
+        seen = 1.0 - hidden
+        hidden -= hidden_opaque
+        hidden *= get("partial")
+        seen += hidden
+        hidden_opaque *= leak
+        seen += hidden_opaque
+        return seen
 
     def _point_targets(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(N, 2) positions, (N,) diameters m, reflectivities and heights m of poles and trunks."""
@@ -495,14 +585,16 @@ class RadarSimulator:
             noise *= 10.0 ** (c.noise_row_jitter_db * jitter / max(float(jitter.std()), 1e-9) / 10.0)
         # receiver noise enters before the sensitivity time control, so it dips near the sensor too
         stc = 1.0 / (1.0 + (c.stc_range / np.maximum(r, c.min_range)) ** 2)
-        measured = signal + leak[None, :].astype(np.float32) + (noise[:, None] * stc[None, :]).astype(np.float32)
+        measured = signal
+        measured += leak[None, :].astype(np.float32)
+        measured += (noise[:, None] * stc[None, :]).astype(np.float32)
         if c.stochastic:
             measured *= self._speckle(rng)
         p_sat = _db(c.saturation_db)
-        measured = measured / (1.0 + measured / p_sat)
-        counts = np.rint(measured)
-        level = np.rint(c.quantisation_units_per_decade * np.log10(np.maximum(counts, 1.0)))
-        return (np.clip(level, 0, 255) / 255.0).astype(np.float32)
+        compressed = measured / p_sat
+        compressed += 1.0
+        np.divide(measured, compressed, out=measured)
+        return _quantise(np.rint(measured, out=measured), c.quantisation_units_per_decade)
 
     def _speckle(self, rng: np.random.Generator) -> np.ndarray:
         """(A, B) unit-mean exponential speckle, correlated along range and azimuth: |z|^2 of

@@ -65,6 +65,7 @@ REFLECTIVITY_SCALE = 50.0  # uint8 units per unit reflectivity: up to 5.1
 _SHIFT = 4  # cv2 sub-pixel bits for drawing
 _SUB = float(1 << _SHIFT)
 _REMAP_STEPS = 32  # cv2.remap's bilinear weights come in 1/32 px steps (INTER_TAB_SIZE)
+_BLOCK = 1 << 16  # elements per block of the pixel-map arithmetic
 # A window is reused for a box only this far inside its edges: blurs and erosions near a
 # window's edge see its border, not the world.
 WINDOW_GUARD_M = 3.0
@@ -139,8 +140,21 @@ class ScatterWindow:
         position of a world point whatever the window's origin."""
         g = self.georef
         res = g.resolution
-        col = remap_coordinate(np.asarray(x, np.float64) / res - 0.5, round(g.x_left / res))
-        row = remap_coordinate(-np.asarray(y, np.float64) / res - 0.5, -round(g.y_top / res))
+        x, y = np.asarray(x), np.asarray(y)
+        col, row = np.empty(x.shape, np.float32), np.empty(y.shape, np.float32)
+        x_origin, y_origin = round(g.x_left / res), -round(g.y_top / res)
+        # remap_coordinate(x / res - 0.5, ...) elementwise, in blocks that stay in cache
+        flat = (x.reshape(-1), y.reshape(-1), col.reshape(-1), row.reshape(-1))
+        for i in range(0, x.size, _BLOCK):
+            xb, yb, cb, rb = (a[i : i + _BLOCK] for a in flat)
+            u = np.array(xb, np.float64)
+            u /= res
+            u -= 0.5
+            _remap_coordinate_inplace(u, x_origin, cb)
+            u = np.negative(yb, dtype=np.float64)
+            u /= res
+            u -= 0.5
+            _remap_coordinate_inplace(u, y_origin, rb)
         return col, row
 
 
@@ -149,15 +163,24 @@ def remap_coordinate(u: np.ndarray, origin: int) -> np.ndarray:
     the world), rounded to cv2.remap's 1/32 px so that the float32 value is exact: a world
     point gets the same interpolation weights in every window (float32 rounding of u - origin
     would depend on the origin)."""
-    steps = np.rint(np.asarray(u, np.float64) * _REMAP_STEPS) - origin * _REMAP_STEPS
-    return (steps / _REMAP_STEPS).astype(np.float32)
+    u = np.array(u, np.float64)
+    return _remap_coordinate_inplace(u, origin, np.empty(u.shape, np.float32))
+
+
+def _remap_coordinate_inplace(u: np.ndarray, origin: int, out: np.ndarray) -> np.ndarray:
+    """``remap_coordinate`` of a float64 array it may overwrite, into float32 ``out``."""
+    u *= _REMAP_STEPS
+    np.rint(u, out=u)
+    u -= origin * _REMAP_STEPS
+    # the float64 quotient rounded to float32 on output, as (u / steps).astype(float32)
+    return np.divide(u, _REMAP_STEPS, out=out)
 
 
 def _line_material(line: LineFeature, beam_height: float) -> tuple[float, float, float]:
     """(tau at normal incidence, diffuse, specular) of a partial line; its shadow follows
     from its height (line of sight), its reflection from the share of the beam it fills."""
     m = LINE_MATERIALS.get(line.kind, LINE_MATERIALS["wall"])
-    share = float(np.clip(line.height / beam_height, 0.05, 1.0))
+    share = float(min(max(line.height / beam_height, 0.05), 1.0))
     return -np.log(max(m.transmission, 1e-3)), share * m.diffuse, share * m.specular
 
 
@@ -323,7 +346,7 @@ class ScatterRaster:
 
     @staticmethod
     def _height(h: float) -> int:
-        return int(np.clip(round(h * HEIGHT_SCALE), 1, 255))
+        return int(min(max(round(h * HEIGHT_SCALE), 1), 255))  # np.clip's overhead per object
 
     def _draw_canopies(self, struct: np.ndarray, height: np.ndarray, georef: RasterGeoref) -> None:
         trees = self.world.trees
@@ -347,7 +370,7 @@ class ScatterRaster:
     @staticmethod
     def _colour(extinction: float, diffuse: float, specular: float) -> tuple[int, int, int]:
         def q(v: float, scale: float) -> int:
-            return int(np.clip(round(v * scale), 0, 255))
+            return int(min(max(round(v * scale), 0), 255))
 
         return (q(extinction, EXTINCTION_SCALE), q(diffuse, REFLECTIVITY_SCALE), q(specular, REFLECTIVITY_SCALE))
 
