@@ -14,9 +14,10 @@ from tiny_net import TINY
 from rslpf.data.bank import main as bank_main
 from rslpf.data.pairs import PairBank
 from rslpf.errors import ConfigError
+from rslpf.evaluate import main as evaluate_main
 from rslpf.evaluation.perframe import check_not_trained_on
 from rslpf.maps.osm import OSM_CHANNELS
-from rslpf.net.checkpoint import export_weights
+from rslpf.net.checkpoint import export_weights, load_checkpoint
 from rslpf.net.rslnet import RSLNet
 from rslpf.train import main as train_main
 
@@ -45,7 +46,7 @@ def write_osm_around(path: Path, centre_xy: tuple[float, float], half_m: float =
     )
 
 
-def test_bank_from_a_real_drive_and_a_fine_tuning_run(tmp_path: Path) -> None:
+def test_bank_from_a_real_drive_and_a_fine_tuning_run(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     folder, truth = make_drive(tmp_path / "drive", frames=12)
     osm = tmp_path / "map.osm"
     write_osm_around(osm, tuple(truth[:, :2].mean(0)))
@@ -60,13 +61,20 @@ def test_bank_from_a_real_drive_and_a_fine_tuning_run(tmp_path: Path) -> None:
     assert b.arrays["satellite"][:, OSM_CHANNELS.index("road")].any()  # the map's road is in the crops
     torch.manual_seed(0)
     weights = tmp_path / "shipped.pt"
-    export_weights(RSLNet(TINY_OSM), weights, {"name": "tiny-osm"})
+    export_weights(RSLNet(TINY_OSM), weights, {"name": "tiny-osm", "train_bank": {"drives": ["urban:1000:1500"]}})
     out = tmp_path / "finetune"
     modules = ["rotation", "generator", "embed_a", "embed_b", "correlation"]
     train = ["--train-bank", str(bank), "--val-bank", str(bank), "--net", str(net_json), "--batch-size", "2"]
     train += ["--steps", "2", "2", "2", "--val-every", "2", "--threads", "1", "--init-from", str(weights)]
     assert train_main([*train, "--init-modules", *modules, "--out", str(out)]) == 0
-    assert (out / "checkpoint.pt").is_file()
+    # The checkpoint knows every drive it learnt from, its starting weights' included, and an
+    # evaluation of its own training drive is refused before any work.
+    meta = load_checkpoint(out / "checkpoint.pt")["meta"]
+    assert [Path(d).name for d in meta["train_bank"]["drives"]] == [folder.name, "urban:1000:1500"]
+    args = ["--drive", str(folder), "--map", str(osm), "--weights", str(out / "checkpoint.pt")]
+    assert evaluate_main([*args, "--out", str(tmp_path / "eval")]) == 2
+    assert f"trained on a bank that holds {folder.name}; its scans are not a test" in capsys.readouterr().err
+    assert not (tmp_path / "eval").exists()
 
 
 def test_bank_map_must_fit_the_net(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

@@ -167,6 +167,9 @@ class Trainer:
         self.gen = torch.Generator().manual_seed(self.config.seed * 7919 + self.rank)
         self.state = {"stage": 0, "step": 0, "elapsed_s": 0.0, "history": []}
         self.optimizer = None
+        # Every drive these weights learnt from, those of the weights they started from included:
+        # the checkpoint records them, so that no evaluation takes its training scans for a test.
+        self.trained_on = list(dict.fromkeys(str(d) for d in self.train_set.bank.meta.get("drives", [])))
         if self.config.init_from and not (self.out / "checkpoint.pt").is_file():
             self._init_from(Path(self.config.init_from), self.config.init_modules)
         self._resume()
@@ -174,7 +177,9 @@ class Trainer:
     def _init_from(self, path: Path, modules: tuple) -> None:
         """Copy the weights of ``modules`` (e.g. a pre-trained h) from another run's checkpoint;
         each must fit this run's net config exactly."""
-        state = load_checkpoint(path)["model"]
+        data = load_checkpoint(path)
+        state = data["model"]
+        self._inherit_drives(data)
         for name in modules:
             module = getattr(self.model, name, None)
             if not isinstance(module, nn.Module):
@@ -188,6 +193,10 @@ class Trainer:
                 net = self.net_config.name
                 raise RslpfError(f"{path}: its {name} does not fit net config {net!r}: {reason}") from exc
         print(f"initialised {', '.join(modules)} from {path}", file=sys.stderr)
+
+    def _inherit_drives(self, data: dict) -> None:
+        drives = ((data.get("meta") or {}).get("train_bank") or {}).get("drives") or []
+        self.trained_on = list(dict.fromkeys([*self.trained_on, *(str(d) for d in drives)]))
 
     def _optimizer_for(self, stage: str) -> torch.optim.Optimizer:
         """AdamW over the stage's modules. End to end, the pre-trained h and g move at
@@ -222,6 +231,7 @@ class Trainer:
         if data["net_config"] != self.net_config.to_dict():
             raise RslpfError(f"{path}: checkpoint is for another net config; use another --out")
         self.model.load_state_dict(data["model"])
+        self._inherit_drives(data)
         self.state = dict(data["state"])
         self.optimizer = self._optimizer_for(STAGES[min(self.state["stage"], len(STAGES) - 1)])
         if data.get("optimizer") is not None:
@@ -246,6 +256,7 @@ class Trainer:
                 "optimizer": self.optimizer.state_dict() if self.optimizer else None,
                 "state": self.state,
                 "generator_state": self.gen.get_state(),
+                "meta": {"train_bank": {"drives": self.trained_on}},
             },
             write_digest=True,
         )
