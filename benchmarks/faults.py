@@ -51,6 +51,7 @@ from rslpf.cache import cache_root, digest, read_npz, write_npz, write_report  #
 from rslpf.cli import (  # noqa: E402
     ArgumentParser,
     cli_main,
+    float_in,
     int_at_least,
     non_negative_float,
     non_negative_int,
@@ -462,6 +463,12 @@ def _parser() -> ArgumentParser:
     p.add_argument("--particles", type=int_at_least(2), default=2000)
     p.add_argument("--seed", type=non_negative_int, default=0, help="the filter's and the dropped frames' seed")
     p.add_argument("--threads", type=non_negative_int, default=1, help="torch threads (0: torch's default)")
+    p.add_argument(
+        "--quality-threshold",
+        type=float_in(0, 1),
+        default=None,
+        help="what if the filter skipped measurements of lower quality() (default: the preset's)",
+    )
     p.add_argument("--reuse-m", type=non_negative_float, default=1.3, help="reuse a measurement this close (m)")
     p.add_argument("--reuse-deg", type=non_negative_float, default=1.0, help="... and this close in heading (deg)")
     p.add_argument("--json", type=output_file, default=RESULTS / "faults.json", help="write every figure here")
@@ -495,6 +502,8 @@ def main(argv: list[str] | None = None) -> int:
     sensor = SensorModel.pretrained()
     pf_config, sm_config = estimator_configs(RunConfig(args.drive, ""))
     pf_config = replace(pf_config, n_particles=args.particles)
+    if args.quality_threshold is not None:
+        pf_config = replace(pf_config, quality_threshold=args.quality_threshold)
     measurer = Measurer(
         sensor,
         radar_images(drive, sensor, not args.no_progress),
@@ -550,6 +559,7 @@ def main(argv: list[str] | None = None) -> int:
         wrong_map_from=args.wrong_map_from,
         seed=args.seed,
         particles=args.particles,
+        quality_threshold=pf_config.quality_threshold,
         reuse_m=args.reuse_m,
         reuse_deg=args.reuse_deg,
         faults=[asdict(f) for f in FAULTS],
