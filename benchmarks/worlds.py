@@ -12,7 +12,9 @@ Printed: each world's mean e_xy per method, and per kind the mean and the spread
 deviation) over worlds, with the share of worlds whose fused error lies below its GNSS-alone error.
 
 Each world's figures are cached (``$RSLPF_CACHE/worlds``, keyed by the code, the weights and the
-settings), so an interrupted suite resumes with the worlds it has not finished.
+settings), so an interrupted suite resumes with the worlds it has not finished. ``--jobs N`` runs N
+worlds at once in worker processes (one torch thread each): on a machine with N free cores the
+suite takes about 1/N of the time, and each world's figures are those of a serial run.
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ from __future__ import annotations
 import json
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -73,10 +77,15 @@ def run_world(name: str, particles: int, seed: int) -> dict:
     )
 
 
+def world_cache_path(name: str, particles: int, seed: int, weights_sha: str) -> Path:
+    """Where ``run_world``'s record for these settings, this code and these weights is cached."""
+    key = dict(drive=name, particles=particles, seed=seed, weights=weights_sha, code=code_digest())
+    return cache_root() / "worlds" / f"{name.replace(':', '_')}_{digest(key)}.json"
+
+
 def cached_world(name: str, particles: int, seed: int, weights_sha: str) -> tuple[dict, bool]:
     """``run_world``'s record from the cache, or computed and cached."""
-    key = dict(drive=name, particles=particles, seed=seed, weights=weights_sha, code=code_digest())
-    path = cache_root() / "worlds" / f"{name.replace(':', '_')}_{digest(key)}.json"
+    path = world_cache_path(name, particles, seed, weights_sha)
     if path.is_file():
         return json.loads(path.read_text()), True
     record = run_world(name, particles, seed)
@@ -84,6 +93,29 @@ def cached_world(name: str, particles: int, seed: int, weights_sha: str) -> tupl
     with atomic_path(path) as tmp:
         Path(tmp).write_text(json.dumps(record, default=float))
     return record, False
+
+
+def _worker_init(threads: int) -> None:
+    import torch
+
+    torch.set_num_threads(max(threads, 1))
+
+
+def suite_records(names: list[str], particles: int, seed: int, weights_sha: str, jobs: int, threads: int) -> list[dict]:
+    """Every world's record, in ``names``' order, from the cache or computed (``jobs`` worlds at a
+    time in spawned worker processes when ``jobs > 1``); each world reported on stderr as it ends."""
+
+    def report(name: str, record: dict, hit: bool) -> dict:
+        done = "cached" if hit else f"ran in {record['seconds']:.0f} s"
+        print(f"{name}: {done}", file=sys.stderr, flush=True)
+        return record
+
+    if jobs <= 1:
+        return [report(n, *cached_world(n, particles, seed, weights_sha)) for n in names]
+    context = get_context("spawn")
+    with ProcessPoolExecutor(jobs, mp_context=context, initializer=_worker_init, initargs=(threads,)) as pool:
+        futures = [pool.submit(cached_world, n, particles, seed, weights_sha) for n in names]
+        return [report(n, *f.result()) for n, f in zip(names, futures, strict=True)]
 
 
 def summarise_suite(records: list[dict]) -> dict:
@@ -126,6 +158,7 @@ def _parser() -> ArgumentParser:
     p.add_argument("--particles", type=int_at_least(2), default=2000)
     p.add_argument("--seed", type=non_negative_int, default=0, help="the filter's seed")
     p.add_argument("--threads", type=non_negative_int, default=1, help="torch threads (0: torch's default)")
+    p.add_argument("--jobs", type=int_at_least(1), default=1, help="worlds run at once, in worker processes")
     p.add_argument(
         "--json", type=output_file, default=None, help="write every figure here (default results/worlds_SPLIT.json)"
     )
@@ -144,12 +177,8 @@ def main(argv: list[str] | None = None) -> int:
         torch.set_num_threads(args.threads)
     t0 = time.perf_counter()
     sha = file_sha256(DEFAULT_WEIGHTS)
-    records = []
-    for name in world_names(args.split, args.urban_length, args.highway_length):
-        record, hit = cached_world(name, args.particles, args.seed, sha)
-        done = "cached" if hit else f"ran in {record['seconds']:.0f} s"
-        print(f"{name}: {done}", file=sys.stderr)
-        records.append(record)
+    names = world_names(args.split, args.urban_length, args.highway_length)
+    records = suite_records(names, args.particles, args.seed, sha, args.jobs, args.threads)
     summary = summarise_suite(records)
     print(f"{args.split} worlds; shipped RSL-Net, rslpf.run's filter ({args.particles} particles, seed {args.seed})")
     print("mean e_xy (m) per world; per kind the mean +- standard deviation over worlds")

@@ -214,3 +214,17 @@ class TestWorldsSuite:
         assert urban["worlds"] == 2 and urban["particle_filter"]["mean"] == pytest.approx(2.0)
         assert urban["particle_filter"]["std"] == pytest.approx(np.sqrt(2.0))
         assert urban["filter_below_gnss"] == 0.5 and urban["smoother_below_gnss"] == 0.0
+
+    def test_parallel_suite_reads_each_world_in_order(self, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        import json
+
+        import worlds
+
+        monkeypatch.setenv("RSLPF_CACHE", str(tmp_path))
+        names = ["urban:1:1", "highway:2:1", "urban:3:1"]
+        for i, name in enumerate(names):
+            path = worlds.world_cache_path(name, 10, 0, "sha")
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps({"drive": name, "index": i}))
+        records = worlds.suite_records(names, 10, 0, "sha", jobs=2, threads=1)
+        assert [r["drive"] for r in records] == names and [r["index"] for r in records] == [0, 1, 2]
