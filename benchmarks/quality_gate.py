@@ -59,7 +59,13 @@ def choose_threshold(right: np.ndarray, false_alarms: float) -> float:
     if right.size == 0:
         raise ConfigError("quality_gate: no right-map frames to choose a threshold on")
     ok = [t for t in GRID if np.mean(right < t) <= false_alarms]
-    return float(max(ok)) if ok else float(GRID[0])
+    if not ok:
+        share = float(np.mean(right < GRID[0]))
+        raise ConfigError(
+            f"quality_gate: even the lowest threshold {GRID[0]:g} leaves {share:.1%} of the right-map frames "
+            f"untrusted, more than --false-alarms {false_alarms:g}"
+        )
+    return float(max(ok))
 
 
 def _runs(drive_name: str, other: str, frames: int, particles: int, seed: int, progress: bool) -> dict:

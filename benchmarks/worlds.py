@@ -13,12 +13,14 @@ deviation) over worlds, with the share of worlds whose fused error lies below it
 
 Each world's figures are cached (``$RSLPF_CACHE/worlds``, keyed by the code, the weights and the
 settings), so an interrupted suite resumes with the worlds it has not finished. ``--jobs N`` runs N
-worlds at once in worker processes (one torch thread each): on a machine with N free cores the
-suite takes about 1/N of the time, and each world's figures are those of a serial run.
+worlds at once in worker processes (``--threads`` torch threads and one OpenCV thread each): on a
+machine with N free cores the suite takes about 1/N of the time, with each world's figures those
+of a serial run at the same thread count.
 """
 
 from __future__ import annotations
 
+import inspect
 import json
 import sys
 import time
@@ -79,7 +81,8 @@ def run_world(name: str, particles: int, seed: int) -> dict:
 
 def world_cache_path(name: str, particles: int, seed: int, weights_sha: str) -> Path:
     """Where ``run_world``'s record for these settings, this code and these weights is cached."""
-    key = dict(drive=name, particles=particles, seed=seed, weights=weights_sha, code=code_digest())
+    code = digest([code_digest(), inspect.getsource(run_world)])
+    key = dict(drive=name, particles=particles, seed=seed, weights=weights_sha, code=code)
     return cache_root() / "worlds" / f"{name.replace(':', '_')}_{digest(key)}.json"
 
 
@@ -96,14 +99,19 @@ def cached_world(name: str, particles: int, seed: int, weights_sha: str) -> tupl
 
 
 def _worker_init(threads: int) -> None:
+    import cv2
     import torch
 
-    torch.set_num_threads(max(threads, 1))
+    cv2.setNumThreads(1)
+    if threads:
+        torch.set_num_threads(threads)
 
 
 def suite_records(names: list[str], particles: int, seed: int, weights_sha: str, jobs: int, threads: int) -> list[dict]:
-    """Every world's record, in ``names``' order, from the cache or computed (``jobs`` worlds at a
-    time in spawned worker processes when ``jobs > 1``); each world reported on stderr as it ends."""
+    """Every world's record, in ``names``' order, from the cache or computed; with ``jobs > 1``,
+    ``jobs`` worlds at a time in spawned worker processes (``threads`` torch threads each, 0:
+    torch's default). Each world is reported on stderr, in ``names``' order; the first world that
+    fails cancels those not yet started and raises."""
 
     def report(name: str, record: dict, hit: bool) -> dict:
         done = "cached" if hit else f"ran in {record['seconds']:.0f} s"
@@ -115,7 +123,11 @@ def suite_records(names: list[str], particles: int, seed: int, weights_sha: str,
     context = get_context("spawn")
     with ProcessPoolExecutor(jobs, mp_context=context, initializer=_worker_init, initargs=(threads,)) as pool:
         futures = [pool.submit(cached_world, n, particles, seed, weights_sha) for n in names]
-        return [report(n, *f.result()) for n, f in zip(names, futures, strict=True)]
+        try:
+            return [report(n, *f.result()) for n, f in zip(names, futures, strict=True)]
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
 
 
 def summarise_suite(records: list[dict]) -> dict:

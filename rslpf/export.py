@@ -223,12 +223,13 @@ def main(argv: list[str] | None = None) -> int:
         machine=a.machine,
         commands=a.command,
         notes=a.note,
-        train_bank={
-            **{k: banks["train_bank"].meta[k] for k in ("drives", "samples", "seed")},
-            # with the drives of the weights the run started from (--init-from)
-            "drives": ((data.get("meta") or {}).get("train_bank") or {}).get("drives")
+        train_bank=dict(
+            samples=banks["train_bank"].meta["samples"],
+            seed=banks["train_bank"].meta["seed"],
+            # with the drives of the weights the run started from (--init-from), which the checkpoint records
+            drives=((data.get("meta") or {}).get("train_bank") or {}).get("drives")
             or banks["train_bank"].meta["drives"],
-        },
+        ),
         val_bank={k: banks["val_bank"].meta[k] for k in ("drives", "samples", "seed")},
     )
     export_weights(model, out, meta)

@@ -369,9 +369,15 @@ def run_warnings(drive: Drive, run, measurer: FrameMeasurer, max_sigma_xy_m: flo
             "and the smoother's are unreliable"
         )
     trusted = np.array([r.map_trusted for r in run.log[done[0] :]])
-    final.update(map_quality=float(last.map_quality), map_trusted=bool(last.map_trusted),
+    measured = bool(np.isfinite(last.map_quality))
+    final.update(map_quality=float(last.map_quality) if measured else None, map_trusted=bool(last.map_trusted),
                  map_untrusted_share=float(1.0 - trusted.mean()))  # fmt: skip
-    if not last.map_trusted:
+    if not measured:
+        out.append(
+            "the particle filter has had no measurement since it initialised: its estimates are GNSS and "
+            "odometry alone, and whether the map fits is unknown"
+        )
+    elif not last.map_trusted:
         out.append(
             f"the measurements disagree with the map at the last frame (averaged quality {last.map_quality:.2f} < "
             f"trust_quality {run.config.trust_quality:g}; untrusted on {1.0 - trusted.mean():.0%} of the frames): "

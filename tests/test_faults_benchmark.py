@@ -175,7 +175,6 @@ class TestQualityGate:
         right = np.linspace(0.0, 1.0, 101)  # 0.00, 0.01, ..., 1.00
         assert quality_gate.choose_threshold(right, 0.05) == pytest.approx(0.05)
         assert quality_gate.choose_threshold(np.array([np.nan, 0.9, 0.8]), 0.0) == pytest.approx(0.8)
-        assert quality_gate.choose_threshold(right, 0.0) == pytest.approx(0.01)  # the grid's first
 
     def test_no_frames_is_one_error(self) -> None:
         import quality_gate
@@ -184,6 +183,8 @@ class TestQualityGate:
 
         with pytest.raises(ConfigError, match="no right-map frames"):
             quality_gate.choose_threshold(np.array([np.nan]), 0.05)
+        with pytest.raises(ConfigError, match="lowest threshold 0.01 leaves 1.0% .* more than --false-alarms 0"):
+            quality_gate.choose_threshold(np.linspace(0.0, 1.0, 101), 0.0)
 
 
 class TestWorldsSuite:
@@ -228,3 +229,12 @@ class TestWorldsSuite:
             path.write_text(json.dumps({"drive": name, "index": i}))
         records = worlds.suite_records(names, 10, 0, "sha", jobs=2, threads=1)
         assert [r["drive"] for r in records] == names and [r["index"] for r in records] == [0, 1, 2]
+
+    def test_parallel_suite_raises_a_failing_world_error(self, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+        import worlds
+
+        from rslpf.errors import RslpfError
+
+        monkeypatch.setenv("RSLPF_CACHE", str(tmp_path))
+        with pytest.raises(RslpfError, match="nowhere"):
+            worlds.suite_records(["nowhere:1:1", "nowhere:2:1"], 10, 0, "sha", jobs=2, threads=1)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 import torch
@@ -20,6 +21,7 @@ from rslpf.maps.osm import OSM_CHANNELS
 from rslpf.net.checkpoint import export_weights, load_checkpoint
 from rslpf.net.rslnet import RSLNet
 from rslpf.train import main as train_main
+from rslpf.training.trainer import Trainer
 
 pytest.importorskip("osmium")
 pyproj = pytest.importorskip("pyproj")
@@ -75,6 +77,10 @@ def test_bank_from_a_real_drive_and_a_fine_tuning_run(tmp_path: Path, capsys: py
     assert evaluate_main([*args, "--out", str(tmp_path / "eval")]) == 2
     assert f"trained on a bank that holds {folder.name}; its scans are not a test" in capsys.readouterr().err
     assert not (tmp_path / "eval").exists()
+    # A training checkpoint older than that record: its drives come from its bank.
+    old = SimpleNamespace(trained_on=[])
+    Trainer._inherit_drives(old, {"train_config": {"train_bank": str(bank)}}, tmp_path / "old.pt")
+    assert [Path(d).name for d in old.trained_on] == [folder.name]
 
 
 def test_bank_map_must_fit_the_net(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

@@ -221,6 +221,13 @@ def test_run_warnings_of_converged_spread_and_lost_filters() -> None:
         "radar the map does not explain; the fused estimates are unreliable"
     ]
     assert final["converged"] and not final["map_trusted"] and final["map_untrusted_share"] == pytest.approx(1 / 8)
+    unmeasured = _filter_run(8, 1.0, 2.0, 0.9, quality=float("nan"))
+    warnings, final = run_warnings(drive, unmeasured, none)
+    assert warnings == [
+        "the particle filter has had no measurement since it initialised: its estimates are GNSS and odometry "
+        "alone, and whether the map fits is unknown"
+    ]
+    assert final["map_quality"] is None and not final["map_trusted"]
     never = _filter_run(8, 1.0, 2.0, 0.9)
     never.estimates[:] = np.nan
     warnings, final = run_warnings(drive, never, none)

@@ -2,9 +2,10 @@
 and their loaders' keywords, ``--heading-mode``, ``.npz`` outputs, output folders that vanish
 when the command fails, and priors whose crop leaves the map.
 
-Used by ``rslpf.run``, ``rslpf.evaluate``, ``rslpf.show``, ``rslpf.calibrate``, ``rslpf.export``
-and ``rslpf.data.bank``; the command lines of the top layer may not import each other, so these
-live here, below them.
+Used by ``rslpf.run``, ``rslpf.evaluate``, ``rslpf.show``, ``rslpf.calibrate``, ``rslpf.export``,
+``rslpf.evaluation.real_street`` and ``rslpf.data.bank`` (which re-exports them, their home
+before); the command lines of the top layer may not import each other, so these live here, below
+them.
 """
 
 from __future__ import annotations

@@ -39,7 +39,17 @@ from ..cli import (
     probability,
 )
 from ..errors import ConfigError, RslpfError
-from .arguments import is_drive_folder, loader_kwargs, map_argument, npz_file
+from .arguments import (  # the command-line helpers lived here before rslpf.data.arguments; still importable
+    check_priors_on_map,
+    heading_mode_argument,
+    is_drive_folder,
+    loader_kwargs,
+    made_folder,
+    map_argument,
+    map_kind_of,
+    npz_file,
+    with_cli_hint,
+)
 from .pairs import LABEL_FRAMES, PairBank, PairConfig
 
 __all__ = [
@@ -47,6 +57,16 @@ __all__ = [
     "build_bank",
     "main",
     "check_bank_fits",
+    # re-exported from rslpf.data.arguments
+    "made_folder",
+    "map_argument",
+    "heading_mode_argument",
+    "npz_file",
+    "map_kind_of",
+    "is_drive_folder",
+    "loader_kwargs",
+    "with_cli_hint",
+    "check_priors_on_map",
 ]
 
 log = logging.getLogger(__name__)

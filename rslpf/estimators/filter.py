@@ -67,7 +67,8 @@ _UNKNOWN_GAP_S = 1e6
 _CHI2_2DOF_99 = 9.21  # chi-square, 2 dof, 99%
 
 # ParticleFilterConfig.trust_quality: the largest threshold that leaves at most 5% of the right-map
-# frames of validation drives urban:2001 and highway:2002 untrusted (benchmarks/quality_gate.py).
+# frames untrusted, pooled over validation drives urban:2001 and highway:2002 with GNSS on and off
+# (0.3% urban, 9.1% highway; benchmarks/quality_gate.py).
 TRUST_QUALITY = 0.38
 
 

@@ -179,7 +179,7 @@ class Trainer:
         each must fit this run's net config exactly."""
         data = load_checkpoint(path)
         state = data["model"]
-        self._inherit_drives(data)
+        self._inherit_drives(data, path)
         for name in modules:
             module = getattr(self.model, name, None)
             if not isinstance(module, nn.Module):
@@ -194,9 +194,19 @@ class Trainer:
                 raise RslpfError(f"{path}: its {name} does not fit net config {net!r}: {reason}") from exc
         print(f"initialised {', '.join(modules)} from {path}", file=sys.stderr)
 
-    def _inherit_drives(self, data: dict) -> None:
-        drives = ((data.get("meta") or {}).get("train_bank") or {}).get("drives") or []
-        self.trained_on = list(dict.fromkeys([*self.trained_on, *(str(d) for d in drives)]))
+    def _inherit_drives(self, data: dict, path: Path) -> None:
+        """Add the drives the weights in ``data`` (read from ``path``) learnt from: their recorded
+        list, or for a training checkpoint older than that record its bank's, where it still opens."""
+        drives = ((data.get("meta") or {}).get("train_bank") or {}).get("drives")
+        bank = (data.get("train_config") or {}).get("train_bank")
+        if drives is None and bank:
+            try:
+                drives = PairBank.open(bank).meta.get("drives", [])
+            except (RslpfError, OSError, ValueError):
+                drives = None
+        if drives is None:
+            log.warning("%s records no training drives: no evaluation can refuse the drives it learnt from", path)
+        self.trained_on = list(dict.fromkeys([*self.trained_on, *(str(d) for d in drives or [])]))
 
     def _optimizer_for(self, stage: str) -> torch.optim.Optimizer:
         """AdamW over the stage's modules. End to end, the pre-trained h and g move at
@@ -231,7 +241,7 @@ class Trainer:
         if data["net_config"] != self.net_config.to_dict():
             raise RslpfError(f"{path}: checkpoint is for another net config; use another --out")
         self.model.load_state_dict(data["model"])
-        self._inherit_drives(data)
+        self._inherit_drives(data, path)
         self.state = dict(data["state"])
         self.optimizer = self._optimizer_for(STAGES[min(self.state["stage"], len(STAGES) - 1)])
         if data.get("optimizer") is not None:
