@@ -8,8 +8,10 @@ seeds from the validation range (2000-2099) for choices. Each world is one drive
 / ``--highway-length`` metres, every frame at 4 Hz) through the whole ``rslpf.run`` pipeline
 (the shipped RSL-Net imagery weights, the tuned filter and smoother presets): per-frame RSL-Net at
 the GNSS prior, the particle filter, the smoother and GNSS alone, scored against the truth.
-Printed: each world's mean e_xy per method, and per kind the mean and the spread (standard
-deviation) over worlds, with the share of worlds whose fused error lies below its GNSS-alone error.
+Printed: each world's mean e_xy per method and the length of its GNSS's mean offset (the drive's
+mean GNSS bias, which over one drive the map alignment cannot tell from the map's own error), and
+per kind the mean and the spread (standard deviation) over worlds, with the share of worlds whose
+fused error lies below its GNSS-alone error.
 
 Each world's figures are cached (``$RSLPF_CACHE/worlds``, keyed by the code, the weights and the
 settings), so an interrupted suite resumes with the worlds it has not finished. ``--jobs N`` runs N
@@ -53,6 +55,23 @@ def world_names(split: str, urban_length: float, highway_length: float) -> list[
     return [f"{kind}:{seed}:{lengths[kind]:g}" for kind, seeds in SUITES[split].items() for seed in seeds]
 
 
+def mean_offset(track: np.ndarray, truth: np.ndarray) -> list[float] | None:
+    """A track's mean world-frame position error (east, north) in metres over the frames it has:
+    the part of its error one constant offset explains (for GNSS, the drive's mean bias, which one
+    drive cannot tell from the map's own error)."""
+    d = np.asarray(track, float)[:, :2] - np.asarray(truth, float)[:, :2]
+    d = d[np.isfinite(d).all(1)]
+    return [float(v) for v in d.mean(0)] if len(d) else None
+
+
+def gnss_offset(name: str) -> list[float] | None:
+    """The drive's mean GNSS error (east, north) in metres, from the (cached) drive alone."""
+    from rslpf.data.drives import load_drive
+
+    drive = load_drive(name)
+    return mean_offset(drive.gnss, drive.poses)
+
+
 def run_world(name: str, particles: int, seed: int) -> dict:
     """One world through ``rslpf.run``'s pipeline: each method's figures, the run's timings and
     warnings."""
@@ -71,7 +90,8 @@ def run_world(name: str, particles: int, seed: int) -> dict:
         drive=name,
         frames=len(drive),
         length_m=float(drive.length_m),
-        methods={k: scores[k] for k in METHODS},
+        methods={k: {**scores[k], "mean_offset_m": mean_offset(res["tracks"][k], drive.poses)} for k in METHODS},
+        gnss_offset_m=mean_offset(drive.gnss, drive.poses),
         warnings=warnings,
         filter_final=final,
         timings=res["timings"],
@@ -150,15 +170,17 @@ def summarise_suite(records: list[dict]) -> dict:
 
 def _table(records: list[dict], summary: dict) -> str:
     lines = [
-        "| world | frames | per-frame RSL-Net | particle filter | smoother | GNSS | warnings |",
-        "|---|---|---|---|---|---|---|",
+        "| world | frames | per-frame RSL-Net | particle filter | smoother | GNSS | GNSS mean offset | warnings |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in records:
         e = [f"{r['methods'][m]['e_xy_mean']:.2f}" for m in METHODS]
-        lines.append(f"| {r['drive']} | {r['frames']} | {' | '.join(e)} | {len(r['warnings'])} |")
+        offset = r.get("gnss_offset_m")
+        bias = f"{np.hypot(*offset):.2f}" if offset else "-"
+        lines.append(f"| {r['drive']} | {r['frames']} | {' | '.join(e)} | {bias} | {len(r['warnings'])} |")
     for kind, s in summary.items():
         cells = [f"{s[m]['mean']:.2f} +- {s[m]['std']:.2f}" for m in METHODS]
-        lines.append(f"| **{kind}, {s['worlds']} worlds** | | {' | '.join(cells)} | |")
+        lines.append(f"| **{kind}, {s['worlds']} worlds** | | {' | '.join(cells)} | | |")
     return "\n".join(lines)
 
 
@@ -191,6 +213,8 @@ def main(argv: list[str] | None = None) -> int:
     sha = file_sha256(DEFAULT_WEIGHTS)
     names = world_names(args.split, args.urban_length, args.highway_length)
     records = suite_records(names, args.particles, args.seed, sha, args.jobs, args.threads)
+    for r in records:  # records cached before the offsets were kept: the drive's alone is cheap
+        r.setdefault("gnss_offset_m", gnss_offset(r["drive"]))
     summary = summarise_suite(records)
     print(f"{args.split} worlds; shipped RSL-Net, rslpf.run's filter ({args.particles} particles, seed {args.seed})")
     print("mean e_xy (m) per world; per kind the mean +- standard deviation over worlds")

@@ -238,3 +238,13 @@ class TestWorldsSuite:
         monkeypatch.setenv("RSLPF_CACHE", str(tmp_path))
         with pytest.raises(RslpfError, match="nowhere"):
             worlds.suite_records(["nowhere:1:1", "nowhere:2:1"], 10, 0, "sha", jobs=2, threads=1)
+
+    def test_mean_offset_is_the_constant_part_of_the_error(self) -> None:
+        import worlds
+
+        truth = np.column_stack([np.arange(5.0), np.zeros(5), np.zeros(5)])
+        track = truth + [2.0, -1.0, 0.0]
+        track[1] += [10.0, 0.0, 0.0]
+        track[3, :2] = np.nan  # a frame without an estimate
+        assert worlds.mean_offset(track, truth) == pytest.approx([4.5, -1.0])
+        assert worlds.mean_offset(np.full((5, 2), np.nan), truth) is None
