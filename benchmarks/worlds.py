@@ -36,6 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from common import code_digest  # noqa: E402
+from quality_gate import choose_threshold  # noqa: E402
 
 from rslpf.cache import atomic_path, cache_root, digest, write_report  # noqa: E402
 from rslpf.cli import ArgumentParser, cli_main, int_at_least, non_negative_int, output_file, positive_float  # noqa: E402
@@ -92,6 +93,10 @@ def run_world(name: str, particles: int, seed: int) -> dict:
         length_m=float(drive.length_m),
         methods={k: {**scores[k], "mean_offset_m": mean_offset(res["tracks"][k], drive.poses)} for k in METHODS},
         gnss_offset_m=mean_offset(drive.gnss, drive.poses),
+        # the filter's averaged measurement quality per frame (None before its first measurement)
+        map_quality=[
+            None if not np.isfinite(r.map_quality) else round(float(r.map_quality), 4) for r in res["filter"].log
+        ],
         warnings=warnings,
         filter_final=final,
         timings=res["timings"],
@@ -150,6 +155,14 @@ def suite_records(names: list[str], particles: int, seed: int, weights_sha: str,
             raise
 
 
+def _pooled_untrusted(rows: list[dict]) -> float | None:
+    """The share of frames (from the filter's initialisation on) that did not trust the map,
+    pooled over the worlds."""
+    shares = [(r["filter_final"].get("map_untrusted_share"), r["frames"]) for r in rows]
+    shares = [(s, n) for s, n in shares if s is not None]
+    return float(sum(s * n for s, n in shares) / sum(n for _, n in shares)) if shares else None
+
+
 def summarise_suite(records: list[dict]) -> dict:
     """Per kind (urban, highway): each method's mean e_xy, averaged over worlds, with the spread
     over worlds (standard deviation), and the share of worlds whose fused estimate beats GNSS."""
@@ -164,7 +177,14 @@ def summarise_suite(records: list[dict]) -> dict:
             **{m: {"mean": float(v.mean()), "std": float(v.std(ddof=1)) if v.size > 1 else 0.0} for m, v in e.items()},
             "filter_below_gnss": float(np.mean(e["particle_filter"] < e["gnss"])),
             "smoother_below_gnss": float(np.mean(e["smoother"] < e["gnss"])),
+            # right maps all: how often the filter's map trust says otherwise, pooled over frames
+            "map_untrusted_share": _pooled_untrusted(rows),
+            "map_untrusted_at_end": float(np.mean([not r["filter_final"].get("map_trusted", True) for r in rows])),
         }
+        traces = [np.array(r["map_quality"], float) for r in rows if "map_quality" in r]
+        if len(traces) == len(rows):
+            q = np.concatenate(traces)
+            out[kind]["trust_quality_for_5pct"] = choose_threshold(q, 0.05)
     return out
 
 
@@ -220,10 +240,18 @@ def main(argv: list[str] | None = None) -> int:
     print("mean e_xy (m) per world; per kind the mean +- standard deviation over worlds")
     print(_table(records, summary))
     for kind, s in summary.items():
-        print(
-            f"{kind}: particle filter below GNSS on {s['filter_below_gnss']:.0%} of the worlds, "
-            f"smoother on {s['smoother_below_gnss']:.0%}"
+        line = (
+            f"{kind}: particle filter below GNSS on {s['filter_below_gnss']:.0%} of the worlds, smoother on "
+            f"{s['smoother_below_gnss']:.0%}"
         )
+        if s["map_untrusted_share"] is not None:
+            line += (
+                f"; the filter distrusted these right maps on {s['map_untrusted_share']:.1%} of the frames and at "
+                f"the end of {s['map_untrusted_at_end']:.0%} of the drives"
+            )
+        if "trust_quality_for_5pct" in s:
+            line += f"; 5% of their frames average a quality below {s['trust_quality_for_5pct']:.2f}"
+        print(line)
     seconds = time.perf_counter() - t0
     print(f"{seconds:.0f} s")
     write_report(

@@ -203,18 +203,26 @@ class TestWorldsSuite:
     def test_summary_means_spreads_and_shares(self) -> None:
         import worlds
 
-        def record(name: str, pf: float, gnss: float) -> dict:
+        def record(name: str, pf: float, gnss: float, untrusted: float, frames: int) -> dict:
             methods = {m: {"e_xy_mean": 2.0} for m in worlds.METHODS}
             methods["particle_filter"] = {"e_xy_mean": pf}
             methods["gnss"] = {"e_xy_mean": gnss}
-            return {"drive": name, "methods": methods}
+            final = {"map_untrusted_share": untrusted, "map_trusted": untrusted < 0.5}
+            return {"drive": name, "methods": methods, "frames": frames, "filter_final": final}
 
-        summary = worlds.summarise_suite([record("urban:1:1", 1.0, 2.0), record("urban:2:1", 3.0, 2.0)])
+        records = [record("urban:1:1", 1.0, 2.0, 0.0, 300), record("urban:2:1", 3.0, 2.0, 0.6, 100)]
+        summary = worlds.summarise_suite(records)
         assert set(summary) == {"urban"}
         urban = summary["urban"]
         assert urban["worlds"] == 2 and urban["particle_filter"]["mean"] == pytest.approx(2.0)
         assert urban["particle_filter"]["std"] == pytest.approx(np.sqrt(2.0))
         assert urban["filter_below_gnss"] == 0.5 and urban["smoother_below_gnss"] == 0.0
+        assert urban["map_untrusted_share"] == pytest.approx(0.15) and urban["map_untrusted_at_end"] == 0.5
+        assert "trust_quality_for_5pct" not in urban  # records without per-frame traces
+        for r, trace in zip(records, ([None] + [0.5] * 19, [0.05] + [0.9] * 19), strict=True):
+            r["map_quality"] = trace
+        # 39 frames with a quality: only the 0.05 lies below 0.5 (2.6%); below 0.51 lie 20 (51%)
+        assert worlds.summarise_suite(records)["urban"]["trust_quality_for_5pct"] == pytest.approx(0.5)
 
     def test_parallel_suite_reads_each_world_in_order(self, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
         import json
