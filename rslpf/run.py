@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import argparse
 import csv
+import ctypes
+import functools
 import io
 import logging
 import resource
@@ -214,6 +216,61 @@ def estimator_configs(cfg: RunConfig) -> tuple[ParticleFilterConfig, SmootherCon
     )
 
 
+@functools.cache
+def _malloc_trim():
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        return ctypes.CDLL("libc.so.6").malloc_trim
+    except (OSError, AttributeError):  # not glibc
+        return None
+
+
+def release_free_heap() -> bool:
+    """Hand the C heap's free pages back to the system (glibc's ``malloc_trim``); False where
+    there is no glibc."""
+    trim = _malloc_trim()
+    if trim is None:
+        return False
+    trim(0)
+    return True
+
+
+def resident_bytes() -> int | None:
+    """This process's resident memory in bytes (Linux; None elsewhere)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * resource.getpagesize()
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+class HeapTrimmer:
+    """Call once a frame: hands the C heap's free pages back (``release_free_heap``) when the
+    resident memory has grown by ``headroom_mb`` since the last hand-back. Over a long drive the
+    network's and the simulator's multi-megabyte temporaries, allocated and freed by several
+    threads, can leave free pages in glibc's arenas that it keeps: a robotcar_01 run grew by up to
+    8 MB a frame (1.3 GB at frame 700, 479 MB once trimmed), none of it live. Only past the
+    headroom, so that the pages each frame frees and reuses are not faulted in again every frame."""
+
+    def __init__(self, headroom_mb: float = 256.0) -> None:
+        self.headroom = headroom_mb * 1e6
+        self.floor: int | None = None
+        self.trims = 0
+
+    def __call__(self) -> bool:
+        rss = resident_bytes()
+        if rss is None:
+            return False
+        if self.floor is None or rss < self.floor:
+            self.floor = rss
+        if rss - self.floor < self.headroom or not release_free_heap():
+            return False
+        self.trims += 1
+        self.floor = resident_bytes() or rss
+        return True
+
+
 def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
     """Run every method over ``drive`` in one pass per frame: each scan is read (or simulated)
     once and measured in one batched call at the per-frame baseline's prior (the GNSS fix and
@@ -239,6 +296,7 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
     what = "per-frame RSL-Net and particle filter" if cfg.per_frame else "particle filter"
     bar = tqdm(total=n, desc=what, unit="frame")
     pf_config, smoother_config = estimator_configs(cfg)
+    trim_heap = HeapTrimmer()
 
     def closed_loop(i: int, predicted: np.ndarray) -> Measurement | None:
         baseline, m = measurer(i, [tracks["gnss"][i] if cfg.per_frame else None, predicted])
@@ -246,6 +304,7 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
             per_frame[i] = baseline.pose
         if m is not None:
             measurements[i] = m.summary(smoother_config.max_modes, smoother_config.mode_separation_m)
+        trim_heap()
         bar.update(i + 1 - bar.n)
         return m
 
@@ -256,6 +315,7 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
     timings["filter_total_s"] = time.perf_counter() - t0
     timings["sensor_s"] = measurer.seconds_sensor
     timings["data_s"] = measurer.seconds_data
+    timings["heap_trims"] = trim_heap.trims
     tracks["per_frame"] = per_frame
     tracks["particle_filter"] = run.estimates
 
@@ -583,6 +643,7 @@ def main(argv: list[str] | None = None) -> int:
             seconds_load_drive=t_load,
             seconds_total=time.perf_counter() - t_start,
             peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+            heap_trims=tm["heap_trims"],
             filter_skipped=res["filter"].skipped(),
             measurement_skipped=len(res["measurer"].skipped),
             frames_off_map=len({i for i, why in res["measurer"].skipped if why.startswith("crop off the map")}),
