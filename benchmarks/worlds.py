@@ -92,7 +92,6 @@ def run_world(name: str, particles: int, seed: int) -> dict:
         frames=len(drive),
         length_m=float(drive.length_m),
         methods={k: {**scores[k], "mean_offset_m": mean_offset(res["tracks"][k], drive.poses)} for k in METHODS},
-        gnss_offset_m=mean_offset(drive.gnss, drive.poses),
         # the filter's averaged measurement quality per frame (None before its first measurement)
         map_quality=[
             None if not np.isfinite(r.map_quality) else round(float(r.map_quality), 4) for r in res["filter"].log
@@ -234,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
     names = world_names(args.split, args.urban_length, args.highway_length)
     records = suite_records(names, args.particles, args.seed, sha, args.jobs, args.threads)
     for r in records:  # records cached before the offsets were kept: the drive's alone is cheap
-        r.setdefault("gnss_offset_m", gnss_offset(r["drive"]))
+        r.setdefault("gnss_offset_m", r["methods"]["gnss"].get("mean_offset_m") or gnss_offset(r["drive"]))
     summary = summarise_suite(records)
     print(f"{args.split} worlds; shipped RSL-Net, rslpf.run's filter ({args.particles} particles, seed {args.seed})")
     print("mean e_xy (m) per world; per kind the mean +- standard deviation over worlds")

@@ -39,17 +39,8 @@ from ..cli import (
     probability,
 )
 from ..errors import ConfigError, RslpfError
-from .arguments import (  # the command-line helpers lived here before rslpf.data.arguments; still importable
-    check_priors_on_map,
-    heading_mode_argument,
-    is_drive_folder,
-    loader_kwargs,
-    made_folder,
-    map_argument,
-    map_kind_of,
-    npz_file,
-    with_cli_hint,
-)
+from . import arguments as _arguments
+from .arguments import is_drive_folder, loader_kwargs, map_argument, npz_file
 from .pairs import LABEL_FRAMES, PairBank, PairConfig
 
 __all__ = [
@@ -57,17 +48,15 @@ __all__ = [
     "build_bank",
     "main",
     "check_bank_fits",
-    # re-exported from rslpf.data.arguments
-    "made_folder",
-    "map_argument",
-    "heading_mode_argument",
-    "npz_file",
-    "map_kind_of",
-    "is_drive_folder",
-    "loader_kwargs",
-    "with_cli_hint",
-    "check_priors_on_map",
+    *_arguments.__all__,  # the command-line helpers lived here before rslpf.data.arguments
 ]
+
+
+def __getattr__(name: str):  # noqa: ANN202 - the moved helpers, resolved on first use
+    if name in _arguments.__all__:
+        return getattr(_arguments, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 log = logging.getLogger(__name__)
 
