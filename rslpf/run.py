@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import ctypes
-import functools
 import io
 import logging
 import resource
@@ -51,6 +49,7 @@ from .errors import ConfigError, OutsideMapError
 from .evaluation.metrics import pose_errors, summarise
 from .geometry import compose
 from .maps.alignment import MapAlignment, known_map_alignment
+from .memory import HeapTrimmer
 from .net.rescore import HEADING_MODE_HELP
 from .sensor.measurement import Measurement, MeasurementSummary
 
@@ -214,61 +213,6 @@ def estimator_configs(cfg: RunConfig) -> tuple[ParticleFilterConfig, SmootherCon
         filter_preset(preset, **{k: v for k, v in pf.items() if v is not None}),
         smoother_preset(preset, **{k: v for k, v in sm.items() if v is not None}),
     )
-
-
-@functools.cache
-def _malloc_trim():
-    if not sys.platform.startswith("linux"):
-        return None
-    try:
-        return ctypes.CDLL("libc.so.6").malloc_trim
-    except (OSError, AttributeError):  # not glibc
-        return None
-
-
-def release_free_heap() -> bool:
-    """Hand the C heap's free pages back to the system (glibc's ``malloc_trim``); False where
-    there is no glibc."""
-    trim = _malloc_trim()
-    if trim is None:
-        return False
-    trim(0)
-    return True
-
-
-def resident_bytes() -> int | None:
-    """This process's resident memory in bytes (Linux; None elsewhere)."""
-    try:
-        with open("/proc/self/statm") as f:
-            return int(f.read().split()[1]) * resource.getpagesize()
-    except (OSError, ValueError, IndexError):
-        return None
-
-
-class HeapTrimmer:
-    """Call once a frame: hands the C heap's free pages back (``release_free_heap``) when the
-    resident memory has grown by ``headroom_mb`` since the last hand-back. Over a long drive the
-    network's and the simulator's multi-megabyte temporaries, allocated and freed by several
-    threads, can leave free pages in glibc's arenas that it keeps: a robotcar_01 run grew by up to
-    8 MB a frame (1.3 GB at frame 700, 479 MB once trimmed), none of it live. Only past the
-    headroom, so that the pages each frame frees and reuses are not faulted in again every frame."""
-
-    def __init__(self, headroom_mb: float = 256.0) -> None:
-        self.headroom = headroom_mb * 1e6
-        self.floor: int | None = None
-        self.trims = 0
-
-    def __call__(self) -> bool:
-        rss = resident_bytes()
-        if rss is None:
-            return False
-        if self.floor is None or rss < self.floor:
-            self.floor = rss
-        if rss - self.floor < self.headroom or not release_free_heap():
-            return False
-        self.trims += 1
-        self.floor = resident_bytes() or rss
-        return True
 
 
 def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:

@@ -270,6 +270,9 @@ COMPARE_CASES = [
     Case(_COMPARE, ("--json", "{file}/compare.json"), "is a file, not a folder"),
     Case(_COMPARE, ("--image-size", "0"), "argument --image-size: must be an integer >= 1"),
     Case(_COMPARE, ("--image-res", "0"), "argument --image-res: must be a number > 0"),
+    Case(_COMPARE, ("--radar", "bins=3"), "argument --radar: 'bins=3': expected NAME=VALUE with NAME one of"),
+    Case(_COMPARE, ("--radar", "gain_db=loud"), "argument --radar: 'gain_db=loud': 'loud' is not a number"),
+    Case(_COMPARE, ("--radar", "rays_per_azimuth=2.5"), "rays_per_azimuth is an integer"),
 ]
 
 _EKF, _GRAPH = "examples/ekf_filterpy.py", "examples/gtsam_own_graph.py"
@@ -498,6 +501,7 @@ REAL_STREET_CASES = _cases(
     (("--drive", "{oxford}", "--map", "{far_osm}", *_RS_OUT), "far.osm covers ["),
     ((*_RS, "--shifts", "0", *_RS_OUT), "argument --shifts: must be an integer >= 1, got '0'"),
     ((*_RS, "--seed", "-1", *_RS_OUT), "argument --seed: must be an integer >= 0"),
+    ((*_RS, "--radar", "gain_db=inf", *_RS_OUT), "argument --radar: 'gain_db=inf': must be a finite number"),
     ((*_RS, "--extrinsics", "{missing}", *_RS_OUT), "argument --extrinsics: "),
     ((*_RS, "--out", "{file}"), "argument --out: "),
     ((*_RS, "--out", "{file}/street"), "is a file, not a folder"),

@@ -18,7 +18,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "rslpf"
 #: folders sharing a layer do not import each other.
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("rslpf.errors",),
-    ("rslpf", "rslpf.geometry", "rslpf.cache", "rslpf.cli"),
+    ("rslpf", "rslpf.geometry", "rslpf.cache", "rslpf.cli", "rslpf.memory"),
     ("rslpf.radar", "rslpf.maps"),
     ("rslpf.net", "rslpf.sim"),
     ("rslpf.data",),

@@ -13,6 +13,7 @@ from rslpf.maps.vector import OsmLine, OsmMapData, OsmPolygon
 from rslpf.radar.scan import RadarScan
 from rslpf.run import subsample_drive
 from rslpf.sim.osm_world import TYPICAL_HEIGHT_M, to_local, world_from_osm
+from rslpf.sim.radar import RadarConfig, with_overrides
 
 pytest.importorskip("shapely")
 
@@ -51,6 +52,10 @@ def test_structure_statistics_of_a_known_scan() -> None:
         10 / 409, abs=1e-6
     )  # the streak hides one ring bin
     assert s["median_strong_range_m"] == pytest.approx(0.0216 + 200 * 0.0432)
+    # by range: the ring (8.7 m) in 3-10 m, the ten returns behind it (21.6 m) in 20-40 m
+    assert s["strong_share_3_10m"] > 0 and s["strong_share_10_20m"] == 0
+    assert s["strong_share_20_40m"] == pytest.approx(10 / (400 * 463), rel=0.01) and s["strong_share_40_60m"] == 0
+    assert np.isnan(s["strong_share_60_100m"])  # beyond the 43 m scan
 
 
 def test_the_real_street(shared_data: Path) -> None:
@@ -59,6 +64,10 @@ def test_the_real_street(shared_data: Path) -> None:
     sub, _ = subsample_drive(drive, every=5)
     result = compare(sub, shifts=1)
     s = result["summary"]
+    brighter = compare(sub, shifts=1, radar=with_overrides(RadarConfig(), {"gain_db": 73.0}))
+    assert brighter["radar_config"]["gain_db"] == 73.0 and result["radar_config"]["gain_db"] == RadarConfig().gain_db
+    assert brighter["summary"]["strong_share_sim"] > s["strong_share_sim"]  # the same scenes, 6 dB more gain
+    assert brighter["summary"]["strong_share_real"] == s["strong_share_real"]
     assert len(result["scans"]) == 3 and result["world"]["buildings"] > 100
     assert -1 <= s["cartesian_correlation"] <= 1 and 0 <= s["near_structure_all"] <= 1
     assert s["streaks_real"] >= 0 and "| Cartesian correlation |" in format_summary(s)

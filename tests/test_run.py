@@ -293,26 +293,3 @@ def test_a_failed_run_removes_the_folder_it_made(real_drive, tmp_path, monkeypat
     (kept / "notes.txt").write_text("mine\n")
     assert main([*_real_args(real_drive, "--allow-partial"), "--out", str(kept)]) == status
     assert (kept / "notes.txt").read_text() == "mine\n"
-
-
-def test_release_free_heap_uses_glibc_where_there_is_one() -> None:
-    import platform
-    import sys
-
-    from rslpf.run import release_free_heap
-
-    glibc = sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"
-    assert release_free_heap() is glibc
-
-
-def test_heap_trimmer_trims_only_after_the_headroom(monkeypatch: pytest.MonkeyPatch) -> None:
-    import rslpf.run as run_module
-
-    rss = iter([500e6, 600e6, 760e6, 480e6, 700e6])
-    monkeypatch.setattr(run_module, "resident_bytes", lambda: int(next(rss)))
-    calls = []
-    monkeypatch.setattr(run_module, "release_free_heap", lambda: calls.append(1) or True)
-    trim = run_module.HeapTrimmer(headroom_mb=256.0)
-    # 500 MB: the floor; 600: under 756; 760: trims, and 480 MB after becomes the floor; 700: under 736
-    assert [trim(), trim(), trim(), trim()] == [False, False, True, False]
-    assert trim.trims == 1 and len(calls) == 1 and trim.floor == 480e6

@@ -3,17 +3,18 @@ partial penetration, weak flat ground, vehicles, the realism statistics."""
 
 from __future__ import annotations
 
+import argparse
 import time
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from rslpf.errors import ShapeError
+from rslpf.errors import ConfigError, ShapeError
 from rslpf.geometry import radar_pixel_from_vehicle, transform_points
 from rslpf.radar.scan import polar_to_cartesian
 from rslpf.sim.compare_real import scan_statistics, street_world, sweep_poses
-from rslpf.sim.radar import RadarConfig, RadarSimulator
+from rslpf.sim.radar import RadarConfig, RadarSimulator, parse_setting, with_overrides
 from rslpf.sim.types import Area, Building, CarSet, LineFeature, PointSet, RoadGraph, World
 
 CLEAN = RadarConfig(stochastic=False)
@@ -272,6 +273,30 @@ def test_scan_of_a_generated_world():
     poses, ts = sweep_poses(mid, 10.0, 0.0, RadarConfig())
     scan = RadarSimulator(world).simulate(poses, ts, np.random.default_rng(0))
     assert scan.power.max() > 80 / 255
+
+
+def test_radar_overrides_change_the_physics_not_the_sensor():
+    cfg = with_overrides(RadarConfig(), {"gain_db": 70.5, "rays_per_azimuth": 3})
+    assert cfg.gain_db == 70.5 and cfg.rays_per_azimuth == 3 and isinstance(cfg.rays_per_azimuth, int)
+    assert with_overrides(RadarConfig(), {}) == RadarConfig()
+    for bad, words in (({"bins": 10}, "not numeric physics fields"), ({"stochastic": 0}, "not numeric physics"),
+                       ({"gain_db": float("nan")}, "must be a finite float"),
+                       ({"rays_per_azimuth": 2.5}, "must be a finite int")):  # fmt: skip
+        with pytest.raises(ConfigError, match=words):
+            with_overrides(RadarConfig(), bad)
+    assert parse_setting(" gain_db=70") == ("gain_db", 70.0)
+    for text in ("gain_db", "gain=3", "gain_db=x", "gain_db=nan", "range_step_bins=1.5"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            parse_setting(text)
+
+
+def test_more_gain_brightens_the_same_scene(street):
+    poses, ts = sweep_poses(np.array([0.0, 0.0, 0.0]), 0.0, 0.0, CLEAN)
+    base = RadarSimulator(street, CLEAN).simulate(poses, ts, np.random.default_rng(0))
+    louder = RadarSimulator(street, with_overrides(CLEAN, {"gain_db": CLEAN.gain_db + 6.0})).simulate(
+        poses, ts, np.random.default_rng(0)
+    )
+    assert louder.power.mean() > base.power.mean() and (louder.power > 60 / 255).sum() > (base.power > 60 / 255).sum()
 
 
 def test_quantisation_table_matches_the_formula():

@@ -14,6 +14,7 @@ import numpy as np
 from ..data.drive import frame_velocity
 from ..errors import OutsideMapError
 from ..maps.alignment import MapAlignment
+from ..memory import HeapTrimmer
 from ..radar.scan import rotate_north_up
 from .metrics import pose_errors, ratio_under_threshold, summarise
 
@@ -88,7 +89,9 @@ def predict(drive, sensor, frames: np.ndarray, priors: np.ndarray, batch_size: i
     ms = np.full(frames.size, np.nan)
     ms_data = np.full(frames.size, np.nan)
     last = None
+    trim_heap = HeapTrimmer()
     for start in tqdm(range(0, frames.size, batch_size), desc=f"evaluate {drive.name}", disable=not progress):
+        trim_heap()
         idx = np.arange(start, min(start + batch_size, frames.size))
         t0 = time.perf_counter()
         scans = []

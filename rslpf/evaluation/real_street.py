@@ -28,6 +28,8 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Callable
+from dataclasses import asdict
+from itertools import pairwise
 from pathlib import Path
 
 import cv2
@@ -48,13 +50,19 @@ from ..errors import RslpfError
 from ..radar.scan import RadarScan, polar_to_cartesian
 from ..sim.compare_real import scan_statistics, sweep_poses
 from ..sim.osm_world import OsmWorldConfig, to_local, world_from_osm
-from ..sim.radar import RadarSimulator
+from ..sim.radar import RadarConfig, RadarSimulator, parse_setting, with_overrides
+from ..sim.structure import (
+    MIN_RANGE_M,
+    RANGE_BANDS_M,
+    STRONG,
+    first_strong,
+    ranges_m,
+    structure_statistics,
+    uint8_power,
+)
 
 __all__ = ["STRONG", "structure_statistics", "pair_statistics", "near_structure", "compare", "main"]
 
-STRONG = 60  # uint8 power of a strong return (2% of the real Oxford bins exceed it)
-MIN_RANGE_M = 3.0
-STREAK_LEVEL, STREAK_SHARE = 40, 0.3
 CART_SIZE, CART_RES = 256, 0.65
 
 
@@ -63,40 +71,6 @@ def _nanmean(values: list[float] | np.ndarray) -> float:
     v = np.asarray(values, np.float64)
     v = v[np.isfinite(v)]
     return float(v.mean()) if v.size else float("nan")
-
-
-def _u8(scan: RadarScan) -> np.ndarray:
-    return np.round(np.clip(scan.power, 0, 1) * 255.0)
-
-
-def _ranges(scan: RadarScan) -> np.ndarray:
-    return scan.first_bin_range + np.arange(scan.power.shape[1]) * scan.range_resolution
-
-
-def _first_strong(p: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Range (m) of each azimuth's first strong bin beyond MIN_RANGE_M (NaN where none)."""
-    strong = (p > STRONG) & (r[None, :] >= MIN_RANGE_M)
-    have = strong.any(1)
-    return np.where(have, r[np.argmax(strong, axis=1)], np.nan)
-
-
-def structure_statistics(scan: RadarScan) -> dict[str, float]:
-    """Strong returns behind the first, peaks per azimuth, median range of strong returns,
-    bright azimuth streaks, of one scan."""
-    p, r = _u8(scan), _ranges(scan)
-    strong = (p > STRONG) & (r[None, :] >= MIN_RANGE_M)
-    first = _first_strong(p, r)
-    behind = strong & (r[None, :] > first[:, None] + 5.0)
-    rising = (p[:, 1:-1] > p[:, :-2]) & (p[:, 1:-1] >= p[:, 2:]) & strong[:, 1:-1]
-    return {
-        "strong_share": float(strong.mean()),
-        "behind_first_share": float(behind.sum() / max(strong.sum(), 1)),
-        "peaks_per_azimuth": float(rising.sum(1).mean()),
-        "median_strong_range_m": float(np.median(np.broadcast_to(r, p.shape)[strong]))
-        if strong.any()
-        else float("nan"),
-        "streaks": int(((p > STREAK_LEVEL).mean(1) > STREAK_SHARE).sum()),
-    }
 
 
 def _cartesian(scan: RadarScan, velocity: np.ndarray | None) -> np.ndarray:
@@ -108,7 +82,7 @@ def pair_statistics(real: RadarScan, sim: RadarScan, velocity: np.ndarray | None
     """Cartesian correlation and first-strong-return agreement of two scans."""
     a, b = _cartesian(real, velocity).ravel(), _cartesian(sim, None).ravel()
     corr = float(np.corrcoef(a, b)[0, 1]) if a.std() > 0 and b.std() > 0 else float("nan")
-    fr, fs = _first_strong(_u8(real), _ranges(real)), _first_strong(_u8(sim), _ranges(sim))
+    fr, fs = first_strong(uint8_power(real), ranges_m(real)), first_strong(uint8_power(sim), ranges_m(sim))
     both = np.isfinite(fr) & np.isfinite(fs)
     agree = float(np.mean(np.abs(fr[both] - fs[both]) <= 2.0)) if both.any() else float("nan")
     return {"cartesian_correlation": corr, "first_return_agreement": agree}
@@ -134,7 +108,7 @@ def _structure_distance(map_) -> tuple[np.ndarray, Callable[[np.ndarray], np.nda
 def near_structure(scan: RadarScan, pose: np.ndarray, lookup, shift: np.ndarray, near_m: float = 60.0) -> dict:
     """Share of a scan's strong returns within 2 m of mapped structure (all, and nearer and
     farther than ``near_m``), the radar at ``pose`` (world) and the map moved by ``shift``."""
-    p, r = _u8(scan), _ranges(scan)
+    p, r = uint8_power(scan), ranges_m(scan)
     ai, bi = np.nonzero((p > STRONG) & (r[None, :] >= MIN_RANGE_M))
     rng_m, phi = r[bi], scan.azimuths[ai]
     fwd, right = rng_m * np.cos(phi), rng_m * np.sin(phi)  # azimuth clockwise from forward
@@ -154,16 +128,23 @@ def _shifts(rng: np.random.Generator, k: int) -> np.ndarray:
     return np.stack([dist * np.cos(angle), dist * np.sin(angle)], -1)
 
 
-def compare(drive: Drive, shifts: int = 3, seed: int = 0, config: OsmWorldConfig | None = None) -> dict:
+def compare(
+    drive: Drive,
+    shifts: int = 3,
+    seed: int = 0,
+    config: OsmWorldConfig | None = None,
+    radar: RadarConfig | None = None,
+) -> dict:
     """Every statistic of the module docstring for every scan of ``drive`` (which must carry an
-    OSM map with its features), with the chance levels."""
+    OSM map with its features), with the chance levels; ``radar``: the simulator's physics
+    (default RadarConfig(), the current simulator version)."""
     features = getattr(drive.satellite, "features", None)
     if features is None or drive.satellite.kind != "osm":
         raise RslpfError(f"{drive.name}: the real street needs an OpenStreetMap map (--map FILE.osm)")
     xy = drive.poses[:, :2]
     box = (xy[:, 0].min() - 260, xy[:, 1].min() - 260, xy[:, 0].max() + 260, xy[:, 1].max() + 260)
     world, origin = world_from_osm(features, box, seed, config)
-    sim = RadarSimulator(world)
+    sim = RadarSimulator(world, radar or RadarConfig())
     rng = np.random.default_rng(seed)
     _, lookup = _structure_distance(drive.satellite)
     rows, real_u8, sim_u8 = [], [], []
@@ -193,12 +174,13 @@ def compare(drive: Drive, shifts: int = 3, seed: int = 0, config: OsmWorldConfig
             "sim": structure_statistics(at_truth),
         }
         rows.append(row)
-        real_u8.append(_u8(real))
-        sim_u8.append(_u8(at_truth))
+        real_u8.append(uint8_power(real))
+        sim_u8.append(uint8_power(at_truth))
     return {
         "drive": drive.name,
         "map": drive.satellite.source,
         "world": world.meta,
+        "radar_config": asdict(sim.config),
         "seconds": time.perf_counter() - t0,
         "scans": rows,
         "summary": _summary(rows),
@@ -247,6 +229,10 @@ def format_summary(s: dict) -> str:
     }
     for key, name in names.items():
         lines.append(f"| {name} | {s[f'{key}_real']:.3f} | {s[f'{key}_sim']:.3f} | {s[f'{key}_ratio']:.2f} |")
+    lines += ["", "| share of bins strong, by range | real | simulated | simulated / real |", "|---|---|---|---|"]
+    for lo, hi in pairwise(RANGE_BANDS_M):
+        key = f"strong_share_{lo:g}_{hi:g}m"
+        lines.append(f"| {lo:g}-{hi:g} m | {s[f'{key}_real']:.4f} | {s[f'{key}_sim']:.4f} | {s[f'{key}_ratio']:.2f} |")
     return "\n".join(lines)
 
 
@@ -275,18 +261,30 @@ def main(argv: list[str] | None = None) -> int:
         "--shifts", type=positive_int, default=3, help="renders per scan at random places, for chance levels (>= 1)"
     )
     p.add_argument("--seed", type=non_negative_int, default=0)
+    p.add_argument(
+        "--radar",
+        type=parse_setting,
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a radar physics setting other than the simulator's (rslpf.sim.radar.RadarConfig), for "
+        "calibration; repeatable",
+    )
     p.add_argument("--out", type=output_folder, default="runs/real_street", help="output folder")
     a = p.parse_args(argv)
+    radar = with_overrides(RadarConfig(), dict(a.radar))
     from ..data.arguments import loader_kwargs
     from ..data.drives import load_drive
 
     kw = loader_kwargs(str(a.drive), None if a.extrinsics is None else str(a.extrinsics), False, str(a.map))
     drive = load_drive(a.drive, map=a.map, **kw)
-    result = compare(drive, a.shifts, a.seed)
+    result = compare(drive, a.shifts, a.seed, radar=radar)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     write_report(out / "real_street.json", result)
     print(f"{drive.name}: {len(drive)} scans, the simulated street from {drive.satellite.source} ({result['world']})")
+    if a.radar:
+        print("radar settings: " + ", ".join(f"{k}={v:g}" for k, v in a.radar))
     print(format_summary(result["summary"]))
     print(f"wrote {out / 'real_street.json'}")
     return 0

@@ -6,7 +6,10 @@
 
 prints, for both, the uint8 power quantiles, the share of bins above 20/40/60/80, the mean
 power per tenth of the range and the lag-1 correlations along range and azimuth (mean
-removed along that axis, pooled over scans), and saves a side-by-side Cartesian image.
+removed along that axis, pooled over scans), the structure statistics of
+``rslpf.sim.structure`` (strong returns, returns behind the first, peaks, streaks; means over
+scans), and saves a side-by-side Cartesian image. ``--radar NAME=VALUE`` (repeatable) renders
+with other physics settings, for calibration.
 ``street:SEED`` is a small hand-made street scene (terraces, front hedges and walls, trees,
 parked cars, lamps) for use without the world generator.
 """
@@ -37,7 +40,8 @@ from ..cli import (
 from ..errors import DataFormatError
 from ..radar.navtech import decode_navtech_png
 from ..radar.scan import RadarScan, polar_to_cartesian
-from .radar import RadarConfig, RadarSimulator
+from .radar import RadarConfig, RadarSimulator, parse_setting, with_overrides
+from .structure import structure_statistics
 from .types import Area, Building, CarSet, LineFeature, PointSet, Road, RoadGraph, World
 
 __all__ = ["scan_statistics", "street_world", "road_poses", "sweep_poses", "main"]
@@ -342,6 +346,21 @@ def _table(real: dict, sim: dict) -> str:
     return "\n".join([f"{'':<14}{'real':>8}{'sim':>8}"] + rows)
 
 
+def mean_structure(scans: list[RadarScan]) -> dict[str, float]:
+    """``rslpf.sim.structure.structure_statistics``, averaged over scans (NaN-free keys only)."""
+    rows = [structure_statistics(s) for s in scans]
+    return {k: float(np.nanmean([r[k] for r in rows])) for k in rows[0]} if rows else {}
+
+
+def _structure_table(real: dict, sim: dict) -> str:
+    keys = ("strong_share", "behind_first_share", "peaks_per_azimuth", "median_strong_range_m", "streaks")
+    rows = [f"{'structure':<22}{'real':>8}{'sim':>8}"]
+    for key in keys:
+        r = f"{real[key]:8.3f}" if real else "       -"
+        rows.append(f"{key:<22}{r}{sim[key]:8.3f}")
+    return "\n".join(rows)
+
+
 def _side_by_side(real: list[RadarScan], sim: list[RadarScan], path: Path, size: int, res: float) -> None:
     """Rows of (real | simulated) Cartesian images, forward up, power x 3 for display."""
 
@@ -391,6 +410,14 @@ def _parser() -> ArgumentParser:
     ap.add_argument("--image-size", type=_image_size, default=512, help=f"px (1 to {MAX_IMAGE_SIZE})")
     ap.add_argument("--image-res", type=positive_float, default=0.3, help="m/px of the image")
     ap.add_argument("--json", type=output_file, default=None, help="write both tables as JSON here")
+    ap.add_argument(
+        "--radar",
+        type=parse_setting,
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a radar physics setting other than the simulator's (RadarConfig), for calibration; repeatable",
+    )
     return ap
 
 
@@ -417,7 +444,7 @@ def main(argv: list[str] | None = None) -> int:
         output_file(str(args.image.with_suffix(".json")))  # the record beside the image
     real_scans = _real_scans(args.data)
     world = _load_world(args.world)
-    config = RadarConfig()
+    config = with_overrides(RadarConfig(), dict(args.radar))
     sim = RadarSimulator(world, config)
     rng = np.random.default_rng(args.seed)
     mids = road_poses(world, args.scans, rng)
@@ -434,6 +461,8 @@ def main(argv: list[str] | None = None) -> int:
         f"{args.world}, seed {args.seed}, {args.speed} m/s"
     )
     print(_table(real, simulated))
+    structure = {"real": mean_structure(real_scans), "sim": mean_structure(sim_scans)}
+    print(_structure_table(structure["real"], structure["sim"]))
     print(
         f"simulation: {1e3 * np.median(times):.0f} ms per scan (median; first {1e3 * times[0]:.0f} ms "
         f"with rasterisation)"
@@ -441,6 +470,7 @@ def main(argv: list[str] | None = None) -> int:
     record = {
         "real": real,
         "sim": simulated,
+        "structure": structure,
         "world": args.world,
         "seed": args.seed,
         "scans": args.scans,

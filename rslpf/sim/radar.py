@@ -30,18 +30,18 @@ Tuned against the 11 real Oxford scans with ``python -m rslpf.sim.compare_real``
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 
 import cv2
 import numpy as np
 
-from ..errors import ShapeError
+from ..errors import ConfigError, ShapeError
 from ..geometry import as_poses
 from ..radar.scan import RadarScan
 from .scatter import ScatterRaster
 from .types import CarSet, World
 
-__all__ = ["RadarConfig", "RadarSimulator", "POINT_REFLECTIVITY"]
+__all__ = ["RadarConfig", "RadarSimulator", "POINT_REFLECTIVITY", "SENSOR_FIELDS", "with_overrides", "parse_setting"]
 
 log = logging.getLogger(__name__)
 
@@ -126,6 +126,55 @@ class RadarConfig:
     @property
     def sweep_us(self) -> float:
         return 1e6 / self.rotation_hz
+
+
+#: The sensor's geometry: fixed by the Navtech format, not a physics setting to calibrate.
+SENSOR_FIELDS = ("azimuths", "bins", "range_resolution", "encoder_ticks", "rotation_hz")
+
+
+def _settings() -> dict[str, type]:
+    """The numeric physics fields of RadarConfig (name -> float or int)."""
+    out = {}
+    for f in fields(RadarConfig):
+        value = getattr(RadarConfig, f.name)
+        if f.name not in SENSOR_FIELDS and isinstance(value, (int, float)) and not isinstance(value, bool):
+            out[f.name] = type(value)
+    return out
+
+
+def with_overrides(config: RadarConfig, settings: dict[str, float]) -> RadarConfig:
+    """``config`` with physics fields replaced (e.g. ``{"gain_db": 70.0}``), for calibration
+    runs; ConfigError naming an unknown or non-numeric field. The sensor geometry is fixed."""
+    allowed = _settings()
+    bad = sorted(set(settings) - set(allowed))
+    if bad:
+        raise ConfigError(f"radar settings {bad}: not numeric physics fields of RadarConfig ({', '.join(allowed)})")
+    values = {}
+    for name, value in settings.items():
+        number = float(value)
+        if not np.isfinite(number) or (allowed[name] is int and number != int(number)):
+            raise ConfigError(f"radar setting {name}={value}: must be a finite {allowed[name].__name__}")
+        values[name] = allowed[name](number)
+    return replace(config, **values)
+
+
+def parse_setting(text: str) -> tuple[str, float]:
+    """An argparse type for ``--radar NAME=VALUE`` (a RadarConfig physics field and a number)."""
+    import argparse
+
+    name, sep, value = text.partition("=")
+    allowed = _settings()
+    if not sep or name.strip() not in allowed:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=VALUE with NAME one of {', '.join(allowed)}")
+    try:
+        number = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: {value!r} is not a number") from None
+    if not np.isfinite(number):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a finite number")
+    if allowed[name.strip()] is int and number != int(number):
+        raise argparse.ArgumentTypeError(f"{text!r}: {name.strip()} is an integer")
+    return name.strip(), number
 
 
 def _db(x: float) -> float:

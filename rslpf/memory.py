@@ -1,0 +1,69 @@
+"""The process's memory: its resident size and handing free C-heap pages back (Linux, glibc).
+
+Long per-frame loops (``rslpf.run``, ``rslpf.evaluation.perframe``) call a ``HeapTrimmer``
+once a frame or batch so that a run's memory stays that of its live data however long the drive.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import resource
+import sys
+
+__all__ = ["HeapTrimmer", "release_free_heap", "resident_bytes"]
+
+
+@functools.cache
+def _malloc_trim():
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        return ctypes.CDLL("libc.so.6").malloc_trim
+    except (OSError, AttributeError):  # not glibc
+        return None
+
+
+def release_free_heap() -> bool:
+    """Hand the C heap's free pages back to the system (glibc's ``malloc_trim``); False where
+    there is no glibc."""
+    trim = _malloc_trim()
+    if trim is None:
+        return False
+    trim(0)
+    return True
+
+
+def resident_bytes() -> int | None:
+    """This process's resident memory in bytes (Linux; None elsewhere)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * resource.getpagesize()
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+class HeapTrimmer:
+    """Call once a frame: hands the C heap's free pages back (``release_free_heap``) when the
+    resident memory has grown by ``headroom_mb`` since the last hand-back. Over a long drive the
+    network's and the simulator's multi-megabyte temporaries, allocated and freed by several
+    threads, can leave free pages in glibc's arenas that it keeps: a robotcar_01 run grew by up to
+    8 MB a frame (1.3 GB at frame 700, 479 MB once trimmed), none of it live. Only past the
+    headroom, so that the pages each frame frees and reuses are not faulted in again every frame."""
+
+    def __init__(self, headroom_mb: float = 256.0) -> None:
+        self.headroom = headroom_mb * 1e6
+        self.floor: int | None = None
+        self.trims = 0
+
+    def __call__(self) -> bool:
+        rss = resident_bytes()
+        if rss is None:
+            return False
+        if self.floor is None or rss < self.floor:
+            self.floor = rss
+        if rss - self.floor < self.headroom or not release_free_heap():
+            return False
+        self.trims += 1
+        self.floor = resident_bytes() or rss
+        return True

@@ -1,0 +1,65 @@
+"""rslpf.memory: the resident size and handing free heap pages back."""
+
+from __future__ import annotations
+
+import pytest
+
+from rslpf.memory import resident_bytes
+
+
+def test_resident_bytes_is_this_process() -> None:
+    rss = resident_bytes()
+    assert rss is None or 10e6 < rss < 64e9
+
+
+def test_release_free_heap_uses_glibc_where_there_is_one() -> None:
+    import platform
+    import sys
+
+    from rslpf.memory import release_free_heap
+
+    glibc = sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"
+    assert release_free_heap() is glibc
+
+
+def test_heap_trimmer_trims_only_after_the_headroom(monkeypatch: pytest.MonkeyPatch) -> None:
+    import rslpf.memory as memory
+
+    rss = iter([500e6, 600e6, 760e6, 480e6, 700e6])
+    monkeypatch.setattr(memory, "resident_bytes", lambda: int(next(rss)))
+    calls = []
+    monkeypatch.setattr(memory, "release_free_heap", lambda: calls.append(1) or True)
+    trim = memory.HeapTrimmer(headroom_mb=256.0)
+    # 500 MB: the floor; 600: under 756; 760: trims, and 480 MB after becomes the floor; 700: under 736
+    assert [trim(), trim(), trim(), trim()] == [False, False, True, False]
+    assert trim.trims == 1 and len(calls) == 1 and trim.floor == 480e6
+
+
+def test_the_evaluation_loop_trims_once_a_batch(monkeypatch: pytest.MonkeyPatch) -> None:
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    import rslpf.evaluation.perframe as perframe
+
+    calls = []
+
+    class Counting:
+        def __call__(self) -> bool:
+            calls.append(1)
+            return False
+
+    monkeypatch.setattr(perframe, "HeapTrimmer", Counting)
+    monkeypatch.setattr(perframe, "frame_velocity", lambda drive, i: None)
+    drive = SimpleNamespace(name="fake", satellite=None, scan=lambda i: i)
+
+    def measure_batch(scans, satellite, priors, vels):
+        return [
+            SimpleNamespace(pose=p, offset_expectation=np.zeros(2), prior_pose=p, heading=p[2], quality=lambda: 1.0)
+            for p in priors
+        ]
+
+    sensor = SimpleNamespace(measure_batch=measure_batch)
+    frames, priors = np.arange(10), np.zeros((10, 3))
+    out = perframe.predict(drive, sensor, frames, priors, batch_size=4, progress=False)
+    assert len(calls) == 3 and np.all(out["quality"] == 1.0)  # batches of 4, 4 and 2
