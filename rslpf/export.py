@@ -212,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
     fitted = {k: calibrate(SensorModel(model, heading_mode=k), val) for k in modes}
     meta = dict(
         name=a.name,
-        sim_version=SIM_VERSION,
+        sim_version=banks["train_bank"].meta.get("sim_version") or SIM_VERSION,
         net_config=model.config.to_dict(),
         train_config=train_cfg,
         history=data["state"]["history"],

@@ -410,6 +410,8 @@ BANK_CASES = _cases(
     ((*_SPLIT, "--map", "{near_osm}", *_BANK_OUT), "--map "),
     ((*_SPLIT, "--extrinsics", "{folder}", *_BANK_OUT), "only with --drive"),
     ((*_SPLIT, "--net", "banana", *_BANK_OUT), "unknown net config 'banana'"),
+    ((*_SPLIT, "--radar", "azimuths=100", *_BANK_OUT), "argument --radar: 'azimuths=100': expected NAME=VALUE"),
+    ((*_OX, "--map", "{near_osm}", "--radar", "gain_db=70", *_BANK_OUT), "--radar: only for simulated worlds"),
     ((*_BANK_OUT,), "one of the arguments --split --drive is required"),
     ((*_OX, *_BANK_OUT), "--map imagery: a real drive's map is a file"),
     (("--drive", "{missing}", *_BANK_OUT), "argument --drive: "),

@@ -31,6 +31,7 @@ from rslpf.errors import ConfigError, DataFormatError, UnknownDriveError
 from rslpf.geometry import RasterGeoref
 from rslpf.maps.satellite import SatelliteMap
 from rslpf.radar.scan import RadarScan
+from rslpf.sim.radar import RadarConfig, with_overrides
 
 sys.path.insert(0, str(Path(__file__).parent))
 from sim_scenes import dual_carriageway, grid_world  # noqa: E402
@@ -43,6 +44,7 @@ class FakeSim:
         self.worlds = 0
         self.renders = 0
         self.scans = 0
+        self.configs: list = []
 
     def generate_world(self, kind: str, seed: int, route_length_m: float | None = None):
         self.worlds += 1
@@ -64,6 +66,7 @@ class FakeSim:
         class RadarSimulator:
             def __init__(self, world, config=None) -> None:
                 self.world = world
+                sim.configs.append(config)
 
             def simulate(self, poses, timestamps, rng, traffic=None) -> RadarScan:
                 sim.scans += 1
@@ -73,7 +76,7 @@ class FakeSim:
                     np.asarray(timestamps, np.int64), az, np.ones(400, bool), power, 0.0432, 0.0216, source="fake"
                 )
 
-        return types.SimpleNamespace(RadarSimulator=RadarSimulator)
+        return types.SimpleNamespace(RadarSimulator=RadarSimulator, RadarConfig=RadarConfig)
 
 
 @pytest.fixture()
@@ -272,6 +275,21 @@ class TestLoadSimulated:
     def test_unexpected_keyword(self, fake: FakeSim) -> None:
         with pytest.raises(ConfigError, match="unexpected"):
             load_drive("urban:4:600", colour="blue")
+
+    def test_other_radar_physics(self, fake: FakeSim) -> None:
+        own = load_drive("urban:4:600", cache_scans=True)
+        own.scan(2)
+        assert fake.configs == [None] and "radar_settings" not in own.meta
+        louder = with_overrides(RadarConfig(), {"gain_db": 70.0})
+        d = load_drive("urban:4:600", cache_scans=True, radar=louder)
+        d.scan(2)
+        assert fake.configs[-1] == louder and d.meta["radar_settings"] == {"gain_db": 70.0}
+        assert d.meta["sim_version"].startswith(own.meta["sim_version"] + "+radar-")
+        folders = sorted(p.name for p in Path(d.meta["cache_dir"]).iterdir() if p.name.startswith("scans"))
+        assert folders == ["scans", "scans-" + d.meta["sim_version"].split("+")[1]]  # scans kept apart
+        assert load_drive("urban:4:600", radar=RadarConfig()).meta["sim_version"] == own.meta["sim_version"]
+        with pytest.raises(ConfigError, match="radar= takes a rslpf.sim.radar.RadarConfig"):
+            load_drive("urban:4:600", radar={"gain_db": 70.0})
 
 
 class TestFolders:

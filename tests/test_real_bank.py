@@ -101,3 +101,25 @@ def test_weights_never_evaluate_their_own_training_drive() -> None:
         check_not_trained_on(meta, "urban:1000:1500", "w.pt")
     check_not_trained_on(meta, "robotcar_01", "w.pt")
     check_not_trained_on({}, "oxford_radar_tiny", "w.pt")
+
+
+def test_a_simulated_bank_with_other_radar_physics(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """--radar reaches every drive's loader and the bank records it (the drive here a stand-in:
+    the synthetic Oxford folder, so that no world is generated)."""
+    import rslpf.data.drives as drives
+    from rslpf.sim.radar import RadarConfig, with_overrides
+
+    folder, truth = make_drive(tmp_path / "drive", frames=12)
+    osm = tmp_path / "map.osm"
+    write_osm_around(osm, tuple(truth[:, :2].mean(0)))
+    stand_in = drives.load_drive(folder, map=osm)
+    seen = []
+    monkeypatch.setattr(drives, "load_drive", lambda name, map=None, **kw: seen.append((name, kw)) or stand_in)  # noqa: A006
+    net_json = tmp_path / "tiny_osm.json"
+    net_json.write_text(json.dumps(TINY_OSM.to_dict()))
+    bank = tmp_path / "louder.npz"
+    argv = ["--split", "val", "--worlds", "2", "--frames-per-drive", "2", "--map", "osm", "--net", str(net_json)]
+    assert bank_main([*argv, "--radar", "gain_db=70", "--radar", "streak_db=-33", "--out", str(bank)]) == 0
+    want = with_overrides(RadarConfig(), {"gain_db": 70.0, "streak_db": -33.0})
+    assert len(seen) == 2 and all(kw == {"radar": want} for _, kw in seen)
+    assert PairBank(bank).meta["radar_settings"] == {"gain_db": 70.0, "streak_db": -33.0}

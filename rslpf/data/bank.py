@@ -39,6 +39,7 @@ from ..cli import (
     probability,
 )
 from ..errors import ConfigError, RslpfError
+from ..sim.radar import RadarConfig, parse_setting, with_overrides
 from . import arguments as _arguments
 from .arguments import is_drive_folder, loader_kwargs, map_argument, npz_file
 from .pairs import LABEL_FRAMES, PairBank, PairConfig
@@ -105,6 +106,8 @@ def build_bank(
     for real drives; default the pair config's kind) and ``loader_kw`` for the folder loaders."""
     from tqdm import tqdm
 
+    from .drives import radar_settings_meta
+
     out = Path(out)
     parts_dir = out.with_name(out.stem + ".parts")
     parts_dir.mkdir(parents=True, exist_ok=True)
@@ -136,6 +139,7 @@ def build_bank(
         seconds_this_run=seconds,
         samples_per_second_generating_per_worker=rate,
         sim_version=parts[0].meta.get("drive_meta", [{}])[0].get("sim_version"),
+        radar_settings=radar_settings_meta((loader_kw or {}).get("radar")).get("radar_settings"),
         map_channels=parts[0].meta.get("map_channels", []),
     )
     with atomic_path(out) as tmp:
@@ -196,6 +200,15 @@ def _parser() -> ArgumentParser:
     p.add_argument(
         "--extrinsics", type=existing_folder, default=None, help="with --drive: an Oxford drive's extrinsics folder"
     )
+    p.add_argument(
+        "--radar",
+        type=parse_setting,
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="simulated worlds: a radar physics setting other than the simulator's (rslpf.sim.radar."
+        "RadarConfig), e.g. a calibration candidate; the bank records it; repeatable",
+    )
     p.add_argument("--workers", type=positive_int, default=1, help="parallel processes (>= 1)")
     return p
 
@@ -212,9 +225,12 @@ def _drive_names(a: argparse.Namespace) -> tuple[list[str], dict]:
         for name in names:
             if not is_drive_folder(name):
                 raise ConfigError(f"--drive {name}: a real drive folder, not a simulated drive's name")
+        if a.radar:
+            raise ConfigError("--radar: only for simulated worlds (--split), not real drives")
         return names, kws[0]
     if a.map not in MAP_CHOICES:
         raise ConfigError(f"--map {a.map}: simulated worlds take imagery or osm")
+    kw = {"radar": with_overrides(RadarConfig(), dict(a.radar))} if a.radar else {}
     if a.extrinsics:
         raise ConfigError(f"--extrinsics {a.extrinsics}: only with --drive (an Oxford drive folder)")
     if int(a.length) < 1:
@@ -222,7 +238,7 @@ def _drive_names(a: argparse.Namespace) -> tuple[list[str], dict]:
     names = world_names(a.split, a.worlds, a.length, a.highway_share, a.first_world)
     for name in names:
         parse_drive_name(name)  # the length cap of a simulated world
-    return names, {}
+    return names, kw
 
 
 @cli_main
@@ -248,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.drive:
         bank = build_bank(names, a.frames_per_drive, a.out, config, a.seed, a.workers, a.map, loader_kw)
     else:
-        bank = build_bank(names, a.frames_per_drive, a.out, config, a.seed, a.workers)
+        bank = build_bank(names, a.frames_per_drive, a.out, config, a.seed, a.workers, loader_kw=loader_kw)
     dt = time.perf_counter() - t0
     print(
         f"{a.out}: {len(bank)} pairs from {len(names)} drives in {dt:.0f} s "

@@ -236,9 +236,11 @@ class SimulatedScans:
         drive: Any = None,
         folder: Path | None = None,
         budget_mb: float = SCAN_CACHE_MB,
+        radar: Any = None,
     ) -> None:
         self.name, self.kind, self.seed, self.length_m = name, kind, seed, length_m
         self.config, self.expected_poses, self.folder = config, expected_poses, folder
+        self.radar_config = radar  # a rslpf.sim.radar.RadarConfig; None: the simulator's own
         self._drive, self._radar = drive, None
         self._budget, self._used = budget_mb * 1e6, None
 
@@ -264,7 +266,8 @@ class SimulatedScans:
         if self._radar is None:
             from ..sim.radar import RadarSimulator
 
-            self._radar = RadarSimulator(self.drive.world)
+            extra = () if self.radar_config is None else (self.radar_config,)
+            self._radar = RadarSimulator(self.drive.world, *extra)
         return self._radar
 
     def __call__(self, i: int) -> RadarScan:
@@ -324,6 +327,7 @@ def _load_sim(
     cache_scans: bool,
     scan_cache_mb: float,
     map_kind: str = "imagery",
+    radar: Any = None,
 ) -> Drive:
     from ..sim.drive import simulate_drive
 
@@ -376,6 +380,7 @@ def _load_sim(
         if sim is None:
             sim = simulate_drive(spec.kind, spec.seed, spec.length_m, config=config)
         sat = render_world_osm(sim.world, OSM_RESOLUTION)
+    radar_meta = radar_settings_meta(radar)
     scans = SimulatedScans(
         spec.name,
         spec.kind,
@@ -384,17 +389,36 @@ def _load_sim(
         config,
         expected_poses=arrays["poses"],
         drive=sim,
-        folder=folder / "scans" if (use_cache and cache_scans) else None,
+        folder=folder / radar_meta.get("scan_folder", "scans") if (use_cache and cache_scans) else None,
         budget_mb=scan_cache_mb,
+        radar=radar,
     )
     meta = dict(
         meta,
+        **{k: v for k, v in radar_meta.items() if k != "scan_folder"},
         name=spec.name,
         cache_dir=str(folder) if use_cache else None,
         satellite_resolution=resolution,
         map_kind=map_kind if not isinstance(satellite, MapRaster) else satellite.kind,
     )
     return Drive(spec.name, *(arrays[k] for k in _ARRAYS), satellite=sat, scan_source=scans, meta=meta)
+
+
+def radar_settings_meta(radar: Any) -> dict:
+    """What a drive's meta records of a radar config other than the simulator's own: the
+    settings that differ (``radar_settings``), the version its scans are of (``sim_version``,
+    SIM_VERSION+radar-DIGEST) and the scan cache's folder; {} for the simulator's own."""
+    if radar is None:
+        return {}
+    from ..sim import SIM_VERSION
+    from ..sim.radar import RadarConfig
+
+    if radar == RadarConfig():
+        return {}
+    base = asdict(RadarConfig())
+    changed = {k: v for k, v in asdict(radar).items() if v != base[k]}
+    tag = f"radar-{_cache.digest(changed, 10)}"
+    return {"radar_settings": changed, "sim_version": f"{SIM_VERSION}+{tag}", "scan_folder": f"scans-{tag}"}
 
 
 def _load_folder(path: Path, satellite: Any, **kw: Any) -> Drive:
@@ -427,7 +451,9 @@ def load_drive(
     ``length_m`` sets a simulated drive's length. ``cache``: read and write the drive cache.
     Simulated drives also take ``resolution`` (m/px of the rendered imagery), ``config`` (a
     rslpf.sim.drive.DriveSimConfig), ``cache_scans`` (keep simulated scans as PNGs, ~0.4 MB
-    each) and ``scan_cache_mb`` (stop adding scans to that cache beyond this size);
+    each), ``scan_cache_mb`` (stop adding scans to that cache beyond this size) and ``radar``
+    (a rslpf.sim.radar.RadarConfig other than the simulator's, e.g. a calibration candidate; the
+    meta then records its settings and a version SIM_VERSION+radar-DIGEST);
     other keywords go to the folder loaders. Raises UnknownDriveError for an unknown name.
     """
     if map is not None and satellite is not None:
@@ -452,6 +478,12 @@ def load_drive(
     config = kw.pop("config", None)
     cache_scans = bool(kw.pop("cache_scans", False))
     scan_cache_mb = float(kw.pop("scan_cache_mb", SCAN_CACHE_MB))
+    radar = kw.pop("radar", None)
+    if radar is not None:
+        from ..sim.radar import RadarConfig
+
+        if not isinstance(radar, RadarConfig):
+            raise ConfigError(f"{text}: radar= takes a rslpf.sim.radar.RadarConfig, not {type(radar).__name__}")
     if kw:
         raise ConfigError(f"{text}: unexpected arguments for a simulated drive: {sorted(kw)}")
-    return _load_sim(spec, chosen, cache, resolution, config, cache_scans, scan_cache_mb, map_kind)
+    return _load_sim(spec, chosen, cache, resolution, config, cache_scans, scan_cache_mb, map_kind, radar)

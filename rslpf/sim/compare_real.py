@@ -44,7 +44,16 @@ from .radar import RadarConfig, RadarSimulator, parse_setting, with_overrides
 from .structure import structure_statistics
 from .types import Area, Building, CarSet, LineFeature, PointSet, Road, RoadGraph, World
 
-__all__ = ["scan_statistics", "street_world", "road_poses", "sweep_poses", "main"]
+__all__ = [
+    "scan_statistics",
+    "mean_structure",
+    "street_world",
+    "road_poses",
+    "sweep_poses",
+    "world_spec",
+    "load_world",
+    "main",
+]
 
 log = logging.getLogger(__name__)
 
@@ -299,7 +308,8 @@ def world_spec(text: str) -> str:
     return text
 
 
-def _load_world(spec: str) -> World:
+def load_world(spec: str) -> World:
+    """The world of a ``world_spec`` (``urban:SEED``, ``highway:SEED`` or ``street:SEED``)."""
     kind, _, seed = world_spec(spec).partition(":")
     seed_i = int(seed or 0)
     if kind == "street":
@@ -443,7 +453,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.image is not None:
         output_file(str(args.image.with_suffix(".json")))  # the record beside the image
     real_scans = _real_scans(args.data)
-    world = _load_world(args.world)
+    world = load_world(args.world)
     config = with_overrides(RadarConfig(), dict(args.radar))
     sim = RadarSimulator(world, config)
     rng = np.random.default_rng(args.seed)

@@ -1,0 +1,160 @@
+"""Radar calibration candidates against the real Oxford scans, on two kinds of scene at once.
+
+``python benchmarks/radar_calibration.py --candidate "" --candidate "range_exponent=0.2,streak_db=-33"``
+
+A candidate is a comma-separated list of ``rslpf.sim.radar.RadarConfig`` physics settings (the
+empty string: the simulator as it is). Each is scored on
+
+- **the real street** (``rslpf.evaluation.real_street``): the simulated scan at each of the 11
+  real poses, from the world built from the OpenStreetMap map, against the real scan: the
+  structure statistics' simulated / real ratios (tolerance +-30%) and the streaks per scan
+  (at least half the real number);
+- **procedural worlds** (``--worlds``, default the validation worlds urban:2050 and
+  highway:2051, seeds no other choice uses, with ``--scans`` poses on
+  their roads): the realism histogram of ``rslpf.sim.compare_real`` against the same real scans
+  (mean power, shares above 40 / 60 / 80, the mean power per tenth of the range) and their
+  structure statistics.
+
+The street alone is not enough: its world holds only what the map holds (no vehicle within 60 m
+of any of the 11 poses, the drive being on a primary road, where the world builder parks no
+cars), so settings that make it as bright as the real street make the procedural worlds, which
+have the clutter, too bright. ``loss`` sums the squared log ratios of both, with the streak
+count's (floored at 0.1) against the real one. Never a localisation figure: calibration is on
+these statistics only. Writes ``--json`` (default results/radar_calibration.json).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from rslpf.cache import write_report  # noqa: E402
+from rslpf.cli import ArgumentParser, cli_main, existing_folder, output_file, positive_int  # noqa: E402
+from rslpf.sim.compare_real import (  # noqa: E402
+    load_world,
+    mean_structure,
+    road_poses,
+    scan_statistics,
+    sweep_poses,
+    world_spec,
+)
+from rslpf.sim.radar import RadarConfig, RadarSimulator, parse_setting, with_overrides  # noqa: E402
+from rslpf.sim.structure import uint8_power  # noqa: E402
+
+RESULTS = Path(__file__).resolve().parent / "results"
+STRUCTURE = ("strong_share", "behind_first_share", "peaks_per_azimuth", "median_strong_range_m")
+HISTOGRAM = ("mean", ">40", ">60", ">80")
+
+
+def candidate(text: str) -> dict[str, float]:
+    """``NAME=VALUE,NAME=VALUE`` (or empty) as settings; ArgumentTypeError otherwise."""
+    return dict(parse_setting(part) for part in text.split(",") if part.strip())
+
+
+def _sq_log(ratio: float) -> float:
+    return float(np.log(max(ratio, 1e-6)) ** 2)
+
+
+def street_score(drive, radar: RadarConfig) -> dict:
+    """Structure ratios of the simulated street at the real poses (one chance render a scan)."""
+    from rslpf.evaluation.real_street import compare
+
+    s = compare(drive, shifts=1, radar=radar)["summary"]
+    ratios = {k: s[f"{k}_ratio"] for k in STRUCTURE}
+    out = {"ratios": ratios, "streaks": s["streaks_sim"], "streaks_real": s["streaks_real"]}
+    out["cartesian_correlation"] = s["cartesian_correlation"]
+    out["loss"] = sum(_sq_log(v) for v in ratios.values()) + _sq_log(max(s["streaks_sim"], 0.1) / s["streaks_real"])
+    return out
+
+
+def world_score(world, scans: int, radar: RadarConfig, real: dict, real_structure: dict) -> dict:
+    """Realism histogram and structure statistics of ``scans`` scans on a procedural world's roads."""
+    sim = RadarSimulator(world, radar)
+    rng = np.random.default_rng(0)
+    rendered = []
+    for mid in road_poses(world, scans, rng):
+        poses, ts = sweep_poses(mid, 9.0, 0.0, radar)
+        rendered.append(sim.simulate(poses, ts, rng))
+    stats = scan_statistics([uint8_power(s) for s in rendered])
+    structure = mean_structure(rendered)
+    hist = {k: stats[k] / real[k] for k in HISTOGRAM}
+    tenths = np.array(stats["tenths"]) / np.array(real["tenths"])
+    ratios = {k: structure[k] / real_structure[k] for k in STRUCTURE}
+    loss = sum(_sq_log(v) for v in hist.values()) + float(np.mean(np.log(tenths) ** 2)) * len(tenths) / 2
+    loss += _sq_log(max(structure["streaks"], 0.1) / real_structure["streaks"])
+    return {
+        "histogram_ratios": hist,
+        "tenths_ratios": tenths.tolist(),
+        "structure_ratios": ratios,
+        "streaks": structure["streaks"],
+        "loss": loss,
+    }
+
+
+def _parser() -> ArgumentParser:
+    p = ArgumentParser(prog="python benchmarks/radar_calibration.py", description=__doc__.split("\n\n")[0])
+    p.add_argument(
+        "--candidate",
+        type=candidate,
+        action="append",
+        required=True,
+        help='radar settings NAME=VALUE,... ("" for the simulator as it is); repeatable',
+    )
+    p.add_argument("--data", type=existing_folder, default=Path("../shared/data"), help="the shared data folder")
+    p.add_argument("--worlds", type=world_spec, nargs="+", default=["urban:2050", "highway:2051"])
+    p.add_argument("--scans", type=positive_int, default=11, help="scans per procedural world")
+    p.add_argument("--json", type=output_file, default=None, help="default results/radar_calibration.json")
+    return p
+
+
+@cli_main
+def main(argv: list[str] | None = None) -> int:
+    a = _parser().parse_args(argv)
+    from rslpf.data.arguments import loader_kwargs
+    from rslpf.data.drives import load_drive
+
+    t0 = time.perf_counter()
+    oxford, osm = a.data / "oxford_radar_tiny", a.data / "osm" / "oxford.osm"
+    kw = loader_kwargs(str(oxford), str(a.data / "oxford_sdk_extrinsics"), False, str(osm))
+    drive = load_drive(oxford, map=osm, **kw)
+    real_scans = [drive.scan(i) for i in range(len(drive))]
+    real = scan_statistics([uint8_power(s) for s in real_scans])
+    real_structure = mean_structure(real_scans)
+    worlds = {name: load_world(name) for name in a.worlds}
+    rows = []
+    for settings in a.candidate:
+        radar = with_overrides(RadarConfig(), settings)
+        row = {"settings": settings, "street": street_score(drive, radar)}
+        row["worlds"] = {n: world_score(w, a.scans, radar, real, real_structure) for n, w in worlds.items()}
+        row["loss"] = row["street"]["loss"] + sum(w["loss"] for w in row["worlds"].values())
+        rows.append(row)
+        _print_row(row)
+    best = min(rows, key=lambda r: r["loss"])
+    print(f"lowest loss: {_label(best['settings'])} ({best['loss']:.2f}); {time.perf_counter() - t0:.0f} s")
+    write_report(a.json or RESULTS / "radar_calibration.json", {"candidates": rows, "worlds": a.worlds})
+    return 0
+
+
+def _label(settings: dict) -> str:
+    return ", ".join(f"{k}={v:g}" for k, v in settings.items()) or "the simulator as it is"
+
+
+def _print_row(row: dict) -> None:
+    st = row["street"]
+    print(f"{_label(row['settings'])}: loss {row['loss']:.2f} (street {st['loss']:.2f})")
+    cells = " / ".join(f"{st['ratios'][k]:.2f}" for k in STRUCTURE)
+    print(f"  street: structure {cells}, streaks {st['streaks']:.1f} (real {st['streaks_real']:.1f})")
+    for name, w in row["worlds"].items():
+        hist = " / ".join(f"{w['histogram_ratios'][k]:.2f}" for k in HISTOGRAM)
+        structure = " / ".join(f"{w['structure_ratios'][k]:.2f}" for k in STRUCTURE)
+        tenths = " ".join(f"{t:.2f}" for t in w["tenths_ratios"])
+        print(f"  {name}: histogram {hist}, tenths {tenths}; structure {structure}, streaks {w['streaks']:.1f}")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
