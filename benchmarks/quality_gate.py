@@ -13,11 +13,17 @@ frames it leaves untrusted and of wrong-map frames it still trusts, and the ROC 
 averaged and of the raw quality between them. The first 10 s of each run are left out (the
 average starts at the first measurement). The runs are those of ``benchmarks/faults.py`` and
 share its cache (``$RSLPF_CACHE/faults``), so an interrupted run resumes.
+
+``--suite results/worlds_validation.json`` (``python benchmarks/worlds.py --split validation``)
+adds the right-map frames of that suite's drives (their per-frame averaged quality, the first
+10 s left out) to the pool the threshold is chosen on, and reports the share left untrusted per
+kind of world.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import time
@@ -44,7 +50,15 @@ from faults import (  # noqa: E402
 )
 
 from rslpf.cache import cache_root, write_report  # noqa: E402
-from rslpf.cli import ArgumentParser, cli_main, float_in, int_at_least, non_negative_int, output_file  # noqa: E402
+from rslpf.cli import (  # noqa: E402
+    ArgumentParser,
+    cli_main,
+    existing_file,
+    float_in,
+    int_at_least,
+    non_negative_int,
+    output_file,
+)
 from rslpf.errors import ConfigError  # noqa: E402
 
 #: (drive, the drive whose imagery is its wrong map): validation worlds only.
@@ -117,8 +131,27 @@ def _parser() -> ArgumentParser:
     p.add_argument("--seed", type=non_negative_int, default=0)
     p.add_argument("--threads", type=non_negative_int, default=1, help="torch threads (0: torch's default)")
     p.add_argument("--json", type=output_file, default=RESULTS / "quality_gate.json", help="write every figure here")
+    p.add_argument(
+        "--suite",
+        type=existing_file,
+        default=None,
+        help="a benchmarks/worlds.py record file whose right-map frames join the pool",
+    )
     p.add_argument("--no-progress", action="store_true")
     return p
+
+
+def suite_traces(path: Path) -> dict[str, list[np.ndarray]]:
+    """Per kind of world, each drive's averaged map quality after the first SETTLE_S (4 Hz frames)
+    from a benchmarks/worlds.py record file; ConfigError if a record lacks the trace."""
+    records = json.loads(Path(path).read_text())["worlds"]
+    out: dict[str, list[np.ndarray]] = {}
+    for r in records:
+        if "map_quality" not in r:
+            raise ConfigError(f"--suite {path}: {r['drive']} has no per-frame map quality (an older record)")
+        trace = np.array([np.nan if q is None else q for q in r["map_quality"]], float)[int(SETTLE_S * 4) :]
+        out.setdefault(r["drive"].split(":")[0], []).append(trace)
+    return out
 
 
 @cli_main
@@ -149,8 +182,17 @@ def main(argv: list[str] | None = None) -> int:
             )
             right_all.append(right.map_quality[settled])
             wrong_all.append(wrong.map_quality[settled])
-    threshold = choose_threshold(np.concatenate(right_all), args.false_alarms)
-    print(f"trust_quality {threshold:.2f}: at most {args.false_alarms:.0%} of the right-map frames untrusted")
+    suite = suite_traces(args.suite) if args.suite else {}
+    pool = right_all + [t for traces in suite.values() for t in traces]
+    threshold = choose_threshold(np.concatenate(pool), args.false_alarms)
+    where = f" (with the {sum(map(len, suite.values()))} drives of {args.suite})" if suite else ""
+    print(f"trust_quality {threshold:.2f}: at most {args.false_alarms:.0%} of the right-map frames untrusted{where}")
+    suite_untrusted = {}
+    for kind, traces in suite.items():
+        q = np.concatenate(traces)
+        q = q[np.isfinite(q)]
+        suite_untrusted[kind] = float(np.mean(q < threshold))
+        print(f"{args.suite}: {kind}, {len(traces)} drives: right map untrusted on {suite_untrusted[kind]:.1%}")
     print(
         "| drive | wrong map | GNSS | right-map frames untrusted | wrong-map frames trusted | AUC averaged | AUC raw |"
     )
@@ -176,6 +218,8 @@ def main(argv: list[str] | None = None) -> int:
             frames=args.frames,
             settle_s=SETTLE_S,
             rows=rows,
+            suite=str(args.suite) if args.suite else None,
+            suite_right_untrusted=suite_untrusted,
             seconds=seconds,
             command="python benchmarks/quality_gate.py " + " ".join(argv if argv is not None else sys.argv[1:]),
         ),

@@ -187,6 +187,24 @@ class TestQualityGate:
             quality_gate.choose_threshold(np.linspace(0.0, 1.0, 101), 0.0)
 
 
+    def test_suite_traces_by_kind_after_the_settling_time(self, tmp_path) -> None:
+        import json
+
+        import quality_gate
+
+        from rslpf.errors import ConfigError
+
+        q = [None] * 5 + [0.2] * 35 + [0.9] * 10  # the first 40 frames (10 s at 4 Hz) left out
+        worlds = [{"drive": "urban:2010:1200", "map_quality": q}, {"drive": "highway:2016:3000", "map_quality": q}]
+        path = tmp_path / "suite.json"
+        path.write_text(json.dumps({"worlds": worlds}))
+        traces = quality_gate.suite_traces(path)
+        assert sorted(traces) == ["highway", "urban"] and np.all(traces["urban"][0] == 0.9)
+        path.write_text(json.dumps({"worlds": [{"drive": "urban:2010:1200"}]}))
+        with pytest.raises(ConfigError, match="has no per-frame map quality"):
+            quality_gate.suite_traces(path)
+
+
 class TestWorldsSuite:
     def test_suites_are_disjoint_from_training_and_named_seeds(self) -> None:
         import worlds
