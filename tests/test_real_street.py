@@ -58,6 +58,19 @@ def test_structure_statistics_of_a_known_scan() -> None:
     assert np.isnan(s["strong_share_60_100m"])  # beyond the 43 m scan
 
 
+def test_mean_structure_over_scans() -> None:
+    from rslpf.sim.compare_real import mean_structure
+
+    power = np.zeros((400, 1000), np.float32)
+    power[:, 200] = 0.5
+    scans = [RadarScan(np.arange(400, dtype=np.int64), np.arange(400) * 2 * np.pi / 400, np.ones(400, bool),
+                       power * k, 0.0432, 0.0216) for k in (1.0, 0.0)]  # fmt: skip
+    m = mean_structure(scans)
+    assert m["strong_share"] == pytest.approx(0.5 * 400 / 400_000) and m["streaks"] == 0
+    assert m["median_strong_range_m"] == pytest.approx(0.0216 + 200 * 0.0432)  # the blank scan has none
+    assert np.isnan(m["strong_share_100_165m"]) and mean_structure([]) == {}
+
+
 def test_the_real_street(shared_data: Path) -> None:
     drive = load_drive(shared_data / "oxford_radar_tiny", map=shared_data / "osm" / "oxford.osm",
                        extrinsics_dir=shared_data / "oxford_sdk_extrinsics")  # fmt: skip

@@ -357,9 +357,15 @@ def _table(real: dict, sim: dict) -> str:
 
 
 def mean_structure(scans: list[RadarScan]) -> dict[str, float]:
-    """``rslpf.sim.structure.structure_statistics``, averaged over scans (NaN-free keys only)."""
+    """``rslpf.sim.structure.structure_statistics`` averaged over the scans where it is finite
+    (NaN where it is in none: a range band beyond every scan's reach)."""
     rows = [structure_statistics(s) for s in scans]
-    return {k: float(np.nanmean([r[k] for r in rows])) for k in rows[0]} if rows else {}
+    out = {}
+    for key in rows[0] if rows else ():
+        v = np.array([r[key] for r in rows], float)
+        v = v[np.isfinite(v)]
+        out[key] = float(v.mean()) if v.size else float("nan")
+    return out
 
 
 def _structure_table(real: dict, sim: dict) -> str:
