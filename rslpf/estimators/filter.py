@@ -67,9 +67,11 @@ _UNKNOWN_GAP_S = 1e6
 _CHI2_2DOF_99 = 9.21  # chi-square, 2 dof, 99%
 
 # ParticleFilterConfig.trust_quality: the largest threshold that leaves at most 5% of the right-map
-# frames untrusted, pooled over validation drives urban:2001 and highway:2002 with GNSS on and off
-# (0.3% urban, 9.1% highway; benchmarks/quality_gate.py).
-TRUST_QUALITY = 0.38
+# frames untrusted, pooled over the validation drives urban:2001 and highway:2002 (GNSS on and
+# off) and the ten drives of the validation suite (benchmarks/quality_gate.py --suite
+# benchmarks/results/worlds_validation.json): 0.9% of the suite's urban frames, 17.4% of its
+# highway frames. It was 0.38 when chosen on the first two drives alone.
+TRUST_QUALITY = 0.30
 
 
 @dataclass(frozen=True)
