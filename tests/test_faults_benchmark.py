@@ -186,7 +186,6 @@ class TestQualityGate:
         with pytest.raises(ConfigError, match="lowest threshold 0.01 leaves 1.0% .* more than --false-alarms 0"):
             quality_gate.choose_threshold(np.linspace(0.0, 1.0, 101), 0.0)
 
-
     def test_suite_traces_by_kind_after_the_settling_time(self, tmp_path) -> None:
         import json
 
