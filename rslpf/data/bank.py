@@ -39,7 +39,7 @@ from ..cli import (
     probability,
 )
 from ..errors import ConfigError, RslpfError
-from ..sim.radar import RadarConfig, parse_setting, with_overrides
+from ..sim.radar import RadarConfig, add_radar_option, with_overrides
 from . import arguments as _arguments
 from .arguments import is_drive_folder, loader_kwargs, map_argument, npz_file
 from .pairs import LABEL_FRAMES, PairBank, PairConfig
@@ -200,15 +200,7 @@ def _parser() -> ArgumentParser:
     p.add_argument(
         "--extrinsics", type=existing_folder, default=None, help="with --drive: an Oxford drive's extrinsics folder"
     )
-    p.add_argument(
-        "--radar",
-        type=parse_setting,
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="simulated worlds: a radar physics setting other than the simulator's (rslpf.sim.radar."
-        "RadarConfig), e.g. a calibration candidate; the bank records it; repeatable",
-    )
+    add_radar_option(p, "for simulated worlds, e.g. a calibration candidate; the bank records it")
     p.add_argument("--workers", type=positive_int, default=1, help="parallel processes (>= 1)")
     return p
 

@@ -50,7 +50,7 @@ from ..errors import RslpfError
 from ..radar.scan import RadarScan, polar_to_cartesian
 from ..sim.compare_real import scan_statistics, sweep_poses
 from ..sim.osm_world import OsmWorldConfig, to_local, world_from_osm
-from ..sim.radar import RadarConfig, RadarSimulator, parse_setting, with_overrides
+from ..sim.radar import RadarConfig, RadarSimulator, add_radar_option, with_overrides
 from ..sim.structure import (
     MIN_RANGE_M,
     RANGE_BANDS_M,
@@ -261,15 +261,7 @@ def main(argv: list[str] | None = None) -> int:
         "--shifts", type=positive_int, default=3, help="renders per scan at random places, for chance levels (>= 1)"
     )
     p.add_argument("--seed", type=non_negative_int, default=0)
-    p.add_argument(
-        "--radar",
-        type=parse_setting,
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="a radar physics setting other than the simulator's (rslpf.sim.radar.RadarConfig), for "
-        "calibration; repeatable",
-    )
+    add_radar_option(p)
     p.add_argument("--out", type=output_folder, default="runs/real_street", help="output folder")
     a = p.parse_args(argv)
     radar = with_overrides(RadarConfig(), dict(a.radar))

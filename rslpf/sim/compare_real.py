@@ -40,7 +40,7 @@ from ..cli import (
 from ..errors import DataFormatError
 from ..radar.navtech import decode_navtech_png
 from ..radar.scan import RadarScan, polar_to_cartesian
-from .radar import RadarConfig, RadarSimulator, parse_setting, with_overrides
+from .radar import RadarConfig, RadarSimulator, add_radar_option, with_overrides
 from .structure import structure_statistics
 from .types import Area, Building, CarSet, LineFeature, PointSet, Road, RoadGraph, World
 
@@ -426,14 +426,7 @@ def _parser() -> ArgumentParser:
     ap.add_argument("--image-size", type=_image_size, default=512, help=f"px (1 to {MAX_IMAGE_SIZE})")
     ap.add_argument("--image-res", type=positive_float, default=0.3, help="m/px of the image")
     ap.add_argument("--json", type=output_file, default=None, help="write both tables as JSON here")
-    ap.add_argument(
-        "--radar",
-        type=parse_setting,
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="a radar physics setting other than the simulator's (RadarConfig), for calibration; repeatable",
-    )
+    add_radar_option(ap)
     return ap
 
 

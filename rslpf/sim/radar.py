@@ -41,7 +41,15 @@ from ..radar.scan import RadarScan
 from .scatter import ScatterRaster
 from .types import CarSet, World
 
-__all__ = ["RadarConfig", "RadarSimulator", "POINT_REFLECTIVITY", "SENSOR_FIELDS", "with_overrides", "parse_setting"]
+__all__ = [
+    "RadarConfig",
+    "RadarSimulator",
+    "POINT_REFLECTIVITY",
+    "SENSOR_FIELDS",
+    "with_overrides",
+    "parse_setting",
+    "add_radar_option",
+]
 
 log = logging.getLogger(__name__)
 
@@ -175,6 +183,19 @@ def parse_setting(text: str) -> tuple[str, float]:
     if allowed[name.strip()] is int and number != int(number):
         raise argparse.ArgumentTypeError(f"{text!r}: {name.strip()} is an integer")
     return name.strip(), number
+
+
+def add_radar_option(parser, what: str = "for calibration") -> None:
+    """``--radar NAME=VALUE`` (repeatable) on an argparse parser: physics settings other than the
+    simulator's, as ``(name, value)`` pairs for ``with_overrides(RadarConfig(), dict(args.radar))``."""
+    parser.add_argument(
+        "--radar",
+        type=parse_setting,
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help=f"a radar physics setting other than the simulator's (rslpf.sim.radar.RadarConfig), {what}; repeatable",
+    )
 
 
 def _db(x: float) -> float:
