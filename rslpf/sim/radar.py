@@ -29,6 +29,7 @@ Tuned against the 11 real Oxford scans with ``python -m rslpf.sim.compare_real``
 
 from __future__ import annotations
 
+import argparse
 import logging
 from dataclasses import dataclass, fields, replace
 
@@ -168,11 +169,9 @@ def with_overrides(config: RadarConfig, settings: dict[str, float]) -> RadarConf
 
 def parse_setting(text: str) -> tuple[str, float]:
     """An argparse type for ``--radar NAME=VALUE`` (a RadarConfig physics field and a number)."""
-    import argparse
-
     name, sep, value = text.partition("=")
-    allowed = _settings()
-    if not sep or name.strip() not in allowed:
+    name, allowed = name.strip(), _settings()
+    if not sep or name not in allowed:
         raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=VALUE with NAME one of {', '.join(allowed)}")
     try:
         number = float(value)
@@ -180,12 +179,12 @@ def parse_setting(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(f"{text!r}: {value!r} is not a number") from None
     if not np.isfinite(number):
         raise argparse.ArgumentTypeError(f"{text!r}: must be a finite number")
-    if allowed[name.strip()] is int and number != int(number):
-        raise argparse.ArgumentTypeError(f"{text!r}: {name.strip()} is an integer")
-    return name.strip(), number
+    if allowed[name] is int and number != int(number):
+        raise argparse.ArgumentTypeError(f"{text!r}: {name} is an integer")
+    return name, number
 
 
-def add_radar_option(parser, what: str = "for calibration") -> None:
+def add_radar_option(parser: argparse.ArgumentParser, what: str = "for calibration") -> None:
     """``--radar NAME=VALUE`` (repeatable) on an argparse parser: physics settings other than the
     simulator's, as ``(name, value)`` pairs for ``with_overrides(RadarConfig(), dict(args.radar))``."""
     parser.add_argument(
