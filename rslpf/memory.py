@@ -49,21 +49,27 @@ class HeapTrimmer:
     network's and the simulator's multi-megabyte temporaries, allocated and freed by several
     threads, can leave free pages in glibc's arenas that it keeps: a robotcar_01 run grew by up to
     8 MB a frame (1.3 GB at frame 700, 479 MB once trimmed), none of it live. Only past the
-    headroom, so that the pages each frame frees and reuses are not faulted in again every frame."""
+    headroom, and at most once every ``min_calls`` calls: a frame whose working set alone exceeds
+    the headroom would otherwise fault its pages in again and be trimmed almost every frame (467
+    trims in the 739 frames of a worlds-suite drive, urban:421:1200)."""
 
-    def __init__(self, headroom_mb: float = 256.0) -> None:
+    def __init__(self, headroom_mb: float = 256.0, min_calls: int = 50) -> None:
         self.headroom = headroom_mb * 1e6
+        self.min_calls = int(min_calls)
         self.floor: int | None = None
         self.trims = 0
+        self._since = self.min_calls  # calls since the last hand-back
 
     def __call__(self) -> bool:
+        self._since += 1
         rss = resident_bytes()
         if rss is None:
             return False
         if self.floor is None or rss < self.floor:
             self.floor = rss
-        if rss - self.floor < self.headroom or not release_free_heap():
+        if self._since < self.min_calls or rss - self.floor < self.headroom or not release_free_heap():
             return False
         self.trims += 1
+        self._since = 0
         self.floor = resident_bytes() or rss
         return True

@@ -35,6 +35,30 @@ def test_heap_trimmer_trims_only_after_the_headroom(monkeypatch: pytest.MonkeyPa
     assert trim.trims == 1 and len(calls) == 1 and trim.floor == 480e6
 
 
+def test_heap_trimmer_waits_between_hand_backs(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A working set larger than the headroom, faulted in again after each hand-back: trimmed
+    once every ``min_calls`` calls, not every call."""
+    import rslpf.memory as memory
+
+    state = {"rss": 1000e6}
+
+    def release() -> bool:
+        state["rss"] = 500e6  # handed back; the next frame faults 500 MB in again
+        return True
+
+    def resident() -> int:
+        rss = state["rss"]
+        state["rss"] = 1000e6
+        return int(rss)
+
+    monkeypatch.setattr(memory, "resident_bytes", resident)
+    monkeypatch.setattr(memory, "release_free_heap", release)
+    trim = memory.HeapTrimmer(headroom_mb=256.0, min_calls=10)
+    trim.floor = int(500e6)
+    done = [trim() for _ in range(40)]
+    assert trim.trims == 4 and [i for i, d in enumerate(done) if d] == [0, 10, 20, 30]
+
+
 def test_the_evaluation_loop_trims_once_a_batch(monkeypatch: pytest.MonkeyPatch) -> None:
     from types import SimpleNamespace
 
