@@ -27,9 +27,12 @@ GOLDEN_DIR = Path(__file__).resolve().parent / "golden"
 #: (kind, seed, route length m) of the pinned worlds and the frames of their drives pinned.
 CASES = (("urban", 31, 700.0, (0, 57)), ("highway", 32, 900.0, (0, 41)))
 #: Share of rows allowed to differ, and the largest block-mean difference (uint8 levels),
-#: when the whole-array hash does not match (another CPU's rounding).
-MAX_ROW_MISMATCH = 0.01
-MAX_BLOCK_DIFF = 0.5
+#: when the whole-array hash does not match (another CPU's rounding). Rendered on an AMD EPYC
+#: against digests written on another x86-64 CPU, the satellite images of both cases differed in
+#: 1.1% and 3.1% of their rows (runs of 8-18 neighbouring rows) with every block mean equal to
+#: 0.001 levels: a few pixels by one level. A real change moves a block mean far more.
+MAX_ROW_MISMATCH = 0.05
+MAX_BLOCK_DIFF = 0.05
 BLOCKS = 16
 
 

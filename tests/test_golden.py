@@ -38,3 +38,6 @@ def test_compare_tolerates_a_few_flipped_pixels_but_not_a_change() -> None:
     c = a.copy()
     c[:, :40] = 0  # a real change
     assert compare_arrays("x", array_digest(c), array_digest(a))
+    d = a.copy()
+    d[100:110, 50:80] = 255  # a small real change: a few rows, one block
+    assert compare_arrays("x", array_digest(d), array_digest(a))
