@@ -144,13 +144,20 @@ def _parser() -> ArgumentParser:
 def suite_traces(path: Path) -> dict[str, list[np.ndarray]]:
     """Per kind of world, each drive's averaged map quality after the first SETTLE_S (4 Hz frames)
     from a benchmarks/worlds.py record file; ConfigError if a record lacks the trace."""
-    records = json.loads(Path(path).read_text())["worlds"]
+    try:
+        records = json.loads(Path(path).read_text())["worlds"]
+        drives = [str(r["drive"]) for r in records]
+    except (ValueError, KeyError, TypeError) as e:
+        raise ConfigError(f"--suite {path}: not a benchmarks/worlds.py record file ({type(e).__name__}: {e})") from None
     out: dict[str, list[np.ndarray]] = {}
-    for r in records:
+    for drive, r in zip(drives, records, strict=True):
         if "map_quality" not in r:
-            raise ConfigError(f"--suite {path}: {r['drive']} has no per-frame map quality (an older record)")
-        trace = np.array([np.nan if q is None else q for q in r["map_quality"]], float)[int(SETTLE_S * 4) :]
-        out.setdefault(r["drive"].split(":")[0], []).append(trace)
+            raise ConfigError(f"--suite {path}: {drive} has no per-frame map quality (an older record)")
+        try:
+            trace = np.array([np.nan if q is None else q for q in r["map_quality"]], float)[int(SETTLE_S * 4) :]
+        except (ValueError, TypeError):
+            raise ConfigError(f"--suite {path}: {drive}'s map quality is not a list of numbers") from None
+        out.setdefault(drive.split(":")[0], []).append(trace)
     return out
 
 

@@ -7,8 +7,7 @@ empty string: the simulator as it is). Each is scored on
 
 - **the real street** (``rslpf.evaluation.real_street``): the simulated scan at each of the 11
   real poses, from the world built from the OpenStreetMap map, against the real scan: the
-  structure statistics' simulated / real ratios (tolerance +-30%) and the streaks per scan
-  (at least half the real number);
+  structure statistics' simulated / real ratios and the streaks per scan against the real number;
 - **procedural worlds** (``--worlds``, default the validation worlds urban:2050 and
   highway:2051, seeds no other choice uses, with ``--scans`` poses on
   their roads): the realism histogram of ``rslpf.sim.compare_real`` against the same real scans
@@ -25,6 +24,7 @@ these statistics only. Writes ``--json`` (default results/radar_calibration.json
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from pathlib import Path
@@ -34,11 +34,13 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from rslpf.cache import write_report  # noqa: E402
-from rslpf.cli import ArgumentParser, cli_main, existing_folder, output_file, positive_int  # noqa: E402
+from rslpf.cli import ArgumentParser, cli_main, existing_folder, output_file  # noqa: E402
 from rslpf.sim.compare_real import (  # noqa: E402
+    MAX_SCANS,
     load_world,
     mean_structure,
     road_poses,
+    scan_count,
     scan_statistics,
     sweep_poses,
     world_spec,
@@ -47,17 +49,28 @@ from rslpf.sim.radar import RadarConfig, RadarSimulator, parse_setting, with_ove
 from rslpf.sim.structure import uint8_power  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
+DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 STRUCTURE = ("strong_share", "behind_first_share", "peaks_per_azimuth", "median_strong_range_m")
 HISTOGRAM = ("mean", ">40", ">60", ">80")
 
 
 def candidate(text: str) -> dict[str, float]:
     """``NAME=VALUE,NAME=VALUE`` (or empty) as settings; ArgumentTypeError otherwise."""
-    return dict(parse_setting(part) for part in text.split(",") if part.strip())
+    pairs = [parse_setting(part) for part in text.split(",") if part.strip()]
+    settings = dict(pairs)
+    if len(settings) < len(pairs):
+        raise argparse.ArgumentTypeError(f"{text!r}: a setting given more than once")
+    return settings
 
 
 def _sq_log(ratio: float) -> float:
-    return float(np.log(max(ratio, 1e-6)) ** 2)
+    """Squared log of a simulated / real ratio; inf where it is undefined (NaN, e.g. a median
+    range without strong returns), so that such a candidate is never the lowest loss."""
+    return float(np.log(max(ratio, 1e-6)) ** 2) if np.isfinite(ratio) else float("inf")
+
+
+def _ratio(sim: float, real: float) -> float:
+    return sim / real if real > 0 else float("nan")
 
 
 def street_score(drive, radar: RadarConfig) -> dict:
@@ -65,10 +78,11 @@ def street_score(drive, radar: RadarConfig) -> dict:
     from rslpf.evaluation.real_street import compare
 
     s = compare(drive, shifts=1, radar=radar)["summary"]
-    ratios = {k: s[f"{k}_ratio"] for k in STRUCTURE}
+    ratios = {k: s[f"{k}_ratio"] for k in STRUCTURE}  # NaN where the real or simulated value is
     out = {"ratios": ratios, "streaks": s["streaks_sim"], "streaks_real": s["streaks_real"]}
     out["cartesian_correlation"] = s["cartesian_correlation"]
-    out["loss"] = sum(_sq_log(v) for v in ratios.values()) + _sq_log(max(s["streaks_sim"], 0.1) / s["streaks_real"])
+    streaks = _sq_log(_ratio(max(s["streaks_sim"], 0.1), s["streaks_real"]))
+    out["loss"] = sum(_sq_log(v) for v in ratios.values()) + streaks
     return out
 
 
@@ -82,11 +96,11 @@ def world_score(world, scans: int, radar: RadarConfig, real: dict, real_structur
         rendered.append(sim.simulate(poses, ts, rng))
     stats = scan_statistics([uint8_power(s) for s in rendered])
     structure = mean_structure(rendered)
-    hist = {k: stats[k] / real[k] for k in HISTOGRAM}
-    tenths = np.array(stats["tenths"]) / np.array(real["tenths"])
-    ratios = {k: structure[k] / real_structure[k] for k in STRUCTURE}
-    loss = sum(_sq_log(v) for v in hist.values()) + float(np.mean(np.log(tenths) ** 2)) * len(tenths) / 2
-    loss += _sq_log(max(structure["streaks"], 0.1) / real_structure["streaks"])
+    hist = {k: _ratio(stats[k], real[k]) for k in HISTOGRAM}
+    tenths = np.array([_ratio(a, b) for a, b in zip(stats["tenths"], real["tenths"], strict=True)])
+    ratios = {k: _ratio(structure[k], real_structure[k]) for k in STRUCTURE}
+    loss = sum(_sq_log(v) for v in hist.values()) + sum(_sq_log(t) for t in tenths) / 2
+    loss += _sq_log(_ratio(max(structure["streaks"], 0.1), real_structure["streaks"]))
     return {
         "histogram_ratios": hist,
         "tenths_ratios": tenths.tolist(),
@@ -105,9 +119,9 @@ def _parser() -> ArgumentParser:
         required=True,
         help='radar settings NAME=VALUE,... ("" for the simulator as it is); repeatable',
     )
-    p.add_argument("--data", type=existing_folder, default=Path("../shared/data"), help="the shared data folder")
+    p.add_argument("--data", type=existing_folder, default=str(DATA), help="the shared data folder")
     p.add_argument("--worlds", type=world_spec, nargs="+", default=["urban:2050", "highway:2051"])
-    p.add_argument("--scans", type=positive_int, default=11, help="scans per procedural world")
+    p.add_argument("--scans", type=scan_count, default=11, help=f"scans per procedural world (1 to {MAX_SCANS})")
     p.add_argument("--json", type=output_file, default=None, help="default results/radar_calibration.json")
     return p
 
@@ -118,6 +132,7 @@ def main(argv: list[str] | None = None) -> int:
     from rslpf.data.arguments import loader_kwargs
     from rslpf.data.drives import load_drive
 
+    radars = [with_overrides(RadarConfig(), settings) for settings in a.candidate]  # before any work
     t0 = time.perf_counter()
     oxford, osm = a.data / "oxford_radar_tiny", a.data / "osm" / "oxford.osm"
     kw = loader_kwargs(str(oxford), str(a.data / "oxford_sdk_extrinsics"), False, str(osm))
@@ -127,8 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     real_structure = mean_structure(real_scans)
     worlds = {name: load_world(name) for name in a.worlds}
     rows = []
-    for settings in a.candidate:
-        radar = with_overrides(RadarConfig(), settings)
+    for settings, radar in zip(a.candidate, radars, strict=True):
         row = {"settings": settings, "street": street_score(drive, radar)}
         row["worlds"] = {n: world_score(w, a.scans, radar, real, real_structure) for n, w in worlds.items()}
         row["loss"] = row["street"]["loss"] + sum(w["loss"] for w in row["worlds"].values())

@@ -213,6 +213,7 @@ def main(argv: list[str] | None = None) -> int:
     meta = dict(
         name=a.name,
         sim_version=banks["train_bank"].meta.get("sim_version") or SIM_VERSION,
+        radar_settings=banks["train_bank"].meta.get("radar_settings"),  # None: the simulator's radar
         net_config=model.config.to_dict(),
         train_config=train_cfg,
         history=data["state"]["history"],

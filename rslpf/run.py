@@ -427,7 +427,9 @@ def parse_args(argv: list[str] | None) -> RunConfig:
         help="a drive folder's map may cover only part of the drive: frames whose crop leaves it are skipped "
         "(and counted)",
     )
-    p.add_argument("--seed", type=non_negative_int, default=0)
+    p.add_argument(
+        "--seed", type=non_negative_int, default=0, help="the particle filter's random seed (the drive is its name's)"
+    )
     p.add_argument("--no-per-frame", action="store_true", help="skip the per-frame RSL-Net baseline")
     p.add_argument(
         "--gnss-exponent",

@@ -273,6 +273,9 @@ COMPARE_CASES = [
     Case(_COMPARE, ("--radar", "bins=3"), "argument --radar: 'bins=3': expected NAME=VALUE with NAME one of"),
     Case(_COMPARE, ("--radar", "gain_db=loud"), "argument --radar: 'gain_db=loud': 'loud' is not a number"),
     Case(_COMPARE, ("--radar", "rays_per_azimuth=2.5"), "rays_per_azimuth is an integer"),
+    Case(_COMPARE, ("--radar", "range_step_bins=0"), "radar settings out of range: range_step_bins=0 (in [1, 64])"),
+    Case(_COMPARE, ("--radar", "beam_height=-1"), "radar settings out of range: beam_height=-1 (> 0)"),
+    Case(_COMPARE, ("--radar", "gain_db=70", "--radar", "gain_db=71"), "--radar: gain_db given more than once"),
 ]
 
 _EKF, _GRAPH = "examples/ekf_filterpy.py", "examples/gtsam_own_graph.py"
@@ -411,6 +414,7 @@ BANK_CASES = _cases(
     ((*_SPLIT, "--extrinsics", "{folder}", *_BANK_OUT), "only with --drive"),
     ((*_SPLIT, "--net", "banana", *_BANK_OUT), "unknown net config 'banana'"),
     ((*_SPLIT, "--radar", "azimuths=100", *_BANK_OUT), "argument --radar: 'azimuths=100': expected NAME=VALUE"),
+    ((*_SPLIT, "--radar", "rays_per_azimuth=1000", *_BANK_OUT), "rays_per_azimuth=1000 (in [1, 16])"),
     ((*_OX, "--map", "{near_osm}", "--radar", "gain_db=70", *_BANK_OUT), "--radar: only for simulated worlds"),
     ((*_BANK_OUT,), "one of the arguments --split --drive is required"),
     ((*_OX, *_BANK_OUT), "--map imagery: a real drive's map is a file"),
@@ -561,6 +565,17 @@ BENCHMARK_CASES = [
         (("--false-alarms", "1"), "argument --false-alarms: must be in [0, 1), got '1'"),
         (("--particles", "1"), "argument --particles: must be an integer >= 2"),
         (("--json", "{folder}"), "argument --json: "),
+        (("--suite", "{file}"), "a_file.txt: not a benchmarks/worlds.py record file"),
+    ),
+    *_cases(
+        "benchmarks/radar_calibration.py",
+        (("--candidate", "gain_db=1,gain_db=2"), "argument --candidate: 'gain_db=1,gain_db=2': a setting given more"),
+        (("--candidate", "bins=3"), "argument --candidate: 'bins=3': expected NAME=VALUE"),
+        (("--candidate", "range_step_bins=0"), "radar settings out of range: range_step_bins=0"),
+        (("--candidate", "", "--scans", "0"), "argument --scans: must be an integer >= 1"),
+        (("--candidate", "", "--scans", "100000"), "argument --scans: must be at most 200"),
+        (("--candidate", "", "--data", "{missing}"), "argument --data: "),
+        (("--candidate", "", "--json", "{folder}"), "argument --json: "),
     ),
     *_cases(
         "benchmarks/worlds.py",

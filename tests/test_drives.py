@@ -11,6 +11,7 @@ import os
 import sys
 import time
 import types
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +32,7 @@ from rslpf.errors import ConfigError, DataFormatError, UnknownDriveError
 from rslpf.geometry import RasterGeoref
 from rslpf.maps.satellite import SatelliteMap
 from rslpf.radar.scan import RadarScan
-from rslpf.sim.radar import RadarConfig, with_overrides
+from rslpf.sim.radar import RadarConfig, check_radar_config, with_overrides
 
 sys.path.insert(0, str(Path(__file__).parent))
 from sim_scenes import dual_carriageway, grid_world  # noqa: E402
@@ -76,7 +77,9 @@ class FakeSim:
                     np.asarray(timestamps, np.int64), az, np.ones(400, bool), power, 0.0432, 0.0216, source="fake"
                 )
 
-        return types.SimpleNamespace(RadarSimulator=RadarSimulator, RadarConfig=RadarConfig)
+        return types.SimpleNamespace(
+            RadarSimulator=RadarSimulator, RadarConfig=RadarConfig, check_radar_config=check_radar_config
+        )
 
 
 @pytest.fixture()
@@ -290,6 +293,12 @@ class TestLoadSimulated:
         assert load_drive("urban:4:600", radar=RadarConfig()).meta["sim_version"] == own.meta["sim_version"]
         with pytest.raises(ConfigError, match="radar= takes a rslpf.sim.radar.RadarConfig"):
             load_drive("urban:4:600", radar={"gain_db": 70.0})
+        with pytest.raises(ConfigError, match="bins=100 .the sensor's geometry is fixed"):
+            load_drive("urban:4:600", radar=replace(RadarConfig(), bins=100))
+        with pytest.raises(ConfigError, match="range_step_bins=0"):
+            load_drive("urban:4:600", radar=replace(RadarConfig(), range_step_bins=0))
+        same = load_drive("urban:4:600", radar=replace(RadarConfig(), gain_db=70))  # an int: the same setting
+        assert same.meta["sim_version"] == d.meta["sim_version"]
 
 
 class TestFolders:

@@ -123,3 +123,9 @@ def test_a_simulated_bank_with_other_radar_physics(tmp_path: Path, monkeypatch: 
     want = with_overrides(RadarConfig(), {"gain_db": 70.0, "streak_db": -33.0})
     assert len(seen) == 2 and all(kw == {"radar": want} for _, kw in seen)
     assert PairBank(bank).meta["radar_settings"] == {"gain_db": 70.0, "streak_db": -33.0}
+    assert not list(tmp_path.glob("louder.parts*"))  # the parts go once the bank is written
+    interrupted = tmp_path / "louder.parts-0123456789"  # parts of a build with other settings
+    interrupted.mkdir()
+    (interrupted / "0000_val_urban.npz").write_bytes(b"not a bank part")
+    assert bank_main([*argv, "--radar", "gain_db=71", "--out", str(bank)]) == 0  # builds afresh
+    assert len(seen) == 4 and PairBank(bank).meta["radar_settings"] == {"gain_db": 71.0}

@@ -14,7 +14,14 @@ from rslpf.errors import ConfigError, ShapeError
 from rslpf.geometry import radar_pixel_from_vehicle, transform_points
 from rslpf.radar.scan import polar_to_cartesian
 from rslpf.sim.compare_real import scan_statistics, street_world, sweep_poses
-from rslpf.sim.radar import RadarConfig, RadarSimulator, parse_setting, with_overrides
+from rslpf.sim.radar import (
+    RadarConfig,
+    RadarSimulator,
+    check_radar_config,
+    parse_setting,
+    radar_from_settings,
+    with_overrides,
+)
 from rslpf.sim.types import Area, Building, CarSet, LineFeature, PointSet, RoadGraph, World
 
 CLEAN = RadarConfig(stochastic=False)
@@ -288,6 +295,24 @@ def test_radar_overrides_change_the_physics_not_the_sensor():
     for text in ("gain_db", "gain=3", "gain_db=x", "gain_db=nan", "range_step_bins=1.5"):
         with pytest.raises(argparse.ArgumentTypeError):
             parse_setting(text)
+
+
+def test_radar_settings_out_of_their_domain_are_refused():
+    for bad, words in (({"range_step_bins": 0}, r"range_step_bins=0 \(in \[1, 64\]\)"),
+                       ({"rays_per_azimuth": 1000}, r"rays_per_azimuth=1000 \(in \[1, 16\]\)"),
+                       ({"raster_resolution": -1}, r"raster_resolution=-1 \(in \[0.05, 2\]\)"),
+                       ({"reference_range": 0}, r"reference_range=0 \(> 0\)"),
+                       ({"range_exponent": -0.1}, r"range_exponent=-0.1 \(>= 0\)"),
+                       ({"gain_db": "loud"}, "gain_db='loud': not a number")):  # fmt: skip
+        with pytest.raises(ConfigError, match=words):
+            with_overrides(RadarConfig(), bad)
+    assert with_overrides(RadarConfig(), {"streak_db": -60.0, "range_exponent": 0.0}).streak_db == -60.0  # dB: any
+    with pytest.raises(ConfigError, match="the sensor's geometry is fixed"):
+        check_radar_config(replace(RadarConfig(), bins=100))
+    check_radar_config(RadarConfig())
+    assert radar_from_settings([("gain_db", 68.0)]) == replace(RadarConfig(), gain_db=68.0)
+    with pytest.raises(ConfigError, match="--radar: gain_db given more than once"):
+        radar_from_settings([("gain_db", 68.0), ("gain_db", 69.0)])
 
 
 def test_more_gain_brightens_the_same_scene(street):

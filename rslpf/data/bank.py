@@ -20,6 +20,7 @@ import argparse
 import json
 import logging
 import os
+import shutil
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, replace
@@ -28,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from ..cache import atomic_path
+from ..cache import atomic_path, digest
 from ..cli import (
     ArgumentParser,
     cli_main,
@@ -39,7 +40,7 @@ from ..cli import (
     probability,
 )
 from ..errors import ConfigError, RslpfError
-from ..sim.radar import RadarConfig, add_radar_option, with_overrides
+from ..sim.radar import add_radar_option, radar_from_settings
 from . import arguments as _arguments
 from .arguments import is_drive_folder, loader_kwargs, map_argument, npz_file
 from .pairs import LABEL_FRAMES, PairBank, PairConfig
@@ -106,16 +107,20 @@ def build_bank(
     for real drives; default the pair config's kind) and ``loader_kw`` for the folder loaders."""
     from tqdm import tqdm
 
+    from ..sim import SIM_VERSION
     from .drives import radar_settings_meta
 
     out = Path(out)
-    parts_dir = out.with_name(out.stem + ".parts")
+    source = map_source or config.map_kind
+    # Parts survive an interruption, for a rerun with the same settings only: their folder is
+    # named by the settings (a rerun with another radar or pair config builds afresh).
+    settings = [asdict(config), seed, frames_per_drive, source, sorted((loader_kw or {}).items()), SIM_VERSION]
+    parts_dir = out.with_name(f"{out.stem}.parts-{digest(settings, 10)}")
     parts_dir.mkdir(parents=True, exist_ok=True)
     jobs = []
     for k, name in enumerate(names):
         part = parts_dir / f"{k:04d}_{_part_name(name)}.npz"
-        if not part.is_file():  # parts already built survive an interruption
-            source = map_source or config.map_kind
+        if not part.is_file():
             jobs.append((name, frames_per_drive, config, seed * 100_003 + k, str(part), source, dict(loader_kw or {})))
     t0 = time.perf_counter()
     if workers > 1 and len(jobs) > 1:
@@ -144,6 +149,7 @@ def build_bank(
     )
     with atomic_path(out) as tmp:
         np.savez(tmp, meta=np.array(json.dumps(meta)), **arrays)
+    shutil.rmtree(parts_dir, ignore_errors=True)
     return PairBank(out)
 
 
@@ -222,7 +228,7 @@ def _drive_names(a: argparse.Namespace) -> tuple[list[str], dict]:
         return names, kws[0]
     if a.map not in MAP_CHOICES:
         raise ConfigError(f"--map {a.map}: simulated worlds take imagery or osm")
-    kw = {"radar": with_overrides(RadarConfig(), dict(a.radar))} if a.radar else {}
+    kw = {"radar": radar_from_settings(a.radar)} if a.radar else {}
     if a.extrinsics:
         raise ConfigError(f"--extrinsics {a.extrinsics}: only with --drive (an Oxford drive folder)")
     if int(a.length) < 1:

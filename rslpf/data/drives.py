@@ -24,7 +24,7 @@ from __future__ import annotations
 import json
 import logging
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -415,8 +415,9 @@ def radar_settings_meta(radar: Any) -> dict:
 
     if radar == RadarConfig():
         return {}
-    base = asdict(RadarConfig())
-    changed = {k: v for k, v in asdict(radar).items() if v != base[k]}
+    base, types = asdict(RadarConfig()), {f.name: type(getattr(RadarConfig, f.name)) for f in fields(RadarConfig)}
+    # 68 and 68.0 are one setting: each value in its field's type, so that they share a digest
+    changed = {k: types[k](v) if types[k] in (int, float) else v for k, v in asdict(radar).items() if v != base[k]}
     tag = f"radar-{_cache.digest(changed, 10)}"
     return {"radar_settings": changed, "sim_version": f"{SIM_VERSION}+{tag}", "scan_folder": f"scans-{tag}"}
 
@@ -480,10 +481,11 @@ def load_drive(
     scan_cache_mb = float(kw.pop("scan_cache_mb", SCAN_CACHE_MB))
     radar = kw.pop("radar", None)
     if radar is not None:
-        from ..sim.radar import RadarConfig
+        from ..sim.radar import RadarConfig, check_radar_config
 
         if not isinstance(radar, RadarConfig):
             raise ConfigError(f"{text}: radar= takes a rslpf.sim.radar.RadarConfig, not {type(radar).__name__}")
+        check_radar_config(radar)
     if kw:
         raise ConfigError(f"{text}: unexpected arguments for a simulated drive: {sorted(kw)}")
     return _load_sim(spec, chosen, cache, resolution, config, cache_scans, scan_cache_mb, map_kind, radar)

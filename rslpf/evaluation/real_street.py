@@ -50,13 +50,13 @@ from ..errors import RslpfError
 from ..radar.scan import RadarScan, polar_to_cartesian
 from ..sim.compare_real import scan_statistics, sweep_poses
 from ..sim.osm_world import OsmWorldConfig, to_local, world_from_osm
-from ..sim.radar import RadarConfig, RadarSimulator, add_radar_option, with_overrides
+from ..sim.radar import RadarConfig, RadarSimulator, add_radar_option, radar_from_settings
 from ..sim.structure import (
-    MIN_RANGE_M,
     RANGE_BANDS_M,
     STRONG,
+    finite_mean,
     first_strong,
-    ranges_m,
+    strong_returns,
     structure_statistics,
     uint8_power,
 )
@@ -64,13 +64,6 @@ from ..sim.structure import (
 __all__ = ["STRONG", "structure_statistics", "pair_statistics", "near_structure", "compare", "main"]
 
 CART_SIZE, CART_RES = 256, 0.65
-
-
-def _nanmean(values: list[float] | np.ndarray) -> float:
-    """The mean of the finite values; NaN (without a warning) when there is none."""
-    v = np.asarray(values, np.float64)
-    v = v[np.isfinite(v)]
-    return float(v.mean()) if v.size else float("nan")
 
 
 def _cartesian(scan: RadarScan, velocity: np.ndarray | None) -> np.ndarray:
@@ -82,7 +75,8 @@ def pair_statistics(real: RadarScan, sim: RadarScan, velocity: np.ndarray | None
     """Cartesian correlation and first-strong-return agreement of two scans."""
     a, b = _cartesian(real, velocity).ravel(), _cartesian(sim, None).ravel()
     corr = float(np.corrcoef(a, b)[0, 1]) if a.std() > 0 and b.std() > 0 else float("nan")
-    fr, fs = first_strong(uint8_power(real), ranges_m(real)), first_strong(uint8_power(sim), ranges_m(sim))
+    (_, r_real, strong_real), (_, r_sim, strong_sim) = strong_returns(real), strong_returns(sim)
+    fr, fs = first_strong(strong_real, r_real), first_strong(strong_sim, r_sim)
     both = np.isfinite(fr) & np.isfinite(fs)
     agree = float(np.mean(np.abs(fr[both] - fs[both]) <= 2.0)) if both.any() else float("nan")
     return {"cartesian_correlation": corr, "first_return_agreement": agree}
@@ -108,8 +102,8 @@ def _structure_distance(map_) -> tuple[np.ndarray, Callable[[np.ndarray], np.nda
 def near_structure(scan: RadarScan, pose: np.ndarray, lookup, shift: np.ndarray, near_m: float = 60.0) -> dict:
     """Share of a scan's strong returns within 2 m of mapped structure (all, and nearer and
     farther than ``near_m``), the radar at ``pose`` (world) and the map moved by ``shift``."""
-    p, r = uint8_power(scan), ranges_m(scan)
-    ai, bi = np.nonzero((p > STRONG) & (r[None, :] >= MIN_RANGE_M))
+    _, r, strong = strong_returns(scan)
+    ai, bi = np.nonzero(strong)
     rng_m, phi = r[bi], scan.azimuths[ai]
     fwd, right = rng_m * np.cos(phi), rng_m * np.sin(phi)  # azimuth clockwise from forward
     c, s = np.cos(pose[2]), np.sin(pose[2])
@@ -164,10 +158,10 @@ def compare(
         row = {
             "frame": i,
             **pair_statistics(real, at_truth, v),
-            **{f"{k}_chance": float(_nanmean([c[k] for c in chance])) for k in chance[0]},
+            **{f"{k}_chance": finite_mean([c[k] for c in chance]) for k in chance[0]},
             "near_mapped_structure": near_structure(real, drive.poses[i], lookup, np.zeros(2)),
             "near_mapped_structure_chance": {
-                band: float(_nanmean([near_structure(real, drive.poses[i], lookup, d)[band] for d in offsets]))
+                band: finite_mean([near_structure(real, drive.poses[i], lookup, d)[band] for d in offsets])
                 for band in ("all", "near", "far")
             },
             "real": structure_statistics(real),
@@ -192,16 +186,16 @@ def _summary(rows: list[dict]) -> dict:
     """Means over scans; structure statistics with the simulated / real ratio."""
 
     def mean(key: str) -> float:
-        return float(_nanmean([r[key] for r in rows]))
+        return finite_mean([r[key] for r in rows])
 
     out = {k: mean(k) for k in ("cartesian_correlation", "first_return_agreement")}
     out.update({f"{k}_chance": mean(f"{k}_chance") for k in ("cartesian_correlation", "first_return_agreement")})
     for band in ("all", "near", "far"):
-        out[f"near_structure_{band}"] = float(_nanmean([r["near_mapped_structure"][band] for r in rows]))
-        out[f"near_structure_{band}_chance"] = float(_nanmean([r["near_mapped_structure_chance"][band] for r in rows]))
+        out[f"near_structure_{band}"] = finite_mean([r["near_mapped_structure"][band] for r in rows])
+        out[f"near_structure_{band}_chance"] = finite_mean([r["near_mapped_structure_chance"][band] for r in rows])
     for key in rows[0]["real"]:
-        real = float(_nanmean([r["real"][key] for r in rows]))
-        sim = float(_nanmean([r["sim"][key] for r in rows]))
+        real = finite_mean([r["real"][key] for r in rows])
+        sim = finite_mean([r["sim"][key] for r in rows])
         out[f"{key}_real"], out[f"{key}_sim"] = real, sim
         out[f"{key}_ratio"] = sim / real if real else float("nan")
     return out
@@ -264,7 +258,7 @@ def main(argv: list[str] | None = None) -> int:
     add_radar_option(p)
     p.add_argument("--out", type=output_folder, default="runs/real_street", help="output folder")
     a = p.parse_args(argv)
-    radar = with_overrides(RadarConfig(), dict(a.radar))
+    radar = radar_from_settings(a.radar)
     from ..data.arguments import loader_kwargs
     from ..data.drives import load_drive
 
@@ -276,7 +270,7 @@ def main(argv: list[str] | None = None) -> int:
     write_report(out / "real_street.json", result)
     print(f"{drive.name}: {len(drive)} scans, the simulated street from {drive.satellite.source} ({result['world']})")
     if a.radar:
-        print("radar settings: " + ", ".join(f"{k}={v:g}" for k, v in a.radar))
+        print("radar settings: " + ", ".join(f"{k}={getattr(radar, k):g}" for k, _ in a.radar))
     print(format_summary(result["summary"]))
     print(f"wrote {out / 'real_street.json'}")
     return 0

@@ -40,8 +40,8 @@ from ..cli import (
 from ..errors import DataFormatError
 from ..radar.navtech import decode_navtech_png
 from ..radar.scan import RadarScan, polar_to_cartesian
-from .radar import RadarConfig, RadarSimulator, add_radar_option, with_overrides
-from .structure import structure_statistics
+from .radar import RadarConfig, RadarSimulator, add_radar_option, radar_from_settings
+from .structure import finite_mean, structure_statistics, uint8_power
 from .types import Area, Building, CarSet, LineFeature, PointSet, Road, RoadGraph, World
 
 __all__ = [
@@ -52,6 +52,8 @@ __all__ = [
     "sweep_poses",
     "world_spec",
     "load_world",
+    "scan_count",
+    "MAX_SCANS",
     "main",
 ]
 
@@ -81,10 +83,6 @@ def scan_statistics(powers: list[np.ndarray]) -> dict[str, float | list[float]]:
         "lag1_range": float((d_r[..., :-1] * d_r[..., 1:]).sum() / (d_r * d_r).sum()),
         "lag1_azimuth": float((d_a[:, :-1] * d_a[:, 1:]).sum() / (d_a * d_a).sum()),
     }
-
-
-def _u8(scan: RadarScan) -> np.ndarray:
-    return np.rint(scan.power * 255.0)
 
 
 # ---------------------------------------------------------------------------- a street scene
@@ -360,12 +358,7 @@ def mean_structure(scans: list[RadarScan]) -> dict[str, float]:
     """``rslpf.sim.structure.structure_statistics`` averaged over the scans where it is finite
     (NaN where it is in none: a range band beyond every scan's reach)."""
     rows = [structure_statistics(s) for s in scans]
-    out = {}
-    for key in rows[0] if rows else ():
-        v = np.array([r[key] for r in rows], float)
-        v = v[np.isfinite(v)]
-        out[key] = float(v.mean()) if v.size else float("nan")
-    return out
+    return {key: finite_mean([r[key] for r in rows]) for key in (rows[0] if rows else ())}
 
 
 def _structure_table(real: dict, sim: dict) -> str:
@@ -414,7 +407,7 @@ def _parser() -> ArgumentParser:
         default="urban:0",
         help="KIND:SEED (urban, highway: generate_world; street: the small hand-made scene)",
     )
-    ap.add_argument("--scans", type=_scan_count, default=6, help=f"simulated scans (1 to {MAX_SCANS})")
+    ap.add_argument("--scans", type=scan_count, default=6, help=f"simulated scans (1 to {MAX_SCANS})")
     ap.add_argument("--seed", type=non_negative_int, default=0, help="seed of the poses and the sensor noise")
     ap.add_argument("--speed", type=non_negative_float, default=9.0, help="m/s during the simulated sweeps")
     ap.add_argument(
@@ -442,7 +435,7 @@ def _bounded_int(low: int, high: int, what: str) -> Callable[[str], int]:
     return check
 
 
-_scan_count = _bounded_int(1, MAX_SCANS, "every simulated scan is kept in memory, about 6 MB each")
+scan_count = _bounded_int(1, MAX_SCANS, "every simulated scan is kept in memory, about 6 MB each")
 _image_size = _bounded_int(1, MAX_IMAGE_SIZE, "pixels a side of each of the four images")
 
 
@@ -451,9 +444,9 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.image is not None:
         output_file(str(args.image.with_suffix(".json")))  # the record beside the image
+    config = radar_from_settings(args.radar)
     real_scans = _real_scans(args.data)
     world = load_world(args.world)
-    config = with_overrides(RadarConfig(), dict(args.radar))
     sim = RadarSimulator(world, config)
     rng = np.random.default_rng(args.seed)
     mids = road_poses(world, args.scans, rng)
@@ -463,8 +456,8 @@ def main(argv: list[str] | None = None) -> int:
         t = time.perf_counter()
         sim_scans.append(sim.simulate(poses, ts, rng))
         times.append(time.perf_counter() - t)
-    real = scan_statistics([_u8(s) for s in real_scans]) if real_scans else {}
-    simulated = scan_statistics([_u8(s) for s in sim_scans])
+    real = scan_statistics([uint8_power(s) for s in real_scans]) if real_scans else {}
+    simulated = scan_statistics([uint8_power(s) for s in sim_scans])
     print(
         f"real: {len(real_scans)} scans from {args.data or DEFAULT_DATA}; sim: {len(sim_scans)} scans of "
         f"{args.world}, seed {args.seed}, {args.speed} m/s"

@@ -48,6 +48,8 @@ __all__ = [
     "POINT_REFLECTIVITY",
     "SENSOR_FIELDS",
     "with_overrides",
+    "radar_from_settings",
+    "check_radar_config",
     "parse_setting",
     "add_radar_option",
 ]
@@ -151,20 +153,76 @@ def _settings() -> dict[str, type]:
     return out
 
 
+#: Physics fields that must be positive, or non-negative; every other numeric one (the dB
+#: levels) may take any finite value.
+_POSITIVE = (
+    "raster_resolution", "beam_height", "beamwidth_deg", "sidelobe_halfwidth_deg", "range_psf_bins",
+    "range_sidelobe_halfwidth_m", "reference_range", "min_range", "stc_range", "range_tail_m",
+    "streak_range", "noise_row_smooth", "speckle_range_bins", "speckle_azimuth",
+    "quantisation_units_per_decade",
+)  # fmt: skip
+_NON_NEGATIVE = (
+    "raster_margin", "range_exponent", "specular_exponent", "ground_range_exponent", "ground_clutter_height",
+    "car_diffuse", "car_specular", "streak_exponent", "noise_row_jitter_db",
+)  # fmt: skip
+#: Bounds of the sampling fields, beyond which a scan takes unbounded time or memory.
+_LIMITS = {"rays_per_azimuth": (1, 16), "range_step_bins": (1, 64), "raster_resolution": (0.05, 2.0)}
+
+
+def check_radar_config(config: RadarConfig) -> None:
+    """ConfigError naming every physics field of ``config`` outside its domain, or a sensor
+    geometry other than the Navtech format's (``SENSOR_FIELDS``)."""
+    default, problems = RadarConfig(), []
+    for name in SENSOR_FIELDS:
+        value, fixed = getattr(config, name), getattr(default, name)
+        if value != fixed:
+            problems.append(f"{name}={value} (the sensor's geometry is fixed: {fixed})")
+    for name, kind in _settings().items():
+        value = getattr(config, name)
+        if not isinstance(value, (int, float)) or isinstance(value, bool) or not np.isfinite(value):
+            problems.append(f"{name}={value!r} (a finite {kind.__name__})")
+        elif kind is int and value != int(value):
+            problems.append(f"{name}={value} (an integer)")
+        elif name in _LIMITS and not _LIMITS[name][0] <= value <= _LIMITS[name][1]:
+            problems.append(f"{name}={value:g} (in [{_LIMITS[name][0]:g}, {_LIMITS[name][1]:g}])")
+        elif name in _POSITIVE and value <= 0:
+            problems.append(f"{name}={value:g} (> 0)")
+        elif name in _NON_NEGATIVE and value < 0:
+            problems.append(f"{name}={value:g} (>= 0)")
+    if problems:
+        raise ConfigError("radar settings out of range: " + "; ".join(problems))
+
+
 def with_overrides(config: RadarConfig, settings: dict[str, float]) -> RadarConfig:
     """``config`` with physics fields replaced (e.g. ``{"gain_db": 70.0}``), for calibration
-    runs; ConfigError naming an unknown or non-numeric field. The sensor geometry is fixed."""
+    runs; ConfigError naming an unknown, non-numeric or out-of-range setting. The sensor
+    geometry is fixed."""
     allowed = _settings()
     bad = sorted(set(settings) - set(allowed))
     if bad:
         raise ConfigError(f"radar settings {bad}: not numeric physics fields of RadarConfig ({', '.join(allowed)})")
     values = {}
     for name, value in settings.items():
-        number = float(value)
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            raise ConfigError(f"radar setting {name}={value!r}: not a number") from None
         if not np.isfinite(number) or (allowed[name] is int and number != int(number)):
             raise ConfigError(f"radar setting {name}={value}: must be a finite {allowed[name].__name__}")
         values[name] = allowed[name](number)
-    return replace(config, **values)
+    out = replace(config, **values)
+    check_radar_config(out)
+    return out
+
+
+def radar_from_settings(pairs: list[tuple[str, float]]) -> RadarConfig:
+    """The simulator's radar with ``--radar NAME=VALUE`` pairs applied (``add_radar_option``);
+    ConfigError for a name given twice or a value out of range."""
+    names = [name for name, _ in pairs]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ConfigError(f"--radar: {', '.join(twice)} given more than once")
+    return with_overrides(RadarConfig(), dict(pairs))
 
 
 def parse_setting(text: str) -> tuple[str, float]:
@@ -186,7 +244,7 @@ def parse_setting(text: str) -> tuple[str, float]:
 
 def add_radar_option(parser: argparse.ArgumentParser, what: str = "for calibration") -> None:
     """``--radar NAME=VALUE`` (repeatable) on an argparse parser: physics settings other than the
-    simulator's, as ``(name, value)`` pairs for ``with_overrides(RadarConfig(), dict(args.radar))``."""
+    simulator's, as ``(name, value)`` pairs for ``radar_from_settings(args.radar)``."""
     parser.add_argument(
         "--radar",
         type=parse_setting,

@@ -20,9 +20,10 @@ __all__ = [
     "STREAK_SHARE",
     "RANGE_BANDS_M",
     "uint8_power",
-    "ranges_m",
+    "strong_returns",
     "first_strong",
     "structure_statistics",
+    "finite_mean",
 ]
 
 STRONG = 60  # uint8 power of a strong return (2% of the real Oxford bins exceed it)
@@ -36,25 +37,32 @@ def uint8_power(scan: RadarScan) -> np.ndarray:
     return np.round(np.clip(scan.power, 0, 1) * 255.0)
 
 
-def ranges_m(scan: RadarScan) -> np.ndarray:
-    """(B,) range (m) of each bin's centre."""
-    return scan.first_bin_range + np.arange(scan.power.shape[1]) * scan.range_resolution
+def strong_returns(scan: RadarScan) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The scan's uint8 power (A, B), its bins' ranges (B,) in metres and the strong-return mask
+    (A, B): power above STRONG beyond MIN_RANGE_M."""
+    p, r = uint8_power(scan), scan.bin_ranges()
+    return p, r, (p > STRONG) & (r[None, :] >= MIN_RANGE_M)
 
 
-def first_strong(p: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Range (m) of each azimuth's first strong bin beyond MIN_RANGE_M (NaN where none)."""
-    strong = (p > STRONG) & (r[None, :] >= MIN_RANGE_M)
-    have = strong.any(1)
-    return np.where(have, r[np.argmax(strong, axis=1)], np.nan)
+def first_strong(strong: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Range (m) of each azimuth's first strong bin (NaN where none), from ``strong_returns``'
+    mask and ranges."""
+    return np.where(strong.any(1), r[np.argmax(strong, axis=1)], np.nan)
+
+
+def finite_mean(values: list[float] | np.ndarray) -> float:
+    """The mean of the finite values; NaN (without a warning) when there is none."""
+    v = np.asarray(values, np.float64)
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if v.size else float("nan")
 
 
 def structure_statistics(scan: RadarScan) -> dict[str, float]:
     """Strong returns behind the first, peaks per azimuth, median range of strong returns,
     bright azimuth streaks, and the share of strong bins per range band (``RANGE_BANDS_M``),
     of one scan."""
-    p, r = uint8_power(scan), ranges_m(scan)
-    strong = (p > STRONG) & (r[None, :] >= MIN_RANGE_M)
-    first = first_strong(p, r)
+    p, r, strong = strong_returns(scan)
+    first = first_strong(strong, r)
     behind = strong & (r[None, :] > first[:, None] + 5.0)
     rising = (p[:, 1:-1] > p[:, :-2]) & (p[:, 1:-1] >= p[:, 2:]) & strong[:, 1:-1]
     bands = {}
