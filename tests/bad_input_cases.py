@@ -128,6 +128,7 @@ def bad_input_files(root: Path) -> dict[str, Path]:
         "out": root / "run",
         "shipped_run": root / "shipped_run",
         "garbage_weights": root / "garbage.pt",
+        "text_weights": root / "passwd.pt",
         "unwritable": UNWRITABLE,
         "weights": root / "tiny.pt",
         "osm_weights": root / "tiny_osm.pt",
@@ -145,6 +146,9 @@ def bad_input_files(root: Path) -> dict[str, Path]:
     files["garbage_bank"].write_bytes(np.random.default_rng(0).bytes(4096))
     files["garbage_weights"].write_bytes(np.random.default_rng(1).bytes(4096))
     files["file"].write_text("not a folder\n")
+    files["text_weights"].write_text(
+        "root:x:0:0:root:/root:/bin/bash\ndaemon:x:1:1:daemon:/usr/sbin:/usr/sbin/nologin\n"
+    )
     files["folder"].mkdir()
     files["shipped_run"].mkdir()
     shutil.copyfile(DEFAULT_WEIGHTS, files["shipped_run"] / "checkpoint.pt")
@@ -337,6 +341,7 @@ _RUN_AND_EVALUATE = [
     (("--weights", "{missing}", *_OUT), "argument --weights: "),
     (("--weights", "{folder}", *_OUT), "is a folder, expected a file"),
     (("--weights", "{garbage_weights}", *_OUT), "garbage.pt: not a readable checkpoint"),
+    (("--weights", "{text_weights}", *_OUT), "passwd.pt: not a readable checkpoint: not a torch archive (its bytes"),
     (("--map", "banana", *_OUT), "argument --map: 'banana' is neither imagery nor osm nor a map file"),
     (("--map", "osm", "--satellite", "{file}", *_OUT), "--map and --satellite both name a map"),
     (("--heading-mode", "sideways", *_OUT), "argument --heading-mode: unknown heading mode 'sideways'"),

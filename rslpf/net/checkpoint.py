@@ -16,6 +16,7 @@ import json
 import logging
 import pickle
 import re
+import struct
 import warnings
 import zipfile
 from pathlib import Path
@@ -47,7 +48,21 @@ FORMAT = "rslpf-checkpoint-1"
 DIGEST_SUFFIX = ".sha256"
 _HEX64 = re.compile(r"[0-9a-f]{64}")
 #: What torch raises on a file that is not a (complete) torch archive; anything else is a bug.
-_UNREADABLE = (pickle.UnpicklingError, RuntimeError, EOFError, zipfile.BadZipFile, ValueError, KeyError, OSError)
+#: What torch.load raises on a file that is not a checkpoint: a garbage byte stream reaches the
+#: unpickler, which may fail in any of its steps (IndexError: /etc/passwd as weights).
+_UNREADABLE = (
+    pickle.UnpicklingError,
+    RuntimeError,
+    EOFError,
+    zipfile.BadZipFile,
+    ValueError,
+    KeyError,
+    IndexError,
+    TypeError,
+    AttributeError,
+    struct.error,
+    OSError,
+)
 #: The keys a training checkpoint holds beyond the inference weights.
 TRAINING_KEYS = ("state", "generator_state", "optimizer", "train_config")
 
@@ -154,6 +169,8 @@ def _unreadable_reason(exc: BaseException) -> str:
         return "empty or truncated file"
     if isinstance(exc, KeyError):
         return f"not a torch archive (no record {text})"
+    if isinstance(exc, (IndexError, TypeError, AttributeError, struct.error)):
+        return "not a torch archive (its bytes are no pickle of tensors)"
     first = next((line.strip() for line in text.splitlines() if line.strip()), type(exc).__name__)
     first = re.sub(r"^\[enforce fail at [^\]]*\]\s*\.?\s*", "", first)
     first = first.split(". ")[0].rstrip(".")
