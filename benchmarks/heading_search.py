@@ -9,7 +9,9 @@ g, e_A, e_B and p, so each strategy below is scored on the same passes:
 - ``all headings``: the largest log-partition over the whole grid (k = K; K passes of g);
 - ``... + embedding volume``: from a base heading's pass only, e_B rotated by every heading
   offset and correlated with e_A (Pix2Pix's 3D volume on RSL-Net's embeddings; one FFT
-  correlation per heading, no further pass of g).
+  correlation per heading, no further pass of g);
+- ``orientation ...``: the same strategies with the headings proposed by the agreement of the
+  radar's and the crop's edge orientations (``rslpf.net.orientation``, no network) instead of h.
 
 Prints mean and median e_theta (deg) and e_xy (m, argmax of the chosen surface) per strategy:
 ``python benchmarks/heading_search.py --val-bank banks/val_v1.npz --pairs 200``.
@@ -31,6 +33,7 @@ from rslpf.cli import cli_main  # noqa: E402
 from rslpf.data.pairs import PairBank, PairDataset  # noqa: E402
 from rslpf.net.checkpoint import load_model  # noqa: E402
 from rslpf.net.correlation import correlation_volume  # noqa: E402
+from rslpf.net.orientation import orientation_scores  # noqa: E402
 from rslpf.net.rescore import heading_candidates, relative_headings  # noqa: E402
 from rslpf.net.rslnet import RSLNet  # noqa: E402
 from rslpf.net.warp import rotate_north_up_many  # noqa: E402
@@ -85,6 +88,16 @@ def pair_scores(model: RSLNet, item: dict, ks: tuple[int, ...], spacing: int) ->
         best = int(cand[evidence[cand].argmax()])
         out[f"h top-{k} re-scored"] = pick(best)
         out[f"h top-{k} re-scored + embedding volume"] = volume(best)
+    orient = orientation_scores(radar, sat, paper.headings)  # (1, K), no network
+    o_best = int(orient[0].argmax())
+    out["orientation histogram (heading only)"] = err(float(headings[o_best]), np.full(2, np.nan))
+    out["orientation, exact pass"] = pick(o_best)
+    out["orientation + embedding volume"] = volume(o_best)
+    for k in ks:
+        cand = heading_candidates(orient, k, spacing)[0]
+        best = int(cand[evidence[cand].argmax()])
+        out[f"orientation top-{k} re-scored"] = pick(best)
+        out[f"orientation top-{k} re-scored + embedding volume"] = volume(best)
     out[f"all {k_all} headings"] = pick(int(evidence.argmax()))
     return out
 

@@ -169,6 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     if args.threads:
         torch.set_num_threads(args.threads)
+    suite = suite_traces(args.suite) if args.suite else {}  # a bad file fails before the runs
     per_run = []
     right_all, wrong_all = [], []
     for drive_name, other in VALIDATION_PAIRS:
@@ -189,7 +190,6 @@ def main(argv: list[str] | None = None) -> int:
             )
             right_all.append(right.map_quality[settled])
             wrong_all.append(wrong.map_quality[settled])
-    suite = suite_traces(args.suite) if args.suite else {}
     pool = right_all + [t for traces in suite.values() for t in traces]
     threshold = choose_threshold(np.concatenate(pool), args.false_alarms)
     where = f" (with the {sum(map(len, suite.values()))} drives of {args.suite})" if suite else ""

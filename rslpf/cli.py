@@ -52,6 +52,7 @@ __all__ = [
     "output_folder",
     "output_file",
     "torch_device",
+    "weights_file",
 ]
 
 P = ParamSpec("P")
@@ -266,3 +267,11 @@ def torch_device(text: str) -> str:
     if device.type == "mps" and torch.backends.mps.is_available():
         return text
     raise argparse.ArgumentTypeError(f"{text!r}: not available on this machine (use cpu)")
+
+
+def weights_file(text: str) -> Path:
+    """An ``output_file`` whose name ends in .pt (its provenance goes beside it as <stem>.json)."""
+    path = output_file(text)
+    if path.suffix.lower() != ".pt":
+        raise argparse.ArgumentTypeError(f"{text!r}: weights are written as a .pt file; name it *.pt")
+    return path

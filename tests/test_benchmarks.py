@@ -316,11 +316,21 @@ class TestHeadingSearch:
             "h top-2 re-scored + embedding volume",
             "h top-3 re-scored",
             "h top-3 re-scored + embedding volume",
+            "orientation histogram (heading only)",
+            "orientation, exact pass",
+            "orientation + embedding volume",
+            "orientation top-2 re-scored",
+            "orientation top-2 re-scored + embedding volume",
+            "orientation top-3 re-scored",
+            "orientation top-3 re-scored + embedding volume",
             f"all {k} headings",
         }
         for name, (e_theta, e_xy) in rows.items():
             assert 0 <= e_theta <= np.degrees(TINY.heading_range_rad) + 2.0, name
-            assert 0 <= e_xy <= np.hypot(3.0, 2.0) + 2 * TINY.correlation.search_radius_m, name
+            if name.endswith("(heading only)"):
+                assert np.isnan(e_xy)  # no pass, no position
+            else:
+                assert 0 <= e_xy <= np.hypot(3.0, 2.0) + 2 * TINY.correlation.search_radius_m, name
 
 
 class TestFixedLag:

@@ -47,3 +47,41 @@ def test_argmax_errors_read_the_collected_grids() -> None:
     out = argmax_errors(data)
     assert out["e_xy_mean"] == pytest.approx(2.5)  # 0 and 5 m
     assert out["e_theta_mean_deg"] == pytest.approx(1.5)  # 0 and 3 deg
+
+
+def test_a_stored_calibration_joins_the_weights(tmp_path) -> None:
+    """``rslpf.calibrate --store``: the weights again, with one more heading mode calibrated
+    (and made the default), their provenance digest and model card beside them."""
+    import json
+
+    import torch
+    from tiny_net import TINY
+
+    from rslpf.calibrate import store_calibration
+    from rslpf.net.checkpoint import export_weights, file_sha256, load_model, verify_sha256
+    from rslpf.net.rslnet import RSLNet
+    from rslpf.sensor.calibration import stored_calibration
+    from rslpf.sensor.model import DEFAULT_WEIGHTS
+
+    shipped = json.loads(DEFAULT_WEIGHTS.with_suffix(".json").read_text())
+    meta = {k: v for k, v in shipped.items() if k != "sha256"}
+    source, out = tmp_path / "w.pt", tmp_path / "w2.pt"
+    torch.manual_seed(0)
+    export_weights(RSLNet(TINY), source, meta)
+    report = shipped["calibration_reports"]["top3+volume"]
+    card = store_calibration(
+        source, out, "orient+volume", {"temperature_xy": 2.0, "temperature_theta": 0.5}, report, True
+    )
+    stored = json.loads(out.with_suffix(".json").read_text())
+    assert stored["sha256"] == file_sha256(out) and verify_sha256(out)
+    assert stored["heading_mode"] == "orient+volume"
+    assert set(stored["calibrations"]) == set(meta["calibrations"]) | {"orient+volume"}
+    model, data = load_model(out)
+    assert stored_calibration(data["meta"], "orient+volume").temperature_theta == 0.5
+    assert stored_calibration(data["meta"], "top3+volume") == stored_calibration(meta, "top3+volume")
+    source_model, original = load_model(source)
+    stored_state = model.state_dict()
+    for k, v in source_model.state_dict().items():
+        assert torch.equal(v, stored_state[k])  # the tensors are those of the source
+    assert card == out.with_suffix(".md") and "`orient+volume`" in card.read_text()
+    assert original["meta"]["heading_mode"] == meta["heading_mode"]  # the source is unchanged

@@ -25,7 +25,8 @@ slice. It relies on e_B being close to rotation-equivariant and on e_A depending
 the crop; benchmarks/heading_search.py measures how well it ranks headings.
 
 :class:`HeadingMode` names a combination: ``argmax`` (the paper), ``top3`` (re-scoring),
-``top3+volume``, ``argmax+volume``.
+``top3+volume``, ``argmax+volume``; ``orient``, ``orientK`` and their ``+volume`` take the
+headings from the edge orientations (``rslpf.net.orientation``) instead of h.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ from .warp import rotate_north_up_many
 
 __all__ = [
     "HeadingMode",
+    "PROPOSERS",
     "HEADING_MODE_HELP",
     "DEFAULT_HEADING_MODE",
     "heading_candidates",
@@ -51,43 +53,76 @@ __all__ = [
 ]
 
 
+#: Who proposes the headings: the rotation selector h, or the edge orientations
+#: (``rslpf.net.orientation``; no network).
+PROPOSERS = ("h", "orientation")
+
+
 @dataclass(frozen=True)
 class HeadingMode:
-    """How RSL-Net picks its heading: ``candidates`` = 0 takes the argmax of alpha (the
-    paper), k >= 2 re-scores h's k best headings, ``spacing`` grid steps apart, by the
-    correlation; ``volume`` then refines over the whole grid by rotating the chosen e_B.
-    Spelled ``argmax``, ``top3``, ``argmax+volume``, ``top3+volume`` (``key``)."""
+    """How RSL-Net picks its heading: ``candidates`` = 0 takes the proposer's best heading
+    (h's argmax of alpha: the paper), k >= 2 re-scores its k best, ``spacing`` grid steps
+    apart, by the correlation; ``volume`` then refines over the whole grid by rotating the
+    chosen e_B. ``proposer`` "h" is the rotation selector, "orientation" the agreement of the
+    radar's and the map's edge orientations (h is not run). Spelled ``argmax``, ``top3``,
+    ``argmax+volume``, ``top3+volume``, ``orient``, ``orient3+volume``, ... (``key``)."""
 
     candidates: int = 0
     volume: bool = False
     spacing: int = 3
+    proposer: str = "h"
+    volume_window: int = 0
 
     def __post_init__(self) -> None:
-        if self.candidates < 0 or self.candidates == 1 or self.spacing < 1:
-            raise ConfigError(f"HeadingMode: candidates must be 0 or >= 2 and spacing >= 1, got {self}")
+        if self.candidates < 0 or self.candidates == 1 or self.spacing < 1 or self.proposer not in PROPOSERS:
+            raise ConfigError(
+                f"HeadingMode: candidates must be 0 or >= 2, spacing >= 1 and proposer one of {PROPOSERS}, got {self}"
+            )
+        if self.volume_window < 0 or (self.volume_window and not self.volume):
+            raise ConfigError(f"HeadingMode: volume_window must be >= 0 and only with volume, got {self}")
 
     @staticmethod
     def parse(spec: HeadingMode | str | int) -> HeadingMode:
-        """A mode from its key (``argmax``, ``top3``, ``top3+volume``, ...), an int k (legacy
-        ``heading_candidates``: 0 or k >= 2), or a mode (returned as is)."""
+        """A mode from its key (``argmax``, ``top3``, ``top3+volume``, ``orient+volume``, ...),
+        an int k (legacy ``heading_candidates``: 0 or k >= 2), or a mode (returned as is)."""
         if isinstance(spec, HeadingMode):
             return spec
         if isinstance(spec, int) or (isinstance(spec, str) and spec.isdigit()):
             return HeadingMode(int(spec))
-        match = re.fullmatch(r"(argmax|top(\d+))(\+volume)?", str(spec).strip())
+        match = re.fullmatch(r"(argmax|top(\d+)|orient(\d*))(\+volume(\d*))?", str(spec).strip())
         if not match:
-            raise ConfigError(f"unknown heading mode {spec!r}; expected argmax, topK, argmax+volume or topK+volume")
-        return HeadingMode(int(match.group(2) or 0), volume=bool(match.group(3)))
+            raise ConfigError(
+                f"unknown heading mode {spec!r}; expected argmax, topK, orient or orientK, each optionally "
+                "+volume or +volumeW"
+            )
+        proposer = "orientation" if match.group(1).startswith("orient") else "h"
+        k = int(match.group(2) or match.group(3) or 0)
+        window = int(match.group(5) or 0)
+        return HeadingMode(k, volume=bool(match.group(4)), proposer=proposer, volume_window=window)
 
     @property
     def key(self) -> str:
-        base = f"top{self.candidates}" if self.candidates else "argmax"
-        return base + ("+volume" if self.volume else "")
+        if self.proposer == "orientation":
+            base = f"orient{self.candidates or ''}"
+        else:
+            base = f"top{self.candidates}" if self.candidates else "argmax"
+        return base + (f"+volume{self.volume_window or ''}" if self.volume else "")
 
     def describe(self) -> str:
         """A human-readable name (tables, logs)."""
-        base = f"h's {self.candidates} best headings re-scored" if self.candidates else "argmax alpha (paper)"
-        return base + (" + embedding volume" if self.volume else "")
+        if self.proposer == "orientation":
+            base = (
+                f"the {self.candidates} best edge-orientation headings re-scored"
+                if self.candidates
+                else "the edge orientations' best heading"
+            )
+        else:
+            base = f"h's {self.candidates} best headings re-scored" if self.candidates else "argmax alpha (paper)"
+        if not self.volume:
+            return base
+        return base + (
+            f" + embedding volume within {self.volume_window} steps" if self.volume_window else " + embedding volume"
+        )
 
     @property
     def passes(self) -> int:
@@ -95,15 +130,18 @@ class HeadingMode:
         return max(self.candidates, 1)
 
 
-# h's 3 best headings, 3 grid steps apart, refined by the embedding volume: chosen on the
-# validation worlds, within the CPU config's time budget (README, "Heading search"); what
-# rslpf.export ships by default.
-DEFAULT_HEADING_MODE = HeadingMode(3, volume=True)
+# The edge orientations' best heading, refined by the embedding volume within 6 grid steps:
+# chosen on validation worlds (docs/results.md, "Headings from edge orientations"), as accurate
+# as h's 3 best re-scored with the whole volume (top3+volume, the default before) at well under
+# half its time; what rslpf.export ships by default.
+DEFAULT_HEADING_MODE = HeadingMode(0, volume=True, proposer="orientation", volume_window=6)
 
 
 HEADING_MODE_HELP = (
     "heading mode: argmax (the paper's argmax of alpha), topK (re-score h's K best by the "
-    "correlation), +volume (then search every heading in the embedding volume), e.g. top3+volume; "
+    "correlation), orient / orientK (the same from the radar's and the map's edge orientations, "
+    "without h), +volume (then search every heading in the embedding volume; +volumeW: within W grid "
+    "steps of the pass's heading), e.g. top3+volume; "
     "default: the weights'"
 )
 

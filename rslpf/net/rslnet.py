@@ -31,6 +31,7 @@ from .config import NetConfig
 from .correlation import Correlation, correlation_volume
 from .generator import Generator
 from .layers import count_parameters
+from .orientation import orientation_rotation
 from .rescore import HeadingMode, candidate_inputs, heading_candidates, relative_headings, rescored_logits
 from .rotation import RotationResult, RotationSelector
 from .unet import UNet
@@ -111,12 +112,26 @@ class RSLNet(nn.Module):
         key: ``argmax``, ``top3``, ``top3+volume``, ...) picks how the heading is chosen."""
         self._check(radar, satellite)
         mode = HeadingMode.parse(heading_mode)
-        rot = self.rotation(radar, satellite, prior_heading, deltas)
+        if mode.proposer == "orientation":
+            rot = self._orientation(radar, satellite, prior_heading, deltas)
+        else:
+            rot = self.rotation(radar, satellite, prior_heading, deltas)
         if mode.candidates >= 2:
             out = self._rescored(rot, radar, satellite, mode.candidates, mode.spacing)
         else:
             out = self._single(rot, satellite)
-        return self._volume_refined(out) if mode.volume else out
+        return self._volume_refined(out, mode.volume_window) if mode.volume else out
+
+    def _orientation(
+        self, radar: torch.Tensor, satellite: torch.Tensor, prior_heading: torch.Tensor, deltas: torch.Tensor | None
+    ) -> RotationResult:
+        """The headings proposed by the edge orientations (``rslpf.net.orientation``), on h's
+        grid, in the form h gives them: h itself does not run."""
+        b = radar.shape[0]
+        theta0 = torch.as_tensor(prior_heading, dtype=radar.dtype, device=radar.device).reshape(-1).expand(b)
+        d = self.rotation.default_deltas if deltas is None else deltas.to(radar.device, radar.dtype)
+        d = d.unsqueeze(0).expand(b, -1) if d.ndim == 1 else d
+        return orientation_rotation(radar, satellite, theta0[:, None] + d, d)
 
     def _single(self, rot: RotationResult, satellite: torch.Tensor) -> RSLNetOutput:
         """The paper's pass: g, e_A, e_B and p on the alpha-weighted north-up radar."""
@@ -174,16 +189,31 @@ class RSLNet(nn.Module):
             candidate_evidence=evidence,
         )
 
-    def _volume_refined(self, out: RSLNetOutput) -> RSLNetOutput:
-        """The pass's e_B rotated to every grid heading and correlated with its e_A: the heading
-        of greatest log-partition wins, alpha becomes the softmax of the log-partitions."""
-        b = out.emb_b.shape[0]
+    def _volume_refined(self, out: RSLNetOutput, window: int = 0) -> RSLNetOutput:
+        """The pass's e_B rotated to every grid heading (``window`` > 0: to the 2 window + 1
+        around the pass's heading) and correlated with its e_A: the heading of greatest
+        log-partition wins, alpha becomes the softmax of the log-partitions. A heading outside
+        the window, where the volume was not searched, takes the window's lowest log-partition:
+        no better than the worst heading looked at."""
+        b, k = out.headings.shape
+        rows = torch.arange(b, device=out.headings.device)
         rel = relative_headings(out.headings, out.heading)  # (B, K) turn from the pass's heading
-        logits = correlation_volume(self.correlation, out.emb_a, out.emb_b, rel)  # (B, K, S, S)
-        evidence = torch.logsumexp(logits.flatten(2), 2)
-        best = evidence.argmax(1)
-        rows = torch.arange(b, device=best.device)
-        corr = self.correlation.result(logits[rows, best])
+        if not window or 2 * window + 1 >= k:
+            logits = correlation_volume(self.correlation, out.emb_a, out.emb_b, rel)  # (B, K, S, S)
+            evidence = torch.logsumexp(logits.flatten(2), 2)
+            best = evidence.argmax(1)
+            best_logits = logits[rows, best]
+        else:
+            centre = rel.abs().argmin(1)  # the pass's own heading
+            start = (centre - window).clamp(0, k - (2 * window + 1))
+            inside = start[:, None] + torch.arange(2 * window + 1, device=start.device)[None]  # (B, W')
+            part = correlation_volume(self.correlation, out.emb_a, out.emb_b, rel.gather(1, inside))
+            near = torch.logsumexp(part.flatten(2), 2)  # (B, W')
+            evidence = near.min(1, keepdim=True).values.expand(b, k).scatter(1, inside, near)
+            best_inside = near.argmax(1)
+            best = inside.gather(1, best_inside[:, None])[:, 0]
+            best_logits = part[rows, best_inside]
+        corr = self.correlation.result(best_logits)
         turn = rel[rows, best]
         return replace(
             out,

@@ -61,7 +61,9 @@ class SensorModel:
         ``forward`` on the shipped weights), surfaces equal to 1e-4. ``heading_mode``
         (``rslpf.net.rescore.HeadingMode`` or its key) picks how the heading is chosen:
         ``argmax`` is the paper's argmax of alpha, ``top3`` re-scores h's 3 best headings by the
-        correlation, ``top3+volume`` also searches every heading in the embedding volume."""
+        correlation, ``top3+volume`` also searches every heading in the embedding volume, and
+        ``orient+volume6`` (the shipped weights' default) takes the edge orientations' best heading
+        instead of h's and searches the volume within 6 degrees of it."""
         self.heading_mode = HeadingMode.parse(heading_mode)
         self.model = model.eval()
         self.channels_last = channels_last
