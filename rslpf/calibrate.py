@@ -47,15 +47,20 @@ def _parser() -> ArgumentParser:
         help="write the weights with this calibration added here (*.pt; may be the weights themselves)",
     )
     p.add_argument("--make-default", action="store_true", help="with --store: this mode becomes the default")
+    p.add_argument("--note", action="append", default=[], help="with --store: a line for the model card (repeat)")
     return p
 
 
-def store_calibration(source: Path, out: Path, mode: str, cal: dict, report: dict, make_default: bool) -> Path:
+def store_calibration(
+    source: Path, out: Path, mode: str, cal: dict, report: dict, make_default: bool, notes: list[str] | None = None
+) -> Path:
     """Write the checkpoint ``source`` to ``out`` with ``cal`` / ``report`` as heading mode
-    ``mode``'s calibration (and, with ``make_default``, as its default mode); the provenance
-    JSON (meta + sha256) and the model card beside it. Returns the card's path."""
+    ``mode``'s calibration (and, with ``make_default``, as its default mode), ``notes`` added to
+    its model card's; the provenance JSON (meta + sha256) and the model card beside it. Returns
+    the card's path."""
     data = load_checkpoint(source)
     meta = dict(data.get("meta") or {})
+    meta["notes"] = [*(meta.get("notes") or []), *(n for n in notes or () if n not in (meta.get("notes") or ()))]
     meta["calibrations"] = {**(meta.get("calibrations") or {}), mode: cal}
     meta["calibration_reports"] = {**(meta.get("calibration_reports") or {}), mode: report}
     if make_default:
@@ -71,8 +76,8 @@ def store_calibration(source: Path, out: Path, mode: str, cal: dict, report: dic
 @cli_main
 def main(argv: list[str] | None = None) -> int:
     a = _parser().parse_args(argv)
-    if a.make_default and not a.store:
-        raise ConfigError("--make-default needs --store")
+    if (a.make_default or a.note) and not a.store:
+        raise ConfigError("--make-default and --note need --store")
     bank = PairBank(a.val_bank)
     sensor = SensorModel.pretrained(a.weights, heading_mode=a.heading_mode, map_kind=bank.config.map_kind)
     check_bank_fits(bank, sensor.config)
@@ -84,7 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     if a.store:
         source = Path(a.weights) if a.weights else WEIGHTS_FOR_MAP[bank.config.map_kind]
         fitted = {k: v for k, v in report.items() if k != "calibration"}
-        card = store_calibration(source, Path(a.store), sensor.heading_mode.key, asdict(cal), fitted, a.make_default)
+        key = sensor.heading_mode.key
+        card = store_calibration(source, Path(a.store), key, asdict(cal), fitted, a.make_default, a.note)
         print(f"wrote {a.store} with the {sensor.heading_mode.key} calibration, its provenance and {card}")
     return 0
 

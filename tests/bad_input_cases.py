@@ -442,7 +442,7 @@ CALIBRATE_CASES = _cases(
     ((*_VAL, *_W, "--out", "{file}/calibration.json"), "is a file, not a folder"),
     _unwritable(((*_VAL, *_W, "--out", "{unwritable}/calibration.json"), "is not writable")),
     ((*_W,), "the following arguments are required: --val-bank"),
-    ((*_VAL, *_W, "--make-default"), "--make-default needs --store"),
+    ((*_VAL, *_W, "--make-default"), "--make-default and --note need --store"),
     ((*_VAL, *_W, "--store", "{out}/weights.txt"), "weights are written as a .pt file; name it *.pt"),
     ((*_VAL, *_W, "--store", "{folder}"), "argument --store: "),
 )

@@ -70,7 +70,7 @@ def test_a_stored_calibration_joins_the_weights(tmp_path) -> None:
     export_weights(RSLNet(TINY), source, meta)
     report = shipped["calibration_reports"]["top3+volume"]
     card = store_calibration(
-        source, out, "orient+volume", {"temperature_xy": 2.0, "temperature_theta": 0.5}, report, True
+        source, out, "orient+volume", {"temperature_xy": 2.0, "temperature_theta": 0.5}, report, True, ["a card note"]
     )
     stored = json.loads(out.with_suffix(".json").read_text())
     assert stored["sha256"] == file_sha256(out) and verify_sha256(out)
@@ -84,4 +84,5 @@ def test_a_stored_calibration_joins_the_weights(tmp_path) -> None:
     for k, v in source_model.state_dict().items():
         assert torch.equal(v, stored_state[k])  # the tensors are those of the source
     assert card == out.with_suffix(".md") and "`orient+volume`" in card.read_text()
+    assert "- a card note" in card.read_text() and stored["notes"][-1] == "a card note"
     assert original["meta"]["heading_mode"] == meta["heading_mode"]  # the source is unchanged
