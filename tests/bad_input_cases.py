@@ -579,7 +579,7 @@ BENCHMARK_CASES = [
         "benchmarks/radar_calibration.py",
         (("--candidate", "gain_db=1,gain_db=2"), "argument --candidate: 'gain_db=1,gain_db=2': a setting given more"),
         (("--candidate", "bins=3"), "argument --candidate: 'bins=3': expected NAME=VALUE"),
-        (("--candidate", "range_step_bins=0"), "radar settings out of range: range_step_bins=0"),
+        (("--candidate", "range_step_bins=0", "--data", "{folder}"), "radar settings out of range: range_step_bins=0"),
         (("--candidate", "", "--scans", "0"), "argument --scans: must be an integer >= 1"),
         (("--candidate", "", "--scans", "100000"), "argument --scans: must be at most 200"),
         (("--candidate", "", "--data", "{missing}"), "argument --data: "),
