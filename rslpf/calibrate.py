@@ -60,7 +60,8 @@ def store_calibration(
     the card's path."""
     data = load_checkpoint(source)
     meta = dict(data.get("meta") or {})
-    meta["notes"] = [*(meta.get("notes") or []), *(n for n in notes or () if n not in (meta.get("notes") or ()))]
+    kept = list(meta.get("notes") or [])
+    meta["notes"] = kept + [n for n in notes or () if n not in kept]
     meta["calibrations"] = {**(meta.get("calibrations") or {}), mode: cal}
     meta["calibration_reports"] = {**(meta.get("calibration_reports") or {}), mode: report}
     if make_default:

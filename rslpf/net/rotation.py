@@ -97,6 +97,25 @@ class RotationSelector(nn.Module):
         feat = self.head(self.blocks(self.down(pair)))
         return feat.mean(dim=(1, 2, 3)).reshape(b, k)
 
+    def grid(
+        self, radar: torch.Tensor, prior_heading: torch.Tensor, deltas: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The heading offsets (B, K) and headings theta0 + delta (B, K), radians, searched for a
+        batch of radar images (B, 1, N, N): ``deltas`` (K,) or (B, K), default the config's grid."""
+        b = radar.shape[0]
+        theta0 = torch.as_tensor(prior_heading, dtype=radar.dtype, device=radar.device).reshape(-1)
+        if theta0.numel() == 1 and b > 1:
+            theta0 = theta0.expand(b)
+        d = self.default_deltas if deltas is None else deltas.to(radar.device, radar.dtype)
+        if d.ndim == 1:
+            d = d.unsqueeze(0).expand(b, -1)
+        if d.shape[0] != b or theta0.shape[0] != b:
+            raise ShapeError(
+                f"RotationSelector: prior_heading {tuple(theta0.shape)} and deltas "
+                f"{tuple(d.shape)} must have batch size {b}"
+            )
+        return d, theta0.unsqueeze(1) + d.to(radar.dtype)
+
     def forward(
         self,
         radar: torch.Tensor,
@@ -118,18 +137,7 @@ class RotationSelector(nn.Module):
                 f"RotationSelector: expected radar (B, 1, N, N) and satellite (B, C, N, N), got "
                 f"{tuple(radar.shape)} and {tuple(satellite.shape)}"
             )
-        theta0 = torch.as_tensor(prior_heading, dtype=radar.dtype, device=radar.device).reshape(-1)
-        if theta0.numel() == 1 and b > 1:
-            theta0 = theta0.expand(b)
-        d = self.default_deltas if deltas is None else deltas.to(radar.device, radar.dtype)
-        if d.ndim == 1:
-            d = d.unsqueeze(0).expand(b, -1)
-        if d.shape[0] != b or theta0.shape[0] != b:
-            raise ShapeError(
-                f"RotationSelector: prior_heading {tuple(theta0.shape)} and deltas "
-                f"{tuple(d.shape)} must have batch size {b}"
-            )
-        headings = theta0.unsqueeze(1) + d.to(radar.dtype)
+        d, headings = self.grid(radar, prior_heading, deltas)
 
         if self.input_size != radar.shape[-1]:
             radar_small = F.interpolate(radar, size=self.input_size, mode="area")

@@ -127,11 +127,8 @@ class RSLNet(nn.Module):
     ) -> RotationResult:
         """The headings proposed by the edge orientations (``rslpf.net.orientation``), on h's
         grid, in the form h gives them: h itself does not run."""
-        b = radar.shape[0]
-        theta0 = torch.as_tensor(prior_heading, dtype=radar.dtype, device=radar.device).reshape(-1).expand(b)
-        d = self.rotation.default_deltas if deltas is None else deltas.to(radar.device, radar.dtype)
-        d = d.unsqueeze(0).expand(b, -1) if d.ndim == 1 else d
-        return orientation_rotation(radar, satellite, theta0[:, None] + d, d)
+        d, headings = self.rotation.grid(radar, prior_heading, deltas)
+        return orientation_rotation(radar, satellite, headings, d)
 
     def _single(self, rot: RotationResult, satellite: torch.Tensor) -> RSLNetOutput:
         """The paper's pass: g, e_A, e_B and p on the alpha-weighted north-up radar."""
