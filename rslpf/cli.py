@@ -53,6 +53,7 @@ __all__ = [
     "output_file",
     "torch_device",
     "weights_file",
+    "available_cores",
 ]
 
 P = ParamSpec("P")
@@ -96,6 +97,14 @@ class ArgumentParser(argparse.ArgumentParser):
 
 
 # -- numbers ---------------------------------------------------------------------------------
+def available_cores() -> int:
+    """The CPU cores this process may run on (its affinity where the OS has one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
 def _number(text: str, kind: type) -> float | int:
     """``text`` as an int or a finite float; ArgumentTypeError naming it otherwise."""
     what = "an integer" if kind is int else "a number"

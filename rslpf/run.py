@@ -10,12 +10,14 @@ course over ground, no fusion), the particle filter and the smoother.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import io
 import logging
 import resource
 import sys
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -25,6 +27,7 @@ import numpy as np
 from .cache import atomic_open, atomic_path, write_report
 from .cli import (
     ArgumentParser,
+    available_cores,
     cli_main,
     existing_file,
     existing_folder,
@@ -51,6 +54,7 @@ from .geometry import compose
 from .maps.alignment import MapAlignment, known_map_alignment
 from .memory import HeapTrimmer
 from .net.rescore import HEADING_MODE_HELP
+from .radar.scan import RadarScan
 from .sensor.measurement import Measurement, MeasurementSummary
 
 if TYPE_CHECKING:
@@ -84,7 +88,8 @@ class RunConfig:
     satellite: str | None = None  # the map (older name of ``map``)
     map: str | None = None  # a map file, or "imagery" / "osm" for a simulated drive
     extrinsics: str | None = None  # an Oxford drive's extrinsics folder (radar.txt, ins.txt)
-    threads: int = 0  # torch intra-op threads (0: torch's default)
+    threads: int = 0  # torch intra-op threads (0: torch's default, one fewer than the cores when prefetching on CPU)
+    prefetch: bool = True  # make the next frame's scan in a background thread while this one is measured
     seed: int = 0
     per_frame: bool = True
     skip_first: int = 20  # frames excluded from the "after convergence" maximum
@@ -156,10 +161,12 @@ def _velocity(drive: Drive, i: int) -> np.ndarray | None:
 
 class FrameMeasurer:
     """Measures each frame once for all its priors: the scan is read (or simulated) once and the
-    priors go through the sensor model in one batched call. Times the data and the network."""
+    priors go through the sensor model in one batched call. Times the data (the wait for the scan,
+    when ``scan_of`` is a prefetcher's) and the network."""
 
-    def __init__(self, drive: Drive, sensor) -> None:
+    def __init__(self, drive: Drive, sensor, scan_of: Callable[[int], RadarScan] | None = None) -> None:
         self.drive, self.sensor = drive, sensor
+        self.scan_of = scan_of or drive.scan
         self.seconds_data = 0.0
         self.seconds_sensor = 0.0
         self.calls = 0
@@ -174,7 +181,7 @@ class FrameMeasurer:
         if not ok:
             return out
         t0 = time.perf_counter()
-        scan = self.drive.scan(i)
+        scan = self.scan_of(i)
         t1 = time.perf_counter()
         velocity = _velocity(self.drive, i)
         chosen = np.stack([priors[k] for k in ok])
@@ -219,9 +226,11 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
     """Run every method over ``drive`` in one pass per frame: each scan is read (or simulated)
     once and measured in one batched call at the per-frame baseline's prior (the GNSS fix and
     its course over ground) and at the particle filter's prediction; the smoother then uses the
-    filter's measurements. Returns trajectories, metrics and timings."""
+    filter's measurements. With ``cfg.prefetch`` the next scan is made in a background thread
+    meanwhile. Returns trajectories, metrics and timings."""
     from tqdm import tqdm
 
+    from .data.prefetch import ScanPrefetcher
     from .estimators.filter import run_filter
     from .estimators.smoother import smooth_drive
 
@@ -233,7 +242,8 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
     }
     timings: dict[str, float] = {}
     per_frame = np.full((n, 3), np.nan)
-    measurer = FrameMeasurer(drive, sensor)
+    prefetcher = ScanPrefetcher(drive, range(n)) if cfg.prefetch else None
+    measurer = FrameMeasurer(drive, sensor, prefetcher.scan if prefetcher else None)
     # The smoother keeps what it reads of each measurement, not its surface: memory stays that of
     # the drive's arrays however long the drive.
     measurements: list[MeasurementSummary | None] = [None] * n
@@ -253,12 +263,15 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
         return m
 
     t0 = time.perf_counter()
-    run = run_filter(drive, closed_loop, pf_config, seed=cfg.seed)
+    with prefetcher or contextlib.nullcontext():
+        run = run_filter(drive, closed_loop, pf_config, seed=cfg.seed)
     bar.update(n - bar.n)
     bar.close()
     timings["filter_total_s"] = time.perf_counter() - t0
     timings["sensor_s"] = measurer.seconds_sensor
     timings["data_s"] = measurer.seconds_data
+    # With a prefetcher, data_s is the loop's wait for scans; scan_s the time spent making them.
+    timings["scan_s"] = prefetcher.seconds_making if prefetcher else measurer.seconds_data
     timings["heap_trims"] = trim_heap.trims
     tracks["per_frame"] = per_frame
     tracks["particle_filter"] = run.estimates
@@ -403,7 +416,19 @@ def parse_args(argv: list[str] | None) -> RunConfig:
     p.add_argument("--every", type=positive_int, default=1, help="use every K-th frame (>= 1)")
     p.add_argument("--particles", type=int_at_least(2), default=2000, help="particles of the filter (>= 2)")
     p.add_argument("--device", default="cpu", type=torch_device, help="cpu, cuda, cuda:N (where this torch has it)")
-    p.add_argument("--threads", type=non_negative_int, default=0, help="torch intra-op threads (0: torch's default)")
+    p.add_argument(
+        "--threads",
+        type=non_negative_int,
+        default=0,
+        help="torch intra-op threads (0: torch's default, or one fewer than the cores when the scans are "
+        "prefetched on CPU)",
+    )
+    p.add_argument(
+        "--prefetch",
+        action=argparse.BooleanOptionalAction,
+        default=RunConfig.prefetch,
+        help="make the next frame's scan in a background thread while this one is measured",
+    )
     p.add_argument("--weights", type=existing_file, default=None, help="RSL-Net checkpoint (default: shipped)")
     p.add_argument(
         "--map",
@@ -493,6 +518,7 @@ def parse_args(argv: list[str] | None) -> RunConfig:
         map=a.map,
         extrinsics=None if a.extrinsics is None else str(a.extrinsics),
         threads=a.threads,
+        prefetch=a.prefetch,
         seed=a.seed,
         per_frame=not a.no_per_frame,
         gnss_exponent=a.gnss_exponent,
@@ -526,19 +552,53 @@ def _load_drive(cfg: RunConfig) -> Drive:
     return drive
 
 
+def timing_line(metrics: dict) -> str:
+    """The run's time per frame and per stage, one line."""
+    ms = {k: 1e3 * metrics[f"seconds_per_frame{k}"] for k in ("", "_data", "_scan", "_network", "_estimators")}
+    if metrics["prefetch"]:
+        data = f"scans made alongside in {ms['_scan']:.0f}, of which the loop waited {ms['_data']:.0f}; "
+    else:
+        data = f"{ms['_data']:.0f} to simulate or read the scan, "
+    return (
+        f"{metrics['frames']} frames in {metrics['seconds_total']:.0f} s: {ms['']:.0f} ms per frame ({data}"
+        f"{ms['_network']:.0f} for the network at both priors, {ms['_estimators']:.0f} for the estimators); "
+        f"peak memory {metrics['peak_rss_mb']:.0f} MB"
+    )
+
+
+@contextlib.contextmanager
+def torch_threads(cfg: RunConfig) -> Iterator[int]:
+    """torch's intra-op threads for the run (restored after it): ``cfg.threads``; by default,
+    when the scans are prefetched on CPU, one fewer than the cores this process may use: the
+    prefetching thread keeps one busy (on two cores, with a scan simulated beside it, the network
+    at two priors took 115 ms with one torch thread and 420 ms with two). Yields the count."""
+    import torch
+
+    before = torch.get_num_threads()
+    threads = cfg.threads
+    if not threads and cfg.prefetch and torch.device(cfg.device).type == "cpu":
+        threads = max(1, available_cores() - 1)
+    torch.set_num_threads(threads or before)
+    try:
+        yield torch.get_num_threads()
+    finally:
+        torch.set_num_threads(before)
+
+
 @cli_main
 def main(argv: list[str] | None = None) -> int:
     t_start = time.perf_counter()
     cfg = parse_args(argv)
+    with torch_threads(cfg) as threads:
+        return _run(cfg, threads, t_start)
+
+
+def _run(cfg: RunConfig, threads: int, t_start: float) -> int:
     from .evaluation.metrics import format_table
     from .evaluation.perframe import check_not_trained_on
     from .evaluation.plots import error_figure, trajectory_figure
     from .sensor.model import SensorModel
 
-    if cfg.threads:
-        import torch
-
-        torch.set_num_threads(cfg.threads)
     pf_config, smoother_config = estimator_configs(cfg)
     # Everything that can refuse the run is checked before its folder is made: the weights
     # (read first: no drive is simulated for weights that cannot be read), the drive and its
@@ -555,7 +615,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"note: {drive.name}: {drive.meta['note']}", file=sys.stderr)
     print(
         f"{drive.name}: {len(drive)} frames, {drive.length_m:.0f} m, {drive.duration_s:.0f} s; weights "
-        f"{sensor.meta.get('name', cfg.weights or 'shipped')}, heading mode {sensor.heading_mode.key}",
+        f"{sensor.meta.get('name', cfg.weights or 'shipped')}, heading mode {sensor.heading_mode.key}; "
+        f"{threads} torch thread{'s' if threads > 1 else ''}{', scans prefetched' if cfg.prefetch else ''}",
         file=sys.stderr,
     )
     out = Path(cfg.out)
@@ -584,6 +645,9 @@ def main(argv: list[str] | None = None) -> int:
             filter_final=final,
             seconds_per_frame=(tm["filter_total_s"] + tm["smoother_s"]) / n,
             seconds_per_frame_data=tm["data_s"] / n,
+            seconds_per_frame_scan=tm["scan_s"] / n,
+            prefetch=cfg.prefetch,
+            torch_threads=threads,
             seconds_per_frame_network=tm["sensor_s"] / n,
             seconds_per_frame_estimators=(tm["filter_total_s"] - tm["data_s"] - tm["sensor_s"] + tm["smoother_s"]) / n,
             seconds_load_drive=t_load,
@@ -609,12 +673,7 @@ def main(argv: list[str] | None = None) -> int:
         with atomic_path(out / "errors.png") as tmp:
             error_figure(t, errors, tmp, drive.name)
     print(format_table({k: metrics[k] for k in METHODS}))
-    ms = {k: 1e3 * metrics[f"seconds_per_frame{k}"] for k in ("", "_data", "_network", "_estimators")}
-    print(
-        f"{n} frames in {metrics['seconds_total']:.0f} s: {ms['']:.0f} ms per frame ({ms['_data']:.0f} to simulate or "
-        f"read the scan, {ms['_network']:.0f} for the network at both priors, {ms['_estimators']:.0f} for the "
-        f"estimators); peak memory {metrics['peak_rss_mb']:.0f} MB"
-    )
+    print(timing_line(metrics))
     print(f"wrote {out}: metrics.json, trajectory.csv, trajectory.png, errors.png, config.json")
     return 0
 

@@ -79,6 +79,38 @@ def test_pipeline_outputs(tmp_path, monkeypatch, tiny_weights, capsys) -> None:
     assert "particle_filter" in capsys.readouterr().out
 
 
+def test_prefetching_the_scans_changes_no_estimate(tmp_path, monkeypatch, tiny_weights) -> None:
+    """The scans made in a background thread are the ones the loop would make itself: with the
+    same torch threads the two runs write the same trajectories; the run restores torch's
+    thread count."""
+    monkeypatch.setenv("RSLPF_CACHE", str(tmp_path / "cache"))
+    args = ["--drive", "urban:3:300", "--frames", "8", "--particles", "200", "--weights", str(tiny_weights)]
+    threads = torch.get_num_threads()
+    for flag in ("--prefetch", "--no-prefetch"):
+        assert main([*args, flag, "--threads", "1", "--out", str(tmp_path / flag)]) == 0
+        assert torch.get_num_threads() == threads
+    assert (tmp_path / "--prefetch" / "trajectory.csv").read_text() == (
+        tmp_path / "--no-prefetch" / "trajectory.csv"
+    ).read_text()
+    metrics = json.loads((tmp_path / "--prefetch" / "metrics.json").read_text())
+    assert metrics["prefetch"] is True and metrics["torch_threads"] == 1
+    assert metrics["seconds_per_frame_scan"] > 0 and metrics["seconds_per_frame_data"] >= 0
+
+
+def test_prefetching_leaves_one_core_to_the_thread(monkeypatch) -> None:
+    from rslpf import run
+
+    monkeypatch.setattr(run, "available_cores", lambda: 4)
+    before = torch.get_num_threads()
+    with run.torch_threads(parse_args(["--drive", "robotcar_01"])) as n:
+        assert n == 3
+    with run.torch_threads(parse_args(["--drive", "robotcar_01", "--threads", "2"])) as n:
+        assert n == 2
+    with run.torch_threads(parse_args(["--drive", "robotcar_01", "--no-prefetch"])) as n:
+        assert n == before
+    assert torch.get_num_threads() == before
+
+
 def test_map_alignment_can_be_switched_off() -> None:
     assert parse_args(["--drive", "robotcar_01"]).map_alignment is True
     assert parse_args(["--drive", "robotcar_01", "--no-map-alignment"]).map_alignment is False
