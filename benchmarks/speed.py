@@ -18,6 +18,8 @@ headings), and ONNX Runtime against PyTorch on the convolutional networks (speed
 
 from __future__ import annotations
 
+import argparse
+import json
 import logging
 import os
 import platform
@@ -36,7 +38,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import json_ready, markdown_table  # noqa: E402
 from speed_estimators import time_us  # noqa: E402
-from speed_net import stage_calls, time_ms  # noqa: E402
+from speed_net import EARLIER_DEFAULT, stage_calls, time_ms  # noqa: E402
 from speed_onnx import onnx_runtime_rows  # noqa: E402
 
 from rslpf.cache import write_report  # noqa: E402
@@ -49,31 +51,41 @@ from rslpf.cli import (  # noqa: E402
     torch_device,
 )
 from rslpf.net.config import NetConfig  # noqa: E402
-from rslpf.net.rescore import DEFAULT_HEADING_MODE  # noqa: E402
+from rslpf.net.rescore import DEFAULT_HEADING_MODE, HeadingMode  # noqa: E402
 from rslpf.net.rslnet import RSLNet  # noqa: E402
 
 log = logging.getLogger("speed")
 RESULTS = Path(__file__).resolve().parent / "results"
 STAGES = (
     "rotation_selector",
+    "orientation",
     "generator",
     "embeddings",
     "correlation",
     "full_forward",
-    "full_forward_rescored",
-    "full_forward_volume",
+    "full_forward_earlier",
+    "full_forward_default",
 )
+
+
+def volume_headings(mode: HeadingMode, config: NetConfig) -> int:
+    """Grid headings the embedding volume correlates in ``mode`` (0 without the volume)."""
+    if not mode.volume:
+        return 0
+    window = mode.volume_window
+    return config.num_headings if not window else min(2 * window + 1, config.num_headings)
 
 
 def fft_passes(config: NetConfig) -> dict[str, int]:
     """FFT correlations per stage (not counted by the FLOP counter): one per pass, plus one per
-    grid heading in the embedding volume."""
-    k = DEFAULT_HEADING_MODE.passes
+    heading the embedding volume correlates."""
     return {
         "correlation": 1,
         "full_forward": 1,
-        "full_forward_rescored": k,
-        "full_forward_volume": k + config.num_headings,
+        **{
+            key: mode.passes + volume_headings(mode, config)
+            for key, mode in (("full_forward_earlier", EARLIER_DEFAULT), ("full_forward_default", DEFAULT_HEADING_MODE))
+        },
     }
 
 
@@ -100,6 +112,9 @@ class SpeedConfig:
     seconds_per_measurement: float = 5.0
     seed: int = 0
     device: str = "cpu"
+    run: bool = True  # time the whole pipeline (python -m rslpf.run) on run_drive
+    run_drive: str = "robotcar_01"
+    run_frames: int = 0  # 0: the whole drive
 
 
 def timing(samples: list[float]) -> dict[str, float]:
@@ -601,6 +616,7 @@ def speed_markdown(res: dict) -> str:
         "",
     ]
     lines += onnx_markdown(res.get("onnxruntime"), base)
+    lines += run_markdown(res.get("run"))
     return "\n".join(lines)
 
 
@@ -635,6 +651,80 @@ def verdict(rows: dict) -> str:
         if r.get("speedup", 0) > 1.05 and k not in ("inference_mode", "threads_1")
     ]
     return ("helps: " + ", ".join(helps)) if helps else "nothing beat float32 inference_mode by more than 5%."
+
+
+RUN_STAGES = (
+    ("seconds_per_frame", "whole frame (loop and smoother)"),
+    ("seconds_per_frame_scan", "scan simulated or read"),
+    ("seconds_per_frame_data", "loop's wait for the scan"),
+    ("seconds_per_frame_network", "network at both priors"),
+    ("seconds_per_frame_filter", "particle filter"),
+    ("seconds_per_frame_smoother", "smoother (batch, per frame)"),
+)
+
+
+def end_to_end(cfg: SpeedConfig) -> dict:
+    """``python -m rslpf.run`` on ``cfg.run_drive`` in a process of its own (its own peak
+    memory), as a user runs it: its per-frame stages from its metrics.json, and the wall clock."""
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="rslpf-speed-run-") as tmp:
+        out = Path(tmp) / "run"
+        cmd = [sys.executable, "-m", "rslpf.run", "--drive", cfg.run_drive, "--out", str(out), "--device", cfg.device]
+        if cfg.run_frames:
+            cmd += ["--frames", str(cfg.run_frames)]
+        t0 = time.perf_counter()
+        done = subprocess.run(cmd, capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        if done.returncode != 0:
+            tail = (done.stderr.strip().splitlines() or ["(no output)"])[-1]
+            return {"error": f"{' '.join(cmd[1:4])} failed with status {done.returncode}: {tail}"}
+        metrics = json.loads((out / "metrics.json").read_text())
+    return {
+        "command": "python -m rslpf.run --drive "
+        + cfg.run_drive
+        + (f" --frames {cfg.run_frames}" if cfg.run_frames else ""),
+        "frames": metrics["frames"],
+        "wall_clock_s": wall,
+        "seconds_total": metrics["seconds_total"],
+        "seconds_load_drive": metrics["seconds_load_drive"],
+        "peak_rss_mb": metrics["peak_rss_mb"],
+        "torch_threads": metrics.get("torch_threads"),
+        "prefetch": metrics.get("prefetch"),
+        "heading_mode": metrics["heading_mode"],
+        "ms_per_frame": {key: 1e3 * metrics[key] for key, _ in RUN_STAGES if key in metrics},
+        "e_xy_mean": {k: metrics[k]["e_xy_mean"] for k in ("per_frame", "particle_filter", "smoother")},
+    }
+
+
+def run_markdown(run: dict | None) -> list[str]:
+    """The whole-run section of speed.md (empty when it was not run)."""
+    if run is None:
+        return []
+    head = ["## The whole run", ""]
+    if "error" in run:
+        return [*head, f"Not measured: {run['error']}.", ""]
+    rows = [[label, run["ms_per_frame"][key]] for key, label in RUN_STAGES if key in run["ms_per_frame"]]
+    e = run["e_xy_mean"]
+    return [
+        *head,
+        f"`{run['command']}`: {run['frames']} frames in {run['wall_clock_s']:.0f} s wall clock "
+        f"({run['seconds_load_drive']:.1f} s to load or generate the drive), peak resident memory "
+        f"{run['peak_rss_mb']:.0f} MB; heading mode {run['heading_mode']}, {run['torch_threads']} torch "
+        f"thread(s), scans {'prefetched in a background thread' if run['prefetch'] else 'made in the loop'}. "
+        "Mean e_xy: "
+        + ", ".join(
+            f"{label} {'-' if e[k] is None else f'{e[k]:.2f} m'}"
+            for k, label in (("per_frame", "per-frame"), ("particle_filter", "filter"), ("smoother", "smoother"))
+        )
+        + ".",
+        "",
+        markdown_table(["stage", "ms per frame"], rows),
+        "",
+        "With prefetching the scan is made beside the network, so the stages add up to more than the frame.",
+        "",
+    ]
 
 
 def run_speed(cfg: SpeedConfig) -> dict:
@@ -681,6 +771,9 @@ def run_speed(cfg: SpeedConfig) -> dict:
         print("onnxruntime ...", file=sys.stderr)
         torch.manual_seed(cfg.seed)
         res["onnxruntime"] = onnx_runtime_rows(RSLNet(first), lambda fn: measure(fn, cfg, device), cfg.threads)
+    if cfg.run:
+        print(f"python -m rslpf.run --drive {cfg.run_drive} ...", file=sys.stderr)
+        res["run"] = end_to_end(cfg)
     res["hardware"] = best_peaks(hw, hardware_peaks(cfg, device))
     with_peak_fractions(res["nets"], res["hardware"]["conv3x3"]["gflops"])
     out = Path(cfg.out)
@@ -709,6 +802,14 @@ def parse_args(argv: list[str] | None = None) -> SpeedConfig:
     p.add_argument("--no-onnx", action="store_true", help="skip the ONNX Runtime comparison")
     p.add_argument("--device", default="cpu", type=torch_device)
     p.add_argument("--seed", type=non_negative_int, default=0)
+    p.add_argument(
+        "--run",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="time the whole pipeline, python -m rslpf.run, in a process of its own (default on; --quick off)",
+    )
+    p.add_argument("--run-drive", default=SpeedConfig.run_drive, help="the drive of --run")
+    p.add_argument("--run-frames", type=non_negative_int, default=0, help="frames of --run (0: the whole drive)")
     p.add_argument("--out", type=output_folder, default=str(RESULTS), help="folder for speed.md and speed.json")
     a = p.parse_args(argv)
     if a.configs:
@@ -734,11 +835,15 @@ def parse_args(argv: list[str] | None = None) -> SpeedConfig:
             heading_range_factors=(0.5, 1.0),
             image_size_factors=(0.75, 1.0),
             particles=(500, 2000),
+            run=False,
         )
     if a.configs:
         cfg = replace(cfg, configs=tuple(a.configs))
     return replace(
         cfg,
+        run=cfg.run if a.run is None else a.run,
+        run_drive=a.run_drive,
+        run_frames=a.run_frames,
         repeats=a.repeats if a.repeats is not None else cfg.repeats,
         warmup=a.warmup if a.warmup is not None else cfg.warmup,
     )

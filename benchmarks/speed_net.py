@@ -28,7 +28,7 @@ from rslpf.net.config import CONFIG_NAMES, NetConfig, get_config
 from rslpf.net.rescore import DEFAULT_HEADING_MODE, HeadingMode
 from rslpf.net.rslnet import RSLNet
 
-RESCORED = HeadingMode(DEFAULT_HEADING_MODE.candidates)  # the default's candidates without the volume
+EARLIER_DEFAULT = HeadingMode.parse("top3+volume")  # the shipped default before orient+volume6
 
 
 def _parse_value(text: str) -> object:
@@ -70,8 +70,9 @@ def stage_calls(
     net: RSLNet, radar: torch.Tensor, sat: torch.Tensor, theta0: torch.Tensor
 ) -> list[tuple[str, str, Callable[[], object]]]:
     """(key, label, call) per stage of one localisation: the rotation selector over all
-    headings, g, e_A + e_B, p and the full forward pass, each on the previous stage's output
-    (computed here once). Call under torch.inference_mode."""
+    headings, the edge-orientation heading proposer, g, e_A + e_B, p and the full forward pass
+    in the paper's mode, the earlier default and the shipped default, each stage on the previous
+    stage's output (computed here once). Call under torch.inference_mode."""
     config = net.config
     rot = net.rotation(radar, sat, theta0)
     synth = net.generator(rot.rotated, sat)
@@ -82,17 +83,22 @@ def stage_calls(
             f"rotation selector h ({config.num_headings} headings @ {config.rotation_input_size} px)",
             lambda: net.rotation(radar, sat, theta0),
         ),
+        (
+            "orientation",
+            f"edge-orientation headings ({config.num_headings} headings, no h)",
+            lambda: net._orientation(radar, sat, theta0, None),
+        ),
         ("generator", "generator g", lambda: net.generator(rot.rotated, sat)),
         ("embeddings", "embeddings e_A + e_B", lambda: (net.embed_a(synth), net.embed_b(rot.rotated))),
         ("correlation", f"correlation p ({2 * config.search_radius_px + 1}^2 cells)", lambda: net.correlation(ea, eb)),
-        ("full_forward", "full forward", lambda: net(radar, sat, theta0)),
+        ("full_forward", "full forward, argmax alpha (paper)", lambda: net(radar, sat, theta0)),
         (
-            "full_forward_rescored",
-            f"full forward, {RESCORED.describe()}",
-            lambda: net(radar, sat, theta0, heading_mode=RESCORED),
+            "full_forward_earlier",
+            f"full forward, {EARLIER_DEFAULT.describe()} (the default before)",
+            lambda: net(radar, sat, theta0, heading_mode=EARLIER_DEFAULT),
         ),
         (
-            "full_forward_volume",
+            "full_forward_default",
             f"full forward, {DEFAULT_HEADING_MODE.describe()} (shipped default)",
             lambda: net(radar, sat, theta0, heading_mode=DEFAULT_HEADING_MODE),
         ),

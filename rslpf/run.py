@@ -650,6 +650,8 @@ def _run(cfg: RunConfig, threads: int, t_start: float) -> int:
             torch_threads=threads,
             seconds_per_frame_network=tm["sensor_s"] / n,
             seconds_per_frame_estimators=(tm["filter_total_s"] - tm["data_s"] - tm["sensor_s"] + tm["smoother_s"]) / n,
+            seconds_per_frame_filter=(tm["filter_total_s"] - tm["data_s"] - tm["sensor_s"]) / n,
+            seconds_per_frame_smoother=tm["smoother_s"] / n,
             seconds_load_drive=t_load,
             seconds_total=time.perf_counter() - t_start,
             peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,

@@ -265,6 +265,19 @@ class TestSpeed:
         assert sm["pipeline_lag"]["config"]["fixed_lag_s"] == 10.0 and "isam2_add_frame" in sm["pipeline_lag"]
         assert sm["pipeline"]["config"]["gnss_bias"] is not None and sm["plain"]["config"]["gnss_bias"] is None
         assert "# Speed" in (tmp_path / "speed.md").read_text()
+        assert "run" not in res  # --quick leaves the whole run out
+
+    def test_the_whole_run_is_timed_in_a_process_of_its_own(self, tmp_path, monkeypatch) -> None:
+        monkeypatch.setenv("RSLPF_CACHE", str(tmp_path / "cache"))
+        cfg = speed.parse_args(["--quick", "--run", "--run-drive", "urban:3:300", "--run-frames", "4"])
+        assert cfg.run and cfg.run_frames == 4
+        run = speed.end_to_end(cfg)
+        assert run["frames"] == 4 and run["prefetch"] is True and run["wall_clock_s"] > 0
+        assert {key for key, _ in speed.RUN_STAGES} == set(run["ms_per_frame"])
+        assert all(v >= 0 for v in run["ms_per_frame"].values()) and run["peak_rss_mb"] > 0
+        assert "## The whole run" in "\n".join(speed.run_markdown(run))
+        failed = speed.end_to_end(speed.parse_args(["--quick", "--run", "--run-drive", "nowhere:1"]))
+        assert "failed with status 2" in failed["error"]
 
     def test_onnx_runtime_matches_torch_or_says_why_not(self) -> None:
         import speed_onnx
