@@ -60,10 +60,14 @@ class HeapTrimmer:
         self.min_calls = int(min_calls)
         self.floor: int | None = None
         self.trims = 0
+        self.calls = 0
+        #: (call, resident MB before, resident MB after) of each hand-back
+        self.history: list[tuple[int, float, float]] = []
         self._since = self.min_calls  # calls since the last hand-back
 
     def __call__(self) -> bool:
         self._since += 1
+        self.calls += 1
         rss = resident_bytes()
         if rss is None:
             return False
@@ -74,4 +78,5 @@ class HeapTrimmer:
         self.trims += 1
         self._since = 0
         self.floor = resident_bytes() or rss
+        self.history.append((self.calls, rss / 1e6, self.floor / 1e6))
         return True

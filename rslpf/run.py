@@ -273,6 +273,7 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
     # With a prefetcher, data_s is the loop's wait for scans; scan_s the time spent making them.
     timings["scan_s"] = prefetcher.seconds_making if prefetcher else measurer.seconds_data
     timings["heap_trims"] = trim_heap.trims
+    timings["heap_trim_history"] = [[c, round(b), round(a)] for c, b, a in trim_heap.history]
     tracks["per_frame"] = per_frame
     tracks["particle_filter"] = run.estimates
 
@@ -656,6 +657,7 @@ def _run(cfg: RunConfig, threads: int, t_start: float) -> int:
             seconds_total=time.perf_counter() - t_start,
             peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
             heap_trims=tm["heap_trims"],
+            heap_trim_history_mb=tm["heap_trim_history"],  # [frame, resident MB before, after]
             filter_skipped=res["filter"].skipped(),
             measurement_skipped=len(res["measurer"].skipped),
             frames_off_map=len({i for i, why in res["measurer"].skipped if why.startswith("crop off the map")}),

@@ -33,6 +33,7 @@ def test_heap_trimmer_trims_only_after_the_headroom(monkeypatch: pytest.MonkeyPa
     # 500 MB: the floor; 600: under 756; 760: trims, and 480 MB after becomes the floor; 700: under 736
     assert [trim(), trim(), trim(), trim()] == [False, False, True, False]
     assert trim.trims == 1 and len(calls) == 1 and trim.floor == 480e6
+    assert trim.history == [(3, 760.0, 480.0)] and trim.calls == 4
 
 
 def test_heap_trimmer_waits_between_hand_backs(monkeypatch: pytest.MonkeyPatch) -> None:
