@@ -227,7 +227,8 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
     once and measured in one batched call at the per-frame baseline's prior (the GNSS fix and
     its course over ground) and at the particle filter's prediction; the smoother then uses the
     filter's measurements. With ``cfg.prefetch`` the next scan is made in a background thread
-    meanwhile. Returns trajectories, metrics and timings."""
+    meanwhile, and torch runs ``pipeline_threads(cfg)`` threads (restored after the loop).
+    Returns trajectories, metrics and timings."""
     from tqdm import tqdm
 
     from .data.prefetch import ScanPrefetcher
@@ -240,7 +241,7 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
         "gnss": np.column_stack([drive.gnss, course]),
         "odometry": dead_reckoning(drive),
     }
-    timings: dict[str, float] = {}
+    timings: dict = {}
     per_frame = np.full((n, 3), np.nan)
     prefetcher = ScanPrefetcher(drive, range(n)) if cfg.prefetch else None
     measurer = FrameMeasurer(drive, sensor, prefetcher.scan if prefetcher else None)
@@ -263,8 +264,9 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
         return m
 
     t0 = time.perf_counter()
-    with prefetcher or contextlib.nullcontext():
+    with torch_threads(cfg) as threads, prefetcher or contextlib.nullcontext():
         run = run_filter(drive, closed_loop, pf_config, seed=cfg.seed)
+    timings["torch_threads"] = threads
     bar.update(n - bar.n)
     bar.close()
     timings["filter_total_s"] = time.perf_counter() - t0
@@ -567,19 +569,28 @@ def timing_line(metrics: dict) -> str:
     )
 
 
+def pipeline_threads(cfg: RunConfig) -> int:
+    """torch's intra-op threads for ``run_pipeline`` (0: leave torch's setting): ``cfg.threads``;
+    by default, when the scans are prefetched on CPU, one fewer than the cores this process may
+    use: the prefetching thread keeps one busy (on two cores, with a scan simulated beside it, the
+    network at two priors took 115 ms with one torch thread and 420 ms with two)."""
+    import torch
+
+    if cfg.threads:
+        return cfg.threads
+    if cfg.prefetch and torch.device(cfg.device).type == "cpu":
+        return max(1, available_cores() - 1)
+    return 0
+
+
 @contextlib.contextmanager
 def torch_threads(cfg: RunConfig) -> Iterator[int]:
-    """torch's intra-op threads for the run (restored after it): ``cfg.threads``; by default,
-    when the scans are prefetched on CPU, one fewer than the cores this process may use: the
-    prefetching thread keeps one busy (on two cores, with a scan simulated beside it, the network
-    at two priors took 115 ms with one torch thread and 420 ms with two). Yields the count."""
+    """``pipeline_threads(cfg)`` torch threads within the block, torch's own count restored
+    after it. Yields the count in use."""
     import torch
 
     before = torch.get_num_threads()
-    threads = cfg.threads
-    if not threads and cfg.prefetch and torch.device(cfg.device).type == "cpu":
-        threads = max(1, available_cores() - 1)
-    torch.set_num_threads(threads or before)
+    torch.set_num_threads(pipeline_threads(cfg) or before)
     try:
         yield torch.get_num_threads()
     finally:
@@ -590,11 +601,8 @@ def torch_threads(cfg: RunConfig) -> Iterator[int]:
 def main(argv: list[str] | None = None) -> int:
     t_start = time.perf_counter()
     cfg = parse_args(argv)
-    with torch_threads(cfg) as threads:
-        return _run(cfg, threads, t_start)
+    import torch
 
-
-def _run(cfg: RunConfig, threads: int, t_start: float) -> int:
     from .evaluation.metrics import format_table
     from .evaluation.perframe import check_not_trained_on
     from .evaluation.plots import error_figure, trajectory_figure
@@ -614,6 +622,7 @@ def _run(cfg: RunConfig, threads: int, t_start: float) -> int:
     check_priors_on_map(drive, sensor, drive.gnss, f"{drive.name}'s GNSS track", cfg.allow_partial)
     if drive.meta.get("note"):
         print(f"note: {drive.name}: {drive.meta['note']}", file=sys.stderr)
+    threads = pipeline_threads(cfg) or torch.get_num_threads()
     print(
         f"{drive.name}: {len(drive)} frames, {drive.length_m:.0f} m, {drive.duration_s:.0f} s; weights "
         f"{sensor.meta.get('name', cfg.weights or 'shipped')}, heading mode {sensor.heading_mode.key}; "
@@ -648,7 +657,7 @@ def _run(cfg: RunConfig, threads: int, t_start: float) -> int:
             seconds_per_frame_data=tm["data_s"] / n,
             seconds_per_frame_scan=tm["scan_s"] / n,
             prefetch=cfg.prefetch,
-            torch_threads=threads,
+            torch_threads=tm["torch_threads"],
             seconds_per_frame_network=tm["sensor_s"] / n,
             seconds_per_frame_estimators=(tm["filter_total_s"] - tm["data_s"] - tm["sensor_s"] + tm["smoother_s"]) / n,
             seconds_per_frame_filter=(tm["filter_total_s"] - tm["data_s"] - tm["sensor_s"]) / n,
