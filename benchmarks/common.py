@@ -343,7 +343,12 @@ def results_markdown(results: dict) -> str:
         "",
         "ms / frame: per-frame methods, input preparation and localisation (not simulating or loading the scan); "
         "particle filter, the whole filter step including RSL-Net; smoother, its optimisation alone (its "
-        f"measurements come from the filter's run). Threads: {c['torch_threads']}.",
+        f"measurements come from the filter's run). Threads: {c['torch_threads']}"
+        + (
+            f"; the filter's: {c['pipeline_torch_threads']}, beside the thread that makes the next scan."
+            if c.get("pipeline_torch_threads")
+            else "."
+        ),
         "",
         "## The paper's Table I (real data, for reference)",
         "",

@@ -250,13 +250,13 @@ def method_key(method: Method, drive: Drive, frames: np.ndarray, priors: np.ndar
     )
 
 
-def pipeline_config(drive: Drive, cfg: CompareConfig):
+def pipeline_config(drive: Drive | None, cfg: CompareConfig):
     """The rslpf.run.RunConfig of the fused rows (it and the estimator configs it resolves to,
     every default included, are part of the pipeline's cache key)."""
     from rslpf.run import RunConfig
 
     return RunConfig(
-        drive=drive.name,
+        drive="" if drive is None else drive.name,
         out=cfg.out,
         every=cfg.pipeline_every,
         particles=cfg.particles,
@@ -451,7 +451,7 @@ def run_compare(cfg: CompareConfig, loader: Callable[[str], Drive] | None = None
 def _run_compare(cfg: CompareConfig, loader: Callable[[str], Drive] | None) -> dict:
     import torch
 
-    from rslpf.run import subsample_drive
+    from rslpf.run import pipeline_threads, subsample_drive
     from rslpf.sensor.model import SensorModel
 
     out = Path(cfg.out)
@@ -471,6 +471,7 @@ def _run_compare(cfg: CompareConfig, loader: Callable[[str], Drive] | None) -> d
         canny_cv_source=canny.source,
         methods={m.name: m.weights for m in methods if m.kind == "learned"},
         torch_threads=torch.get_num_threads(),
+        pipeline_torch_threads=pipeline_threads(pipeline_config(None, cfg)) or torch.get_num_threads(),
         prior_seed=cfg.seed,
         code_digest=code_digest(),
     )
