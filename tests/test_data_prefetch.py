@@ -62,6 +62,17 @@ class TestScanPrefetcher:
                 pre.scan(2)
             assert pre.scan(3)[0] == 3
 
+    @pytest.mark.filterwarnings("ignore::pytest.PytestUnhandledThreadExceptionWarning")  # the death is the test
+    def test_a_thread_that_dies_leaves_the_frames_to_the_consumer(self) -> None:
+        class DiesInTheThread(CountingDrive):
+            def scan(self, i: int):
+                if threading.current_thread().name == "rslpf-scan-prefetch":
+                    raise SystemExit  # not an Exception: the thread ends without handing anything over
+                return super().scan(i)
+
+        with ScanPrefetcher(DiesInTheThread(), range(3)) as pre:
+            assert [pre.scan(i)[0] for i in range(3)] == [0, 1, 2]
+
     def test_closing_early_stops_the_thread(self) -> None:
         drive = CountingDrive(seconds=0.001)
         pre = ScanPrefetcher(drive, range(10_000), depth=1)

@@ -112,8 +112,13 @@ class ScanPrefetcher:
         t0 = time.perf_counter()
         try:
             while True:
-                item = self._queue.get()
-                if item is _DONE:  # cannot happen before target: the thread makes every frame
+                try:
+                    item = self._queue.get(timeout=0.5)
+                except queue.Empty:
+                    if self._thread.is_alive():
+                        continue
+                    item = _DONE  # the thread ended without a word (it cannot, short of the interpreter's exit)
+                if item is _DONE:
                     self._exhausted = True
                     return self._make(i)
                 k, scan, exc = item
