@@ -690,6 +690,7 @@ def end_to_end(cfg: SpeedConfig) -> dict:
         "seconds_total": metrics["seconds_total"],
         "seconds_load_drive": metrics["seconds_load_drive"],
         "peak_rss_mb": metrics["peak_rss_mb"],
+        "heap_trim_history_mb": metrics.get("heap_trim_history_mb"),
         "torch_threads": metrics.get("torch_threads"),
         "prefetch": metrics.get("prefetch"),
         "heading_mode": metrics["heading_mode"],
