@@ -68,10 +68,11 @@ _CHI2_2DOF_99 = 9.21  # chi-square, 2 dof, 99%
 
 # ParticleFilterConfig.trust_quality: the largest threshold that leaves at most 5% of the right-map
 # frames untrusted, pooled over the validation drives urban:2001 and highway:2002 (GNSS on and
-# off) and the ten drives of the validation suite (benchmarks/quality_gate.py --suite
-# benchmarks/results/worlds_validation.json): 0.9% of the suite's urban frames, 17.4% of its
-# highway frames. It was 0.38 when chosen on the first two drives alone.
-TRUST_QUALITY = 0.30
+# off) and the ten drives of the validation suite, with the default heading mode orient+volume6
+# (benchmarks/quality_gate.py --suite benchmarks/results/worlds_validation_orient.json): 1.0% of
+# the suite's urban frames, 17.6% of its highway frames. It was 0.30 with top3+volume, and 0.38
+# when chosen on the first two drives alone.
+TRUST_QUALITY = 0.31
 
 
 @dataclass(frozen=True)
