@@ -101,6 +101,7 @@ class EvalConfig:
     extrinsics: str | None = None  # an Oxford drive's extrinsics folder (radar.txt, ins.txt)
     threads: int = 0  # torch intra-op threads (0: torch's default)
     allow_partial: bool = False  # a drive folder's map may cover only part of it (trials off it are skipped)
+    min_range_m: float = 0.0  # RSL-Net's radar blanked nearer than this (m); 0: none
 
 
 def parse_args(argv: list[str] | None) -> EvalConfig:
@@ -160,6 +161,12 @@ def parse_args(argv: list[str] | None) -> EvalConfig:
     p.add_argument("--batch-size", type=positive_int, default=4, help="trials per network call (>= 1)")
     p.add_argument("--threads", type=non_negative_int, default=0, help="torch intra-op threads (0: torch's default)")
     p.add_argument("--heading-mode", type=heading_mode_argument, default=None, help=HEADING_MODE_HELP)
+    p.add_argument(
+        "--min-range",
+        type=non_negative_float,
+        default=0.0,
+        help="blank RSL-Net's radar returns nearer than this (m; 0: none): a probe of what the near field does",
+    )
     a = p.parse_args(argv)
     if a.map and a.satellite:
         raise ConfigError("--map and --satellite both name a map; give one")
@@ -189,6 +196,7 @@ def parse_args(argv: list[str] | None) -> EvalConfig:
         extrinsics=None if a.extrinsics is None else str(a.extrinsics),
         threads=a.threads,
         allow_partial=a.allow_partial,
+        min_range_m=a.min_range,
     )
     loader_kwargs(cfg.drive, cfg.extrinsics, cfg.allow_partial, cfg.map or cfg.satellite)
     return cfg
@@ -268,7 +276,9 @@ def main(argv: list[str] | None = None) -> int:
     # weights (read before any drive is simulated), the drive and its map, the map against the
     # weights, the weights against the drive, the crops at the priors.
     kind = map_kind_of(cfg.map or cfg.satellite)
-    sensor = SensorModel.pretrained(cfg.weights, device=cfg.device, heading_mode=cfg.heading_mode, map_kind=kind)
+    sensor = SensorModel.pretrained(
+        cfg.weights, device=cfg.device, heading_mode=cfg.heading_mode, map_kind=kind, min_range_m=cfg.min_range_m
+    )
     drive = _load(cfg)
     sensor.check_map_kind(drive.satellite)
     check_not_trained_on(sensor.meta, drive.name, cfg.weights or "the shipped weights")
@@ -319,6 +329,7 @@ def main(argv: list[str] | None = None) -> int:
             map={"kind": drive.satellite.kind, "source": drive.satellite.source, "shift_m": cfg.map_shift_m},
             weights=str(cfg.weights or "shipped"),
             heading_mode=sensor.heading_mode.key,
+            min_range_m=cfg.min_range_m,
             sensor_meta={k: v for k, v in sensor.meta.items() if k != "history"},
             truth=drive.meta.get("note") or drive.meta.get("pose_source"),
             trials_off_map=off_map,

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rslpf.errors import ShapeError
+from rslpf.errors import ConfigError, ShapeError
 from rslpf.geometry import radar_pixel_from_vehicle
-from rslpf.radar.scan import RadarScan, polar_to_cartesian
+from rslpf.radar.scan import RadarScan, polar_to_cartesian, without_near_returns
 
 
 def point_scan(x: float, y: float, azimuths: int = 400, bins: int = 800, res: float = 0.1) -> RadarScan:
@@ -74,3 +74,20 @@ class TestFusedMotionCompensation:
 
         assert corr(fused, ref) > 0.95
         assert corr(fused, ref) > corr(raw, ref) + 0.1
+
+
+class TestWithoutNearReturns:
+    def test_blanks_only_the_bins_nearer_than_the_range(self) -> None:
+        near, far = point_scan(8.0, 0.0), point_scan(30.0, 0.0)
+        both = RadarScan(near.timestamps, near.azimuths, near.valid, np.maximum(near.power, far.power), 0.1, 0.05)
+        out = without_near_returns(both, 15.0)
+        ranges = both.bin_ranges()
+        assert not out.power[:, ranges < 15.0].any()
+        np.testing.assert_array_equal(out.power[:, ranges >= 15.0], both.power[:, ranges >= 15.0])
+        assert both.power[:, ranges < 15.0].any()  # the input is left as it was
+        assert without_near_returns(both, 0.0) is both
+
+    @pytest.mark.parametrize("bad", [-1.0, float("nan"), float("inf")])
+    def test_a_bad_range_is_one_error(self, bad: float) -> None:
+        with pytest.raises(ConfigError, match="min_range_m"):
+            without_near_returns(point_scan(8.0, 0.0), bad)

@@ -44,6 +44,20 @@ def scan() -> RadarScan:
 
 
 class TestSensorModel:
+    def test_min_range_blanks_the_near_field_of_either_radar_input(self, sensor: SensorModel) -> None:
+        n, res = TINY.image_size, TINY.resolution
+        near = SensorModel(sensor.model, min_range_m=10.0)
+        polar = near.radar_image(scan())
+        cart = near.radar_image(CartesianImage(np.ones((n, n), np.float32), res))
+        c = (n - 1) / 2
+        rows, cols = np.ogrid[:n, :n]
+        radius = np.hypot(rows - c, cols - c) * res
+        assert not cart[radius < 10.0].any() and cart[radius >= 10.0].all()
+        assert not polar[radius < 10.0 - 2 * res].any() and polar[radius > 10.0 + 2 * res].any()
+        assert sensor.radar_image(scan())[radius < 10.0].any()  # the default blanks nothing
+        with pytest.raises(ConfigError, match="min_range_m"):
+            SensorModel(sensor.model, min_range_m=-1.0)
+
     def test_measure_polar_and_single_band_map(self, sensor: SensorModel) -> None:
         m = sensor.measure(scan(), grey_map(), np.array([200.0, 200.0, 0.3]))
         r = TINY.search_radius_px

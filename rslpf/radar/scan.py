@@ -7,15 +7,15 @@ The Cartesian image is a top view, vehicle at the centre, forward up, right to t
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
 
-from ..errors import ShapeError
+from ..errors import ConfigError, ShapeError
 from ..geometry import image_centre, north_up_rotation_deg, se2_exp
 
-__all__ = ["RadarScan", "CartesianImage", "polar_to_cartesian", "rotate_north_up"]
+__all__ = ["RadarScan", "CartesianImage", "polar_to_cartesian", "rotate_north_up", "without_near_returns"]
 
 
 @dataclass(frozen=True)
@@ -73,6 +73,19 @@ class RadarScan:
     def bin_ranges(self) -> np.ndarray:
         """(B,) ranges in metres of the bin centres."""
         return self.first_bin_range + np.arange(self.num_bins) * self.range_resolution
+
+
+def without_near_returns(scan: RadarScan, min_range_m: float) -> RadarScan:
+    """A copy of ``scan`` whose bins nearer than ``min_range_m`` (m, from the sensor) hold 0:
+    returns of the vehicle itself, or near-field clutter a map does not show. 0 returns the scan."""
+    if not (np.isfinite(min_range_m) and min_range_m >= 0.0):
+        raise ConfigError(f"without_near_returns: min_range_m must be finite and >= 0, got {min_range_m!r}")
+    near = scan.bin_ranges() < min_range_m
+    if not near.any():
+        return scan
+    power = scan.power.copy()
+    power[:, near] = 0.0
+    return replace(scan, power=power)
 
 
 @dataclass(frozen=True)

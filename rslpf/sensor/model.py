@@ -18,11 +18,12 @@ import numpy as np
 import torch
 
 from ..errors import ConfigError, ShapeError
+from ..geometry import image_centre
 from ..maps.raster import MapRaster
 from ..net.checkpoint import load_model
 from ..net.rescore import HeadingMode
 from ..net.rslnet import RSLNet, RSLNetOutput
-from ..radar.scan import CartesianImage, RadarScan, polar_to_cartesian
+from ..radar.scan import CartesianImage, RadarScan, polar_to_cartesian, without_near_returns
 from .calibration import Calibration, default_heading_mode, stored_calibration
 from .inputs import as_prior, as_priors, as_velocity, check_batch, check_map
 from .measurement import Measurement
@@ -55,6 +56,7 @@ class SensorModel:
         meta: dict | None = None,
         channels_last: bool = False,
         heading_mode: HeadingMode | str = "argmax",
+        min_range_m: float = 0.0,
     ) -> None:
         """``channels_last`` switches the model (in place) and its inputs to the channels-last
         memory format: on a 2-core x86-64 CPU 1.14x faster in benchmarks/speed.py (1.07x for
@@ -63,7 +65,12 @@ class SensorModel:
         ``argmax`` is the paper's argmax of alpha, ``top3`` re-scores h's 3 best headings by the
         correlation, ``top3+volume`` also searches every heading in the embedding volume, and
         ``orient+volume6`` (the shipped weights' default) takes the edge orientations' best heading
-        instead of h's and searches the volume within 6 degrees of it."""
+        instead of h's and searches the volume within 6 degrees of it. ``min_range_m`` (m) blanks
+        the radar's returns nearer than that before the network (0, the default: none; e.g. the
+        vehicle's own returns, or a probe of what near-field clutter does)."""
+        if not (np.isfinite(min_range_m) and min_range_m >= 0.0):
+            raise ConfigError(f"SensorModel: min_range_m must be finite and >= 0, got {min_range_m!r}")
+        self.min_range_m = float(min_range_m)
         self.heading_mode = HeadingMode.parse(heading_mode)
         self.model = model.eval()
         self.channels_last = channels_last
@@ -84,6 +91,7 @@ class SensorModel:
         channels_last: bool | None = None,
         heading_mode: HeadingMode | str | None = None,
         map_kind: str | MapRaster | None = None,
+        min_range_m: float = 0.0,
     ) -> SensorModel:
         """Load the shipped weights for a kind of map, or a given checkpoint, with its
         calibration for the chosen heading mode. ``map_kind`` ("imagery", "osm", or a map whose
@@ -106,7 +114,7 @@ class SensorModel:
         calibration = stored_calibration(meta, mode)
         if channels_last is None:
             channels_last = torch.device(device).type == "cpu"
-        return SensorModel(model, calibration, meta, channels_last, mode)
+        return SensorModel(model, calibration, meta, channels_last, mode, min_range_m)
 
     # -- inputs -----------------------------------------------------------------------------
     def radar_image(self, radar: RadarScan | CartesianImage, velocity: np.ndarray | None = None) -> np.ndarray:
@@ -117,6 +125,7 @@ class SensorModel:
         velocity = as_velocity(velocity)
         if isinstance(radar, RadarScan):
             ok = velocity is not None and np.all(np.isfinite(velocity))
+            radar = without_near_returns(radar, self.min_range_m)
             return polar_to_cartesian(radar, n, res, velocity=velocity if ok else None).image
         if isinstance(radar, CartesianImage):
             if radar.size != n or abs(radar.resolution - res) > 1e-6 * res:
@@ -127,6 +136,10 @@ class SensorModel:
             img = np.asarray(radar.image, np.float32)
             if not np.all(np.isfinite(img)):
                 raise ShapeError("SensorModel: radar image contains NaN or inf")
+            if self.min_range_m > 0.0:
+                c = image_centre(n)
+                rows, cols = np.ogrid[:n, :n]
+                img = np.where(np.hypot(rows - c, cols - c) * res < self.min_range_m, np.float32(0.0), img)
             return img
         raise ShapeError(f"SensorModel: radar must be a RadarScan or CartesianImage, got {type(radar).__name__}")
 
