@@ -376,6 +376,7 @@ EVALUATE_CASES = _cases(
     (("--priors-per-frame", "0", *_OUT), "argument --priors-per-frame: must be an integer >= 1, got '0'"),
     (("--figures", "-1", *_OUT), "argument --figures: must be an integer >= 0"),
     (("--map-shift", "1", "nan", *_OUT), "argument --map-shift: must be a finite number, got 'nan'"),
+    (("--min-range", "-5", *_OUT), "argument --min-range: must be a number >= 0, got '-5'"),
 )
 
 _SHOW_OUT = ("--out", "{out}/frame.png")
