@@ -373,3 +373,25 @@ class TestCannyCheck:
             est = canny_cv_check.run(drive, frames, priors, CannyCVConfig(), res)
             err = np.hypot(*(est[:, :2] - drive.poses[frames, :2]).T)
             assert est.shape == (2, 3) and np.all(err < 3.0), (res, err)
+
+
+class TestSimSpeed:
+    def test_variants_against_the_simulator_as_it_is(self, tmp_path, monkeypatch) -> None:
+        import os
+
+        import sim_speed
+
+        monkeypatch.setenv("RSLPF_CACHE", str(tmp_path / "cache"))
+        affinity = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+        out = tmp_path / "sim_speed.json"
+        args = ["--drive", "urban:3:300", "--first", "2", "--frames", "2", "--step", "2"]
+        assert sim_speed.main([*args, "--variant", "range_step_bins=4", "--json", str(out)]) == 0
+        res = json.loads(out.read_text())
+        assert list(res["rows"]) == ["as it is", "range_step_bins=4"] and res["frames"] == [2, 4]
+        same, coarse = res["rows"]["as it is"], res["rows"]["range_step_bins=4"]
+        assert same["mean_power_correlation"] == pytest.approx(1.0) and same["passes"] is True
+        assert all(v == pytest.approx(1.0) for v in same["structure_ratios"].values())
+        assert 0.5 < coarse["mean_power_correlation"] < 1.0 and coarse["ms_median"] > 0
+        if affinity is not None:
+            assert os.sched_getaffinity(0) == affinity  # the one-core pin is undone
+        assert sim_speed.main(["--drive", "urban:3:300", "--first", "290", "--json", str(out)]) == 2

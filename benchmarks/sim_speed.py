@@ -1,0 +1,159 @@
+"""How fast the radar simulator is, and what its sampling settings buy: ``python benchmarks/sim_speed.py``.
+
+    python benchmarks/sim_speed.py [--drive robotcar_01] [--variant "range_step_bins=4" ...]
+
+Each ``--variant`` is a comma-separated list of ``rslpf.sim.radar.RadarConfig`` settings (as
+``--radar NAME=VALUE``; the simulator as it is always comes first). Each renders the same
+frames of the drive on one core (the process pinned to one CPU): the median milliseconds per
+scan, then, against the simulator as it is at the same frames, the fidelity checks a faster
+simulator has to pass: the correlation of mean-power renders (no speckle, no noise drift) at
+>= 0.95, and the structure statistics (strong returns more than 5 m behind the first, peaks
+per azimuth, median range of strong returns) within 10%. Writes ``--json`` (default
+results/sim_speed.json) and prints a table.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from radar_calibration import candidate  # noqa: E402
+
+from rslpf.cache import write_report  # noqa: E402
+from rslpf.cli import ArgumentParser, cli_main, int_at_least, non_negative_int, output_file  # noqa: E402
+from rslpf.errors import ConfigError  # noqa: E402
+from rslpf.sim.radar import RadarConfig, RadarSimulator, with_overrides  # noqa: E402
+from rslpf.sim.structure import finite_mean, structure_statistics  # noqa: E402
+
+RESULTS = Path(__file__).resolve().parent / "results"
+#: The structure statistics a faster simulator must keep within ``STRUCTURE_TOLERANCE``.
+CHECKED = ("behind_first_share", "peaks_per_azimuth", "median_strong_range_m")
+STRUCTURE_TOLERANCE = 0.10
+MIN_CORRELATION = 0.95
+DEFAULT_VARIANTS = ("rays_per_azimuth=1", "range_step_bins=4", "rays_per_azimuth=1,range_step_bins=4")
+
+
+@contextlib.contextmanager
+def one_core() -> Iterator[int | None]:
+    """This process on one CPU within the block (Linux; its affinity restored after). Yields the
+    CPU, or None where affinity is not available."""
+    try:
+        before = os.sched_getaffinity(0)
+        cpu = min(before)
+        os.sched_setaffinity(0, {cpu})
+    except (AttributeError, OSError):
+        yield None
+        return
+    try:
+        yield cpu
+    finally:
+        os.sched_setaffinity(0, before)
+
+
+def render(drive, radar: RadarConfig, frames: list[int]) -> dict:
+    """Median ms per scan, per-frame structure statistics and mean-power renders of ``frames``."""
+    sim = RadarSimulator(drive.world, radar)
+    mean = RadarSimulator(drive.world, replace(radar, stochastic=False))
+    drive.simulate_scan(frames[0], sim)  # the raster window, once, untimed
+    seconds, stats, powers = [], [], []
+    for i in frames:
+        t0 = time.perf_counter()
+        scan = drive.simulate_scan(i, sim)
+        seconds.append(time.perf_counter() - t0)
+        stats.append(structure_statistics(scan))
+        powers.append(drive.simulate_scan(i, mean).power.astype(np.float64))
+    return {"ms_median": 1e3 * float(np.median(seconds)), "stats": stats, "powers": powers}
+
+
+def fidelity(ref: dict, other: dict) -> dict:
+    """The variant against the simulator as it is: mean-power correlation (mean over frames) and
+    each structure statistic's ratio of means, with the verdict."""
+    pairs = zip(ref["powers"], other["powers"], strict=True)
+    corr = float(np.mean([np.corrcoef(a.ravel(), b.ravel())[0, 1] for a, b in pairs]))
+
+    def ratio(key: str) -> float:
+        a = finite_mean([r[key] for r in other["stats"]])
+        b = finite_mean([r[key] for r in ref["stats"]])
+        return a / b if b else (1.0 if a == 0 else float("inf"))
+
+    ratios = {k: ratio(k) for k in ref["stats"][0]}
+    passes = corr >= MIN_CORRELATION and all(abs(ratios[k] - 1.0) <= STRUCTURE_TOLERANCE for k in CHECKED)
+    return {"mean_power_correlation": corr, "structure_ratios": ratios, "passes": bool(passes)}
+
+
+def parse_args(argv: list[str] | None):
+    p = ArgumentParser(prog="python benchmarks/sim_speed.py", description=__doc__.split("\n\n")[0])
+    p.add_argument("--drive", default="robotcar_01", help="a simulated drive: robotcar_01, urban:SEED[:LENGTH], ...")
+    p.add_argument("--first", type=non_negative_int, default=100, help="the first frame rendered")
+    p.add_argument("--frames", type=int_at_least(2), default=15, help="frames rendered per variant (>= 2)")
+    p.add_argument("--step", type=int_at_least(1), default=20, help="frames between two rendered ones")
+    p.add_argument(
+        "--variant",
+        action="append",
+        type=candidate,
+        default=None,
+        help='settings to try, e.g. "range_step_bins=4" (repeatable; default: the sampling settings one by '
+        "one and together)",
+    )
+    p.add_argument("--json", type=output_file, default=RESULTS / "sim_speed.json", help="write every figure here")
+    return p.parse_args(argv)
+
+
+@cli_main
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    from rslpf.data.drives import load_drive
+
+    variants = args.variant if args.variant is not None else [candidate(v) for v in DEFAULT_VARIANTS]
+    configs = {"": RadarConfig()} | {
+        ",".join(f"{k}={x:g}" for k, x in settings.items()): with_overrides(RadarConfig(), settings)
+        for settings in variants
+        if settings
+    }
+    drive = load_drive(args.drive)
+    sim_drive = getattr(drive.scan_source, "drive", None)
+    if sim_drive is None:
+        raise ConfigError(f"--drive {args.drive}: not a simulated drive")
+    frames = list(range(args.first, args.first + args.frames * args.step, args.step))
+    if frames[-1] >= len(drive):
+        raise ConfigError(f"--drive {args.drive}: {len(drive)} frames; frame {frames[-1]} asked for")
+    t0 = time.perf_counter()
+    with one_core() as cpu:
+        rendered = {name: render(sim_drive, cfg, frames) for name, cfg in configs.items()}
+    ref = rendered[""]
+    rows = {}
+    for name, r in rendered.items():
+        rows[name or "as it is"] = {"ms_median": r["ms_median"], **fidelity(ref, r)}
+    print(f"{args.drive}, frames {frames[0]}..{frames[-1]} every {args.step}; one core (CPU {cpu})")
+    print("| settings | ms per scan (median) | mean-power correlation | " + " | ".join(CHECKED) + " | passes |")
+    print("|---|---|---|" + "---|" * len(CHECKED) + "---|")
+    for name, r in rows.items():
+        ratios = " | ".join(f"{r['structure_ratios'][k]:.3f}" for k in CHECKED)
+        print(f"| {name} | {r['ms_median']:.1f} | {r['mean_power_correlation']:.3f} | {ratios} | {r['passes']} |")
+    write_report(
+        args.json,
+        {
+            "drive": args.drive,
+            "frames": frames,
+            "cpu": cpu,
+            "checks": {"min_correlation": MIN_CORRELATION, "structure_tolerance": STRUCTURE_TOLERANCE},
+            "rows": rows,
+            "seconds": time.perf_counter() - t0,
+            "command": " ".join(["python benchmarks/sim_speed.py", *(sys.argv[1:] if argv is None else argv)]),
+        },
+    )
+    print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
