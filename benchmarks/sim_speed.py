@@ -39,7 +39,14 @@ RESULTS = Path(__file__).resolve().parent / "results"
 CHECKED = ("behind_first_share", "peaks_per_azimuth", "median_strong_range_m")
 STRUCTURE_TOLERANCE = 0.10
 MIN_CORRELATION = 0.95
-DEFAULT_VARIANTS = ("rays_per_azimuth=1", "range_step_bins=4", "rays_per_azimuth=1,range_step_bins=4")
+DEFAULT_VARIANTS = (
+    "rays_per_azimuth=1",
+    "range_step_bins=4",
+    "rays_per_azimuth=1,range_step_bins=4",
+    "speckle_bank=8",
+    "range_step_bins=3,speckle_bank=8",
+    "range_step_bins=4,speckle_bank=8",
+)
 
 
 @contextlib.contextmanager
@@ -101,8 +108,8 @@ def parse_args(argv: list[str] | None):
         action="append",
         type=candidate,
         default=None,
-        help='settings to try, e.g. "range_step_bins=4" (repeatable; default: the sampling settings one by '
-        "one and together)",
+        help='settings to try, e.g. "range_step_bins=4" (repeatable; default: the sampling settings and the '
+        "speckle bank, alone and together)",
     )
     p.add_argument("--json", type=output_file, default=RESULTS / "sim_speed.json", help="write every figure here")
     return p.parse_args(argv)

@@ -141,6 +141,24 @@ def test_scan_independent_of_what_was_cast_before(street):
     np.testing.assert_array_equal(static(sim, pose, 7).power, fresh)
 
 
+def test_a_speckle_bank_keeps_the_speckle_and_the_determinism(street):
+    """speckle_bank N: the fields are drawn once per simulator (a fresh one gives the same scan),
+    each scan takes one of them circularly shifted (seeds differ), and the field is the same
+    unit-mean speckle as fresh draws give."""
+    banked = RadarSimulator(street, replace(RadarConfig(), speckle_bank=4))
+    pose = np.array([0.0, -1.5, 0.3])
+    a, b = static(banked, pose, 7), static(banked, pose, 8)
+    np.testing.assert_array_equal(static(RadarSimulator(street, banked.config), pose, 7).power, a.power)
+    assert np.mean(a.power != b.power) > 0.3
+    fresh = RadarSimulator(street)._speckle(np.random.default_rng(0))
+    field = banked._speckle(np.random.default_rng(0))
+    assert len(banked._speckle_bank) == 4 and field.shape == fresh.shape
+    for values in (fresh, field):
+        assert values.mean() == pytest.approx(1.0, abs=0.02) and values.std() == pytest.approx(1.0, abs=0.05)
+    # a circular shift of one of the bank's fields: the same values, in another place
+    assert any(np.array_equal(np.sort(field.ravel()), np.sort(f.ravel())) for f in banked._speckle_bank)
+
+
 def test_pole_geometry_and_handedness():
     """A pole at vehicle-frame (20, 10) (ahead, to the left) appears at azimuth phi with
     (r cos phi, -r sin phi) = (20, 10), range sqrt(500), and at the right Cartesian pixel."""

@@ -116,6 +116,10 @@ class RadarConfig:
     noise_row_smooth: float = 4.0  # azimuths: the correlation length of that spread
     speckle_range_bins: float = 3.6  # Gaussian sigma of the complex field along range, bins
     speckle_azimuth: float = 0.7  # ... and along azimuth, azimuths
+    # 0: each scan draws its own speckle field (3 million normal draws, the simulator as it is);
+    # N > 0: N fields are drawn once per simulator and each scan takes one, circularly shifted by a
+    # random offset in azimuth and range (a candidate for a faster simulator: benchmarks/sim_speed.py)
+    speckle_bank: int = 0
     leakage_db: tuple[tuple[float, float], ...] = (
         (0.0, 15.5),
         (0.25, 15.5),
@@ -166,7 +170,12 @@ _NON_NEGATIVE = (
     "car_diffuse", "car_specular", "streak_exponent", "noise_row_jitter_db",
 )  # fmt: skip
 #: Bounds of the sampling fields, beyond which a scan takes unbounded time or memory.
-_LIMITS = {"rays_per_azimuth": (1, 16), "range_step_bins": (1, 64), "raster_resolution": (0.05, 2.0)}
+_LIMITS = {
+    "rays_per_azimuth": (1, 16),
+    "range_step_bins": (1, 64),
+    "raster_resolution": (0.05, 2.0),
+    "speckle_bank": (0, 64),
+}
 
 
 def check_radar_config(config: RadarConfig) -> None:
@@ -326,6 +335,7 @@ class RadarSimulator:
         self.config = config
         self._raster = ScatterRaster(world, config.raster_resolution, config.raster_margin, config.beam_height)
         self._points: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._speckle_bank: list[np.ndarray] | None = None
 
     # ------------------------------------------------------------------ public
     def azimuth_angles(self) -> np.ndarray:
@@ -725,7 +735,18 @@ class RadarSimulator:
 
     def _speckle(self, rng: np.random.Generator) -> np.ndarray:
         """(A, B) unit-mean exponential speckle, correlated along range and azimuth: |z|^2 of
-        a complex Gaussian field smoothed by the range response and the beam overlap."""
+        a complex Gaussian field smoothed by the range response and the beam overlap; from the
+        bank of fields (``speckle_bank`` > 0), one of them, circularly shifted by ``rng``."""
+        c = self.config
+        if not c.speckle_bank:
+            return self._speckle_field(rng)
+        if self._speckle_bank is None:
+            bank_rng = np.random.default_rng([0x5BEC, c.speckle_bank])
+            self._speckle_bank = [self._speckle_field(bank_rng) for _ in range(c.speckle_bank)]
+        k, da, db = rng.integers(c.speckle_bank), rng.integers(c.azimuths), rng.integers(c.bins)
+        return np.roll(self._speckle_bank[k], (int(da), int(db)), axis=(0, 1))
+
+    def _speckle_field(self, rng: np.random.Generator) -> np.ndarray:
         c = self.config
         kr = cv2.getGaussianKernel(2 * int(np.ceil(2.5 * c.speckle_range_bins)) + 1, c.speckle_range_bins)
         ka = cv2.getGaussianKernel(3, c.speckle_azimuth)
