@@ -264,6 +264,7 @@ def pipeline_config(drive: Drive | None, cfg: CompareConfig):
         weights=cfg.weights,
         seed=cfg.seed,
         per_frame=False,
+        threads=cfg.threads,  # 0: rslpf.run's default beside the scan prefetcher
     )
 
 

@@ -8,8 +8,10 @@ frames of the drive on one core (the process pinned to one CPU): the median mill
 scan, then, against the simulator as it is at the same frames, the fidelity checks a faster
 simulator has to pass: the correlation of mean-power renders (no speckle, no noise drift) at
 >= 0.95, and the structure statistics (strong returns more than 5 m behind the first, peaks
-per azimuth, median range of strong returns) within 10%. Writes ``--json`` (default
-results/sim_speed.json) and prints a table.
+per azimuth, median range of strong returns) within 10%. The mean-power renders cannot see the
+speckle, so the speckle's own statistics (lag-1 correlation along range and across azimuths,
+shares above 40 and 60) are reported beside them as differences, unchecked. Writes ``--json``
+(default results/sim_speed.json) and prints a table.
 """
 
 from __future__ import annotations
@@ -31,13 +33,17 @@ from radar_calibration import candidate  # noqa: E402
 from rslpf.cache import write_report  # noqa: E402
 from rslpf.cli import ArgumentParser, cli_main, int_at_least, non_negative_int, output_file  # noqa: E402
 from rslpf.errors import ConfigError  # noqa: E402
+from rslpf.sim.compare_real import scan_statistics  # noqa: E402
 from rslpf.sim.radar import RadarConfig, RadarSimulator, with_overrides  # noqa: E402
-from rslpf.sim.structure import finite_mean, structure_statistics  # noqa: E402
+from rslpf.sim.structure import finite_mean, structure_statistics, uint8_power  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 #: The structure statistics a faster simulator must keep within ``STRUCTURE_TOLERANCE``.
 CHECKED = ("behind_first_share", "peaks_per_azimuth", "median_strong_range_m")
 STRUCTURE_TOLERANCE = 0.10
+#: What the mean-power renders cannot see of the speckle (compare_real's statistics of the scans
+#: themselves): reported as differences from the simulator as it is, not checked.
+SPECKLE = ("lag1_range", "lag1_azimuth", ">40", ">60")
 MIN_CORRELATION = 0.95
 DEFAULT_VARIANTS = (
     "rays_per_azimuth=1",
@@ -51,34 +57,55 @@ DEFAULT_VARIANTS = (
 
 @contextlib.contextmanager
 def one_core() -> Iterator[int | None]:
-    """This process on one CPU within the block (Linux; its affinity restored after). Yields the
-    CPU, or None where affinity is not available."""
+    """This thread on one CPU and OpenCV on one thread within the block (Linux; both restored
+    after). Yields the CPU, or None where affinity is not available."""
+    import cv2
+
+    cv_threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)  # OpenCV's own pool would run beside the pinned thread
     try:
         before = os.sched_getaffinity(0)
         cpu = min(before)
         os.sched_setaffinity(0, {cpu})
     except (AttributeError, OSError):
-        yield None
-        return
+        before = cpu = None
     try:
         yield cpu
     finally:
-        os.sched_setaffinity(0, before)
+        cv2.setNumThreads(cv_threads)
+        if before is not None:
+            os.sched_setaffinity(0, before)
 
 
 def render(drive, radar: RadarConfig, frames: list[int]) -> dict:
-    """Median ms per scan, per-frame structure statistics and mean-power renders of ``frames``."""
+    """Median ms per scan, per-frame structure statistics, mean-power renders and speckle
+    statistics of ``frames``, with one simulator (as a run uses it: settings rendered in turn
+    frame by frame evict each other's raster windows from the caches, and time differently)."""
     sim = RadarSimulator(drive.world, radar)
     mean = RadarSimulator(drive.world, replace(radar, stochastic=False))
     drive.simulate_scan(frames[0], sim)  # the raster window, once, untimed
-    seconds, stats, powers = [], [], []
+    seconds, stats, powers, levels = [], [], [], []
     for i in frames:
         t0 = time.perf_counter()
         scan = drive.simulate_scan(i, sim)
         seconds.append(time.perf_counter() - t0)
         stats.append(structure_statistics(scan))
+        levels.append(uint8_power(scan))
         powers.append(drive.simulate_scan(i, mean).power.astype(np.float64))
-    return {"ms_median": 1e3 * float(np.median(seconds)), "stats": stats, "powers": powers}
+    speckle = {k: v for k, v in scan_statistics(levels).items() if k in SPECKLE}
+    return {"ms_median": 1e3 * float(np.median(seconds)), "stats": stats, "powers": powers, "speckle": speckle}
+
+
+def time_again(drive, radar: RadarConfig, frames: list[int]) -> float:
+    """Median ms per scan of ``frames`` once more (the machine's drift over the run)."""
+    sim = RadarSimulator(drive.world, radar)
+    drive.simulate_scan(frames[0], sim)
+    seconds = []
+    for i in frames:
+        t0 = time.perf_counter()
+        drive.simulate_scan(i, sim)
+        seconds.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(seconds))
 
 
 def fidelity(ref: dict, other: dict) -> dict:
@@ -93,8 +120,14 @@ def fidelity(ref: dict, other: dict) -> dict:
         return a / b if b else (1.0 if a == 0 else float("inf"))
 
     ratios = {k: ratio(k) for k in ref["stats"][0]}
+    speckle = {k: other["speckle"][k] - ref["speckle"][k] for k in SPECKLE}
     passes = corr >= MIN_CORRELATION and all(abs(ratios[k] - 1.0) <= STRUCTURE_TOLERANCE for k in CHECKED)
-    return {"mean_power_correlation": corr, "structure_ratios": ratios, "passes": bool(passes)}
+    return {
+        "mean_power_correlation": corr,
+        "structure_ratios": ratios,
+        "speckle_differences": speckle,
+        "passes": bool(passes),
+    }
 
 
 def parse_args(argv: list[str] | None):
@@ -136,22 +169,30 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     with one_core() as cpu:
         rendered = {name: render(sim_drive, cfg, frames) for name, cfg in configs.items()}
+        again = time_again(sim_drive, configs[""], frames)
     ref = rendered[""]
     rows = {}
     for name, r in rendered.items():
         rows[name or "as it is"] = {"ms_median": r["ms_median"], **fidelity(ref, r)}
-    print(f"{args.drive}, frames {frames[0]}..{frames[-1]} every {args.step}; one core (CPU {cpu})")
-    print("| settings | ms per scan (median) | mean-power correlation | " + " | ".join(CHECKED) + " | passes |")
-    print("|---|---|---|" + "---|" * len(CHECKED) + "---|")
+    print(
+        f"{args.drive}, frames {frames[0]}..{frames[-1]} every {args.step}; one core (CPU {cpu}); the simulator "
+        f"as it is timed again at the end: {again:.1f} ms"
+    )
+    head = ["settings", "ms per scan (median)", "mean-power correlation", *CHECKED, "passes"]
+    print("| " + " | ".join(head + [f"{k} difference" for k in SPECKLE]) + " |")
+    print("|" + "---|" * (len(head) + len(SPECKLE)))
     for name, r in rows.items():
         ratios = " | ".join(f"{r['structure_ratios'][k]:.3f}" for k in CHECKED)
-        print(f"| {name} | {r['ms_median']:.1f} | {r['mean_power_correlation']:.3f} | {ratios} | {r['passes']} |")
+        speckle = " | ".join(f"{r['speckle_differences'][k]:+.4f}" for k in SPECKLE)
+        cells = f"{r['ms_median']:.1f} | {r['mean_power_correlation']:.3f} | {ratios} | {r['passes']} | {speckle}"
+        print(f"| {name} | {cells} |")
     write_report(
         args.json,
         {
             "drive": args.drive,
             "frames": frames,
             "cpu": cpu,
+            "ms_median_as_it_is_again": again,
             "checks": {"min_correlation": MIN_CORRELATION, "structure_tolerance": STRUCTURE_TOLERANCE},
             "rows": rows,
             "seconds": time.perf_counter() - t0,

@@ -663,6 +663,9 @@ RUN_STAGES = (
 )
 
 
+RUN_TIMEOUT_S = 3600  # the whole run's limit (robotcar_01 takes about 3 minutes on 2 cores)
+
+
 def end_to_end(cfg: SpeedConfig) -> dict:
     """``python -m rslpf.run`` on ``cfg.run_drive`` in a process of its own (its own peak
     memory), as a user runs it: its per-frame stages from its metrics.json, and the wall clock."""
@@ -675,11 +678,14 @@ def end_to_end(cfg: SpeedConfig) -> dict:
         if cfg.run_frames:
             cmd += ["--frames", str(cfg.run_frames)]
         t0 = time.perf_counter()
-        done = subprocess.run(cmd, capture_output=True, text=True)
+        try:
+            done = subprocess.run(cmd, capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            return {"error": f"{' '.join(cmd[1:5])} took over {RUN_TIMEOUT_S} s"}
         wall = time.perf_counter() - t0
         if done.returncode != 0:
             tail = (done.stderr.strip().splitlines() or ["(no output)"])[-1]
-            return {"error": f"{' '.join(cmd[1:4])} failed with status {done.returncode}: {tail}"}
+            return {"error": f"{' '.join(cmd[1:5])} failed with status {done.returncode}: {tail}"}
         metrics = json.loads((out / "metrics.json").read_text())
     return {
         "command": "python -m rslpf.run --drive "

@@ -76,12 +76,15 @@ def gnss_offset(name: str) -> list[float] | None:
 def run_world(name: str, particles: int, seed: int) -> dict:
     """One world through ``rslpf.run``'s pipeline: each method's figures, the run's timings and
     warnings."""
+    import torch
+
     from rslpf.data.drives import load_drive
     from rslpf.run import RunConfig, run_pipeline, run_warnings, score_tracks
     from rslpf.sensor.model import SensorModel
 
     t0 = time.perf_counter()
-    cfg = RunConfig(name, "", particles=particles, seed=seed)
+    # the suite's own thread count (--threads, set in each worker), beside the scan prefetcher
+    cfg = RunConfig(name, "", particles=particles, seed=seed, threads=torch.get_num_threads())
     sensor = SensorModel.pretrained()
     drive = load_drive(name)
     res = run_pipeline(drive, sensor, cfg)

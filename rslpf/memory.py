@@ -61,11 +61,13 @@ class HeapTrimmer:
         self.floor: int | None = None
         self.trims = 0
         self.calls = 0
-        #: (call, resident MB before, resident MB after) of each hand-back
+        #: (``at`` of the call, else its count; resident MB before; after) of each hand-back
         self.history: list[tuple[int, float, float]] = []
         self._since = self.min_calls  # calls since the last hand-back
 
-    def __call__(self) -> bool:
+    def __call__(self, at: int | None = None) -> bool:
+        """Hand the heap back if it is time; ``at`` (e.g. the frame) labels the hand-back in
+        ``history``. True when it did."""
         self._since += 1
         self.calls += 1
         rss = resident_bytes()
@@ -78,5 +80,5 @@ class HeapTrimmer:
         self.trims += 1
         self._since = 0
         self.floor = resident_bytes() or rss
-        self.history.append((self.calls, rss / 1e6, self.floor / 1e6))
+        self.history.append((self.calls if at is None else int(at), rss / 1e6, self.floor / 1e6))
         return True

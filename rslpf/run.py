@@ -20,7 +20,7 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -241,7 +241,7 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
         "gnss": np.column_stack([drive.gnss, course]),
         "odometry": dead_reckoning(drive),
     }
-    timings: dict = {}
+    timings: dict[str, Any] = {}
     per_frame = np.full((n, 3), np.nan)
     prefetcher = ScanPrefetcher(drive, range(n)) if cfg.prefetch else None
     measurer = FrameMeasurer(drive, sensor, prefetcher.scan if prefetcher else None)
@@ -259,7 +259,7 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
             per_frame[i] = baseline.pose
         if m is not None:
             measurements[i] = m.summary(smoother_config.max_modes, smoother_config.mode_separation_m)
-        trim_heap()
+        trim_heap(at=i)
         bar.update(i + 1 - bar.n)
         return m
 
@@ -273,7 +273,7 @@ def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
     timings["sensor_s"] = measurer.seconds_sensor
     timings["data_s"] = measurer.seconds_data
     # With a prefetcher, data_s is the loop's wait for scans; scan_s the time spent making them.
-    timings["scan_s"] = prefetcher.seconds_making if prefetcher else measurer.seconds_data
+    timings["scan_s"] = prefetcher.seconds_making + prefetcher.seconds_direct if prefetcher else measurer.seconds_data
     timings["heap_trims"] = trim_heap.trims
     timings["heap_trim_history"] = [[c, round(b), round(a)] for c, b, a in trim_heap.history]
     tracks["per_frame"] = per_frame

@@ -391,6 +391,8 @@ class TestSimSpeed:
         same, coarse = res["rows"]["as it is"], res["rows"]["range_step_bins=4"]
         assert same["mean_power_correlation"] == pytest.approx(1.0) and same["passes"] is True
         assert all(v == pytest.approx(1.0) for v in same["structure_ratios"].values())
+        assert all(v == 0.0 for v in same["speckle_differences"].values())
+        assert set(coarse["speckle_differences"]) == set(sim_speed.SPECKLE)
         assert 0.5 < coarse["mean_power_correlation"] < 1.0 and coarse["ms_median"] > 0
         if affinity is not None:
             assert os.sched_getaffinity(0) == affinity  # the one-core pin is undone

@@ -80,6 +80,16 @@ class TestScanPrefetcher:
             pre.scan(0)
         assert pre._thread is None and len(drive.calls) < 100
 
+    def test_time_is_counted_where_it_is_spent_and_a_prefetcher_runs_once(self) -> None:
+        drive = CountingDrive(seconds=0.002)
+        pre = ScanPrefetcher(drive, range(4))
+        with pre:
+            pre.scan(0)
+            pre.scan(99)  # not in the order: made in this thread
+        assert pre.seconds_making > 0 and pre.seconds_direct >= 0.002 and pre.seconds_waiting >= 0
+        with pytest.raises(RuntimeError, match="once"):
+            pre.__enter__()
+
     def test_depth_and_use_outside_the_block_are_checked(self) -> None:
         with pytest.raises(ValueError, match="depth"):
             ScanPrefetcher(CountingDrive(), range(3), depth=0)

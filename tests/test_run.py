@@ -83,12 +83,25 @@ def test_prefetching_the_scans_changes_no_estimate(tmp_path, monkeypatch, tiny_w
     """The scans made in a background thread are the ones the loop would make itself: with the
     same torch threads the two runs write the same trajectories; the run restores torch's
     thread count."""
-    monkeypatch.setenv("RSLPF_CACHE", str(tmp_path / "cache"))
+    import threading
+
+    from rslpf.data.prefetch import ScanPrefetcher
+
+    makers = []
+    make = ScanPrefetcher._make
+
+    def spy(self, i, in_thread):
+        makers.append(threading.current_thread().name)
+        return make(self, i, in_thread)
+
+    monkeypatch.setattr(ScanPrefetcher, "_make", spy)
     args = ["--drive", "urban:3:300", "--frames", "8", "--particles", "200", "--weights", str(tiny_weights)]
     threads = torch.get_num_threads()
     for flag in ("--prefetch", "--no-prefetch"):
+        monkeypatch.setenv("RSLPF_CACHE", str(tmp_path / f"cache{flag}"))  # each run simulates its scans
         assert main([*args, flag, "--threads", "1", "--out", str(tmp_path / flag)]) == 0
         assert torch.get_num_threads() == threads
+    assert makers and set(makers) == {"rslpf-scan-prefetch"}  # the prefetched run's scans, all in its thread
     assert (tmp_path / "--prefetch" / "trajectory.csv").read_text() == (
         tmp_path / "--no-prefetch" / "trajectory.csv"
     ).read_text()

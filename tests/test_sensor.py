@@ -55,8 +55,9 @@ class TestSensorModel:
         assert not cart[radius < 10.0].any() and cart[radius >= 10.0].all()
         assert not polar[radius < 10.0 - 2 * res].any() and polar[radius > 10.0 + 2 * res].any()
         assert sensor.radar_image(scan())[radius < 10.0].any()  # the default blanks nothing
-        with pytest.raises(ConfigError, match="min_range_m"):
-            SensorModel(sensor.model, min_range_m=-1.0)
+        for bad in (-1.0, None, "near", float("nan")):
+            with pytest.raises(ConfigError, match="min_range_m"):
+                SensorModel(sensor.model, min_range_m=bad)
 
     def test_measure_polar_and_single_band_map(self, sensor: SensorModel) -> None:
         m = sensor.measure(scan(), grey_map(), np.array([200.0, 200.0, 0.3]))

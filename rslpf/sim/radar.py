@@ -738,12 +738,13 @@ class RadarSimulator:
         a complex Gaussian field smoothed by the range response and the beam overlap; from the
         bank of fields (``speckle_bank`` > 0), one of them, circularly shifted by ``rng``."""
         c = self.config
-        if not c.speckle_bank:
+        fields = int(c.speckle_bank)
+        if not fields:
             return self._speckle_field(rng)
         if self._speckle_bank is None:
-            bank_rng = np.random.default_rng([0x5BEC, c.speckle_bank])
-            self._speckle_bank = [self._speckle_field(bank_rng) for _ in range(c.speckle_bank)]
-        k, da, db = rng.integers(c.speckle_bank), rng.integers(c.azimuths), rng.integers(c.bins)
+            bank_rng = np.random.default_rng([0x5BEC, fields])
+            self._speckle_bank = [self._speckle_field(bank_rng) for _ in range(fields)]
+        k, da, db = rng.integers(fields), rng.integers(c.azimuths), rng.integers(c.bins)
         return np.roll(self._speckle_bank[k], (int(da), int(db)), axis=(0, 1))
 
     def _speckle_field(self, rng: np.random.Generator) -> np.ndarray:
