@@ -63,6 +63,7 @@ from .evaluation.perframe import (
 )
 from .maps.alignment import known_map_alignment
 from .net.rescore import HEADING_MODE_HELP
+from .sim.radar import add_radar_option, radar_from_settings
 
 __all__ = [
     "EvalConfig",
@@ -102,6 +103,7 @@ class EvalConfig:
     threads: int = 0  # torch intra-op threads (0: torch's default)
     allow_partial: bool = False  # a drive folder's map may cover only part of it (trials off it are skipped)
     min_range_m: float = 0.0  # RSL-Net's radar blanked nearer than this (m); 0: none
+    radar: tuple[tuple[str, float], ...] = ()  # a simulated drive's radar settings other than the simulator's
 
 
 def parse_args(argv: list[str] | None) -> EvalConfig:
@@ -167,6 +169,7 @@ def parse_args(argv: list[str] | None) -> EvalConfig:
         default=0.0,
         help="blank RSL-Net's radar returns nearer than this (m; 0: none): a probe of what the near field does",
     )
+    add_radar_option(p, "for a simulated drive (e.g. a candidate simulator; the shipped weights saw none)")
     a = p.parse_args(argv)
     if a.map and a.satellite:
         raise ConfigError("--map and --satellite both name a map; give one")
@@ -197,8 +200,13 @@ def parse_args(argv: list[str] | None) -> EvalConfig:
         threads=a.threads,
         allow_partial=a.allow_partial,
         min_range_m=a.min_range,
+        radar=tuple(a.radar),
     )
     loader_kwargs(cfg.drive, cfg.extrinsics, cfg.allow_partial, cfg.map or cfg.satellite)
+    if cfg.radar:
+        if Path(cfg.drive).is_dir():
+            raise ConfigError("--radar: only for simulated drives, not a drive folder")
+        radar_from_settings(list(cfg.radar))  # a name given twice, or a value out of range
     return cfg
 
 
@@ -207,6 +215,8 @@ def _load(cfg: EvalConfig):
 
     map_source = cfg.map or cfg.satellite
     kw = loader_kwargs(cfg.drive, cfg.extrinsics, cfg.allow_partial, map_source)
+    if cfg.radar:
+        kw["radar"] = radar_from_settings(list(cfg.radar))
     try:
         drive = load_drive(cfg.drive, map=map_source, **kw)
     except OutsideMapError as exc:
@@ -330,6 +340,7 @@ def main(argv: list[str] | None = None) -> int:
             weights=str(cfg.weights or "shipped"),
             heading_mode=sensor.heading_mode.key,
             min_range_m=cfg.min_range_m,
+            radar_settings=drive.meta.get("radar_settings"),  # None: the simulator's own radar
             sensor_meta={k: v for k, v in sensor.meta.items() if k != "history"},
             truth=drive.meta.get("note") or drive.meta.get("pose_source"),
             trials_off_map=off_map,

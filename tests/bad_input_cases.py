@@ -377,6 +377,8 @@ EVALUATE_CASES = _cases(
     (("--figures", "-1", *_OUT), "argument --figures: must be an integer >= 0"),
     (("--map-shift", "1", "nan", *_OUT), "argument --map-shift: must be a finite number, got 'nan'"),
     (("--min-range", "-5", *_OUT), "argument --min-range: must be a number >= 0, got '-5'"),
+    (("--radar", "gain_db=1", "--radar", "gain_db=2", *_OUT), "--radar: gain_db given more than once"),
+    (("--radar", "range_step_bins=0", *_OUT), "range_step_bins=0"),
 )
 
 _SHOW_OUT = ("--out", "{out}/frame.png")

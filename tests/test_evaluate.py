@@ -151,6 +151,20 @@ def test_trials_that_all_missed_score_and_print_as_dashes(capsys) -> None:
     assert capsys.readouterr().out.splitlines()[-1] == "ms per localisation: -"
 
 
+def test_a_simulated_drive_with_other_radar_settings(tmp_path, monkeypatch, real_drive) -> None:
+    """--radar renders a simulated drive with other settings (recorded in metrics.json); a drive
+    folder's scans are real, so --radar is refused there in one line."""
+    monkeypatch.setenv("RSLPF_CACHE", str(tmp_path / "cache"))
+    torch.manual_seed(0)
+    weights = tmp_path / "w.pt"
+    export_weights(RSLNet(TINY), weights, {"name": "tiny-random"})
+    args = ["--drive", "urban:3:300", "--frames", "2", "--every", "5", "--figures", "0", "--no-classical"]
+    out = tmp_path / "eval"
+    assert main([*args, "--weights", str(weights), "--radar", "speckle_bank=2", "--out", str(out)]) == 0
+    assert json.loads((out / "metrics.json").read_text())["radar_settings"] == {"speckle_bank": 2}
+    assert main([*real_drive["args"], "--radar", "speckle_bank=2", "--out", str(tmp_path / "real")]) == 2
+
+
 @pytest.fixture(scope="module")
 def real_drive(tmp_path_factory) -> dict:
     """A 40-frame synthetic Oxford drive whose OSM map covers only its first frames, tiny OSM weights."""
