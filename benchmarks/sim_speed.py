@@ -77,35 +77,28 @@ def one_core() -> Iterator[int | None]:
             os.sched_setaffinity(0, before)
 
 
-def render(drive, radar: RadarConfig, frames: list[int]) -> dict:
-    """Median ms per scan, per-frame structure statistics, mean-power renders and speckle
-    statistics of ``frames``, with one simulator (as a run uses it: settings rendered in turn
-    frame by frame evict each other's raster windows from the caches, and time differently)."""
+def render(drive, radar: RadarConfig, frames: list[int], checks: bool = True) -> dict:
+    """Median ms per scan of ``frames`` with one simulator (as a run uses it: settings rendered in
+    turn frame by frame evict each other's raster windows from the caches, and time differently);
+    with ``checks``, also the per-frame structure statistics, mean-power renders and speckle
+    statistics."""
     sim = RadarSimulator(drive.world, radar)
-    mean = RadarSimulator(drive.world, replace(radar, stochastic=False))
+    mean = RadarSimulator(drive.world, replace(radar, stochastic=False)) if checks else None
     drive.simulate_scan(frames[0], sim)  # the raster window, once, untimed
     seconds, stats, powers, levels = [], [], [], []
     for i in frames:
         t0 = time.perf_counter()
         scan = drive.simulate_scan(i, sim)
         seconds.append(time.perf_counter() - t0)
-        stats.append(structure_statistics(scan))
-        levels.append(uint8_power(scan))
-        powers.append(drive.simulate_scan(i, mean).power.astype(np.float64))
-    speckle = {k: v for k, v in scan_statistics(levels).items() if k in SPECKLE}
-    return {"ms_median": 1e3 * float(np.median(seconds)), "stats": stats, "powers": powers, "speckle": speckle}
-
-
-def time_again(drive, radar: RadarConfig, frames: list[int]) -> float:
-    """Median ms per scan of ``frames`` once more (the machine's drift over the run)."""
-    sim = RadarSimulator(drive.world, radar)
-    drive.simulate_scan(frames[0], sim)
-    seconds = []
-    for i in frames:
-        t0 = time.perf_counter()
-        drive.simulate_scan(i, sim)
-        seconds.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(seconds))
+        if checks:
+            stats.append(structure_statistics(scan))
+            levels.append(uint8_power(scan))
+            powers.append(drive.simulate_scan(i, mean).power.astype(np.float64))
+    out = {"ms_median": 1e3 * float(np.median(seconds))}
+    if checks:
+        speckle = {k: v for k, v in scan_statistics(levels).items() if k in SPECKLE}
+        out.update(stats=stats, powers=powers, speckle=speckle)
+    return out
 
 
 def fidelity(ref: dict, other: dict) -> dict:
@@ -169,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     with one_core() as cpu:
         rendered = {name: render(sim_drive, cfg, frames) for name, cfg in configs.items()}
-        again = time_again(sim_drive, configs[""], frames)
+        again = render(sim_drive, configs[""], frames, checks=False)["ms_median"]  # the machine's drift
     ref = rendered[""]
     rows = {}
     for name, r in rendered.items():

@@ -51,7 +51,7 @@ from rslpf.cli import (  # noqa: E402
     torch_device,
 )
 from rslpf.net.config import NetConfig  # noqa: E402
-from rslpf.net.rescore import DEFAULT_HEADING_MODE, HeadingMode  # noqa: E402
+from rslpf.net.rescore import DEFAULT_HEADING_MODE  # noqa: E402
 from rslpf.net.rslnet import RSLNet  # noqa: E402
 
 log = logging.getLogger("speed")
@@ -68,14 +68,6 @@ STAGES = (
 )
 
 
-def volume_headings(mode: HeadingMode, config: NetConfig) -> int:
-    """Grid headings the embedding volume correlates in ``mode`` (0 without the volume)."""
-    if not mode.volume:
-        return 0
-    window = mode.volume_window
-    return config.num_headings if not window else min(2 * window + 1, config.num_headings)
-
-
 def fft_passes(config: NetConfig) -> dict[str, int]:
     """FFT correlations per stage (not counted by the FLOP counter): one per pass, plus one per
     heading the embedding volume correlates."""
@@ -83,7 +75,7 @@ def fft_passes(config: NetConfig) -> dict[str, int]:
         "correlation": 1,
         "full_forward": 1,
         **{
-            key: mode.passes + volume_headings(mode, config)
+            key: mode.passes + mode.volume_headings(config.num_headings)
             for key, mode in (("full_forward_earlier", EARLIER_DEFAULT), ("full_forward_default", DEFAULT_HEADING_MODE))
         },
     }

@@ -40,6 +40,7 @@ from .cli import (
 from .data.arguments import (
     check_priors_on_map,
     heading_mode_argument,
+    is_drive_folder,
     loader_kwargs,
     made_folder,
     map_argument,
@@ -204,7 +205,7 @@ def parse_args(argv: list[str] | None) -> EvalConfig:
     )
     loader_kwargs(cfg.drive, cfg.extrinsics, cfg.allow_partial, cfg.map or cfg.satellite)
     if cfg.radar:
-        if Path(cfg.drive).is_dir():
+        if is_drive_folder(cfg.drive):
             raise ConfigError("--radar: only for simulated drives, not a drive folder")
         radar_from_settings(list(cfg.radar))  # a name given twice, or a value out of range
     return cfg

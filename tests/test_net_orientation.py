@@ -119,6 +119,12 @@ class TestVolumeWindow:
         with pytest.raises(Exception, match="volume_window"):
             HeadingMode(0, volume=False, volume_window=3)
 
+    def test_headings_the_volume_correlates(self) -> None:
+        assert HeadingMode.parse("orient+volume6").volume_headings(45) == 13
+        assert HeadingMode.parse("orient+volume30").volume_headings(45) == 45
+        assert HeadingMode.parse("top3+volume").volume_headings(45) == 45
+        assert HeadingMode.parse("orient").volume_headings(45) == 0
+
     def test_window_matches_the_full_volume_inside_and_keeps_the_argmax_there(self) -> None:
         from test_net_rescore import _inputs, _net
 

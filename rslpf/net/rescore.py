@@ -129,6 +129,12 @@ class HeadingMode:
         """Passes of g, e_A, e_B and p per localisation."""
         return max(self.candidates, 1)
 
+    def volume_headings(self, num_headings: int) -> int:
+        """Grid headings the embedding volume correlates, of ``num_headings`` (0 without it)."""
+        if not self.volume:
+            return 0
+        return num_headings if not self.volume_window else min(2 * self.volume_window + 1, num_headings)
+
 
 # The edge orientations' best heading, refined by the embedding volume within 6 grid steps:
 # chosen on validation worlds (docs/results.md, "Headings from edge orientations"), as accurate

@@ -74,7 +74,7 @@ class SensorModel:
             self.min_range_m = float("nan")
         if not (np.isfinite(self.min_range_m) and self.min_range_m >= 0.0):
             raise ConfigError(f"SensorModel: min_range_m must be a finite number >= 0, got {min_range_m!r}")
-        self._near: tuple[tuple, np.ndarray] | None = None  # the Cartesian near-range mask, made once
+        self._near_mask: np.ndarray | None = None  # (N, N) bool: Cartesian pixels nearer than min_range_m
         self.heading_mode = HeadingMode.parse(heading_mode)
         self.model = model.eval()
         self.channels_last = channels_last
@@ -141,18 +141,12 @@ class SensorModel:
             if not np.all(np.isfinite(img)):
                 raise ShapeError("SensorModel: radar image contains NaN or inf")
             if self.min_range_m > 0.0:
-                img = np.where(self._near_mask(), np.float32(0.0), img)
+                if self._near_mask is None:
+                    rows, cols = np.ogrid[:n, :n]
+                    self._near_mask = np.hypot(rows - image_centre(n), cols - image_centre(n)) * res < self.min_range_m
+                img = np.where(self._near_mask, np.float32(0.0), img)
             return img
         raise ShapeError(f"SensorModel: radar must be a RadarScan or CartesianImage, got {type(radar).__name__}")
-
-    def _near_mask(self) -> np.ndarray:
-        """(N, N) bool: the network's radar pixels nearer than ``min_range_m`` to the sensor."""
-        n, res = self.config.image_size, self.config.resolution
-        if self._near is None or self._near[0] != (n, res, self.min_range_m):
-            c = image_centre(n)
-            rows, cols = np.ogrid[:n, :n]
-            self._near = ((n, res, self.min_range_m), np.hypot(rows - c, cols - c) * res < self.min_range_m)
-        return self._near[1]
 
     def check_map_kind(self, map_: MapRaster) -> None:
         """ConfigError (one line) when the weights do not take this map: another kind (imagery
