@@ -4,8 +4,9 @@
 
 Each ``--variant`` is a comma-separated list of ``rslpf.sim.radar.RadarConfig`` settings (as
 ``--radar NAME=VALUE``; the simulator as it is always comes first). Each renders the same
-frames of the drive on one core (the process pinned to one CPU): the median milliseconds per
-scan, then, against the simulator as it is at the same frames, the fidelity checks a faster
+frames of the drive on one core (the process pinned to one CPU), in ``--rounds`` passes over
+every setting in turn (a noisy machine's drift weighs on all alike): the median milliseconds
+per scan and its ratio to the simulator as it is, then, against the simulator as it is at the same frames, the fidelity checks a faster
 simulator has to pass: the correlation of mean-power renders (no speckle, no noise drift) at
 >= 0.95, and the structure statistics (strong returns more than 5 m behind the first, peaks
 per azimuth, median range of strong returns) within 10%. The mean-power renders cannot see the
@@ -52,6 +53,8 @@ DEFAULT_VARIANTS = (
     "speckle_bank=8",
     "range_step_bins=3,speckle_bank=8",
     "range_step_bins=4,speckle_bank=8",
+    "range_step_bins=4,speckle_bank=8,opaque_depth_bins=2",
+    "range_step_bins=5,speckle_bank=8,opaque_depth_bins=2",
 )
 
 
@@ -94,7 +97,7 @@ def render(drive, radar: RadarConfig, frames: list[int], checks: bool = True) ->
             stats.append(structure_statistics(scan))
             levels.append(uint8_power(scan))
             powers.append(drive.simulate_scan(i, mean).power.astype(np.float64))
-    out = {"ms_median": 1e3 * float(np.median(seconds))}
+    out = {"ms_median": 1e3 * float(np.median(seconds)), "seconds": seconds}
     if checks:
         speckle = {k: v for k, v in scan_statistics(levels).items() if k in SPECKLE}
         out.update(stats=stats, powers=powers, speckle=speckle)
@@ -137,6 +140,9 @@ def parse_args(argv: list[str] | None):
         help='settings to try, e.g. "range_step_bins=4" (repeatable; default: the sampling settings and the '
         "speckle bank, alone and together)",
     )
+    p.add_argument(
+        "--rounds", type=int_at_least(1), default=3, help="timed passes over every setting, in turn (>= 1)"
+    )
     p.add_argument("--json", type=output_file, default=RESULTS / "sim_speed.json", help="write every figure here")
     return p.parse_args(argv)
 
@@ -162,22 +168,39 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     with one_core() as cpu:
         rendered = {name: render(sim_drive, cfg, frames) for name, cfg in configs.items()}
-        again = render(sim_drive, configs[""], frames, checks=False)["ms_median"]  # the machine's drift
+        # further rounds in turn, so that the machine's drift during the run weighs on every
+        # setting alike: the medians are over every round's frames
+        by_round = {name: [r["ms_median"]] for name, r in rendered.items()}
+        for _ in range(args.rounds - 1):
+            for name, cfg in configs.items():
+                again = render(sim_drive, cfg, frames, checks=False)
+                rendered[name]["seconds"] += again["seconds"]
+                by_round[name].append(again["ms_median"])
     ref = rendered[""]
+    ref_ms = 1e3 * float(np.median(ref["seconds"]))
     rows = {}
     for name, r in rendered.items():
-        rows[name or "as it is"] = {"ms_median": r["ms_median"], **fidelity(ref, r)}
+        ms = 1e3 * float(np.median(r["seconds"]))
+        rows[name or "as it is"] = {
+            "ms_median": ms,
+            "ms_median_by_round": by_round[name],
+            "time_against_as_it_is": ms / ref_ms,
+            **fidelity(ref, r),
+        }
     print(
-        f"{args.drive}, frames {frames[0]}..{frames[-1]} every {args.step}; one core (CPU {cpu}); the simulator "
-        f"as it is timed again at the end: {again:.1f} ms"
+        f"{args.drive}, frames {frames[0]}..{frames[-1]} every {args.step}; one core (CPU {cpu}); {args.rounds} "
+        f"rounds; the simulator as it is, per round: {', '.join(f'{x:.1f}' for x in by_round[''])} ms"
     )
-    head = ["settings", "ms per scan (median)", "mean-power correlation", *CHECKED, "passes"]
+    head = ["settings", "ms per scan (median)", "time / as it is", "mean-power correlation", *CHECKED, "passes"]
     print("| " + " | ".join(head + [f"{k} difference" for k in SPECKLE]) + " |")
     print("|" + "---|" * (len(head) + len(SPECKLE)))
     for name, r in rows.items():
         ratios = " | ".join(f"{r['structure_ratios'][k]:.3f}" for k in CHECKED)
         speckle = " | ".join(f"{r['speckle_differences'][k]:+.4f}" for k in SPECKLE)
-        cells = f"{r['ms_median']:.1f} | {r['mean_power_correlation']:.3f} | {ratios} | {r['passes']} | {speckle}"
+        cells = (
+            f"{r['ms_median']:.1f} | {r['time_against_as_it_is']:.3f} | {r['mean_power_correlation']:.3f} | "
+            f"{ratios} | {r['passes']} | {speckle}"
+        )
         print(f"| {name} | {cells} |")
     write_report(
         args.json,
@@ -185,7 +208,7 @@ def main(argv: list[str] | None = None) -> int:
             "drive": args.drive,
             "frames": frames,
             "cpu": cpu,
-            "ms_median_as_it_is_again": again,
+            "rounds": args.rounds,
             "checks": {"min_correlation": MIN_CORRELATION, "structure_tolerance": STRUCTURE_TOLERANCE},
             "rows": rows,
             "seconds": time.perf_counter() - t0,

@@ -16,6 +16,7 @@ from rslpf.radar.scan import polar_to_cartesian
 from rslpf.sim.compare_real import scan_statistics, street_world, sweep_poses
 from rslpf.sim.radar import (
     RadarConfig,
+    _row_pieces,
     RadarSimulator,
     check_radar_config,
     parse_setting,
@@ -150,13 +151,23 @@ def test_a_speckle_bank_keeps_the_speckle_and_the_determinism(street):
     a, b = static(banked, pose, 7), static(banked, pose, 8)
     np.testing.assert_array_equal(static(RadarSimulator(street, banked.config), pose, 7).power, a.power)
     assert np.mean(a.power != b.power) > 0.3
-    fresh = RadarSimulator(street)._speckle(np.random.default_rng(0))
-    field = banked._speckle(np.random.default_rng(0))
-    assert len(banked._speckle_bank) == 4 and field.shape == fresh.shape
+    fresh, no_a, no_b = RadarSimulator(street)._speckle(np.random.default_rng(0))
+    field, da, db = banked._speckle(np.random.default_rng(0))
+    assert len(banked._speckle_bank) == 4 and field.shape == fresh.shape and no_a == no_b == 0
     for values in (fresh, field):
         assert values.mean() == pytest.approx(1.0, abs=0.02) and values.std() == pytest.approx(1.0, abs=0.05)
-    # a circular shift of one of the bank's fields: the same values, in another place
-    assert any(np.array_equal(np.sort(field.ravel()), np.sort(f.ravel())) for f in banked._speckle_bank)
+    # one of the bank's fields, at a random circular shift
+    assert any(field is f for f in banked._speckle_bank) and (da, db) != (0, 0)
+
+
+def test_row_pieces_cover_the_rows_with_their_shifted_sources():
+    for n, shift in ((400, 0), (400, 7), (400, 399), (45, 33), (5, 2)):
+        pieces = _row_pieces(n, shift)
+        rows = np.concatenate([np.arange(n)[r] for r, _ in pieces])
+        src = np.concatenate([np.arange(n)[s] for _, s in pieces])
+        np.testing.assert_array_equal(rows, np.arange(n))
+        np.testing.assert_array_equal(src, (np.arange(n) - shift) % n)
+        assert all(r.stop - r.start <= 32 for r, _ in pieces)
 
 
 def test_pole_geometry_and_handedness():
@@ -227,6 +238,22 @@ def test_incidence_angle():
         window_peak(scan, r_ob, oblique, dr=1.5, dphi=0.02),
     )
     assert head_on - side > 6
+
+
+def test_opaque_depth_keeps_a_facade_as_bright_at_a_coarser_step():
+    """A facade returns what its first bins intercept: sampled every 4 bins it came out 1.5 dB
+    brighter than every 2; with opaque_depth_bins=2 it is as bright as at the finer step."""
+    face = Building(world_of([[30, -40], [36, -40], [36, 40], [30, 40]]), 8.0, (0.5, 0.5, 0.5))
+    world = make_world(buildings=(face,))
+
+    def peaks(**settings) -> np.ndarray:
+        scan = static(RadarSimulator(world, replace(CLEAN, **settings)))
+        return np.array([window_peak(scan, 30.0, 0.0, dr=0.8, dphi=0.02), window_peak(scan, 33.0, 0.3, dr=1.5)])
+
+    fine = peaks()
+    np.testing.assert_array_equal(peaks(opaque_depth_bins=2), fine)  # the step itself: nothing changes
+    assert np.all(peaks(range_step_bins=4) - fine >= 2)  # uint8 units, ~0.5 dB each
+    assert np.all(np.abs(peaks(range_step_bins=4, opaque_depth_bins=2) - fine) <= 1)
 
 
 def test_vehicles_parked_and_traffic_not_imagery():

@@ -120,6 +120,9 @@ class RadarConfig:
     # N > 0: N fields are drawn once per simulator and each scan takes one, circularly shifted by a
     # random offset in azimuth and range (a candidate for a faster simulator: benchmarks/sim_speed.py)
     speckle_bank: int = 0
+    # opaque structure returns what this depth of it (bins) intercepts, whatever the sampling step:
+    # 0 takes the step itself (the simulator as it is), where a coarser step made facades brighter
+    opaque_depth_bins: float = 0.0
     leakage_db: tuple[tuple[float, float], ...] = (
         (0.0, 15.5),
         (0.25, 15.5),
@@ -167,7 +170,7 @@ _POSITIVE = (
 )  # fmt: skip
 _NON_NEGATIVE = (
     "raster_margin", "range_exponent", "specular_exponent", "ground_range_exponent", "ground_clutter_height",
-    "car_diffuse", "car_specular", "streak_exponent", "noise_row_jitter_db",
+    "car_diffuse", "car_specular", "streak_exponent", "noise_row_jitter_db", "opaque_depth_bins",
 )  # fmt: skip
 #: Bounds of the sampling fields, beyond which a scan takes unbounded time or memory.
 _LIMITS = {
@@ -304,10 +307,10 @@ def _quantise(counts: np.ndarray, units_per_decade: float) -> np.ndarray:
         return _levels(counts, units_per_decade)
     k = counts.astype(np.int32)
     if hi < _LEVEL_TABLE_SIZE:
-        return table[k]
+        return np.take(table, k)  # twice as fast as table[k], the same values
     big = np.flatnonzero(k >= _LEVEL_TABLE_SIZE)
     k.reshape(-1)[big] = 0
-    out = table[k]
+    out = np.take(table, k)
     out.reshape(-1)[big] = _levels(counts.reshape(-1)[big], units_per_decade)
     return out
 
@@ -318,6 +321,20 @@ _ROWS_PER_BLOCK = 32  # rays per block of the elementwise passes (blocks stay in
 def _row_blocks(n: int) -> list[slice]:
     """Slices of ``_ROWS_PER_BLOCK`` rows covering ``n`` rows."""
     return [slice(i, min(i + _ROWS_PER_BLOCK, n)) for i in range(0, n, _ROWS_PER_BLOCK)]
+
+
+def _row_pieces(n: int, shift: int) -> list[tuple[slice, slice]]:
+    """(rows, source rows) pieces of at most ``_ROWS_PER_BLOCK`` rows covering ``n`` rows, where
+    row i takes source row (i - shift) % n and each piece's sources are contiguous."""
+    pieces = []
+    for block in _row_blocks(n):
+        start = block.start
+        while start < block.stop:
+            src = (start - shift) % n
+            stop = min(block.stop, start + n - src)
+            pieces.append((slice(start, stop), slice(src, src + stop - start)))
+            start = stop
+    return pieces
 
 
 def _gather_pixels(img: np.ndarray, at: np.ndarray) -> np.ndarray:
@@ -475,8 +492,12 @@ class RadarSimulator:
         refl = (layers_at[:, 1].astype(np.float32) + specular.astype(np.float32) * lobe) * np.float32(
             1.0 / REFLECTIVITY_SCALE
         )
+        depth = layers_at[:, 0].astype(np.float32) * extinction_dr
+        if c.opaque_depth_bins and c.opaque_depth_bins != c.range_step_bins:
+            opaque_at = _gather_pixels(shape, at)[:, 3] >= 128
+            depth[opaque_at] *= np.float32(c.opaque_depth_bins / c.range_step_bins)
         weight = np.zeros(alpha.shape, np.float32)
-        weight.reshape(-1)[at] = -np.expm1(-(layers_at[:, 0].astype(np.float32) * extinction_dr)) * refl
+        weight.reshape(-1)[at] = -np.expm1(-depth) * refl
         out = {name: np.empty(alpha.shape, np.float32) for name in ("tau", "ground", "slope", "height", "above")}
         for rows in _row_blocks(alpha.shape[0]):
             opaque = shape[rows, :, 3] >= 128
@@ -716,36 +737,45 @@ class RadarSimulator:
         pts = np.array(c.leakage_db)
         leak = 10.0 ** (np.interp(r, pts[:, 0], pts[:, 1]) / 10.0)
         leak[r > pts[-1, 0]] = 0.0
+        leak32 = leak[None, :].astype(np.float32)
         noise = np.full(c.azimuths, _db(c.noise_db))
         if c.stochastic:  # the noise level drifts slowly with azimuth
             jitter = _circular_blur_rows(rng.standard_normal((c.azimuths, 1)), sigma=c.noise_row_smooth)[:, 0]
             noise *= 10.0 ** (c.noise_row_jitter_db * jitter / max(float(jitter.std()), 1e-9) / 10.0)
         # receiver noise enters before the sensitivity time control, so it dips near the sensor too
         stc = 1.0 / (1.0 + (c.stc_range / np.maximum(r, c.min_range)) ** 2)
-        measured = signal
-        measured += leak[None, :].astype(np.float32)
-        measured += (noise[:, None] * stc[None, :]).astype(np.float32)
-        if c.stochastic:
-            measured *= self._speckle(rng)
-        p_sat = _db(c.saturation_db)
-        compressed = measured / p_sat
-        compressed += 1.0
-        np.divide(measured, compressed, out=measured)
-        return _quantise(np.rint(measured, out=measured), c.quantisation_units_per_decade)
+        field, da, db = self._speckle(rng) if c.stochastic else (None, 0, 0)
+        p_sat = np.float32(_db(c.saturation_db))
+        out = np.empty(signal.shape, np.float32)
+        # elementwise from here on, in blocks of rows that stay in cache
+        for rows, src in _row_pieces(c.azimuths, da):
+            measured = signal[rows]
+            measured += leak32
+            measured += (noise[rows, None] * stc[None, :]).astype(np.float32)
+            if field is not None:
+                # measured[i, j] *= field[(i - da) % A, (j - db) % B]: the field circularly shifted
+                measured[:, db:] *= field[src, : c.bins - db]
+                measured[:, :db] *= field[src, c.bins - db :]
+            compressed = measured / p_sat
+            compressed += 1.0
+            np.divide(measured, compressed, out=measured)
+            out[rows] = _quantise(np.rint(measured, out=measured), c.quantisation_units_per_decade)
+        return out
 
-    def _speckle(self, rng: np.random.Generator) -> np.ndarray:
-        """(A, B) unit-mean exponential speckle, correlated along range and azimuth: |z|^2 of
-        a complex Gaussian field smoothed by the range response and the beam overlap; from the
-        bank of fields (``speckle_bank`` > 0), one of them, circularly shifted by ``rng``."""
+    def _speckle(self, rng: np.random.Generator) -> tuple[np.ndarray, int, int]:
+        """(A, B) unit-mean exponential speckle, correlated along range and azimuth (|z|^2 of a
+        complex Gaussian field smoothed by the range response and the beam overlap), and the
+        circular shift (azimuths, bins) a scan applies to it: a fresh field unshifted, or one
+        of the bank's (``speckle_bank`` > 0) at a random shift drawn from ``rng``."""
         c = self.config
         fields = int(c.speckle_bank)
         if not fields:
-            return self._speckle_field(rng)
+            return self._speckle_field(rng), 0, 0
         if self._speckle_bank is None:
             bank_rng = np.random.default_rng([0x5BEC, fields])
             self._speckle_bank = [self._speckle_field(bank_rng) for _ in range(fields)]
-        k, da, db = rng.integers(fields), rng.integers(c.azimuths), rng.integers(c.bins)
-        return np.roll(self._speckle_bank[k], (int(da), int(db)), axis=(0, 1))
+        k, da, db = rng.integers(fields), int(rng.integers(c.azimuths)), int(rng.integers(c.bins))
+        return self._speckle_bank[k], da, db
 
     def _speckle_field(self, rng: np.random.Generator) -> np.ndarray:
         c = self.config
