@@ -6,10 +6,11 @@ Each ``--variant`` is a comma-separated list of ``rslpf.sim.radar.RadarConfig`` 
 ``--radar NAME=VALUE``; the simulator as it is always comes first). Each renders the same
 frames of the drive on one core (the process pinned to one CPU), in ``--rounds`` passes over
 every setting in turn (a noisy machine's drift weighs on all alike): the median milliseconds
-per scan and its ratio to the simulator as it is, then, against the simulator as it is at the same frames, the fidelity checks a faster
-simulator has to pass: the correlation of mean-power renders (no speckle, no noise drift) at
->= 0.95, and the structure statistics (strong returns more than 5 m behind the first, peaks
-per azimuth, median range of strong returns) within 10%. The mean-power renders cannot see the
+per scan and its ratio to the simulator as it is; then, against the simulator as it is at the
+same frames, the fidelity checks a faster simulator has to pass: the correlation of
+mean-power renders (no speckle, no noise drift) at >= 0.95, and the structure statistics
+(strong returns more than 5 m behind the first, peaks per azimuth, median range of strong
+returns) within 10%. The mean-power renders cannot see the
 speckle, so the speckle's own statistics (lag-1 correlation along range and across azimuths,
 shares above 40 and 60) are reported beside them as differences, unchecked. Writes ``--json``
 (default results/sim_speed.json) and prints a table.
@@ -140,9 +141,7 @@ def parse_args(argv: list[str] | None):
         help='settings to try, e.g. "range_step_bins=4" (repeatable; default: the sampling settings and the '
         "speckle bank, alone and together)",
     )
-    p.add_argument(
-        "--rounds", type=int_at_least(1), default=3, help="timed passes over every setting, in turn (>= 1)"
-    )
+    p.add_argument("--rounds", type=int_at_least(1), default=3, help="timed passes over every setting, in turn (>= 1)")
     p.add_argument("--json", type=output_file, default=RESULTS / "sim_speed.json", help="write every figure here")
     return p.parse_args(argv)
 

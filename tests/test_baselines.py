@@ -421,6 +421,29 @@ def test_rs_stn_from_an_rslnet_checkpoint_keeps_h_and_g(banks: dict, tmp_path: P
             assert torch.equal(a.float(), b.float()), name
 
 
+def test_init_weights_fine_tunes_a_methods_own_weights(banks: dict, tmp_path: Path) -> None:
+    """--init-weights starts from the method's exported weights (not a fresh draw); another
+    method's weights are refused in one line."""
+    from rslpf.errors import ConfigError
+
+    first = BaselineTrainer(train_config(banks, tmp_path / "a", "direct_regression", precision="float")).run()
+    start, _ = load_baseline(first["weights"])
+    cfg = train_config(
+        banks, tmp_path / "b", "direct_regression", init_weights=first["weights"], seed=5, precision="float"
+    )
+    trainer = BaselineTrainer(cfg)
+    fresh = trainer._fresh_model()
+    for (name, a), b in zip(fresh.state_dict().items(), start.state_dict().values(), strict=True):
+        assert torch.equal(a, b), name
+    result = trainer.run()
+    recorded = json.loads((tmp_path / "b" / "weights.json").read_text())["meta"]["init_weights"]
+    assert recorded.endswith("a/weights.pt")
+    assert result["history"][-1]["stage"] == "regression"
+    wrong = train_config(banks, tmp_path / "c", "rs_regression", init_weights=first["weights"])
+    with pytest.raises(ConfigError, match="weights of direct_regression, not rs_regression"):
+        BaselineTrainer(wrong).run()
+
+
 def test_cli_trains_and_reports_bad_input(banks: dict, tmp_path: Path, capsys) -> None:
     args = [
         "--train-bank",

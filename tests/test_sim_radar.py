@@ -16,8 +16,8 @@ from rslpf.radar.scan import polar_to_cartesian
 from rslpf.sim.compare_real import scan_statistics, street_world, sweep_poses
 from rslpf.sim.radar import (
     RadarConfig,
-    _row_pieces,
     RadarSimulator,
+    _row_pieces,
     check_radar_config,
     parse_setting,
     radar_from_settings,

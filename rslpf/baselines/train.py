@@ -46,7 +46,7 @@ from ..net.checkpoint import load_checkpoint, load_model, require_training_state
 from ..net.config import resolve_net_config
 from ..training.loop import StageBudget, run_stage
 from .common import Baseline, BaselineConfig, from_rslnet
-from .registry import MAX_SHIPPED_BYTES, METHODS, build_baseline, export_baseline
+from .registry import MAX_SHIPPED_BYTES, METHODS, build_baseline, export_baseline, load_baseline
 
 __all__ = ["BaselineTrainConfig", "BaselineTrainer", "stage_budgets", "main"]
 
@@ -59,7 +59,9 @@ class BaselineTrainConfig:
 
     ``net``: a net config name or JSON file (default ``cpu``, or the ``init_from``
     checkpoint's); ``options``: BaselineConfig fields to override (e.g. widths);
-    ``steps``/``minutes``: one total or one value per remaining stage."""
+    ``steps``/``minutes``: one total or one value per remaining stage; ``init_weights``: the
+    method's own weights (a checkpoint or exported file) to start from, a fine-tune (modules
+    taken from ``init_from`` replace theirs)."""
 
     method: str
     train_bank: str
@@ -68,6 +70,7 @@ class BaselineTrainConfig:
     net: str | None = None
     options: dict = field(default_factory=dict)
     init_from: str | None = None
+    init_weights: str | None = None
     fine_tune: bool = False
     device: str = "cpu"
     seed: int = 0
@@ -126,6 +129,16 @@ class BaselineTrainer:
         bcfg = BaselineConfig.from_dict({**cfg.options, "method": cfg.method, "net": net.to_dict()})
         torch.manual_seed(cfg.seed)
         model = build_baseline(bcfg)
+        if cfg.init_weights:
+            start, data = load_baseline(cfg.init_weights)
+            if start.config.method != cfg.method:
+                raise ConfigError(
+                    f"--init-weights {cfg.init_weights}: weights of {start.config.method}, not {cfg.method}"
+                )
+            if start.config.net.to_dict() != bcfg.net.to_dict():
+                raise ConfigError(f"--init-weights {cfg.init_weights}: its net config differs from this run's")
+            # training-only modules (a discriminator) are not in exported weights: they start afresh
+            model.load_state_dict(start.state_dict(), strict=False)
         if rslnet is not None:
             from_rslnet(model, rslnet, freeze=not cfg.fine_tune)
         return model
@@ -313,6 +326,7 @@ class BaselineTrainer:
             "parameters": model.parameter_counts(),
             "final": self.state["history"][-1] if self.state["history"] else None,
             "init_from": self.config.init_from,
+            "init_weights": self.config.init_weights,
         }
         path = self.out / "weights.pt"
         size = export_baseline(model, path, meta, self.config.precision)
@@ -340,6 +354,12 @@ def _parser() -> ArgumentParser:
     p.add_argument("--options", type=existing_file, default=None, help="JSON file of BaselineConfig fields to override")
     p.add_argument(
         "--init-from", type=existing_file, default=None, help="RSL-Net checkpoint whose h (and g) the method reuses"
+    )
+    p.add_argument(
+        "--init-weights",
+        type=existing_file,
+        default=None,
+        help="the method's own weights (checkpoint or exported) to start from: a fine-tune",
     )
     p.add_argument("--fine-tune", action="store_true", help="train the modules taken from RSL-Net too")
     p.add_argument("--device", default="cpu", type=torch_device, help="cpu, cuda, cuda:N (where this torch has it)")
@@ -384,6 +404,7 @@ def parse_args(argv: list[str] | None = None) -> BaselineTrainConfig:
         net=a.net,
         options=options,
         init_from=None if a.init_from is None else str(a.init_from),
+        init_weights=None if a.init_weights is None else str(a.init_weights),
         fine_tune=a.fine_tune,
         device=a.device,
         seed=a.seed,
