@@ -385,10 +385,10 @@ class TestSimSpeed:
         affinity = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
         out = tmp_path / "sim_speed.json"
         args = ["--drive", "urban:3:300", "--first", "2", "--frames", "2", "--step", "2"]
-        assert sim_speed.main([*args, "--variant", "range_step_bins=4", "--rounds", "2", "--json", str(out)]) == 0
+        assert sim_speed.main([*args, "--variant", "range_step_bins=3", "--rounds", "2", "--json", str(out)]) == 0
         res = json.loads(out.read_text())
-        assert list(res["rows"]) == ["as it is", "range_step_bins=4"] and res["frames"] == [2, 4]
-        same, coarse = res["rows"]["as it is"], res["rows"]["range_step_bins=4"]
+        assert list(res["rows"]) == ["as it is", "range_step_bins=3"] and res["frames"] == [2, 4]
+        same, coarse = res["rows"]["as it is"], res["rows"]["range_step_bins=3"]
         assert res["rounds"] == 2 and len(same["ms_median_by_round"]) == len(coarse["ms_median_by_round"]) == 2
         assert same["time_against_as_it_is"] == pytest.approx(1.0) and coarse["time_against_as_it_is"] > 0
         assert same["mean_power_correlation"] == pytest.approx(1.0) and same["passes"] is True

@@ -247,7 +247,8 @@ def test_opaque_depth_keeps_a_facade_as_bright_at_a_coarser_step():
     world = make_world(buildings=(face,))
 
     def peaks(**settings) -> np.ndarray:
-        scan = static(RadarSimulator(world, replace(CLEAN, **settings)))
+        base = replace(CLEAN, range_step_bins=2, opaque_depth_bins=0)
+        scan = static(RadarSimulator(world, replace(base, **settings)))
         return np.array([window_peak(scan, 30.0, 0.0, dr=0.8, dphi=0.02), window_peak(scan, 33.0, 0.3, dr=1.5)])
 
     fine = peaks()
