@@ -29,7 +29,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -190,15 +190,18 @@ def run_plan(steps: list[Step], logs: Path, jobs: int = 1, threads: int = 1) -> 
     done; returns {name: {command, minutes | skipped}}."""
     done: dict[str, dict] = {s.name: {"command": s.command(), "skipped": True} for s in steps if s.output.exists()}
     pending = [s for s in steps if s.name not in done]
+    running: dict[Future, Step] = {}
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-        while pending:
-            ready = [s for s in pending if all(a in done for a in s.after)]
-            if not ready:
+        while pending or running:
+            # a step starts as soon as a slot is free and what it needs is done
+            for step in [s for s in pending if all(a in done for a in s.after)][: max(1, jobs) - len(running)]:
+                running[pool.submit(_run_step, step, logs, threads)] = step
+                pending.remove(step)
+            if not running:
                 raise RslpfError(f"retrain: steps {[s.name for s in pending]} wait on steps that never ran")
-            batch = ready[: max(1, jobs)]
-            for step, result in zip(batch, pool.map(lambda s: _run_step(s, logs, threads), batch), strict=True):
-                done[step.name] = result
-            pending = [s for s in pending if s.name not in done]
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in finished:
+                done[running.pop(future).name] = future.result()  # a failure raises here
     return done
 
 
