@@ -507,3 +507,16 @@ def test_shipped_baseline_weights_load_and_match_their_cards() -> None:
         meta = json.loads(path.with_suffix(".json").read_text())
         assert path.stat().st_size == meta["bytes"] <= MAX_SHIPPED_BYTES
         assert model.method == path.stem == meta["method"] and f"| {model.method} |" in card
+
+
+def test_training_command_shows_shipped_weights_by_their_place_in_the_package() -> None:
+    from rslpf.baselines.ship import training_command
+
+    train = dict(
+        method="rs_stn", train_bank="/data/banks/train.npz", val_bank="/data/banks/val.npz",
+        init_from="/somewhere/rslpf/weights/rslnet_cpu.pt", init_weights="/else/rslpf/weights/baselines/rs_stn.pt",
+        steps=[300], minutes=[60.0], batch_size=8, lr=1e-4, seed=0, threads=1,
+    )  # fmt: skip
+    command = training_command(train)
+    assert "--train-bank banks/train.npz" in command and "--init-from rslpf/weights/rslnet_cpu.pt" in command
+    assert "--init-weights rslpf/weights/baselines/rs_stn.pt" in command

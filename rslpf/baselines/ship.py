@@ -27,13 +27,15 @@ BASELINE_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "baselines"
 
 
 def _shown(path: str | None) -> str | None:
-    """A path as the card shows it: the shipped RSL-Net by its place in the package, banks and
+    """A path as the card shows it: shipped weights by their place in the package, banks and
     runs by their last two parts (the folders are the user's)."""
     if path is None:
         return None
     p = Path(path)
-    if p.resolve().parent == (BASELINE_WEIGHTS.parent).resolve():
+    if p.resolve().parent == (BASELINE_WEIGHTS.parent).resolve() or p.parts[-3:-1] == ("rslpf", "weights"):
         return f"rslpf/weights/{p.name}"
+    if p.resolve().parent == BASELINE_WEIGHTS.resolve() or p.parts[-4:-1] == ("rslpf", "weights", "baselines"):
+        return f"rslpf/weights/baselines/{p.name}"
     return "/".join(p.parts[-2:])
 
 
@@ -48,6 +50,8 @@ def training_command(train: dict) -> str:
     ]
     if train.get("init_from"):
         parts.append(f"--init-from {_shown(train['init_from'])}")
+    if train.get("init_weights"):
+        parts.append(f"--init-weights {_shown(train['init_weights'])}")
     if train.get("fine_tune"):
         parts.append("--fine-tune")
     parts += [
