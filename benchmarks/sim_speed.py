@@ -4,13 +4,13 @@
 
 Each ``--variant`` is a comma-separated list of ``rslpf.sim.radar.RadarConfig`` settings (as
 ``--radar NAME=VALUE``; the simulator as it is always comes first). Each renders the same
-frames of the drive on one core (the process pinned to one CPU), in ``--rounds`` passes over
-every setting in turn (a noisy machine's drift weighs on all alike): the median milliseconds
-per scan and its ratio to the simulator as it is; then, against the simulator as it is at the
-same frames, the fidelity checks a faster simulator has to pass: the correlation of
-mean-power renders (no speckle, no noise drift) at >= 0.95, and the structure statistics
-(strong returns more than 5 m behind the first, peaks per azimuth, median range of strong
-returns) within 10%. The mean-power renders cannot see the
+frames of the drive on one core (the process pinned to one CPU), once with the checks below
+(untimed), then in ``--rounds`` timed passes over every setting in turn (a noisy machine's drift
+weighs on all alike): the median milliseconds per scan and its ratio to the simulator as it
+is; then, against the simulator as it is at the same frames, the fidelity checks a faster
+simulator has to pass: the correlation of mean-power renders (no speckle, no noise drift) at
+>= 0.95, and the structure statistics (strong returns more than 5 m behind the first, peaks per
+azimuth, median range of strong returns) within 10%. The mean-power renders cannot see the
 speckle, so the speckle's own statistics (lag-1 correlation along range and across azimuths,
 shares above 40 and 60) are reported beside them as differences, unchecked. Writes ``--json``
 (default results/sim_speed.json) and prints a table.
@@ -141,7 +141,9 @@ def parse_args(argv: list[str] | None):
         help='settings to try, e.g. "range_step_bins=4" (repeatable; default: the sampling settings and the '
         "speckle bank, alone and together)",
     )
-    p.add_argument("--rounds", type=int_at_least(1), default=3, help="timed passes over every setting, in turn (>= 1)")
+    p.add_argument(
+        "--rounds", type=int_at_least(1), default=3, help="timed passes over every setting after the checks (>= 1)"
+    )
     p.add_argument("--json", type=output_file, default=RESULTS / "sim_speed.json", help="write every figure here")
     return p.parse_args(argv)
 
@@ -166,11 +168,12 @@ def main(argv: list[str] | None = None) -> int:
         raise ConfigError(f"--drive {args.drive}: {len(drive)} frames; frame {frames[-1]} asked for")
     t0 = time.perf_counter()
     with one_core() as cpu:
-        rendered = {name: render(sim_drive, cfg, frames) for name, cfg in configs.items()}
-        # further rounds in turn, so that the machine's drift during the run weighs on every
-        # setting alike: the medians are over every round's frames
-        by_round = {name: [r["ms_median"]] for name, r in rendered.items()}
-        for _ in range(args.rounds - 1):
+        # the checks' pass is not timed (its mean-power renders and statistics between the
+        # scans evict what a scan keeps in cache); then timed rounds over every setting in turn,
+        # so that the machine's drift during the run weighs on each alike
+        rendered = {name: render(sim_drive, cfg, frames) | {"seconds": []} for name, cfg in configs.items()}
+        by_round: dict[str, list[float]] = {name: [] for name in configs}
+        for _ in range(args.rounds):
             for name, cfg in configs.items():
                 again = render(sim_drive, cfg, frames, checks=False)
                 rendered[name]["seconds"] += again["seconds"]
