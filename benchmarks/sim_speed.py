@@ -48,14 +48,11 @@ STRUCTURE_TOLERANCE = 0.10
 SPECKLE = ("lag1_range", "lag1_azimuth", ">40", ">60")
 MIN_CORRELATION = 0.95
 DEFAULT_VARIANTS = (
+    "range_step_bins=2,speckle_bank=0,opaque_depth_bins=0",  # simulator 1.1.1
+    "range_step_bins=2,opaque_depth_bins=0",
+    "speckle_bank=0",
     "rays_per_azimuth=1",
-    "range_step_bins=4",
-    "rays_per_azimuth=1,range_step_bins=4",
-    "speckle_bank=8",
-    "range_step_bins=3,speckle_bank=8",
-    "range_step_bins=4,speckle_bank=8",
-    "range_step_bins=4,speckle_bank=8,opaque_depth_bins=2",
-    "range_step_bins=5,speckle_bank=8,opaque_depth_bins=2",
+    "range_step_bins=5",
 )
 
 
@@ -138,8 +135,8 @@ def parse_args(argv: list[str] | None):
         action="append",
         type=candidate,
         default=None,
-        help='settings to try, e.g. "range_step_bins=4" (repeatable; default: the sampling settings and the '
-        "speckle bank, alone and together)",
+        help='settings to try, e.g. "range_step_bins=5" (repeatable; default: simulator 1.1.1\'s radar, and the '
+        "sampling settings and the speckle bank one at a time)",
     )
     p.add_argument(
         "--rounds", type=int_at_least(1), default=3, help="timed passes over every setting after the checks (>= 1)"

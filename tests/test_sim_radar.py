@@ -151,7 +151,9 @@ def test_a_speckle_bank_keeps_the_speckle_and_the_determinism(street):
     a, b = static(banked, pose, 7), static(banked, pose, 8)
     np.testing.assert_array_equal(static(RadarSimulator(street, banked.config), pose, 7).power, a.power)
     assert np.mean(a.power != b.power) > 0.3
-    fresh, no_a, no_b = RadarSimulator(street)._speckle(np.random.default_rng(0))
+    fresh, no_a, no_b = RadarSimulator(street, replace(RadarConfig(), speckle_bank=0))._speckle(
+        np.random.default_rng(0)
+    )
     field, da, db = banked._speckle(np.random.default_rng(0))
     assert len(banked._speckle_bank) == 4 and field.shape == fresh.shape and no_a == no_b == 0
     for values in (fresh, field):

@@ -78,7 +78,7 @@ class RadarConfig:
     raster_resolution: float = 0.25  # m/px of the scatter raster
     raster_margin: float = 60.0  # m beyond the scan's reach rasterised (window reuse)
     rays_per_azimuth: int = 2
-    range_step_bins: int = 2  # ray samples every this many bins
+    range_step_bins: int = 4  # ray samples every this many bins (0.17 m; 2 before 1.2.0)
     beam_height: float = 2.0  # m: the antenna's height (line of sight; low objects fill part of the beam)
     # antenna and range response
     beamwidth_deg: float = 1.8  # one-way main lobe FWHM (the two-way pattern is its square)
@@ -116,13 +116,13 @@ class RadarConfig:
     noise_row_smooth: float = 4.0  # azimuths: the correlation length of that spread
     speckle_range_bins: float = 3.6  # Gaussian sigma of the complex field along range, bins
     speckle_azimuth: float = 0.7  # ... and along azimuth, azimuths
-    # 0: each scan draws its own speckle field (3 million normal draws, the simulator as it is);
     # N > 0: N fields are drawn once per simulator and each scan takes one, circularly shifted by a
-    # random offset in azimuth and range (a candidate for a faster simulator: benchmarks/sim_speed.py)
-    speckle_bank: int = 0
-    # opaque structure returns what this depth of it (bins) intercepts, whatever the sampling step:
-    # 0 takes the step itself (the simulator as it is), where a coarser step made facades brighter
-    opaque_depth_bins: float = 0.0
+    # random offset in azimuth and range; 0: each scan draws its own field (3 million normal
+    # draws, 25 ms; before 1.2.0)
+    speckle_bank: int = 8
+    # opaque structure returns what this depth of it (bins) intercepts, whatever the sampling step
+    # (a coarser step made facades brighter); 0 takes the step itself (before 1.2.0)
+    opaque_depth_bins: float = 2.0
     leakage_db: tuple[tuple[float, float], ...] = (
         (0.0, 15.5),
         (0.25, 15.5),
