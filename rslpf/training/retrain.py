@@ -17,7 +17,9 @@ already there (a rerun with the same ``--out`` resumes; the trainers resume thei
 
 Nothing outside ``DIR`` changes. Shipping is deliberate and separate: copy ``DIR/weights/*`` over
 ``rslpf/weights/`` (RSL-Net's cards come with them) and ``python -m rslpf.baselines.ship --run
-DIR/runs/<method>`` for each baseline, then re-measure every figure.
+DIR/runs/<method>`` for each baseline, then re-measure every figure. The weights record the paths
+they were made from: run it from the repository's root with a relative ``DIR`` (e.g.
+``runs/retrain``) when they are to be shipped.
 """
 
 from __future__ import annotations
@@ -45,6 +47,18 @@ __all__ = ["Recipe", "QUICK", "Step", "plan", "run_plan", "main"]
 log = logging.getLogger(__name__)
 
 WEIGHTS_DIR = Path(__file__).resolve().parents[1] / "weights"
+
+
+def _weights(name: str) -> str:
+    """A shipped weights file, relative to the working folder where it lies inside it (the
+    trainers record the path in the weights they write, which may be shipped in turn)."""
+    path = WEIGHTS_DIR / name
+    try:
+        return str(path.relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
 #: The methods whose h (and g) come from RSL-Net (``rslpf.baselines.train --init-from``).
 REUSES_RSLNET = ("generator_only", "rs_regression", "rs_stn")
 BASELINES = ("direct_regression", "generator_only", "hnets", "pix2pix", "rs_regression", "rs_stn")
@@ -139,7 +153,7 @@ def plan(out: Path, recipe: Recipe, radar: Sequence[str] = (), threads: int = 1,
             "--steps", "0", *map(str, r.rslnet_steps), "--minutes", "0", f"{r.minutes:g}", f"{r.minutes:g}",
             "--val-every", str(max(1, r.rslnet_steps[-1] // 2)), "--rotation-nll-weight", "0.01",
             "--pretrained-lr-scale", "0", "--seed", str(r.seed), "--threads", str(threads),
-            "--init-from", str(WEIGHTS_DIR / f"{name}.pt"),
+            "--init-from", _weights(f"{name}.pt"),
             "--init-modules", "rotation", "generator", "embed_a", "embed_b", "correlation",
         )  # fmt: skip
         banks_done = (f"bank_{kind}_train", f"bank_{kind}_val")
@@ -154,7 +168,7 @@ def plan(out: Path, recipe: Recipe, radar: Sequence[str] = (), threads: int = 1,
         args = (
             "--method", method, "--train-bank", str(banks / "imagery_train.npz"),
             "--val-bank", str(banks / "imagery_val.npz"), "--out", str(run),
-            "--init-weights", str(WEIGHTS_DIR / "baselines" / f"{method}.pt"),
+            "--init-weights", _weights(f"baselines/{method}.pt"),
             "--steps", str(r.baseline_steps), "--minutes", f"{r.minutes:g}", "--batch-size", str(r.batch_size),
             "--lr", f"{r.baseline_lr:g}", "--val-every", str(max(1, r.baseline_steps // 2)), "--seed", str(r.seed),
             "--threads", str(threads),
