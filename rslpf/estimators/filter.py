@@ -71,7 +71,8 @@ _CHI2_2DOF_99 = 9.21  # chi-square, 2 dof, 99%
 # off) and the ten drives of the validation suite, with the default heading mode orient+volume6
 # (benchmarks/quality_gate.py --suite benchmarks/results/worlds_validation_orient.json): 1.0% of
 # the suite's urban frames, 17.6% of its highway frames. It was 0.30 with top3+volume, and 0.38
-# when chosen on the first two drives alone.
+# when chosen on the first two drives alone. With simulator 1.2.0 and its weights the same rule
+# on that suite rerun chose 0.31 again (1.0% urban, 17.1% highway).
 TRUST_QUALITY = 0.31
 
 
