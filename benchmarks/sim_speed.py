@@ -79,10 +79,10 @@ def one_core() -> Iterator[int | None]:
 
 
 def render(drive, radar: RadarConfig, frames: list[int], checks: bool = True) -> dict:
-    """Median ms per scan of ``frames`` with one simulator (as a run uses it: settings rendered in
-    turn frame by frame evict each other's raster windows from the caches, and time differently);
-    with ``checks``, also the per-frame structure statistics, mean-power renders and speckle
-    statistics."""
+    """``frames`` with one simulator: with ``checks``, their structure statistics, mean-power
+    renders and speckle statistics (untimed); else each scan's seconds and their median in ms
+    (as a run uses the simulator: settings rendered in turn evict each other's raster windows
+    from the caches, and time differently)."""
     sim = RadarSimulator(drive.world, radar)
     mean = RadarSimulator(drive.world, replace(radar, stochastic=False)) if checks else None
     drive.simulate_scan(frames[0], sim)  # the raster window, once, untimed
@@ -95,11 +95,10 @@ def render(drive, radar: RadarConfig, frames: list[int], checks: bool = True) ->
             stats.append(structure_statistics(scan))
             levels.append(uint8_power(scan))
             powers.append(drive.simulate_scan(i, mean).power.astype(np.float64))
-    out = {"ms_median": 1e3 * float(np.median(seconds)), "seconds": seconds}
-    if checks:
-        speckle = {k: v for k, v in scan_statistics(levels).items() if k in SPECKLE}
-        out.update(stats=stats, powers=powers, speckle=speckle)
-    return out
+    if not checks:
+        return {"ms_median": 1e3 * float(np.median(seconds)), "seconds": seconds}
+    speckle = {k: v for k, v in scan_statistics(levels).items() if k in SPECKLE}
+    return {"stats": stats, "powers": powers, "speckle": speckle, "seconds": []}
 
 
 def fidelity(ref: dict, other: dict) -> dict:
@@ -168,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
         # the checks' pass is not timed (its mean-power renders and statistics between the
         # scans evict what a scan keeps in cache); then timed rounds over every setting in turn,
         # so that the machine's drift during the run weighs on each alike
-        rendered = {name: render(sim_drive, cfg, frames) | {"seconds": []} for name, cfg in configs.items()}
+        rendered = {name: render(sim_drive, cfg, frames) for name, cfg in configs.items()}
         by_round: dict[str, list[float]] = {name: [] for name in configs}
         for _ in range(args.rounds):
             for name, cfg in configs.items():

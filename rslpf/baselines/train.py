@@ -130,7 +130,7 @@ class BaselineTrainer:
         torch.manual_seed(cfg.seed)
         model = build_baseline(bcfg)
         if cfg.init_weights:
-            start, data = load_baseline(cfg.init_weights)
+            start, _ = load_baseline(cfg.init_weights)
             if start.config.method != cfg.method:
                 raise ConfigError(
                     f"--init-weights {cfg.init_weights}: weights of {start.config.method}, not {cfg.method}"

@@ -492,22 +492,21 @@ class RadarSimulator:
         refl = (layers_at[:, 1].astype(np.float32) + specular.astype(np.float32) * lobe) * np.float32(
             1.0 / REFLECTIVITY_SCALE
         )
+        opaque = shape[..., 3] >= 128
         depth = layers_at[:, 0].astype(np.float32) * extinction_dr
         if c.opaque_depth_bins and c.opaque_depth_bins != c.range_step_bins:
-            opaque_at = _gather_pixels(shape, at)[:, 3] >= 128
-            depth[opaque_at] *= np.float32(c.opaque_depth_bins / c.range_step_bins)
+            depth[opaque.reshape(-1)[at]] *= np.float32(c.opaque_depth_bins / c.range_step_bins)
         weight = np.zeros(alpha.shape, np.float32)
         weight.reshape(-1)[at] = -np.expm1(-depth) * refl
         out = {name: np.empty(alpha.shape, np.float32) for name in ("tau", "ground", "slope", "height", "above")}
         for rows in _row_blocks(alpha.shape[0]):
-            opaque = shape[rows, :, 3] >= 128
-            out["tau"][rows] = np.where(opaque, np.float32(0.0), alpha[rows].astype(np.float32) * extinction_dr)
+            out["tau"][rows] = np.where(opaque[rows], np.float32(0.0), alpha[rows].astype(np.float32) * extinction_dr)
             out["ground"][rows] = layers[rows, :, 3].astype(np.float32) * np.float32(1.0 / GROUND_SCALE)
             height = out["height"][rows]
             np.multiply(shape[rows, :, 2].astype(np.float32), np.float32(1.0 / HEIGHT_SCALE), out=height)
             above = np.subtract(height, np.float32(c.beam_height), out=out["above"][rows])
             above /= r32
-            out["slope"][rows] = np.where(opaque, above, np.float32(-np.inf))
+            out["slope"][rows] = np.where(opaque[rows], above, np.float32(-np.inf))
         return {**out, "weight": weight, "heading": heading}
 
     def _vehicles(self, traffic: CarSet | None, poses: np.ndarray) -> CarSet:
