@@ -1,6 +1,6 @@
 """Figures over many worlds: ``rslpf.run``'s pipeline on a suite of simulated worlds nobody tuned on.
 
-``python benchmarks/worlds.py [--split test|validation]``
+``python benchmarks/worlds.py [--split test|validation] [--set NAME=VALUE ...]``
 
 The test suite is six urban and four highway worlds from the test seeds (0-999) that no test,
 document or benchmark names otherwise and no choice was made on; the validation suite takes
@@ -22,6 +22,7 @@ of a serial run at the same thread count.
 
 from __future__ import annotations
 
+import argparse
 import inspect
 import json
 import sys
@@ -39,7 +40,15 @@ from common import code_digest  # noqa: E402
 from quality_gate import choose_threshold  # noqa: E402
 
 from rslpf.cache import atomic_path, cache_root, digest, write_report  # noqa: E402
-from rslpf.cli import ArgumentParser, cli_main, int_at_least, non_negative_int, output_file, positive_float  # noqa: E402
+from rslpf.cli import (  # noqa: E402
+    ArgumentParser,
+    cli_main,
+    finite_float,
+    int_at_least,
+    non_negative_int,
+    output_file,
+    positive_float,
+)
 
 RESULTS = Path(__file__).resolve().parent / "results"
 #: Seeds of the suites: the test seeds appear nowhere else in the repository.
@@ -48,6 +57,9 @@ SUITES = {
     "validation": {"urban": (2010, 2011, 2012, 2013, 2014, 2015), "highway": (2016, 2017, 2018, 2019)},
 }
 METHODS = ("per_frame", "particle_filter", "smoother", "gnss")
+#: The estimator settings of ``rslpf.run.RunConfig`` a suite may override (``--set NAME=VALUE``), for
+#: choices made on the validation suite.
+SETTINGS = ("likelihood_exponent", "gnss_exponent", "gnss_outlier_weight", "smoother_gnss_sigma_scale")
 
 
 def world_names(split: str, urban_length: float, highway_length: float) -> list[str]:
@@ -73,9 +85,17 @@ def gnss_offset(name: str) -> list[float] | None:
     return mean_offset(drive.gnss, drive.poses)
 
 
-def run_world(name: str, particles: int, seed: int) -> dict:
-    """One world through ``rslpf.run``'s pipeline: each method's figures, the run's timings and
-    warnings."""
+def setting_argument(text: str) -> tuple[str, float]:
+    """``NAME=VALUE`` of ``--set``: one of ``SETTINGS`` and a finite number."""
+    name, sep, value = text.partition("=")
+    if not sep or name not in SETTINGS:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE with NAME one of {', '.join(SETTINGS)}, got {text!r}")
+    return name, finite_float(value)
+
+
+def run_world(name: str, particles: int, seed: int, settings: dict[str, float] | None = None) -> dict:
+    """One world through ``rslpf.run``'s pipeline (``settings``: RunConfig estimator fields that
+    replace the preset's): each method's figures, the run's timings and warnings."""
     import torch
 
     from rslpf.data.drives import load_drive
@@ -84,7 +104,7 @@ def run_world(name: str, particles: int, seed: int) -> dict:
 
     t0 = time.perf_counter()
     # the suite's own thread count (--threads, set in each worker), beside the scan prefetcher
-    cfg = RunConfig(name, "", particles=particles, seed=seed, threads=torch.get_num_threads())
+    cfg = RunConfig(name, "", particles=particles, seed=seed, threads=torch.get_num_threads(), **(settings or {}))
     sensor = SensorModel.pretrained()
     drive = load_drive(name)
     res = run_pipeline(drive, sensor, cfg)
@@ -106,19 +126,24 @@ def run_world(name: str, particles: int, seed: int) -> dict:
     )
 
 
-def world_cache_path(name: str, particles: int, seed: int, weights_sha: str) -> Path:
+def world_cache_path(name: str, particles: int, seed: int, weights_sha: str, settings: dict[str, float]) -> Path:
     """Where ``run_world``'s record for these settings, this code and these weights is cached."""
     code = digest([code_digest(), inspect.getsource(run_world)])
-    key = dict(drive=name, particles=particles, seed=seed, weights=weights_sha, code=code)
+    key = dict(
+        drive=name, particles=particles, seed=seed, weights=weights_sha, code=code, settings=sorted(settings.items())
+    )
     return cache_root() / "worlds" / f"{name.replace(':', '_')}_{digest(key)}.json"
 
 
-def cached_world(name: str, particles: int, seed: int, weights_sha: str) -> tuple[dict, bool]:
+def cached_world(
+    name: str, particles: int, seed: int, weights_sha: str, settings: dict[str, float] | None = None
+) -> tuple[dict, bool]:
     """``run_world``'s record from the cache, or computed and cached."""
-    path = world_cache_path(name, particles, seed, weights_sha)
+    settings = settings or {}
+    path = world_cache_path(name, particles, seed, weights_sha, settings)
     if path.is_file():
         return json.loads(path.read_text()), True
-    record = run_world(name, particles, seed)
+    record = run_world(name, particles, seed, settings)
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:
         Path(tmp).write_text(json.dumps(record, default=float))
@@ -134,11 +159,19 @@ def _worker_init(threads: int) -> None:
         torch.set_num_threads(threads)
 
 
-def suite_records(names: list[str], particles: int, seed: int, weights_sha: str, jobs: int, threads: int) -> list[dict]:
-    """Every world's record, in ``names``' order, from the cache or computed; with ``jobs > 1``,
-    ``jobs`` worlds at a time in spawned worker processes (``threads`` torch threads each, 0:
-    torch's default). Each world is reported on stderr, in ``names``' order; the first world that
-    fails cancels those not yet started and raises."""
+def suite_records(
+    names: list[str],
+    particles: int,
+    seed: int,
+    weights_sha: str,
+    jobs: int,
+    threads: int,
+    settings: dict[str, float] | None = None,
+) -> list[dict]:
+    """Every world's record (``settings`` as in ``run_world``), in ``names``' order, from the cache
+    or computed; with ``jobs > 1``, ``jobs`` worlds at a time in spawned worker processes
+    (``threads`` torch threads each, 0: torch's default). Each world is reported on stderr, in
+    ``names``' order; the first world that fails cancels those not yet started and raises."""
 
     def report(name: str, record: dict, hit: bool) -> dict:
         done = "cached" if hit else f"ran in {record['seconds']:.0f} s"
@@ -146,10 +179,10 @@ def suite_records(names: list[str], particles: int, seed: int, weights_sha: str,
         return record
 
     if jobs <= 1:
-        return [report(n, *cached_world(n, particles, seed, weights_sha)) for n in names]
+        return [report(n, *cached_world(n, particles, seed, weights_sha, settings)) for n in names]
     context = get_context("spawn")
     with ProcessPoolExecutor(jobs, mp_context=context, initializer=_worker_init, initargs=(threads,)) as pool:
-        futures = [pool.submit(cached_world, n, particles, seed, weights_sha) for n in names]
+        futures = [pool.submit(cached_world, n, particles, seed, weights_sha, settings) for n in names]
         try:
             return [report(n, *f.result()) for n, f in zip(names, futures, strict=True)]
         except BaseException:
@@ -216,6 +249,14 @@ def _parser() -> ArgumentParser:
     p.add_argument("--threads", type=non_negative_int, default=1, help="torch threads (0: torch's default)")
     p.add_argument("--jobs", type=int_at_least(1), default=1, help="worlds run at once, in worker processes")
     p.add_argument(
+        "--set",
+        type=setting_argument,
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help=f"an estimator setting in place of the preset's (repeatable; NAME one of {', '.join(SETTINGS)})",
+    )
+    p.add_argument(
         "--json", type=output_file, default=None, help="write every figure here (default results/worlds_SPLIT.json)"
     )
     return p
@@ -234,11 +275,16 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     sha = file_sha256(DEFAULT_WEIGHTS)
     names = world_names(args.split, args.urban_length, args.highway_length)
-    records = suite_records(names, args.particles, args.seed, sha, args.jobs, args.threads)
+    settings = dict(args.set)
+    records = suite_records(names, args.particles, args.seed, sha, args.jobs, args.threads, settings)
     for r in records:  # records cached before the offsets were kept: the drive's alone is cheap
         r.setdefault("gnss_offset_m", r["methods"]["gnss"].get("mean_offset_m") or gnss_offset(r["drive"]))
     summary = summarise_suite(records)
-    print(f"{args.split} worlds; shipped RSL-Net, rslpf.run's filter ({args.particles} particles, seed {args.seed})")
+    changed = "".join(f", {k}={v:g}" for k, v in settings.items())
+    print(
+        f"{args.split} worlds; shipped RSL-Net, rslpf.run's filter ({args.particles} particles, seed {args.seed}"
+        f"{changed})"
+    )
     print("mean e_xy (m) per world; per kind the mean +- standard deviation over worlds")
     print(_table(records, summary))
     for kind, s in summary.items():

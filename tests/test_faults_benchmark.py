@@ -249,11 +249,48 @@ class TestWorldsSuite:
         monkeypatch.setenv("RSLPF_CACHE", str(tmp_path))
         names = ["urban:1:1", "highway:2:1", "urban:3:1"]
         for i, name in enumerate(names):
-            path = worlds.world_cache_path(name, 10, 0, "sha")
+            path = worlds.world_cache_path(name, 10, 0, "sha", {})
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(json.dumps({"drive": name, "index": i}))
         records = worlds.suite_records(names, 10, 0, "sha", jobs=2, threads=1)
         assert [r["drive"] for r in records] == names and [r["index"] for r in records] == [0, 1, 2]
+
+    def test_settings_parse_reach_the_run_and_key_the_cache(
+        self, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    ) -> None:
+        import argparse
+        import json
+
+        import worlds
+
+        assert worlds.setting_argument("likelihood_exponent=0.7") == ("likelihood_exponent", 0.7)
+        for bad in ("likelihood_exponent", "particles=5", "gnss_exponent=nan"):
+            with pytest.raises(argparse.ArgumentTypeError):
+                worlds.setting_argument(bad)
+        monkeypatch.setenv("RSLPF_CACHE", str(tmp_path))
+        seen: list[dict] = []
+
+        def fake_run(name: str, particles: int, seed: int, settings: dict | None = None) -> dict:
+            seen.append(dict(settings or {}))
+            return {"drive": name, "seconds": 1.0}
+
+        monkeypatch.setattr(worlds, "run_world", fake_run)  # the cache key has run_world's source
+        plain = worlds.world_cache_path("urban:1:1", 10, 0, "sha", {})
+        tempered = worlds.world_cache_path("urban:1:1", 10, 0, "sha", {"likelihood_exponent": 0.7})
+        assert plain != tempered
+        worlds.suite_records(["urban:1:1"], 10, 0, "sha", jobs=1, threads=1, settings={"likelihood_exponent": 0.7})
+        assert seen == [{"likelihood_exponent": 0.7}] and json.loads(tempered.read_text())["drive"] == "urban:1:1"
+        assert not plain.exists()
+
+    def test_run_config_takes_every_setting(self) -> None:
+        import dataclasses
+
+        import worlds
+
+        from rslpf.run import RunConfig
+
+        fields = {f.name for f in dataclasses.fields(RunConfig)}
+        assert set(worlds.SETTINGS) <= fields
 
     def test_parallel_suite_raises_a_failing_world_error(self, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
         import worlds
