@@ -9,7 +9,9 @@ the prior moved to the nearest mapped carriageway (OSM maps: where the map alone
 vehicle) and the classical Canny + cost-volume matcher. ``--map`` takes overhead imagery or
 an OpenStreetMap file for a real drive (``imagery`` or ``osm`` for a simulated one), and the
 weights that fit the map's kind. Figures like the paper's Figure 1 go to ``DIR/frame_*.png``,
-the scan over the map at the truth and at the estimate to ``DIR/trial_*.png``.
+the scan over the map at the truth and at the estimate to ``DIR/trial_*.png``. ``--map-check K``
+tests the map against K decoys of itself (``rslpf.evaluation.map_check``): is it the map of
+where the radar is?
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from .cli import (
     non_negative_float,
     non_negative_int,
     output_folder,
+    positive_float,
     positive_int,
     torch_device,
 )
@@ -105,6 +108,8 @@ class EvalConfig:
     allow_partial: bool = False  # a drive folder's map may cover only part of it (trials off it are skipped)
     min_range_m: float = 0.0  # RSL-Net's radar blanked nearer than this (m); 0: none
     radar: tuple[tuple[str, float], ...] = ()  # a simulated drive's radar settings other than the simulator's
+    map_check: int = 0  # decoys of the map check (rslpf.evaluation.map_check); 0: no check
+    map_check_radius_m: float = 250.0  # how far the decoys are shifted (m)
 
 
 def parse_args(argv: list[str] | None) -> EvalConfig:
@@ -170,6 +175,17 @@ def parse_args(argv: list[str] | None) -> EvalConfig:
         default=0.0,
         help="blank RSL-Net's radar returns nearer than this (m; 0: none): a probe of what the near field does",
     )
+    p.add_argument(
+        "--map-check",
+        type=non_negative_int,
+        default=0,
+        metavar="K",
+        help="test the map against K decoys of itself (the map shifted on a ring; K more localisations per "
+        "trial): is it the map of where the radar is? (0: no check)",
+    )
+    p.add_argument(
+        "--map-check-radius", type=positive_float, default=250.0, help="how far the map check's decoys lie (m)"
+    )
     add_radar_option(p, "for a simulated drive (e.g. a candidate simulator; the shipped weights saw none)")
     a = p.parse_args(argv)
     if a.map and a.satellite:
@@ -202,6 +218,8 @@ def parse_args(argv: list[str] | None) -> EvalConfig:
         allow_partial=a.allow_partial,
         min_range_m=a.min_range,
         radar=tuple(a.radar),
+        map_check=a.map_check,
+        map_check_radius_m=a.map_check_radius,
     )
     loader_kwargs(cfg.drive, cfg.extrinsics, cfg.allow_partial, cfg.map or cfg.satellite)
     if cfg.radar:
@@ -259,6 +277,25 @@ def _print_report(cfg: EvalConfig, drive, sensor, metrics: dict, scans: list[dic
         f"ms per localisation: {'-' if ms is None else f'{ms:.1f}'}"
         + (f"; mean quality {quality:.3f}" if quality is not None else "")
     )
+    check = metrics.get("map_check")
+    if check:
+        verdict = "confirmed" if check["confirmed"] else "NOT confirmed"
+        print(
+            f"map check: {verdict} (the scans beat {check['decoys']} decoys {check['radius_m']:g} m away with mean "
+            f"rank {check['rank_mean']:.2f}, 0.5 by chance; Wilcoxon p = {check['p_value']:.2g} over "
+            f"{check['scans']} scans, alpha {check['alpha']:g}); mean quality {check['quality_map']:.3f} on the map, "
+            f"{check['quality_decoys']:.3f} on its decoys"
+        )
+
+
+def check_map(drive, sensor, pred: dict, cfg: EvalConfig) -> dict:
+    """The map check's figures (``rslpf.evaluation.map_check``) for the trials of ``pred``."""
+    from .evaluation.map_check import decoy_offsets, decoy_qualities, rank_test
+
+    offsets = decoy_offsets(cfg.map_check, cfg.map_check_radius_m)
+    decoys, ms = decoy_qualities(drive, sensor, pred["frames"], pred["priors"], offsets, cfg.batch_size)
+    result = rank_test(pred["quality"], decoys, pred["frames"])
+    return dict(result, radius_m=cfg.map_check_radius_m, offsets_m=offsets.round(3).tolist(), ms_per_localisation=ms)
 
 
 def _write_figures(out: Path, draw) -> list[Path]:
@@ -328,6 +365,8 @@ def main(argv: list[str] | None = None) -> int:
                 np.savez(tmp, **canny)
             metrics["canny_cv"] = block(canny["estimate"], gt, canny["ms"])
             metrics["canny_cv"]["tuned_on"] = list(setting.tuned_on)
+        if cfg.map_check:
+            metrics["map_check"] = check_map(drive, sensor, pred, cfg)
         scans = None
         if cfg.priors_per_frame > 1:
             dirs = road_direction(drive.poses[:, :2], features) if features is not None else None

@@ -1,0 +1,126 @@
+"""Is this the map of where the radar is? A test of the map against decoys of itself.
+
+``Measurement.quality()`` alone cannot say: its level depends on the scene, the radar and the
+map source (near 0.7 on simulated right maps and 0.07 on wrong ones, but 0.55 against 0.41 on
+the real Oxford street, where a threshold chosen in simulation passes both). The map check
+compares each trial's quality on the map as given with the same scan's quality, at the same
+prior, on ``K`` decoys: the same map shifted by ``K`` offsets on a ring (a map of somewhere
+else, with the same content, source and rendering). On the right map a trial's quality should
+beat most of its decoys; on a wrong map the map as given is one more decoy, and its rank among
+them is uniform. So the rank needs no threshold fitted to a domain:
+
+- per trial: the share of its decoys whose quality is below the claimed map's (ties count
+  half; decoys whose crop leaves the map are left out);
+- per scan: the mean rank of its trials (trials of one scan share the scan, so they are not
+  independent of each other);
+- the verdict: a one-sided Wilcoxon signed-rank test of the scans' mean ranks against 0.5 (no
+  better than a map of elsewhere); the map is *confirmed* when p < ``alpha`` (0.01, fixed
+  before any run, not tuned). Scans of one drive share a place and a map registration, so the
+  p-value treats them as more independent than they are; it is a screen, not a proof.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..data.drive import frame_velocity
+from ..errors import ConfigError, OutsideMapError
+from ..memory import HeapTrimmer
+
+__all__ = ["ALPHA", "decoy_offsets", "decoy_qualities", "rank_test"]
+
+#: The test's level: the map is confirmed when the scans beat its decoys at p < ALPHA.
+ALPHA = 0.01
+
+
+def decoy_offsets(count: int = 8, radius_m: float = 250.0) -> np.ndarray:
+    """(count, 2) map shifts (m, east and north) evenly on a circle of ``radius_m``, the first
+    due east: far enough that no decoy's crop (about 166 m across) overlaps the true place."""
+    if count < 1 or not radius_m > 0:
+        raise ConfigError(f"decoy_offsets: need count >= 1 and radius_m > 0, got {count}, {radius_m}")
+    angles = 2.0 * np.pi * np.arange(count) / count
+    return radius_m * np.column_stack([np.cos(angles), np.sin(angles)])
+
+
+def decoy_qualities(
+    drive, sensor, frames: np.ndarray, priors: np.ndarray, offsets: np.ndarray, batch_size: int = 4
+) -> tuple[np.ndarray, float]:
+    """Each trial's ``quality()`` on the drive's map shifted by each offset: (T, K), NaN where
+    the decoy's crop leaves the map; and the milliseconds per localisation. ``frames`` (T,) and
+    ``priors`` (T, 3) are the evaluation's trials; each scan is read once per batch."""
+    from tqdm import tqdm
+
+    offsets = np.asarray(offsets, float).reshape(-1, 2)
+    maps = [drive.satellite.shifted(float(dx), float(dy)) for dx, dy in offsets]
+    out = np.full((frames.size, len(maps)), np.nan)
+    trim_heap = HeapTrimmer()
+    seconds, calls = 0.0, 0
+    last = None
+    for start in tqdm(range(0, frames.size, batch_size), desc=f"map check {drive.name}"):
+        trim_heap()
+        idx = np.arange(start, min(start + batch_size, frames.size))
+        scans = []
+        for k in idx:
+            if last is None or last[0] != int(frames[k]):
+                last = (int(frames[k]), drive.scan(int(frames[k])))
+            scans.append(last[1])
+        vels = [frame_velocity(drive, int(frames[k])) for k in idx]
+        for j, decoy in enumerate(maps):
+            t0 = time.perf_counter()
+            try:
+                out[idx, j] = [m.quality() for m in sensor.measure_batch(scans, decoy, priors[idx], vels)]
+            except OutsideMapError:  # trial by trial, so that only the crops off the map are lost
+                for k, scan, v in zip(idx, scans, vels, strict=True):
+                    try:
+                        out[k, j] = sensor.measure(scan, decoy, priors[k], v).quality()
+                    except OutsideMapError:
+                        pass
+            seconds += time.perf_counter() - t0
+            calls += idx.size
+    return out, 1e3 * seconds / max(calls, 1)
+
+
+def rank_test(claimed: np.ndarray, decoys: np.ndarray, scans: np.ndarray, alpha: float = ALPHA) -> dict:
+    """The map check's figures from the trials' qualities: ``claimed`` (T,) on the map as given,
+    ``decoys`` (T, K) on its decoys (NaN: none there), ``scans`` (T,) each trial's scan (frame).
+
+    Returns the mean rank over trials and per scan, the decoys' and the map's mean quality, the
+    Wilcoxon p-value over scans and ``confirmed`` (p < alpha)."""
+    from scipy.stats import wilcoxon
+
+    claimed = np.asarray(claimed, float)
+    decoys = np.asarray(decoys, float)
+    scans = np.asarray(scans)
+    if decoys.ndim != 2 or decoys.shape[0] != claimed.shape[0] or scans.shape != claimed.shape:
+        raise ConfigError(
+            f"rank_test: need claimed (T,), decoys (T, K), scans (T,); got {claimed.shape}, {decoys.shape}, "
+            f"{scans.shape}"
+        )
+    valid = np.isfinite(decoys)
+    below = np.where(valid, (decoys < claimed[:, None]) + 0.5 * (decoys == claimed[:, None]), 0.0).sum(1)
+    usable = valid.sum(1)
+    keep = np.isfinite(claimed) & (usable > 0)
+    rank = np.full(claimed.shape, np.nan)
+    rank[keep] = below[keep] / usable[keep]
+    ids = [s for s in dict.fromkeys(scans[keep].tolist())]
+    scan_ranks = np.array([rank[keep & (scans == s)].mean() for s in ids])
+    diffs = scan_ranks - 0.5
+    if diffs.size and np.any(diffs != 0):
+        p = float(wilcoxon(diffs, alternative="greater", zero_method="zsplit").pvalue)
+    else:  # no scan, or every scan exactly at chance: no evidence for the map
+        p = 1.0
+    return dict(
+        decoys=int(decoys.shape[1]),
+        trials=int(keep.sum()),
+        decoys_used=float(usable[keep].mean()) if keep.any() else 0.0,
+        scans=len(ids),
+        rank_mean=float(rank[keep].mean()) if keep.any() else float("nan"),
+        scan_ranks=[round(float(r), 4) for r in scan_ranks],
+        quality_map=float(np.nanmean(claimed[keep])) if keep.any() else float("nan"),
+        quality_decoys=float(np.nanmean(decoys[keep])) if keep.any() else float("nan"),
+        p_value=p,
+        alpha=float(alpha),
+        confirmed=bool(p < alpha),
+    )
