@@ -51,3 +51,20 @@ def test_stage_and_trajectory_figures(tmp_path) -> None:
     truth = np.stack([xs, np.sin(xs / 10), np.zeros_like(xs)], 1)
     tracks = {"ground truth": truth, "estimate": truth + 0.5}
     _read(trajectory_figure(None, tracks, tmp_path / "track.png", "drive", points={"fixes": truth[::3, :2]}))
+
+
+def test_trajectory_figure_draws_only_the_map_under_the_tracks() -> None:
+    from rslpf.evaluation.plots import _map_under
+    from rslpf.maps.raster import MapRaster
+    from rslpf.geometry import RasterGeoref
+
+    # 1000 x 2000 px at 0.5 m/px: x from 100 to 1100 m, y from -300 to 200 m; pixel values = column
+    image = np.broadcast_to(np.arange(2000, dtype=np.float32)[None, :, None] / 2000, (1000, 2000, 1)).copy()
+    sat = MapRaster(image, RasterGeoref(100.0, 200.0, 0.5, 1000, 2000))
+    xy = np.array([[300.0, 0.0], [400.0, 50.0]])
+    img, (x0, x1, y0, y1) = _map_under(sat, xy, pad=10.0, max_pixels=1600)
+    assert img.shape[:2] == (140, 240)  # 70 m x 120 m at full resolution
+    assert (x0, x1, y0, y1) == pytest.approx((290.0, 410.0, -10.0, 60.0))
+    assert img[0, 0, 0] == pytest.approx(380 / 2000)  # the column of x = 290 m
+    img, (x0, x1, y0, y1) = _map_under(sat, np.zeros((0, 2)), pad=10.0, max_pixels=500)
+    assert max(img.shape[:2]) <= 500 and (x0, y1) == (100.0, 200.0) and x1 == pytest.approx(1100.0)

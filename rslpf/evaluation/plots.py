@@ -80,23 +80,47 @@ def stage_figure(panels: Mapping[str, np.ndarray], path: str | Path, title: str 
     return _save(fig, path)
 
 
+def _map_under(
+    satellite: SatelliteMap, xy: np.ndarray, pad: float, max_pixels: int
+) -> tuple[np.ndarray, tuple[float, float, float, float]]:
+    """The map's pixels under the points ``xy`` (N, 2) plus ``pad`` metres (the whole map when
+    there are none), every k-th so that no side exceeds ``max_pixels``; with their extent
+    (x0, x1, y0, y1) in metres. A whole city map would cost the figure hundreds of MB."""
+    g = satellite.georef
+    rows, cols = slice(0, g.height), slice(0, g.width)
+    if xy.size:
+        c0 = int(np.clip(np.floor((xy[:, 0].min() - pad - g.x_left) / g.resolution), 0, g.width - 1))
+        c1 = int(np.clip(np.ceil((xy[:, 0].max() + pad - g.x_left) / g.resolution), c0 + 1, g.width))
+        r0 = int(np.clip(np.floor((g.y_top - xy[:, 1].max() - pad) / g.resolution), 0, g.height - 1))
+        r1 = int(np.clip(np.ceil((g.y_top - xy[:, 1].min() + pad) / g.resolution), r0 + 1, g.height))
+        rows, cols = slice(r0, r1), slice(c0, c1)
+    step = max(1, int(np.ceil(max(rows.stop - rows.start, cols.stop - cols.start) / max_pixels)))
+    img = satellite.image[rows.start : rows.stop : step, cols.start : cols.stop : step]
+    x0 = g.x_left + cols.start * g.resolution
+    y1 = g.y_top - rows.start * g.resolution
+    extent = (x0, x0 + img.shape[1] * step * g.resolution, y1 - img.shape[0] * step * g.resolution, y1)
+    return img, extent
+
+
 def trajectory_figure(
     satellite: SatelliteMap | None,
     tracks: Mapping[str, np.ndarray],
     path: str | Path,
     title: str = "",
-    max_pixels: int = 2500,
+    max_pixels: int = 1600,
     points: Mapping[str, np.ndarray] | None = None,
 ) -> Path:
-    """Tracks (name -> (F, 2 or 3) world poses) over the satellite map (downsampled to at most
-    ``max_pixels`` per side); the first track is drawn thickest (ground truth). ``points``
-    (name -> (F, 2 or 3)) are drawn as unconnected dots (e.g. independent per-frame fixes)."""
+    """Tracks (name -> (F, 2 or 3) world poses) over the satellite map (the part under the
+    tracks, downsampled to at most ``max_pixels`` per side); the first track is drawn thickest
+    (ground truth). ``points`` (name -> (F, 2 or 3)) are drawn as unconnected dots (e.g.
+    independent per-frame fixes)."""
     fig, ax = plt.subplots(figsize=(8, 8))
+    allxy = np.concatenate([np.asarray(t)[:, :2] for t in tracks.values()])
+    allxy = allxy[np.isfinite(allxy).all(1)]
+    pad = 40.0
     if satellite is not None:
-        step = max(1, int(np.ceil(max(satellite.image.shape[:2]) / max_pixels)))
-        img = satellite.image[::step, ::step]
-        x0, y0, x1, y1 = satellite.bounds
-        ax.imshow(satellite.preview(img), extent=(x0, x1, y0, y1), origin="upper", cmap="gray")
+        img, extent = _map_under(satellite, allxy, pad, max_pixels)
+        ax.imshow(satellite.preview(img), extent=extent, origin="upper", cmap="gray")
     styles = ["-", "--", "-.", ":", "-", "--"]
     for k, (name, t) in enumerate(tracks.items()):
         t = np.asarray(t)
@@ -104,10 +128,7 @@ def trajectory_figure(
     for name, p in (points or {}).items():
         p = np.asarray(p)
         ax.plot(p[:, 0], p[:, 1], ".", ms=3, alpha=0.7, label=name)
-    allxy = np.concatenate([np.asarray(t)[:, :2] for t in tracks.values()])
-    allxy = allxy[np.isfinite(allxy).all(1)]
     if allxy.size:
-        pad = 40.0
         ax.set_xlim(allxy[:, 0].min() - pad, allxy[:, 0].max() + pad)
         ax.set_ylim(allxy[:, 1].min() - pad, allxy[:, 1].max() + pad)
     ax.set_aspect("equal")
