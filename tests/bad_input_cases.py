@@ -571,6 +571,13 @@ BENCHMARK_CASES = [
         (("--json", "{file}/lag.json"), "is a file, not a folder"),
     ),
     *_cases(
+        "benchmarks/map_check.py",
+        (("--frames", "1"), "argument --frames: must be an integer >= 2, got '1'"),
+        (("--maps", "lidar"), "argument --maps: invalid choice: 'lidar'"),
+        (("--radius", "0"), "argument --radius: must be a number > 0, got '0'"),
+        (("--json", "{folder}"), "argument --json: "),
+    ),
+    *_cases(
         "benchmarks/quality_gate.py",
         (("--frames", "10"), "argument --frames: must be an integer >= 160, got '10'"),
         (("--false-alarms", "1"), "argument --false-alarms: must be in [0, 1), got '1'"),
@@ -593,6 +600,8 @@ BENCHMARK_CASES = [
         (("--split", "train"), "argument --split: invalid choice: 'train'"),
         (("--urban-length", "0"), "argument --urban-length: must be a number > 0, got '0'"),
         (("--particles", "1"), "argument --particles: must be an integer >= 2, got '1'"),
+        (("--set", "particles=5"), "argument --set: expected NAME=VALUE with NAME one of likelihood_exponent"),
+        (("--set", "likelihood_exponent=x"), "argument --set: "),
         (("--json", "{folder}"), "argument --json: "),
     ),
 ]

@@ -135,3 +135,29 @@ def test_cli_writes_the_map_check(tmp_path, monkeypatch) -> None:
     assert check["decoys"] == 3 and check["radius_m"] == 120.0 and len(check["offsets_m"]) == 3
     assert check["scans"] == 2 and not check["confirmed"]  # two scans can never reach p < 0.01
     assert 0.0 <= check["rank_mean"] <= 1.0 and check["ms_per_localisation"] > 0
+
+
+def test_the_benchmark_runs_right_and_wrong_maps_and_counts_verdicts(tmp_path, monkeypatch, capsys) -> None:
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import map_check
+
+    calls: list[list[str]] = []
+
+    def fake_run(argv: list[str]) -> dict:
+        calls.append(argv)
+        wrong = "--map-shift" in argv
+        check = dict(rank_mean=0.5 if wrong else 1.0, p_value=0.4 if wrong else 0.0005, confirmed=not wrong)
+        check.update(quality_map=0.9, quality_decoys=0.3, scans=11, decoys_used=8.0)
+        return {"e_xy_mean": 20.0 if wrong else 1.0, "map_check": check}
+
+    monkeypatch.setattr(map_check, "run_once", fake_run)
+    out = tmp_path / "mc.json"
+    assert map_check.main(["--worlds", "urban:2040:600", "--maps", "osm", "--json", str(out)]) == 0
+    assert len(calls) == 2 and calls[1][-3:] == ["--map-shift", "0", "300"]
+    assert calls[0][calls[0].index("--map-check") + 1] == "8" and "--no-classical" in calls[0]
+    report = json.loads(out.read_text())
+    assert report["summary"] == {"osm": {"right_confirmed": 1.0, "wrong_confirmed": 0.0}}
+    assert "right maps confirmed 1 of 1, wrong maps confirmed 0 of 1" in capsys.readouterr().out
