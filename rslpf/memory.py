@@ -11,7 +11,7 @@ import functools
 import resource
 import sys
 
-__all__ = ["HeapTrimmer", "release_free_heap", "resident_bytes"]
+__all__ = ["HeapTrimmer", "peak_resident_bytes", "release_free_heap", "resident_bytes"]
 
 
 @functools.cache
@@ -43,6 +43,22 @@ def resident_bytes() -> int | None:
             return int(f.read().split()[1]) * resource.getpagesize()
     except (OSError, ValueError, IndexError):
         return None
+
+
+def peak_resident_bytes() -> int:
+    """This process's peak resident memory in bytes since it started its program: Linux's
+    ``VmHWM``, else ``getrusage``'s ``ru_maxrss``. Not ``ru_maxrss`` on Linux: a process keeps
+    across ``exec`` the peak of the one that forked it, so a run started by a large parent (a
+    benchmark holding other networks) would report the parent's memory as its own."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return int(peak) if sys.platform == "darwin" else int(peak) * 1024  # bytes on macOS, KiB elsewhere
 
 
 class HeapTrimmer:

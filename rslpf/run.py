@@ -14,7 +14,6 @@ import contextlib
 import csv
 import io
 import logging
-import resource
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -52,7 +51,7 @@ from .errors import ConfigError, OutsideMapError
 from .evaluation.metrics import pose_errors, summarise
 from .geometry import compose
 from .maps.alignment import MapAlignment, known_map_alignment
-from .memory import HeapTrimmer
+from .memory import HeapTrimmer, peak_resident_bytes
 from .net.rescore import HEADING_MODE_HELP
 from .radar.scan import RadarScan
 from .sensor.measurement import Measurement, MeasurementSummary
@@ -664,7 +663,7 @@ def main(argv: list[str] | None = None) -> int:
             seconds_per_frame_smoother=tm["smoother_s"] / n,
             seconds_load_drive=t_load,
             seconds_total=time.perf_counter() - t_start,
-            peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+            peak_rss_mb=peak_resident_bytes() / 2**20,
             heap_trims=tm["heap_trims"],
             heap_trim_history_mb=tm["heap_trim_history"],  # [frame, resident MB before, after]
             filter_skipped=res["filter"].skipped(),

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import resource
+import sys
+
 import pytest
 
-from rslpf.memory import resident_bytes
+from rslpf.memory import peak_resident_bytes, resident_bytes
 
 
 def test_resident_bytes_is_this_process() -> None:
@@ -88,3 +91,18 @@ def test_the_evaluation_loop_trims_once_a_batch(monkeypatch: pytest.MonkeyPatch)
     frames, priors = np.arange(10), np.zeros((10, 3))
     out = perframe.predict(drive, sensor, frames, priors, batch_size=4, progress=False)
     assert len(calls) == 3 and np.all(out["quality"] == 1.0)  # batches of 4, 4 and 2
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="exec keeps the parent's peak on Linux")
+def test_a_child_reports_its_own_peak_not_its_parents() -> None:
+    import subprocess
+
+    parent = bytearray(400 * 2**20)  # 400 MB resident in this process when it starts the child
+    parent[:: resource.getpagesize()] = b"\1" * len(parent[:: resource.getpagesize()])
+    code = "from rslpf.memory import peak_resident_bytes as p; import resource as r; "
+    code += "print(p(), r.getrusage(r.RUSAGE_SELF).ru_maxrss * 1024)"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    own, inherited = map(int, done.stdout.split())
+    assert inherited > 400 * 2**20 > 4 * own  # ru_maxrss: the parent's; VmHWM: the child's own
+    assert peak_resident_bytes() >= resident_bytes() > 400 * 2**20
+    del parent
