@@ -72,6 +72,9 @@ def run_once(argv: list[str]) -> dict:
 
 
 def row(world: str, kind: str, which: str, m: dict) -> dict:
+    """One run's figures, its verdict by the rule of ``rslpf.evaluation.map_check`` as it is now."""
+    from rslpf.evaluation.map_check import ALPHA, MIN_RANK
+
     check = m["map_check"]
     return dict(
         world=world,
@@ -80,7 +83,7 @@ def row(world: str, kind: str, which: str, m: dict) -> dict:
         e_xy_mean=m["e_xy_mean"],
         rank_mean=check["rank_mean"],
         p_value=check["p_value"],
-        confirmed=check["confirmed"],
+        confirmed=bool(check["p_value"] < ALPHA and check["rank_mean"] >= MIN_RANK),
         quality_map=check["quality_map"],
         quality_decoys=check["quality_decoys"],
         scans=check["scans"],

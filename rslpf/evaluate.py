@@ -282,9 +282,9 @@ def _print_report(cfg: EvalConfig, drive, sensor, metrics: dict, scans: list[dic
         verdict = "confirmed" if check["confirmed"] else "NOT confirmed"
         print(
             f"map check: {verdict} (the scans beat {check['decoys']} decoys {check['radius_m']:g} m away with mean "
-            f"rank {check['rank_mean']:.2f}, 0.5 by chance; Wilcoxon p = {check['p_value']:.2g} over "
-            f"{check['scans']} scans, alpha {check['alpha']:g}); mean quality {check['quality_map']:.3f} on the map, "
-            f"{check['quality_decoys']:.3f} on its decoys"
+            f"rank {check['rank_mean']:.2f}, 0.5 by chance, at least {check['min_rank']:g} asked; Wilcoxon p = "
+            f"{check['p_value']:.2g} over {check['scans']} scans, alpha {check['alpha']:g}); mean quality "
+            f"{check['quality_map']:.3f} on the map, {check['quality_decoys']:.3f} on its decoys"
         )
 
 

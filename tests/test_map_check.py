@@ -10,7 +10,7 @@ import torch
 from tiny_net import TINY
 
 from rslpf.errors import ConfigError
-from rslpf.evaluation.map_check import ALPHA, decoy_offsets, decoy_qualities, rank_test
+from rslpf.evaluation.map_check import ALPHA, MIN_RANK, decoy_offsets, decoy_qualities, rank_test
 
 
 class TestDecoyOffsets:
@@ -49,6 +49,13 @@ class TestRankTest:
         assert result["trials"] == 1 and result["scans"] == 1 and result["decoys_used"] == 3.0
         assert result["rank_mean"] == pytest.approx(0.5)
         assert result["p_value"] == 1.0 and not result["confirmed"]  # at chance: no evidence
+
+    def test_a_small_but_consistent_edge_is_not_enough(self) -> None:
+        # every scan at rank 0.625 (5 of 8 decoys beaten): significant, but below MIN_RANK
+        decoys = np.tile(np.r_[np.zeros(5), np.ones(3)], (11, 1))
+        result = rank_test(np.full(11, 0.5), decoys, np.arange(11))
+        assert result["rank_mean"] == pytest.approx(0.625) and result["p_value"] < ALPHA
+        assert result["min_rank"] == MIN_RANK and not result["confirmed"]
 
     def test_too_few_scans_cannot_confirm(self) -> None:
         result = rank_test(np.ones(6), np.zeros((6, 8)), np.arange(6))

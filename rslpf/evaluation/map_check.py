@@ -14,9 +14,13 @@ them is uniform. So the rank needs no threshold fitted to a domain:
 - per scan: the mean rank of its trials (trials of one scan share the scan, so they are not
   independent of each other);
 - the verdict: a one-sided Wilcoxon signed-rank test of the scans' mean ranks against 0.5 (no
-  better than a map of elsewhere); the map is *confirmed* when p < ``alpha`` (0.01, fixed
-  before any run, not tuned). Scans of one drive share a place and a map registration, so the
-  p-value treats them as more independent than they are; it is a screen, not a proof.
+  better than a map of elsewhere), and the size of the effect: the map is *confirmed* when
+  p < ``ALPHA`` (0.01) and the mean rank is at least ``MIN_RANK`` (0.75: the map beats its
+  decoys in three comparisons of four). Scans of one drive share a place and a map
+  registration, so the p-value treats them as more independent than they are; the rank
+  criterion was added on simulated validation worlds (``benchmarks/map_check.py``), where a
+  wrong map in a denser part of a world than its decoys' beat them with rank 0.64 at p = 0.001.
+  It is a screen, not a proof.
 """
 
 from __future__ import annotations
@@ -29,10 +33,12 @@ from ..data.drive import frame_velocity
 from ..errors import ConfigError, OutsideMapError
 from ..memory import HeapTrimmer
 
-__all__ = ["ALPHA", "decoy_offsets", "decoy_qualities", "rank_test"]
+__all__ = ["ALPHA", "MIN_RANK", "decoy_offsets", "decoy_qualities", "rank_test"]
 
-#: The test's level: the map is confirmed when the scans beat its decoys at p < ALPHA.
+#: The test's level: the map is confirmed when the scans beat its decoys at p < ALPHA ...
 ALPHA = 0.01
+#: ... and its mean rank among them is at least MIN_RANK.
+MIN_RANK = 0.75
 
 
 def decoy_offsets(count: int = 8, radius_m: float = 250.0) -> np.ndarray:
@@ -82,12 +88,14 @@ def decoy_qualities(
     return out, 1e3 * seconds / max(calls, 1)
 
 
-def rank_test(claimed: np.ndarray, decoys: np.ndarray, scans: np.ndarray, alpha: float = ALPHA) -> dict:
+def rank_test(
+    claimed: np.ndarray, decoys: np.ndarray, scans: np.ndarray, alpha: float = ALPHA, min_rank: float = MIN_RANK
+) -> dict:
     """The map check's figures from the trials' qualities: ``claimed`` (T,) on the map as given,
     ``decoys`` (T, K) on its decoys (NaN: none there), ``scans`` (T,) each trial's scan (frame).
 
     Returns the mean rank over trials and per scan, the decoys' and the map's mean quality, the
-    Wilcoxon p-value over scans and ``confirmed`` (p < alpha)."""
+    Wilcoxon p-value over scans and ``confirmed`` (p < alpha and mean rank >= min_rank)."""
     from scipy.stats import wilcoxon
 
     claimed = np.asarray(claimed, float)
@@ -111,16 +119,18 @@ def rank_test(claimed: np.ndarray, decoys: np.ndarray, scans: np.ndarray, alpha:
         p = float(wilcoxon(diffs, alternative="greater", zero_method="zsplit").pvalue)
     else:  # no scan, or every scan exactly at chance: no evidence for the map
         p = 1.0
+    rank_mean = float(rank[keep].mean()) if keep.any() else float("nan")
     return dict(
         decoys=int(decoys.shape[1]),
         trials=int(keep.sum()),
         decoys_used=float(usable[keep].mean()) if keep.any() else 0.0,
         scans=len(ids),
-        rank_mean=float(rank[keep].mean()) if keep.any() else float("nan"),
+        rank_mean=rank_mean,
         scan_ranks=[round(float(r), 4) for r in scan_ranks],
         quality_map=float(np.nanmean(claimed[keep])) if keep.any() else float("nan"),
         quality_decoys=float(np.nanmean(decoys[keep])) if keep.any() else float("nan"),
         p_value=p,
         alpha=float(alpha),
-        confirmed=bool(p < alpha),
+        min_rank=float(min_rank),
+        confirmed=bool(p < alpha and rank_mean >= min_rank),
     )
