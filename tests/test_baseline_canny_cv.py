@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+import pytest
 
 from rslpf.baselines.canny_cv import CannyCVConfig, correlate_shifts, localise
 from rslpf.data.pairs import shift_image
@@ -45,3 +46,21 @@ def test_default_search_space_is_rslnets() -> None:
     from rslpf.net.config import get_config
 
     assert CannyCVConfig().search_radius_m == get_config("cpu").correlation.search_radius_m
+
+
+@pytest.mark.parametrize("kind, name", [("imagery", "canny_cv_check.json"), ("osm", "canny_cv_check_osm.json")])
+def test_the_tuned_settings_are_those_the_check_chose(kind: str, name: str) -> None:
+    import json
+    from dataclasses import asdict
+    from pathlib import Path
+
+    from rslpf.baselines.canny_cv import TUNED
+
+    record = json.loads((Path(__file__).resolve().parents[1] / "benchmarks" / "results" / name).read_text())
+    setting = TUNED[kind]
+    assert asdict(setting.config) == pytest.approx(record["config"])
+    assert (setting.size, setting.resolution, list(setting.tuned_on)) == (
+        record["size"],
+        pytest.approx(record["resolution"]),
+        record["tuned_on"],
+    )
