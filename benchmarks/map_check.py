@@ -7,13 +7,15 @@ For each world and map kind (the simulated overhead imagery with the shipped ima
 the simulated OpenStreetMap map with the OSM weights): ``rslpf.evaluate`` on ``--frames`` scans
 (every ``--every``-th frame), ``--priors-per-frame`` priors each, the map check with
 ``--decoys`` decoys ``--radius`` m away; once on the right map and once on the map shifted by
-``--shift`` (a map of the wrong place: ``--map-shift``). Printed per run: the mean rank of the
-map's quality among its decoys', the Wilcoxon p-value over scans, the verdict, and the mean
-quality on the map and on its decoys; then the share of right maps confirmed and of wrong maps
-confirmed (false confirmations). The test's level (``rslpf.evaluation.map_check.ALPHA``) was
-fixed before any run; nothing here is tuned. Each run's folder is kept under
-``$RSLPF_CACHE/map_check`` (keyed by the code, the weights and the settings), so an interrupted
-benchmark resumes.
+``--shift`` (``--highway-shift`` for highways, whose maps are strips along the road: a map of the
+wrong place, ``--map-shift``; trials whose crop leaves the shifted map are skipped and counted).
+Printed per run: the mean rank of the map's quality among its decoys', the Wilcoxon p-value over
+scans, the verdict, and the mean quality on the map and on its decoys; then the share of right
+maps confirmed and of wrong maps confirmed (false confirmations). The verdict's rule
+(``rslpf.evaluation.map_check``: ``ALPHA`` and ``MIN_RANK``) is the module's; nothing here is
+tuned, though ``MIN_RANK`` was added after a first run of this benchmark. Each run's folder is kept
+under ``$RSLPF_CACHE/map_check`` (keyed by the code, the weights and the settings), so an
+interrupted benchmark resumes.
 """
 
 from __future__ import annotations
@@ -45,11 +47,11 @@ WORLDS = ("urban:2040:1200", "urban:2041:1200", "urban:2042:1200", "urban:2043:1
 
 
 def evaluate_args(world: str, kind: str, args, shift: tuple[float, float] | None) -> list[str]:
-    """``rslpf.evaluate``'s arguments for one run."""
+    """``rslpf.evaluate``'s arguments for one run (a wrong map's run skips the trials off it)."""
     argv = ["--drive", world, "--map", kind, "--every", str(args.every), "--frames", str(args.frames)]
     argv += ["--priors-per-frame", str(args.priors_per_frame), "--map-check", str(args.decoys)]
     argv += ["--map-check-radius", f"{args.radius:g}", "--no-classical", "--figures", "0", "--threads", "1"]
-    return argv + (["--map-shift", f"{shift[0]:g}", f"{shift[1]:g}"] if shift else [])
+    return argv + (["--map-shift", f"{shift[0]:g}", f"{shift[1]:g}", "--allow-partial"] if shift else [])
 
 
 def run_once(argv: list[str]) -> dict:
@@ -100,7 +102,22 @@ def _parser() -> ArgumentParser:
     p.add_argument("--priors-per-frame", type=positive_int, default=5)
     p.add_argument("--decoys", type=positive_int, default=8)
     p.add_argument("--radius", type=positive_float, default=250.0, help="the decoys' distance (m)")
-    p.add_argument("--shift", type=finite_float, nargs=2, default=(0.0, 300.0), metavar=("DX", "DY"))
+    p.add_argument(
+        "--shift",
+        type=finite_float,
+        nargs=2,
+        default=(0.0, 300.0),
+        metavar=("DX", "DY"),
+        help="the wrong map's shift (m)",
+    )
+    p.add_argument(
+        "--highway-shift",
+        type=finite_float,
+        nargs=2,
+        default=(300.0, 0.0),
+        metavar=("DX", "DY"),
+        help="the wrong map's shift for highway worlds (m; their roads run east-west)",
+    )
     p.add_argument("--json", type=output_file, default=None, help="default results/map_check.json")
     return p
 
@@ -112,7 +129,8 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for world in args.worlds:
         for kind in args.maps:
-            for which, shift in (("right", None), ("wrong", tuple(args.shift))):
+            wrong = tuple(args.highway_shift if world.startswith("highway") else args.shift)
+            for which, shift in (("right", None), ("wrong", wrong)):
                 m = run_once(evaluate_args(world, kind, args, shift))
                 rows.append(row(world, kind, which, m))
                 r = rows[-1]

@@ -163,7 +163,7 @@ def test_the_benchmark_runs_right_and_wrong_maps_and_counts_verdicts(tmp_path, m
     monkeypatch.setattr(map_check, "run_once", fake_run)
     out = tmp_path / "mc.json"
     assert map_check.main(["--worlds", "urban:2040:600", "--maps", "osm", "--json", str(out)]) == 0
-    assert len(calls) == 2 and calls[1][-3:] == ["--map-shift", "0", "300"]
+    assert len(calls) == 2 and calls[1][-4:] == ["--map-shift", "0", "300", "--allow-partial"]
     assert calls[0][calls[0].index("--map-check") + 1] == "8" and "--no-classical" in calls[0]
     report = json.loads(out.read_text())
     assert report["summary"] == {"osm": {"right_confirmed": 1.0, "wrong_confirmed": 0.0}}
