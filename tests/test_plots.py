@@ -55,8 +55,8 @@ def test_stage_and_trajectory_figures(tmp_path) -> None:
 
 def test_trajectory_figure_draws_only_the_map_under_the_tracks() -> None:
     from rslpf.evaluation.plots import _map_under
-    from rslpf.maps.raster import MapRaster
     from rslpf.geometry import RasterGeoref
+    from rslpf.maps.raster import MapRaster
 
     # 1000 x 2000 px at 0.5 m/px: x from 100 to 1100 m, y from -300 to 200 m; pixel values = column
     image = np.broadcast_to(np.arange(2000, dtype=np.float32)[None, :, None] / 2000, (1000, 2000, 1)).copy()

@@ -43,7 +43,7 @@ MIN_RANK = 0.75
 
 def decoy_offsets(count: int = 8, radius_m: float = 250.0) -> np.ndarray:
     """(count, 2) map shifts (m, east and north) evenly on a circle of ``radius_m``, the first
-    due east: far enough that no decoy's crop (about 166 m across) overlaps the true place."""
+    due east: at 250 m no decoy's crop (166 m across for the cpu network) overlaps the true place."""
     if count < 1 or not radius_m > 0:
         raise ConfigError(f"decoy_offsets: need count >= 1 and radius_m > 0, got {count}, {radius_m}")
     angles = 2.0 * np.pi * np.arange(count) / count
@@ -112,7 +112,7 @@ def rank_test(
     keep = np.isfinite(claimed) & (usable > 0)
     rank = np.full(claimed.shape, np.nan)
     rank[keep] = below[keep] / usable[keep]
-    ids = [s for s in dict.fromkeys(scans[keep].tolist())]
+    ids = list(dict.fromkeys(scans[keep].tolist()))
     scan_ranks = np.array([rank[keep & (scans == s)].mean() for s in ids])
     diffs = scan_ranks - 0.5
     if diffs.size and np.any(diffs != 0):
