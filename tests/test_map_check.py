@@ -168,3 +168,19 @@ def test_the_benchmark_runs_right_and_wrong_maps_and_counts_verdicts(tmp_path, m
     report = json.loads(out.read_text())
     assert report["summary"] == {"osm": {"right_confirmed": 1.0, "wrong_confirmed": 0.0}}
     assert "right maps confirmed 1 of 1, wrong maps confirmed 0 of 1" in capsys.readouterr().out
+
+
+def test_check_map_on_your_own_scans_confirms_the_map_that_beats_its_decoys() -> None:
+    from rslpf.evaluation.map_check import check_map
+
+    class Sensor:  # quality 0.9 on the map as given, less the further a decoy lies
+        def measure_batch(self, scans, satellite_map, priors, velocities):
+            assert len(velocities) == len(scans) == len(priors)
+            far = np.hypot(*satellite_map.shift)
+            return [_Quality(0.9 - far / 1000 - 0.01 * s) for s in scans]
+
+    priors = np.zeros((11, 3))
+    result = check_map(Sensor(), list(range(11)), _FakeMap(), priors, count=4, radius_m=100.0)
+    assert result["scans"] == 11 and result["decoys"] == 4 and result["radius_m"] == 100.0
+    assert result["rank_mean"] == 1.0 and result["confirmed"]
+    assert result["quality_decoys"] == pytest.approx(result["quality_map"] - 0.1)

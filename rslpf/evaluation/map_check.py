@@ -33,7 +33,7 @@ from ..data.drive import frame_velocity
 from ..errors import ConfigError, OutsideMapError
 from ..memory import HeapTrimmer
 
-__all__ = ["ALPHA", "MIN_RANK", "decoy_offsets", "decoy_qualities", "rank_test"]
+__all__ = ["ALPHA", "MIN_RANK", "check_map", "decoy_offsets", "decoy_qualities", "qualities", "rank_test"]
 
 #: The test's level: the map is confirmed when the scans beat its decoys at p < ALPHA ...
 ALPHA = 0.01
@@ -48,6 +48,49 @@ def decoy_offsets(count: int = 8, radius_m: float = 250.0) -> np.ndarray:
         raise ConfigError(f"decoy_offsets: need count >= 1 and radius_m > 0, got {count}, {radius_m}")
     angles = 2.0 * np.pi * np.arange(count) / count
     return radius_m * np.column_stack([np.cos(angles), np.sin(angles)])
+
+
+def qualities(sensor, scans: list, satellite_map, priors: np.ndarray, velocities: list | None = None) -> np.ndarray:
+    """``quality()`` of each scan measured at its prior (N, 3) on ``satellite_map``, in one batch:
+    (N,), NaN where the crop leaves the map (those measured one by one, so only they are lost)."""
+    velocities = velocities if velocities is not None else [None] * len(scans)
+    try:
+        return np.array([m.quality() for m in sensor.measure_batch(scans, satellite_map, priors, velocities)])
+    except OutsideMapError:
+        out = np.full(len(scans), np.nan)
+        for k, (scan, v) in enumerate(zip(scans, velocities, strict=True)):
+            try:
+                out[k] = sensor.measure(scan, satellite_map, priors[k], v).quality()
+            except OutsideMapError:
+                pass
+        return out
+
+
+def check_map(
+    sensor,
+    scans: list,
+    satellite_map,
+    priors: np.ndarray,
+    velocities: list | None = None,
+    count: int = 8,
+    radius_m: float = 250.0,
+) -> dict:
+    """The map check for your own scans: is ``satellite_map`` the map of where they were taken?
+    Each scan (a ``RadarScan`` or Cartesian image) is measured at its prior pose (N, 3; world
+    metres and radians, e.g. your estimator's prediction) on the map and on ``count`` decoys
+    ``radius_m`` metres away; ``rank_test``'s figures, each scan its own group (scans from one
+    stretch of road are not independent: see the module's note). Costs ``count + 1``
+    localisations per scan."""
+    priors = np.asarray(priors, float).reshape(-1, 3)
+    claimed = qualities(sensor, scans, satellite_map, priors, velocities)
+    offsets = decoy_offsets(count, radius_m)
+    decoys = np.column_stack(
+        [
+            qualities(sensor, scans, satellite_map.shifted(float(dx), float(dy)), priors, velocities)
+            for dx, dy in offsets
+        ]
+    )
+    return dict(rank_test(claimed, decoys, np.arange(len(scans))), radius_m=float(radius_m))
 
 
 def decoy_qualities(
@@ -75,14 +118,7 @@ def decoy_qualities(
         vels = [frame_velocity(drive, int(frames[k])) for k in idx]
         for j, decoy in enumerate(maps):
             t0 = time.perf_counter()
-            try:
-                out[idx, j] = [m.quality() for m in sensor.measure_batch(scans, decoy, priors[idx], vels)]
-            except OutsideMapError:  # trial by trial, so that only the crops off the map are lost
-                for k, scan, v in zip(idx, scans, vels, strict=True):
-                    try:
-                        out[k, j] = sensor.measure(scan, decoy, priors[k], v).quality()
-                    except OutsideMapError:
-                        pass
+            out[idx, j] = qualities(sensor, scans, decoy, priors[idx], vels)
             seconds += time.perf_counter() - t0
             calls += idx.size
     return out, 1e3 * seconds / max(calls, 1)
