@@ -51,6 +51,7 @@ from rslpf.cache import cache_root, digest, read_npz, write_npz, write_report  #
 from rslpf.cli import (  # noqa: E402
     ArgumentParser,
     cli_main,
+    command_line,
     float_in,
     int_at_least,
     non_negative_float,
@@ -569,7 +570,7 @@ def main(argv: list[str] | None = None) -> int:
         measurements_made=measurer.made,
         measurements_reused=measurer.reused,
         seconds=seconds,
-        command="python benchmarks/faults.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+        command=command_line("python benchmarks/faults.py", argv),
     )
     write_report(args.json, record)
     return 0

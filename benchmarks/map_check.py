@@ -34,6 +34,7 @@ from rslpf.cache import cache_root, digest, write_report  # noqa: E402
 from rslpf.cli import (  # noqa: E402
     ArgumentParser,
     cli_main,
+    command_line,
     finite_float,
     int_at_least,
     output_file,
@@ -166,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
             rows=rows,
             summary=summary,
             seconds=seconds,
-            command="python benchmarks/map_check.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+            command=command_line("python benchmarks/map_check.py", argv),
         ),
     )
     return 0

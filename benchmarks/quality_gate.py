@@ -53,6 +53,7 @@ from rslpf.cache import cache_root, write_report  # noqa: E402
 from rslpf.cli import (  # noqa: E402
     ArgumentParser,
     cli_main,
+    command_line,
     existing_file,
     float_in,
     int_at_least,
@@ -228,7 +229,7 @@ def main(argv: list[str] | None = None) -> int:
             suite=str(args.suite) if args.suite else None,
             suite_right_untrusted=suite_untrusted,
             seconds=seconds,
-            command="python benchmarks/quality_gate.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+            command=command_line("python benchmarks/quality_gate.py", argv),
         ),
     )
     return 0

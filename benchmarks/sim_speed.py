@@ -33,7 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from radar_calibration import candidate  # noqa: E402
 
 from rslpf.cache import write_report  # noqa: E402
-from rslpf.cli import ArgumentParser, cli_main, int_at_least, non_negative_int, output_file  # noqa: E402
+from rslpf.cli import ArgumentParser, cli_main, command_line, int_at_least, non_negative_int, output_file  # noqa: E402
 from rslpf.errors import ConfigError  # noqa: E402
 from rslpf.sim.compare_real import scan_statistics  # noqa: E402
 from rslpf.sim.radar import RadarConfig, RadarSimulator, with_overrides  # noqa: E402
@@ -210,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
             "checks": {"min_correlation": MIN_CORRELATION, "structure_tolerance": STRUCTURE_TOLERANCE},
             "rows": rows,
             "seconds": time.perf_counter() - t0,
-            "command": " ".join(["python benchmarks/sim_speed.py", *(sys.argv[1:] if argv is None else argv)]),
+            "command": command_line("python benchmarks/sim_speed.py", argv),
         },
     )
     print(f"wrote {args.json}")

@@ -22,7 +22,6 @@ of a serial run at the same thread count.
 
 from __future__ import annotations
 
-import argparse
 import inspect
 import json
 import sys
@@ -43,8 +42,9 @@ from rslpf.cache import atomic_path, cache_root, digest, write_report  # noqa: E
 from rslpf.cli import (  # noqa: E402
     ArgumentParser,
     cli_main,
-    finite_float,
+    command_line,
     int_at_least,
+    name_value,
     non_negative_int,
     output_file,
     positive_float,
@@ -85,12 +85,8 @@ def gnss_offset(name: str) -> list[float] | None:
     return mean_offset(drive.gnss, drive.poses)
 
 
-def setting_argument(text: str) -> tuple[str, float]:
-    """``NAME=VALUE`` of ``--set``: one of ``SETTINGS`` and a finite number."""
-    name, sep, value = text.partition("=")
-    if not sep or name not in SETTINGS:
-        raise argparse.ArgumentTypeError(f"expected NAME=VALUE with NAME one of {', '.join(SETTINGS)}, got {text!r}")
-    return name, finite_float(value)
+#: ``NAME=VALUE`` of ``--set``: one of ``SETTINGS`` and a finite number.
+setting_argument = name_value({name: float for name in SETTINGS})
 
 
 def run_world(name: str, particles: int, seed: int, settings: dict[str, float] | None = None) -> dict:
@@ -310,7 +306,7 @@ def main(argv: list[str] | None = None) -> int:
             worlds=records,
             summary=summary,
             seconds=seconds,
-            command="python benchmarks/worlds.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+            command=command_line("python benchmarks/worlds.py", argv),
         ),
     )
     return 0

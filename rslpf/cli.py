@@ -17,7 +17,9 @@ Validators (each ``str -> value``, for ``add_argument(type=...)``): ``positive_i
 ``finite_float``, ``float_in(low, high, ...)`` and ``probability`` ([0, 1]),
 ``existing_file``, ``existing_folder``, ``output_folder`` (creatable and writable; created by
 the command, not here), ``output_file`` (not a folder, its folder creatable and writable) and
-``torch_device`` (a device this torch build has: ``cuda`` on a CPU-only build is refused).
+``torch_device`` (a device this torch build has: ``cuda`` on a CPU-only build is refused);
+``name_value(fields)`` for ``NAME=VALUE`` settings. ``command_line`` is how a command's record
+files write the command that made them.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ import math
 import os
 import sys
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import NoReturn, ParamSpec
 
@@ -158,6 +160,38 @@ def float_in(
 
     check.__name__ = f"float_in_{interval}"
     return check
+
+
+def name_value(
+    fields: Mapping[str, type] | Callable[[], Mapping[str, type]],
+) -> Callable[[str], tuple[str, float]]:
+    """A validator of ``NAME=VALUE``: NAME one of ``fields`` (name -> ``int`` or ``float``, or a
+    function giving them, called when a value is parsed), VALUE a finite number (whole for an
+    ``int`` field). Returns ``(name, value)``."""
+
+    def check(text: str) -> tuple[str, float]:
+        allowed = fields() if callable(fields) else fields
+        name, sep, value = text.partition("=")
+        name = name.strip()
+        if not sep or name not in allowed:
+            raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=VALUE with NAME one of {', '.join(allowed)}")
+        try:
+            number = float(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r}: {value!r} is not a number") from None
+        if not math.isfinite(number):
+            raise argparse.ArgumentTypeError(f"{text!r}: must be a finite number")
+        if allowed[name] is int and number != int(number):
+            raise argparse.ArgumentTypeError(f"{text!r}: {name} is an integer")
+        return name, number
+
+    return check
+
+
+def command_line(prog: str, argv: Sequence[str] | None) -> str:
+    """The command as typed: ``prog`` (e.g. ``python benchmarks/worlds.py``) and its arguments
+    (``argv``, or the process's own when None)."""
+    return " ".join([prog, *(sys.argv[1:] if argv is None else argv)])
 
 
 def positive_float(text: str) -> float:

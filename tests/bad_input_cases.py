@@ -600,7 +600,10 @@ BENCHMARK_CASES = [
         (("--split", "train"), "argument --split: invalid choice: 'train'"),
         (("--urban-length", "0"), "argument --urban-length: must be a number > 0, got '0'"),
         (("--particles", "1"), "argument --particles: must be an integer >= 2, got '1'"),
-        (("--set", "particles=5"), "argument --set: expected NAME=VALUE with NAME one of likelihood_exponent"),
+        (
+            ("--set", "particles=5"),
+            "argument --set: 'particles=5': expected NAME=VALUE with NAME one of likelihood_exponent",
+        ),
         (("--set", "likelihood_exponent=x"), "argument --set: "),
         (("--json", "{folder}"), "argument --json: "),
     ),

@@ -121,3 +121,29 @@ def test_cli_main_turns_them_into_status_2(capsys: pytest.CaptureFixture[str]) -
 
     assert main(["--rate", "2"]) == 2
     assert capsys.readouterr().err == "error: argument --rate: must be in [0, 1], got '2' (see --help)\n"
+
+
+def test_name_value_settings() -> None:
+    check = cli.name_value({"gain": float, "bins": int})
+    assert check("gain=1.5") == ("gain", 1.5) and check(" bins =3") == ("bins", 3.0)
+    cases = {
+        "gain": "expected NAME=VALUE with NAME one of gain, bins",
+        "other=1": "expected NAME=VALUE",
+        "gain=x": "'x' is not a number",
+        "gain=inf": "must be a finite number",
+        "bins=2.5": "bins is an integer",
+    }
+    for text, message in cases.items():
+        with pytest.raises(argparse.ArgumentTypeError, match=message):
+            check(text)
+    fields = {"late": float}
+    lazy = cli.name_value(lambda: fields)  # the fields are read when a value is parsed
+    fields["later"] = int
+    assert lazy("later=4") == ("later", 4.0)
+
+
+def test_command_line() -> None:
+    import sys
+
+    assert cli.command_line("python benchmarks/x.py", ["--a", "1"]) == "python benchmarks/x.py --a 1"
+    assert cli.command_line("prog", None) == " ".join(["prog", *sys.argv[1:]])

@@ -29,9 +29,8 @@ import time
 
 import numpy as np
 
-from ..data.drive import frame_velocity
 from ..errors import ConfigError, OutsideMapError
-from ..memory import HeapTrimmer
+from .perframe import trial_batches
 
 __all__ = ["ALPHA", "MIN_RANK", "check_map", "decoy_offsets", "decoy_qualities", "qualities", "rank_test"]
 
@@ -99,23 +98,11 @@ def decoy_qualities(
     """Each trial's ``quality()`` on the drive's map shifted by each offset: (T, K), NaN where
     the decoy's crop leaves the map; and the milliseconds per localisation. ``frames`` (T,) and
     ``priors`` (T, 3) are the evaluation's trials; each scan is read once per batch."""
-    from tqdm import tqdm
-
     offsets = np.asarray(offsets, float).reshape(-1, 2)
     maps = [drive.satellite.shifted(float(dx), float(dy)) for dx, dy in offsets]
     out = np.full((frames.size, len(maps)), np.nan)
-    trim_heap = HeapTrimmer()
     seconds, calls = 0.0, 0
-    last = None
-    for start in tqdm(range(0, frames.size, batch_size), desc=f"map check {drive.name}"):
-        trim_heap()
-        idx = np.arange(start, min(start + batch_size, frames.size))
-        scans = []
-        for k in idx:
-            if last is None or last[0] != int(frames[k]):
-                last = (int(frames[k]), drive.scan(int(frames[k])))
-            scans.append(last[1])
-        vels = [frame_velocity(drive, int(frames[k])) for k in idx]
+    for idx, scans, vels, _ in trial_batches(drive, frames, batch_size, f"map check {drive.name}"):
         for j, decoy in enumerate(maps):
             t0 = time.perf_counter()
             out[idx, j] = qualities(sensor, scans, decoy, priors[idx], vels)

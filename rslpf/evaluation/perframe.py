@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,7 @@ __all__ = [
     "draw_priors",
     "draw_trials",
     "predict",
+    "trial_batches",
     "score",
     "block",
     "per_scan",
@@ -78,19 +80,18 @@ def draw_trials(
     return np.repeat(frames, per_frame), priors
 
 
-def predict(drive, sensor, frames: np.ndarray, priors: np.ndarray, batch_size: int = 4, progress: bool = True) -> dict:
-    """Pass 1: run the sensor model on each frame (a frame listed several times in a row, once
-    per prior, is read once); returns arrays keyed like predictions.npz."""
+def trial_batches(
+    drive, frames: np.ndarray, batch_size: int, desc: str, progress: bool = True
+) -> Iterator[tuple[np.ndarray, list, list, float]]:
+    """The trials of ``frames`` (a frame listed several times in a row, once per prior, is read
+    once) in batches of ``batch_size``, with a progress bar and the heap handed back between
+    batches: (indices into ``frames``, their scans, their velocities, seconds spent reading the
+    scans)."""
     from tqdm import tqdm
 
-    est = np.full((frames.size, 3), np.nan)
-    soft = np.full((frames.size, 3), np.nan)
-    quality = np.full(frames.size, np.nan)
-    ms = np.full(frames.size, np.nan)
-    ms_data = np.full(frames.size, np.nan)
     last = None
     trim_heap = HeapTrimmer()
-    for start in tqdm(range(0, frames.size, batch_size), desc=f"evaluate {drive.name}", disable=not progress):
+    for start in tqdm(range(0, frames.size, batch_size), desc=desc, disable=not progress):
         trim_heap()
         idx = np.arange(start, min(start + batch_size, frames.size))
         t0 = time.perf_counter()
@@ -99,8 +100,20 @@ def predict(drive, sensor, frames: np.ndarray, priors: np.ndarray, batch_size: i
             if last is None or last[0] != int(frames[k]):
                 last = (int(frames[k]), drive.scan(int(frames[k])))
             scans.append(last[1])
+        read_s = time.perf_counter() - t0
+        yield idx, scans, [frame_velocity(drive, int(frames[k])) for k in idx], read_s
+
+
+def predict(drive, sensor, frames: np.ndarray, priors: np.ndarray, batch_size: int = 4, progress: bool = True) -> dict:
+    """Pass 1: run the sensor model on each frame (a frame listed several times in a row, once
+    per prior, is read once); returns arrays keyed like predictions.npz."""
+    est = np.full((frames.size, 3), np.nan)
+    soft = np.full((frames.size, 3), np.nan)
+    quality = np.full(frames.size, np.nan)
+    ms = np.full(frames.size, np.nan)
+    ms_data = np.full(frames.size, np.nan)
+    for idx, scans, vels, read_s in trial_batches(drive, frames, batch_size, f"evaluate {drive.name}", progress):
         t1 = time.perf_counter()
-        vels = [frame_velocity(drive, int(frames[k])) for k in idx]
         try:
             meas = sensor.measure_batch(scans, drive.satellite, priors[idx], vels)
         except OutsideMapError:  # measure frame by frame so that only the off-map ones are lost
@@ -120,7 +133,7 @@ def predict(drive, sensor, frames: np.ndarray, priors: np.ndarray, batch_size: i
             soft[k] = [m.prior_pose[0] + d[0], m.prior_pose[1] + d[1], m.heading]
             quality[k] = m.quality()
             ms[k] = 1e3 * (t2 - t1) / idx.size
-            ms_data[k] = 1e3 * (t1 - t0) / idx.size
+            ms_data[k] = 1e3 * read_s / idx.size
     return dict(frames=frames, priors=priors, estimate=est, soft=soft, quality=quality, ms=ms, ms_data=ms_data)
 
 

@@ -36,6 +36,7 @@ from dataclasses import dataclass, fields, replace
 import cv2
 import numpy as np
 
+from ..cli import name_value
 from ..errors import ConfigError, ShapeError
 from ..geometry import as_poses
 from ..radar.scan import RadarScan
@@ -239,19 +240,7 @@ def radar_from_settings(pairs: list[tuple[str, float]]) -> RadarConfig:
 
 def parse_setting(text: str) -> tuple[str, float]:
     """An argparse type for ``--radar NAME=VALUE`` (a RadarConfig physics field and a number)."""
-    name, sep, value = text.partition("=")
-    name, allowed = name.strip(), _settings()
-    if not sep or name not in allowed:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected NAME=VALUE with NAME one of {', '.join(allowed)}")
-    try:
-        number = float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: {value!r} is not a number") from None
-    if not np.isfinite(number):
-        raise argparse.ArgumentTypeError(f"{text!r}: must be a finite number")
-    if allowed[name] is int and number != int(number):
-        raise argparse.ArgumentTypeError(f"{text!r}: {name} is an integer")
-    return name, number
+    return name_value(_settings)(text)
 
 
 def add_radar_option(parser: argparse.ArgumentParser, what: str = "for calibration") -> None:

@@ -36,7 +36,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from ..cache import write_report
-from ..cli import ArgumentParser, cli_main, int_at_least, output_folder
+from ..cli import ArgumentParser, cli_main, command_line, int_at_least, output_folder
 from ..errors import RslpfError
 from ..net.rescore import DEFAULT_HEADING_MODE
 from ..sim import SIM_VERSION
@@ -273,7 +273,7 @@ def main(argv: list[str] | None = None) -> int:
         "steps": done,
         "validation": _validation(out),
         "minutes": round((time.perf_counter() - t0) / 60.0, 2),
-        "command": " ".join(["python -m rslpf.training.retrain", *(sys.argv[1:] if argv is None else argv)]),
+        "command": command_line("python -m rslpf.training.retrain", argv),
     }
     write_report(out / "retrain.json", report)
     print(f"wrote {out / 'retrain.json'}: {len(steps)} steps, {sum(1 for d in done.values() if 'minutes' in d)} run")
