@@ -82,6 +82,12 @@ __all__ = [
 ]
 
 
+#: The blur (m) of the trials' prior box in the ``within_prior`` estimate (the map's registration
+#: error can put the truth, seen in the map, just outside the box): the best of 0, 1, 2, 4 and 8 m
+#: on simulated validation worlds, imagery and OSM pooled (``benchmarks/prior_box.py``).
+PRIOR_SIGMA_M = 2.0
+
+
 @dataclass(frozen=True)
 class EvalConfig:
     """What an evaluation ran with (written beside its outputs)."""
@@ -110,6 +116,7 @@ class EvalConfig:
     radar: tuple[tuple[str, float], ...] = ()  # a simulated drive's radar settings other than the simulator's
     map_check: int = 0  # decoys of the map check (rslpf.evaluation.map_check); 0: no check
     map_check_radius_m: float = 250.0  # how far the decoys are shifted (m)
+    prior_sigma_m: float = PRIOR_SIGMA_M  # the within_prior estimate's blur of the prior's box (m)
 
 
 def parse_args(argv: list[str] | None) -> EvalConfig:
@@ -186,6 +193,13 @@ def parse_args(argv: list[str] | None) -> EvalConfig:
     p.add_argument(
         "--map-check-radius", type=positive_float, default=250.0, help="how far the map check's decoys lie (m)"
     )
+    p.add_argument(
+        "--prior-sigma",
+        type=non_negative_float,
+        default=PRIOR_SIGMA_M,
+        help="the within-prior estimate: the surface's mode under the trials' prior, their offset box blurred by "
+        "a Gaussian of this sigma (m; 0: the hard box)",
+    )
     add_radar_option(p, "for a simulated drive (e.g. a candidate simulator; the shipped weights saw none)")
     a = p.parse_args(argv)
     if a.map and a.satellite:
@@ -204,6 +218,7 @@ def parse_args(argv: list[str] | None) -> EvalConfig:
         frames=a.frames,
         seed=a.seed,
         max_offset_m=a.max_offset,
+        prior_sigma_m=a.prior_sigma,
         figures=a.figures,
         device=a.device,
         satellite=None if a.satellite is None else str(a.satellite),
@@ -259,9 +274,16 @@ def _print_report(cfg: EvalConfig, drive, sensor, metrics: dict, scans: list[dic
     if "canny_cv" in metrics:
         rows["Canny edges + CV"] = metrics["canny_cv"]
     rows["RSL-Net"] = metrics
+    if "within_prior" in metrics:
+        rows["RSL-Net, in prior box"] = metrics["within_prior"]
     if "map_frame" in metrics:
         rows["RSL-Net, map's frame"] = {**metrics["map_frame"], "e_xy_max": None}
     print(format_table(rows))
+    if "within_prior" in metrics:
+        print(
+            f"in prior box: the surface's mode under the trials' prior (offsets uniform within {cfg.max_offset_m:g} m "
+            f"in x and y, blurred by {cfg.prior_sigma_m:g} m)"
+        )
     if "map_frame" in metrics:
         print("map's frame: against the truth as the simulated map shows it (its georeferencing error taken out)")
     if scans:
@@ -348,7 +370,8 @@ def main(argv: list[str] | None = None) -> int:
     with made_folder(out):
         write_report(out / "config.json", asdict(cfg))
         pred_path = out / "predictions.npz"
-        pred = predict(drive, sensor, trial_frames, priors, cfg.batch_size)
+        box = (cfg.max_offset_m, cfg.prior_sigma_m)
+        pred = predict(drive, sensor, trial_frames, priors, cfg.batch_size, prior_box=box)
         with atomic_path(pred_path) as tmp:
             np.savez(tmp, **pred)
         pred = dict(np.load(pred_path))

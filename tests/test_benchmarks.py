@@ -28,6 +28,7 @@ import canny_cv_check  # noqa: E402
 import compare  # noqa: E402
 import fixed_lag  # noqa: E402
 import heading_search  # noqa: E402
+import prior_box  # noqa: E402
 import speed  # noqa: E402
 
 
@@ -355,6 +356,18 @@ class TestFixedLag:
         assert whole["fixed_lag"] == pytest.approx(res["batch"], abs=0.05)  # a lag longer than the drive
         assert np.isfinite([short["fixed_lag"], short["online"]]).all() and short["ms_per_frame"] > 0
         assert "batch, whole drive" in capsys.readouterr().out
+
+
+class TestPriorBox:
+    def test_rows_and_main(self, tmp_path: Path, capsys) -> None:
+        out = tmp_path / "box.json"
+        argv = ["--worlds", "urban:3:300", "--maps", "osm", "--frames", "2", "--every", "5"]
+        assert prior_box.main([*argv, "--priors-per-frame", "2", "--sigmas", "0", "2", "--json", str(out)]) == 0
+        res = json.loads(out.read_text())
+        (row,) = res["rows"]
+        assert row["trials"] == 4 and set(row["e_xy_mean"]) == {"mode", "box sigma=0", "box sigma=2"}
+        assert all(0 <= v < 100 for v in row["e_xy_mean"].values())
+        assert res["summary"]["osm"] == row["e_xy_mean"] and "mean of 1" in capsys.readouterr().out
 
 
 class TestCannyCheck:

@@ -81,6 +81,12 @@ def test_cli_writes_metrics_and_figures(tmp_path, monkeypatch) -> None:
     assert metrics["frames"] == 6
     assert "e_xy_mean" in metrics["map_frame"]  # simulated maps record their georeferencing error
     assert len(list(out.glob("frame_*.png"))) == 1
+    # the estimate under the trials' prior: offsets kept near the box (21.66 m, blurred by 2 m)
+    assert metrics["within_prior"]["frames"] == 6
+    pred = np.load(out / "predictions.npz")
+    offsets = np.abs(pred["within_prior"][:, :2] - pred["priors"][:, :2])
+    assert np.all(offsets <= 21.66 + 3 * 2.0)
+    np.testing.assert_allclose(pred["within_prior"][:, 2], pred["estimate"][:, 2])
 
 
 def test_trials_share_their_offsets_across_scans() -> None:

@@ -62,3 +62,56 @@ class TestMeasurement:
         grid, scores = m.grid_x, m.log_surface
         hot = Measurement.from_scores(PRIOR, grid, grid, scores, m.headings, np.log(m.rotation_probs), 4.0, 1.0)
         assert hot.covariance(15)[0, 0] > 3 * m.covariance(15)[0, 0]
+
+
+class TestBoxPrior:
+    """The posterior mode under the trials' prior: a uniform box, optionally blurred."""
+
+    def two_peaks(self) -> Measurement:
+        """A strong peak 30 m east (outside a 20 m box) and a weaker one 10 m west."""
+        grid = np.arange(-40.0, 40.0 + 1e-9, 1.0)
+        gx, gy = np.meshgrid(grid, grid)
+        strong = -0.5 * (((gx - 30.2) / 1.5) ** 2 + ((gy - 2.0) / 1.5) ** 2)
+        weak = -0.5 * (((gx + 10.3) / 1.5) ** 2 + ((gy + 5.0) / 1.5) ** 2) - 3.0
+        headings = PRIOR[2] + np.radians(np.arange(-22, 23, 1.0))
+        return Measurement.from_scores(PRIOR, grid, grid, np.logaddexp(strong, weak), headings, np.zeros(45))
+
+    def test_peak_inside_box_is_the_mode(self) -> None:
+        m = gaussian_measurement()
+        np.testing.assert_allclose(m.offset_within(20.0), m.offset, atol=1e-9)
+        np.testing.assert_allclose(m.offset_within(20.0, 2.0), m.offset, atol=1e-9)
+        np.testing.assert_allclose(m.pose_within(20.0), m.pose, atol=1e-9)
+
+    def test_hard_box_takes_the_peak_inside(self) -> None:
+        m = self.two_peaks()
+        np.testing.assert_allclose(m.offset, [30.2, 2.0], atol=0.1)
+        np.testing.assert_allclose(m.offset_within(20.0), [-10.3, -5.0], atol=0.1)
+        np.testing.assert_allclose(m.pose_within(20.0)[:2], PRIOR[:2] + [-10.3, -5.0], atol=0.1)
+        assert m.pose_within(20.0)[2] == m.heading
+
+    def test_blur_reaches_just_past_the_edge(self) -> None:
+        # A lone peak 1.5 m outside the box: the hard box stops at its edge; with a blur of 2 m
+        # the mode lies between the edge and the peak (the prior falls by ~1.5 nats over it).
+        m = gaussian_measurement(mu=(21.5, 0.0), sx=1.0, sy=1.0)
+        assert m.offset_within(20.0)[0] == pytest.approx(20.0)
+        assert 20.5 < m.offset_within(20.0, 2.0)[0] < 21.5
+        # and a peak 10 m outside is not rescued by that blur (the prior falls as a Gaussian).
+        far = self.two_peaks()
+        np.testing.assert_allclose(far.offset_within(20.0, 2.0), [-10.3, -5.0], atol=0.1)
+
+    def test_log_prior_shape_and_values(self) -> None:
+        m = gaussian_measurement()
+        hard = m.log_box_prior(10.0)
+        assert hard.shape == m.log_surface.shape
+        assert hard[40, 40] == 0.0 and hard[40, 51] == -np.inf and hard[40, 50] == 0.0
+        soft = m.log_box_prior(10.0, 3.0)
+        assert np.isfinite(soft).all()
+        # at the edge the blurred box holds half the mass of its middle
+        assert soft[40, 50] - soft[40, 40] == pytest.approx(np.log(0.5), abs=1e-3)
+
+    @pytest.mark.parametrize("args", [(-1.0, 0.0), (10.0, -1.0), (np.inf, 0.0), (10.0, np.nan)])
+    def test_bad_arguments(self, args) -> None:
+        from rslpf.errors import ShapeError
+
+        with pytest.raises(ShapeError, match="box prior"):
+            gaussian_measurement().offset_within(*args)

@@ -104,10 +104,21 @@ def trial_batches(
         yield idx, scans, [frame_velocity(drive, int(frames[k])) for k in idx], read_s
 
 
-def predict(drive, sensor, frames: np.ndarray, priors: np.ndarray, batch_size: int = 4, progress: bool = True) -> dict:
+def predict(
+    drive,
+    sensor,
+    frames: np.ndarray,
+    priors: np.ndarray,
+    batch_size: int = 4,
+    progress: bool = True,
+    prior_box: tuple[float, float] | None = None,
+) -> dict:
     """Pass 1: run the sensor model on each frame (a frame listed several times in a row, once
-    per prior, is read once); returns arrays keyed like predictions.npz."""
+    per prior, is read once); returns arrays keyed like predictions.npz. With ``prior_box`` =
+    (the bound of the trials' prior offsets, its blur; m) also ``within_prior``: each surface's
+    mode under that prior (``Measurement.pose_within``), the estimate that uses what the prior says."""
     est = np.full((frames.size, 3), np.nan)
+    within = np.full((frames.size, 3), np.nan)
     soft = np.full((frames.size, 3), np.nan)
     quality = np.full(frames.size, np.nan)
     ms = np.full(frames.size, np.nan)
@@ -129,12 +140,17 @@ def predict(drive, sensor, frames: np.ndarray, priors: np.ndarray, batch_size: i
             if m is None:
                 continue
             est[k] = m.pose
+            if prior_box is not None:
+                within[k] = m.pose_within(*prior_box)
             d = m.offset_expectation
             soft[k] = [m.prior_pose[0] + d[0], m.prior_pose[1] + d[1], m.heading]
             quality[k] = m.quality()
             ms[k] = 1e3 * (t2 - t1) / idx.size
             ms_data[k] = 1e3 * read_s / idx.size
-    return dict(frames=frames, priors=priors, estimate=est, soft=soft, quality=quality, ms=ms, ms_data=ms_data)
+    out = dict(frames=frames, priors=priors, estimate=est, soft=soft, quality=quality, ms=ms, ms_data=ms_data)
+    if prior_box is not None:
+        out["within_prior"] = within
+    return out
 
 
 def score(pred: dict, truth: np.ndarray, map_alignment: MapAlignment | None = None) -> dict:
@@ -151,6 +167,8 @@ def score(pred: dict, truth: np.ndarray, map_alignment: MapAlignment | None = No
             if k.startswith("e_") or k.startswith("within")
         }
     out["soft_argmax"] = {k: v for k, v in summarise(pred["soft"], gt).items() if k.startswith("e_")}
+    if "within_prior" in pred:
+        out["within_prior"] = block(pred["within_prior"], gt)
     out["prior"] = block(pred["priors"], gt)
     ratios = ratio_under_threshold(pred["estimate"], gt, THRESHOLDS_M)
     out["ratio_thresholds_m"] = THRESHOLDS_M.tolist()

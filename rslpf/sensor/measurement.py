@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.special import logsumexp
+from scipy.special import logsumexp, ndtr
 
 from ..errors import ShapeError
 from ..geometry import as_poses, wrap_angle
@@ -189,10 +189,12 @@ class Measurement:
         return np.where(finite, out, self.log_floor).reshape(arr.shape[:-1])
 
     # -- point estimates -----------------------------------------------------------------
-    def _refined_peak(self, i: int, j: int) -> np.ndarray:
-        """Offset (m) of the surface peak at cell (row i, column j), refined by parabolas."""
-        dj = _parabolic_peak(self.log_surface[i, :], j)
-        di = _parabolic_peak(self.log_surface[:, j], i)
+    def _refined_peak(self, i: int, j: int, log_values: np.ndarray | None = None) -> np.ndarray:
+        """Offset (m) of the peak at cell (row i, column j) of ``log_values`` (default the
+        log-surface), refined by parabolas."""
+        values = self.log_surface if log_values is None else log_values
+        dj = _parabolic_peak(values[i, :], j)
+        di = _parabolic_peak(values[:, j], i)
         sx, sy = self.grid_x[1] - self.grid_x[0], self.grid_y[1] - self.grid_y[0]
         return np.array([self.grid_x[j] + dj * sx, self.grid_y[i] + di * sy])
 
@@ -201,6 +203,39 @@ class Measurement:
         """The mode of the surface (m, east/north), refined to sub-cell by parabolas."""
         i, j = np.unravel_index(int(np.argmax(self.log_surface)), self.log_surface.shape)
         return self._refined_peak(int(i), int(j))
+
+    def log_box_prior(self, max_offset_m: float, sigma_m: float = 0.0) -> np.ndarray:
+        """log prior (Sy, Sx) of the surface's cells, up to a constant: the offset d uniform on
+        the box |d_x|, |d_y| <= ``max_offset_m`` (m) blurred by an isotropic Gaussian of
+        ``sigma_m`` (m; the map's registration error and the like, which can put the truth seen
+        in the map just outside the box). ``sigma_m`` 0: the hard box, -inf outside it."""
+        if not (max_offset_m >= 0 and sigma_m >= 0 and np.isfinite(max_offset_m) and np.isfinite(sigma_m)):
+            raise ShapeError(f"box prior: need finite max_offset_m, sigma_m >= 0, got {max_offset_m}, {sigma_m}")
+
+        def axis(d: np.ndarray) -> np.ndarray:
+            if sigma_m == 0.0:
+                return np.where(np.abs(d) <= max_offset_m, 0.0, -np.inf)
+            mass = ndtr((max_offset_m - d) / sigma_m) - ndtr((-max_offset_m - d) / sigma_m)
+            return np.log(np.maximum(mass, 1e-300))
+
+        return axis(self.grid_y)[:, None] + axis(self.grid_x)[None, :]
+
+    def offset_within(self, max_offset_m: float, sigma_m: float = 0.0) -> np.ndarray:
+        """The posterior mode (m, east/north) of the offset under ``log_box_prior(max_offset_m,
+        sigma_m)``: the argmax of surface times prior, refined by parabolas. A box that holds no
+        cell centre (hard prior) gives the cell nearest the prior."""
+        post = self.log_surface + self.log_box_prior(max_offset_m, sigma_m)
+        if not np.isfinite(post).any():
+            j, i = np.argmin(np.abs(self.grid_x)), np.argmin(np.abs(self.grid_y))
+            return np.array([self.grid_x[j], self.grid_y[i]])
+        i, j = np.unravel_index(int(np.argmax(post)), post.shape)
+        return self._refined_peak(int(i), int(j), post)
+
+    def pose_within(self, max_offset_m: float, sigma_m: float = 0.0) -> np.ndarray:
+        """The pose (x, y, theta) (world frame) of ``offset_within``; the heading is ``heading``
+        (the heading grid spans the heading prior's support already)."""
+        d = self.offset_within(max_offset_m, sigma_m)
+        return np.array([self.prior_pose[0] + d[0], self.prior_pose[1] + d[1], self.heading])
 
     @property
     def offset_expectation(self) -> np.ndarray:

@@ -1,0 +1,141 @@
+"""Should a per-frame estimate use what the trial's prior says? The surface's mode over the whole
+search space (+-83 m) against its mode under the trials' prior (the offset uniform on the box of
+``--max-offset``, blurred by a Gaussian of sigma for the map's registration error), on simulated
+validation worlds.
+
+``python benchmarks/prior_box.py [--worlds urban:2060:1200 ...] [--maps imagery osm] [--sigmas 0 2 4]``
+
+``rslpf.evaluate``'s protocol on each world and map kind (``--frames`` scans every ``--every``-th
+frame, ``--priors-per-frame`` priors each, the same offsets for every scan, seed 0; the shipped
+weights for the map, their default heading mode). Each trial's surface is scored once per
+estimate: ``mode`` (``Measurement.pose``: the likelihood's mode, the paper's estimate) and
+``box sigma=S`` (``Measurement.pose_within(max_offset, S)``; S = 0 is the hard box). Printed: mean
+and median e_xy of each estimate per world and map, and their means over the worlds of each map
+kind; written to ``results/prior_box.json``. Seeds 2060-2069 are validation seeds no other choice
+or benchmark uses.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from common import markdown_table  # noqa: E402
+
+from rslpf.cache import write_report  # noqa: E402
+from rslpf.cli import (  # noqa: E402
+    ArgumentParser,
+    cli_main,
+    command_line,
+    int_at_least,
+    non_negative_float,
+    output_file,
+    positive_float,
+    positive_int,
+)
+
+RESULTS = Path(__file__).resolve().parent / "results"
+WORLDS = (
+    "urban:2060:1200",
+    "urban:2061:1200",
+    "urban:2062:1200",
+    "urban:2063:1200",
+    "highway:2064:3000",
+    "highway:2065:3000",
+)
+
+
+def estimate_names(sigmas: list[float]) -> list[str]:
+    """The estimates scored: the likelihood's mode, then the box prior at each sigma."""
+    return ["mode"] + [f"box sigma={s:g}" for s in sigmas]
+
+
+def world_errors(world: str, kind: str, args) -> dict[str, np.ndarray]:
+    """e_xy (m) of every trial of ``world`` with its ``kind`` map, per estimate."""
+    from rslpf.data.drives import load_drive
+    from rslpf.evaluation.metrics import pose_errors
+    from rslpf.evaluation.perframe import draw_trials, trial_batches
+    from rslpf.sensor.model import SensorModel
+
+    sensor = SensorModel.pretrained(map_kind=kind)
+    drive = load_drive(world, map=kind)
+    frames = np.arange(0, len(drive), args.every)[: args.frames]
+    rng = np.random.default_rng(0)
+    trial_frames, priors = draw_trials(
+        frames, drive.poses[frames], rng, args.max_offset, math.pi / 8, args.priors_per_frame
+    )
+    names = estimate_names(args.sigmas)
+    est = {n: np.full((trial_frames.size, 3), np.nan) for n in names}
+    for idx, scans, vels, _ in trial_batches(drive, trial_frames, 4, f"{world} {kind}"):
+        for k, m in zip(idx, sensor.measure_batch(scans, drive.satellite, priors[idx], vels), strict=True):
+            est["mode"][k] = m.pose
+            for s, n in zip(args.sigmas, names[1:], strict=True):
+                est[n][k] = m.pose_within(args.max_offset, s)
+    truth = drive.poses[trial_frames]
+    return {n: pose_errors(e, truth)[:, 3] for n, e in est.items()}
+
+
+def _parser() -> ArgumentParser:
+    p = ArgumentParser(prog="python benchmarks/prior_box.py", description=__doc__.split("\n\n")[0])
+    p.add_argument("--worlds", nargs="+", default=list(WORLDS), help="simulated drives, KIND:SEED:LENGTH")
+    p.add_argument("--maps", nargs="+", choices=("imagery", "osm"), default=["imagery", "osm"])
+    p.add_argument("--every", type=positive_int, default=20, help="every K-th frame")
+    p.add_argument("--frames", type=int_at_least(1), default=11, help="scans per world")
+    p.add_argument("--priors-per-frame", type=positive_int, default=20)
+    p.add_argument("--max-offset", type=positive_float, default=21.66, help="the priors' offset bound (m)")
+    p.add_argument("--sigmas", type=non_negative_float, nargs="+", default=[0.0, 1.0, 2.0, 4.0, 8.0])
+    p.add_argument("--json", type=output_file, default=None, help="default results/prior_box.json")
+    return p
+
+
+@cli_main
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    t0 = time.perf_counter()
+    names = estimate_names(args.sigmas)
+    rows = []
+    for world in args.worlds:
+        for kind in args.maps:
+            err = world_errors(world, kind, args)
+            rows.append(
+                dict(
+                    world=world,
+                    map=kind,
+                    trials=int(err["mode"].size),
+                    e_xy_mean={n: float(np.nanmean(e)) for n, e in err.items()},
+                    e_xy_median={n: float(np.nanmedian(e)) for n, e in err.items()},
+                )
+            )
+    table = [[r["world"], r["map"]] + [f"{r['e_xy_mean'][n]:.2f} / {r['e_xy_median'][n]:.2f}" for n in names]
+             for r in rows]  # fmt: skip
+    summary = {}
+    for kind in args.maps:
+        mine = [r for r in rows if r["map"] == kind]
+        summary[kind] = {n: float(np.mean([r["e_xy_mean"][n] for r in mine])) for n in names}
+        table.append([f"mean of {len(mine)}", kind] + [f"{summary[kind][n]:.2f}" for n in names])
+    print(markdown_table(["world", "map", *names], table))
+    print("e_xy mean / median (m) per trial estimate")
+    seconds = time.perf_counter() - t0
+    print(f"{seconds:.0f} s")
+    write_report(
+        args.json or RESULTS / "prior_box.json",
+        dict(
+            settings={k: v for k, v in vars(args).items() if k != "json"},
+            rows=rows,
+            summary=summary,
+            seconds=seconds,
+            command=command_line("python benchmarks/prior_box.py", argv),
+        ),
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
