@@ -40,6 +40,8 @@ from rslpf.cli import (  # noqa: E402
     positive_float,
     positive_int,
 )
+from rslpf.sensor.measurement import Measurement  # noqa: E402
+from rslpf.sensor.multicrop import RULES  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 WORLDS = (
@@ -52,9 +54,20 @@ WORLDS = (
 )
 
 
-def estimate_names(sigmas: list[float]) -> list[str]:
-    """The estimates scored: the likelihood's mode, then the box prior at each sigma."""
-    return ["mode"] + [f"box sigma={s:g}" for s in sigmas]
+def estimate_names(args) -> list[str]:
+    """The estimates scored: the likelihood's mode, the box prior at each sigma, then for each
+    multi-crop layout and rule its mode and its box prior at the first sigma."""
+    names = ["mode"] + [f"box sigma={s:g}" for s in args.sigmas]
+    for spacing in args.crop_spacings:
+        for rule in args.rules:
+            name = f"{args.crops} crops {spacing:g} m {rule}"
+            names += [name, f"{name}, box sigma={args.sigmas[0]:g}"]
+    return names
+
+
+def trial_estimates(m: Measurement, args) -> list[np.ndarray]:
+    """One measurement's mode and its box-prior estimates at each sigma."""
+    return [m.pose] + [m.pose_within(args.max_offset, s) for s in args.sigmas]
 
 
 def world_errors(world: str, kind: str, args) -> dict[str, np.ndarray]:
@@ -63,6 +76,7 @@ def world_errors(world: str, kind: str, args) -> dict[str, np.ndarray]:
     from rslpf.evaluation.metrics import pose_errors
     from rslpf.evaluation.perframe import draw_trials, trial_batches
     from rslpf.sensor.model import SensorModel
+    from rslpf.sensor.multicrop import combine_crops, crop_offsets
 
     sensor = SensorModel.pretrained(map_kind=kind)
     drive = load_drive(world, map=kind)
@@ -71,15 +85,27 @@ def world_errors(world: str, kind: str, args) -> dict[str, np.ndarray]:
     trial_frames, priors = draw_trials(
         frames, drive.poses[frames], rng, args.max_offset, math.pi / 8, args.priors_per_frame
     )
-    names = estimate_names(args.sigmas)
-    est = {n: np.full((trial_frames.size, 3), np.nan) for n in names}
+    names = estimate_names(args)
+    est = np.full((len(names), trial_frames.size, 3), np.nan)
+    layouts = [crop_offsets(args.crops, s) for s in args.crop_spacings]
     for idx, scans, vels, _ in trial_batches(drive, trial_frames, 4, f"{world} {kind}"):
-        for k, m in zip(idx, sensor.measure_batch(scans, drive.satellite, priors[idx], vels), strict=True):
-            est["mode"][k] = m.pose
-            for s, n in zip(args.sigmas, names[1:], strict=True):
-                est[n][k] = m.pose_within(args.max_offset, s)
+        groups = []  # per layout, per trial: the measurements of its crops
+        for offsets in layouts or [np.zeros((1, 2))]:
+            k = offsets.shape[0]
+            shifted = np.repeat(priors[idx], k, axis=0)
+            shifted[:, :2] += np.tile(offsets, (idx.size, 1))
+            meas = sensor.measure_batch([s for s in scans for _ in range(k)], drive.satellite, shifted,
+                                        [v for v in vels for _ in range(k)])  # fmt: skip
+            groups.append([meas[i * k : (i + 1) * k] for i in range(idx.size)])
+        for t, k in enumerate(idx):
+            row = trial_estimates(groups[0][t][0], args)  # the first crop of any layout is the prior's
+            for group in groups if layouts else ():
+                for rule in args.rules:
+                    m = combine_crops(group[t], rule)
+                    row += [m.pose, m.pose_within(args.max_offset, args.sigmas[0])]
+            est[:, k] = np.stack(row)
     truth = drive.poses[trial_frames]
-    return {n: pose_errors(e, truth)[:, 3] for n, e in est.items()}
+    return {n: pose_errors(e, truth)[:, 3] for n, e in zip(names, est, strict=True)}
 
 
 def _parser() -> ArgumentParser:
@@ -91,6 +117,11 @@ def _parser() -> ArgumentParser:
     p.add_argument("--priors-per-frame", type=positive_int, default=20)
     p.add_argument("--max-offset", type=positive_float, default=21.66, help="the priors' offset bound (m)")
     p.add_argument("--sigmas", type=non_negative_float, nargs="+", default=[0.0, 1.0, 2.0, 4.0, 8.0])
+    p.add_argument("--crops", type=int_at_least(2), default=5, help="crops of a multi-crop layout")
+    p.add_argument(
+        "--crop-spacings", type=positive_float, nargs="*", default=[], help="multi-crop layouts: ring radii (m)"
+    )
+    p.add_argument("--rules", nargs="+", choices=RULES, default=list(RULES), help="multi-crop combination rules")
     p.add_argument("--json", type=output_file, default=None, help="default results/prior_box.json")
     return p
 
@@ -99,7 +130,7 @@ def _parser() -> ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     t0 = time.perf_counter()
-    names = estimate_names(args.sigmas)
+    names = estimate_names(args)
     rows = []
     for world in args.worlds:
         for kind in args.maps:
@@ -121,7 +152,10 @@ def main(argv: list[str] | None = None) -> int:
         summary[kind] = {n: float(np.mean([r["e_xy_mean"][n] for r in mine])) for n in names}
         table.append([f"mean of {len(mine)}", kind] + [f"{summary[kind][n]:.2f}" for n in names])
     print(markdown_table(["world", "map", *names], table))
-    print("e_xy mean / median (m) per trial estimate")
+    print("e_xy mean / median (m) per trial estimate\n")
+    pooled = {n: float(np.mean([r["e_xy_mean"][n] for r in rows])) for n in names}
+    print(markdown_table(["estimate", *(f"{k} (mean e_xy)" for k in args.maps), "pooled"],
+                         [[n, *(summary[k][n] for k in args.maps), pooled[n]] for n in names]))  # fmt: skip
     seconds = time.perf_counter() - t0
     print(f"{seconds:.0f} s")
     write_report(
@@ -130,6 +164,7 @@ def main(argv: list[str] | None = None) -> int:
             settings={k: v for k, v in vars(args).items() if k != "json"},
             rows=rows,
             summary=summary,
+            pooled=pooled,
             seconds=seconds,
             command=command_line("python benchmarks/prior_box.py", argv),
         ),

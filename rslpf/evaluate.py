@@ -67,6 +67,7 @@ from .evaluation.perframe import (
 )
 from .maps.alignment import known_map_alignment
 from .net.rescore import HEADING_MODE_HELP
+from .sensor.multicrop import RULES, crop_offsets
 from .sim.radar import add_radar_option, radar_from_settings
 
 __all__ = [
@@ -117,6 +118,9 @@ class EvalConfig:
     map_check: int = 0  # decoys of the map check (rslpf.evaluation.map_check); 0: no check
     map_check_radius_m: float = 250.0  # how far the decoys are shifted (m)
     prior_sigma_m: float = PRIOR_SIGMA_M  # the within_prior estimate's blur of the prior's box (m)
+    crops: int = 1  # crops each trial is measured against (rslpf.sensor.multicrop); 1: the prior's only
+    crop_spacing_m: float = 13.0  # the other crops' distance from the prior (m)
+    crop_rule: str = "mean"  # how the crops' surfaces combine (rslpf.sensor.multicrop.RULES)
 
 
 def parse_args(argv: list[str] | None) -> EvalConfig:
@@ -200,6 +204,15 @@ def parse_args(argv: list[str] | None) -> EvalConfig:
         help="the within-prior estimate: the surface's mode under the trials' prior, their offset box blurred by "
         "a Gaussian of this sigma (m; 0: the hard box)",
     )
+    p.add_argument(
+        "--crops",
+        type=positive_int,
+        default=1,
+        help="measure each trial against K map crops, the prior's and K - 1 on a ring around it, and combine "
+        "their surfaces (K network passes; 1: the prior's crop only)",
+    )
+    p.add_argument("--crop-spacing", type=positive_float, default=13.0, help="the ring's radius (m)")
+    p.add_argument("--crop-rule", choices=RULES, default="mean", help="how the crops' surfaces combine")
     add_radar_option(p, "for a simulated drive (e.g. a candidate simulator; the shipped weights saw none)")
     a = p.parse_args(argv)
     if a.map and a.satellite:
@@ -219,6 +232,9 @@ def parse_args(argv: list[str] | None) -> EvalConfig:
         seed=a.seed,
         max_offset_m=a.max_offset,
         prior_sigma_m=a.prior_sigma,
+        crops=a.crops,
+        crop_spacing_m=a.crop_spacing,
+        crop_rule=a.crop_rule,
         figures=a.figures,
         device=a.device,
         satellite=None if a.satellite is None else str(a.satellite),
@@ -267,6 +283,7 @@ def _print_report(cfg: EvalConfig, drive, sensor, metrics: dict, scans: list[dic
     print(
         f"{drive.name}: every {cfg.every}th frame, {metrics['frames']} trials{trials}, prior seed {cfg.seed}; "
         f"{drive.satellite.kind} map {drive.satellite.source}; {sensor.heading_mode.describe()}"
+        + (f"; {cfg.crops} crops ({cfg.crop_spacing_m:g} m apart, {cfg.crop_rule})" if cfg.crops > 1 else "")
     )
     rows = {"prior (no localisation)": metrics["prior"]}
     if "prior_on_road" in metrics:
@@ -371,7 +388,8 @@ def main(argv: list[str] | None = None) -> int:
         write_report(out / "config.json", asdict(cfg))
         pred_path = out / "predictions.npz"
         box = (cfg.max_offset_m, cfg.prior_sigma_m)
-        pred = predict(drive, sensor, trial_frames, priors, cfg.batch_size, prior_box=box)
+        crops = None if cfg.crops == 1 else (crop_offsets(cfg.crops, cfg.crop_spacing_m), cfg.crop_rule)
+        pred = predict(drive, sensor, trial_frames, priors, cfg.batch_size, prior_box=box, crops=crops)
         with atomic_path(pred_path) as tmp:
             np.savez(tmp, **pred)
         pred = dict(np.load(pred_path))
@@ -402,6 +420,7 @@ def main(argv: list[str] | None = None) -> int:
             map={"kind": drive.satellite.kind, "source": drive.satellite.source, "shift_m": cfg.map_shift_m},
             weights=str(cfg.weights or "shipped"),
             heading_mode=sensor.heading_mode.key,
+            crops=dict(count=cfg.crops, spacing_m=cfg.crop_spacing_m, rule=cfg.crop_rule) if cfg.crops > 1 else None,
             min_range_m=cfg.min_range_m,
             radar_settings=drive.meta.get("radar_settings"),  # None: the simulator's own radar
             sensor_meta={k: v for k, v in sensor.meta.items() if k != "history"},

@@ -89,6 +89,21 @@ def test_cli_writes_metrics_and_figures(tmp_path, monkeypatch) -> None:
     np.testing.assert_allclose(pred["within_prior"][:, 2], pred["estimate"][:, 2])
 
 
+def test_cli_measures_against_several_crops(tmp_path, monkeypatch) -> None:
+    monkeypatch.setenv("RSLPF_CACHE", str(tmp_path / "cache"))
+    torch.manual_seed(0)
+    weights = tmp_path / "w.pt"
+    export_weights(RSLNet(TINY), weights, {"name": "tiny-random"})
+    args = ["--drive", "urban:3:300", "--frames", "2", "--every", "3", "--figures", "0", "--weights", str(weights)]
+    for crops, out in (("1", tmp_path / "one"), ("3", tmp_path / "three")):
+        argv = [*args, "--no-classical", "--crops", crops, "--crop-spacing", "4", "--crop-rule", "product"]
+        assert main([*argv, "--out", str(out)]) == 0
+    one, three = (json.loads((tmp_path / d / "metrics.json").read_text()) for d in ("one", "three"))
+    assert one["crops"] is None and three["crops"] == {"count": 3, "spacing_m": 4.0, "rule": "product"}
+    assert three["frames"] == 2 and np.isfinite(three["e_xy_mean"])
+    assert three["prior"] == one["prior"]  # the same trials
+
+
 def test_trials_share_their_offsets_across_scans() -> None:
     from rslpf.evaluation.perframe import draw_trials
 

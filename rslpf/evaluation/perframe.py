@@ -112,11 +112,21 @@ def predict(
     batch_size: int = 4,
     progress: bool = True,
     prior_box: tuple[float, float] | None = None,
+    crops: tuple[np.ndarray, str] | None = None,
 ) -> dict:
     """Pass 1: run the sensor model on each frame (a frame listed several times in a row, once
     per prior, is read once); returns arrays keyed like predictions.npz. With ``prior_box`` =
     (the bound of the trials' prior offsets, its blur; m) also ``within_prior``: each surface's
-    mode under that prior (``Measurement.pose_within``), the estimate that uses what the prior says."""
+    mode under that prior (``Measurement.pose_within``), the estimate that uses what the prior says.
+    With ``crops`` = (crop-centre offsets (K, 2) m, rule) each trial is measured against K crops
+    and their surfaces combined (``rslpf.sensor.multicrop``); its time counts all K passes."""
+    from ..sensor.multicrop import measure_multicrop
+
+    def measure(batch_scans: list, batch_priors: np.ndarray, batch_vels: list) -> list:
+        if crops is None:
+            return sensor.measure_batch(batch_scans, drive.satellite, batch_priors, batch_vels)
+        return measure_multicrop(sensor, batch_scans, drive.satellite, batch_priors, crops[0], batch_vels, crops[1])
+
     est = np.full((frames.size, 3), np.nan)
     within = np.full((frames.size, 3), np.nan)
     soft = np.full((frames.size, 3), np.nan)
@@ -126,12 +136,12 @@ def predict(
     for idx, scans, vels, read_s in trial_batches(drive, frames, batch_size, f"evaluate {drive.name}", progress):
         t1 = time.perf_counter()
         try:
-            meas = sensor.measure_batch(scans, drive.satellite, priors[idx], vels)
+            meas = measure(scans, priors[idx], vels)
         except OutsideMapError:  # measure frame by frame so that only the off-map ones are lost
             meas = []
             for k, scan, v in zip(idx, scans, vels, strict=True):
                 try:
-                    meas.append(sensor.measure(scan, drive.satellite, priors[k], v))
+                    meas.append(measure([scan], priors[k : k + 1], [v])[0])
                 except OutsideMapError as exc:
                     log.warning("skipping frame %d: %s", frames[k], exc)
                     meas.append(None)
