@@ -59,7 +59,13 @@ SUITES = {
 METHODS = ("per_frame", "particle_filter", "smoother", "gnss")
 #: The estimator settings of ``rslpf.run.RunConfig`` a suite may override (``--set NAME=VALUE``), for
 #: choices made on the validation suite.
-SETTINGS = ("likelihood_exponent", "gnss_exponent", "gnss_outlier_weight", "smoother_gnss_sigma_scale")
+SETTINGS = (
+    "likelihood_exponent",
+    "gnss_exponent",
+    "gnss_outlier_weight",
+    "smoother_gnss_sigma_scale",
+    "map_shift_sigma",
+)
 
 
 def world_names(split: str, urban_length: float, highway_length: float) -> list[str]:

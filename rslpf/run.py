@@ -17,7 +17,7 @@ import logging
 import sys
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -34,6 +34,7 @@ from .cli import (
     int_at_least,
     non_negative_int,
     output_folder,
+    positive_float,
     positive_int,
     torch_device,
 )
@@ -102,6 +103,7 @@ class RunConfig:
     smoother_factor: str = "max_mixture"  # rslpf.estimators.smoother's measurement_factor: "gaussian" or "max_mixture"
     heading_mode: str | None = None  # RSL-Net HeadingMode key; None: the weights' default
     map_alignment: bool = True  # estimate the map's georeferencing error (rslpf.estimators.map_alignment)
+    map_shift_sigma: float | None = None  # the map alignment's prior sigma on the map's shift (m)
     allow_partial: bool = False  # a drive folder's map may cover only part of it (frames off it are skipped)
 
 
@@ -215,10 +217,14 @@ def estimator_configs(cfg: RunConfig) -> tuple[ParticleFilterConfig, SmootherCon
         "gnss_outlier_weight": cfg.gnss_outlier_weight,
     }
     sm = {"measurement_factor": cfg.smoother_factor, "gnss_sigma_scale": cfg.smoother_gnss_sigma_scale}
-    return (
-        filter_preset(preset, **{k: v for k, v in pf.items() if v is not None}),
-        smoother_preset(preset, **{k: v for k, v in sm.items() if v is not None}),
-    )
+    pf_config = filter_preset(preset, **{k: v for k, v in pf.items() if v is not None})
+    smoother_config = smoother_preset(preset, **{k: v for k, v in sm.items() if v is not None})
+    if cfg.map_shift_sigma is not None and cfg.map_alignment:
+        pf_align = replace(pf_config.map_alignment, shift_sigma_m=cfg.map_shift_sigma)
+        smoother_align = replace(smoother_config.map_alignment, shift_sigma_m=cfg.map_shift_sigma)
+        pf_config = replace(pf_config, map_alignment=pf_align)
+        smoother_config = replace(smoother_config, map_alignment=smoother_align)
+    return pf_config, smoother_config
 
 
 def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:
@@ -491,6 +497,12 @@ def parse_args(argv: list[str] | None) -> RunConfig:
         help="estimate the satellite map's georeferencing error (an SE(2) transform) in the filter and the smoother",
     )
     p.add_argument(
+        "--map-shift-sigma",
+        type=positive_float,
+        default=None,
+        help="the map alignment's prior sigma on the map's shift, m (default: the preset's, 10)",
+    )
+    p.add_argument(
         "--smoother-factor",
         default=RunConfig.smoother_factor,
         choices=MEASUREMENT_FACTORS,
@@ -528,6 +540,7 @@ def parse_args(argv: list[str] | None) -> RunConfig:
         smoother_factor=a.smoother_factor,
         heading_mode=a.heading_mode,
         map_alignment=a.map_alignment,
+        map_shift_sigma=a.map_shift_sigma,
         gnss_outlier_weight=a.gnss_outlier_weight,
         gnss_bias=a.gnss_bias,
         allow_partial=a.allow_partial,

@@ -141,6 +141,11 @@ def test_estimator_configs_resolve_the_run_config() -> None:
     assert pf.map_alignment is not None and sm.map_alignment == pf.map_alignment
     pf, sm = estimator_configs(RunConfig(drive="robotcar_01", out="", map_alignment=False, smoother_factor="gaussian"))
     assert pf.map_alignment is None and sm.map_alignment is None and sm.measurement_factor == "gaussian"
+    pf, sm = estimator_configs(parse_args(["--drive", "robotcar_01", "--map-shift-sigma", "4"]))
+    assert pf.map_alignment.shift_sigma_m == 4.0 and sm.map_alignment.shift_sigma_m == 4.0
+    assert pf.map_alignment.gnss_bias is not None and sm.map_alignment.gnss_bias is not None  # the rest kept
+    pf, _ = estimator_configs(parse_args(["--drive", "robotcar_01", "--map-shift-sigma", "4", "--no-map-alignment"]))
+    assert pf.map_alignment is None
 
 
 def test_the_default_estimators_are_the_ones_the_run_runs() -> None:
