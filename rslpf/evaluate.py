@@ -87,6 +87,11 @@ __all__ = [
 #: error can put the truth, seen in the map, just outside the box): the best of 0, 1, 2, 4 and 8 m
 #: on simulated validation worlds, imagery and OSM pooled (``benchmarks/prior_box.py``).
 PRIOR_SIGMA_M = 2.0
+#: ``--crops K``'s layout: the other crops on a ring of this radius (m), their surfaces combined by
+#: this rule; with 5 crops the best of 6.5, 13, 20 and 30 m and of the two rules on simulated
+#: validation worlds (``benchmarks/prior_box.py --crop-spacings ...``, with the box prior).
+CROP_SPACING_M = 20.0
+CROP_RULE = "product"
 
 
 @dataclass(frozen=True)
@@ -119,8 +124,8 @@ class EvalConfig:
     map_check_radius_m: float = 250.0  # how far the decoys are shifted (m)
     prior_sigma_m: float = PRIOR_SIGMA_M  # the within_prior estimate's blur of the prior's box (m)
     crops: int = 1  # crops each trial is measured against (rslpf.sensor.multicrop); 1: the prior's only
-    crop_spacing_m: float = 13.0  # the other crops' distance from the prior (m)
-    crop_rule: str = "mean"  # how the crops' surfaces combine (rslpf.sensor.multicrop.RULES)
+    crop_spacing_m: float = CROP_SPACING_M  # the other crops' distance from the prior (m)
+    crop_rule: str = CROP_RULE  # how the crops' surfaces combine (rslpf.sensor.multicrop.RULES)
 
 
 def parse_args(argv: list[str] | None) -> EvalConfig:
@@ -211,8 +216,8 @@ def parse_args(argv: list[str] | None) -> EvalConfig:
         help="measure each trial against K map crops, the prior's and K - 1 on a ring around it, and combine "
         "their surfaces (K network passes; 1: the prior's crop only)",
     )
-    p.add_argument("--crop-spacing", type=positive_float, default=13.0, help="the ring's radius (m)")
-    p.add_argument("--crop-rule", choices=RULES, default="mean", help="how the crops' surfaces combine")
+    p.add_argument("--crop-spacing", type=positive_float, default=CROP_SPACING_M, help="the ring's radius (m)")
+    p.add_argument("--crop-rule", choices=RULES, default=CROP_RULE, help="how the crops' surfaces combine")
     add_radar_option(p, "for a simulated drive (e.g. a candidate simulator; the shipped weights saw none)")
     a = p.parse_args(argv)
     if a.map and a.satellite:
