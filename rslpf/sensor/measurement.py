@@ -133,23 +133,26 @@ class Measurement:
         return np.exp(self.log_surface)
 
     # -- the likelihood ------------------------------------------------------------------
-    def log_likelihood_xy(self, xy: np.ndarray) -> np.ndarray:
-        """log p(x, y) per m^2 for world points (N, 2): bilinear on the log-surface, mixed
-        with a uniform floor over the search space; outside it, the floor alone."""
-        xy = np.asarray(xy, np.float64)
-        d = xy - self.prior_pose[None, :2]
-        j0, fx, in_x = _interp_regular(self.grid_x, d[:, 0])
-        i0, fy, in_y = _interp_regular(self.grid_y, d[:, 1])
-        ls = self.log_surface
+    def log_surface_at(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The log-surface (per m^2, no floor) bilinearly at world points (..., 2), and whether
+        each lies inside the search space (outside, the value is the nearest edge's)."""
+        d = np.asarray(xy, np.float64) - self.prior_pose[:2]
+        j0, fx, in_x = _interp_regular(self.grid_x, d[..., 0])
+        i0, fy, in_y = _interp_regular(self.grid_y, d[..., 1])
         # Bilinear on log-densities; -inf cells (an empty surface) are clamped for the blend.
-        lsf = np.maximum(ls, -1e4)
+        lsf = np.maximum(self.log_surface, -1e4)
         val = (
             (1 - fx) * (1 - fy) * lsf[i0, j0]
             + fx * (1 - fy) * lsf[i0, j0 + 1]
             + (1 - fx) * fy * lsf[i0 + 1, j0]
             + fx * fy * lsf[i0 + 1, j0 + 1]
         )
-        inside = in_x & in_y
+        return val, in_x & in_y
+
+    def log_likelihood_xy(self, xy: np.ndarray) -> np.ndarray:
+        """log p(x, y) per m^2 for world points (N, 2): bilinear on the log-surface, mixed
+        with a uniform floor over the search space; outside it, the floor alone."""
+        val, inside = self.log_surface_at(xy)
         log_floor = np.log(self.floor / self.search_area)
         mixed = np.logaddexp(np.log1p(-self.floor) + val, log_floor)
         return np.where(inside, mixed, log_floor)

@@ -39,25 +39,6 @@ def crop_offsets(count: int, spacing_m: float) -> np.ndarray:
     return np.vstack([np.zeros((1, 2)), ring])
 
 
-def _resampled_log_surface(m: Measurement, world_x: np.ndarray, world_y: np.ndarray) -> np.ndarray:
-    """``m``'s log-surface bilinearly at world points (grids of shape (Sy, Sx)); -inf outside it."""
-    dx, dy = world_x - m.prior_pose[0], world_y - m.prior_pose[1]
-    ux = (dx - m.grid_x[0]) / (m.grid_x[1] - m.grid_x[0])
-    uy = (dy - m.grid_y[0]) / (m.grid_y[1] - m.grid_y[0])
-    inside = (ux >= 0) & (ux <= m.grid_x.size - 1) & (uy >= 0) & (uy <= m.grid_y.size - 1)
-    j0 = np.clip(np.floor(ux).astype(np.int64), 0, m.grid_x.size - 2)
-    i0 = np.clip(np.floor(uy).astype(np.int64), 0, m.grid_y.size - 2)
-    fx, fy = np.clip(ux - j0, 0.0, 1.0), np.clip(uy - i0, 0.0, 1.0)
-    ls = np.maximum(m.log_surface, -1e4)
-    val = (
-        (1 - fx) * (1 - fy) * ls[i0, j0]
-        + fx * (1 - fy) * ls[i0, j0 + 1]
-        + (1 - fx) * fy * ls[i0 + 1, j0]
-        + fx * fy * ls[i0 + 1, j0 + 1]
-    )
-    return np.where(inside, val, -np.inf)
-
-
 def combine_crops(measurements: Sequence[Measurement], rule: str = "mean") -> Measurement:
     """One measurement on the grid of ``measurements[0]`` (its prior pose, search space and
     floor) from measurements of the same scan against crops centred elsewhere (same heading
@@ -71,7 +52,9 @@ def combine_crops(measurements: Sequence[Measurement], rule: str = "mean") -> Me
         if m.headings.shape != ref.headings.shape or not np.allclose(m.headings, ref.headings, atol=1e-9):
             raise ShapeError("combine_crops: the measurements' heading grids differ (priors of different headings)")
     gx, gy = np.meshgrid(ref.grid_x + ref.prior_pose[0], ref.grid_y + ref.prior_pose[1])
-    stack = np.stack([ref.log_surface] + [_resampled_log_surface(m, gx, gy) for m in measurements[1:]])
+    cells = np.stack([gx, gy], axis=-1)
+    resampled = [np.where(inside, val, -np.inf) for val, inside in (m.log_surface_at(cells) for m in measurements[1:])]
+    stack = np.stack([ref.log_surface, *resampled])
     covered = np.isfinite(stack)
     count = covered.sum(0)
     if rule == "mean":
