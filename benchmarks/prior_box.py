@@ -1,17 +1,21 @@
-"""Should a per-frame estimate use what the trial's prior says? The surface's mode over the whole
-search space (+-83 m) against its mode under the trials' prior (the offset uniform on the box of
-``--max-offset``, blurred by a Gaussian of sigma for the map's registration error), on simulated
-validation worlds.
+"""Should a per-frame estimate use what the trial's prior says, or several map crops? The surface's
+mode over the whole search space (+-83 m) against its mode under the trials' prior (the offset
+uniform on the box of ``--max-offset``, blurred by a Gaussian of sigma for the map's registration
+error), and against multi-crop measurements (``rslpf.sensor.multicrop``), on simulated validation
+worlds.
 
-``python benchmarks/prior_box.py [--worlds urban:2060:1200 ...] [--maps imagery osm] [--sigmas 0 2 4]``
+``python benchmarks/prior_box.py [--worlds urban:2060:1200 ...] [--maps imagery osm] [--sigmas 0 2 4]
+[--crops 5 --crop-spacings 13 20 --rules mean product]``
 
 ``rslpf.evaluate``'s protocol on each world and map kind (``--frames`` scans every ``--every``-th
 frame, ``--priors-per-frame`` priors each, the same offsets for every scan, seed 0; the shipped
 weights for the map, their default heading mode). Each trial's surface is scored once per
 estimate: ``mode`` (``Measurement.pose``: the likelihood's mode, the paper's estimate) and
-``box sigma=S`` (``Measurement.pose_within(max_offset, S)``; S = 0 is the hard box). Printed: mean
-and median e_xy of each estimate per world and map, and their means over the worlds of each map
-kind; written to ``results/prior_box.json``. Seeds 2060-2069 are validation seeds no other choice
+``box sigma=S`` (``Measurement.pose_within(max_offset, S)``; S = 0 is the hard box); with
+``--crop-spacings``, for each ring radius and rule the combined measurement of ``--crops`` crops
+(the prior's first), its mode and its box estimate at the first sigma. Printed: mean and median
+e_xy of each estimate per world and map, their means over the worlds of each map kind and pooled;
+written to ``results/prior_box.json``. Seeds 2060-2069 are validation seeds no other choice
 or benchmark uses.
 """
 

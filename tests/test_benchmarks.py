@@ -362,10 +362,12 @@ class TestPriorBox:
     def test_rows_and_main(self, tmp_path: Path, capsys) -> None:
         out = tmp_path / "box.json"
         argv = ["--worlds", "urban:3:300", "--maps", "osm", "--frames", "2", "--every", "5"]
-        assert prior_box.main([*argv, "--priors-per-frame", "2", "--sigmas", "0", "2", "--json", str(out)]) == 0
+        argv += ["--priors-per-frame", "2", "--sigmas", "0", "2", "--crops", "3", "--crop-spacings", "4"]
+        assert prior_box.main([*argv, "--rules", "product", "--json", str(out)]) == 0
         res = json.loads(out.read_text())
         (row,) = res["rows"]
-        assert row["trials"] == 4 and set(row["e_xy_mean"]) == {"mode", "box sigma=0", "box sigma=2"}
+        crops = ["3 crops 4 m product", "3 crops 4 m product, box sigma=0"]
+        assert row["trials"] == 4 and list(row["e_xy_mean"]) == ["mode", "box sigma=0", "box sigma=2", *crops]
         assert all(0 <= v < 100 for v in row["e_xy_mean"].values())
         assert res["summary"]["osm"] == row["e_xy_mean"] and "mean of 1" in capsys.readouterr().out
 
