@@ -75,9 +75,7 @@ def run_once(argv: list[str]) -> dict:
 
 
 def row(world: str, kind: str, which: str, m: dict) -> dict:
-    """One run's figures, its verdict by the rule of ``rslpf.evaluation.map_check`` as it is now."""
-    from rslpf.evaluation.map_check import ALPHA, MIN_RANK
-
+    """One run's figures and verdict (by the module's rule: runs are cached by the code's digest)."""
     check = m["map_check"]
     return dict(
         world=world,
@@ -86,7 +84,7 @@ def row(world: str, kind: str, which: str, m: dict) -> dict:
         e_xy_mean=m["e_xy_mean"],
         rank_mean=check["rank_mean"],
         p_value=check["p_value"],
-        confirmed=bool(check["p_value"] < ALPHA and check["rank_mean"] >= MIN_RANK),
+        confirmed=check["confirmed"],
         quality_map=check["quality_map"],
         quality_decoys=check["quality_decoys"],
         scans=check["scans"],

@@ -80,7 +80,7 @@ def world_errors(world: str, kind: str, args) -> dict[str, np.ndarray]:
     from rslpf.evaluation.metrics import pose_errors
     from rslpf.evaluation.perframe import draw_trials, trial_batches
     from rslpf.sensor.model import SensorModel
-    from rslpf.sensor.multicrop import combine_crops, crop_offsets
+    from rslpf.sensor.multicrop import combine_crops, crop_offsets, measure_crops
 
     sensor = SensorModel.pretrained(map_kind=kind)
     drive = load_drive(world, map=kind)
@@ -93,14 +93,9 @@ def world_errors(world: str, kind: str, args) -> dict[str, np.ndarray]:
     est = np.full((len(names), trial_frames.size, 3), np.nan)
     layouts = [crop_offsets(args.crops, s) for s in args.crop_spacings]
     for idx, scans, vels, _ in trial_batches(drive, trial_frames, 4, f"{world} {kind}"):
-        groups = []  # per layout, per trial: the measurements of its crops
-        for offsets in layouts or [np.zeros((1, 2))]:
-            k = offsets.shape[0]
-            shifted = np.repeat(priors[idx], k, axis=0)
-            shifted[:, :2] += np.tile(offsets, (idx.size, 1))
-            meas = sensor.measure_batch([s for s in scans for _ in range(k)], drive.satellite, shifted,
-                                        [v for v in vels for _ in range(k)])  # fmt: skip
-            groups.append([meas[i * k : (i + 1) * k] for i in range(idx.size)])
+        # per layout, per trial: the measurements of its crops
+        groups = [measure_crops(sensor, scans, drive.satellite, priors[idx], offsets, vels)
+                  for offsets in layouts or [np.zeros((1, 2))]]  # fmt: skip
         for t, k in enumerate(idx):
             row = trial_estimates(groups[0][t][0], args)  # the first crop of any layout is the prior's
             for group in groups if layouts else ():

@@ -33,7 +33,14 @@ __all__ = [
     "vehicle_from_radar_pixel",
     "image_centre",
     "north_up_rotation_deg",
+    "ring_offsets",
 ]
+
+
+def ring_offsets(count: int, radius_m: float) -> np.ndarray:
+    """(count, 2) offsets (m, east/north) evenly on a circle of ``radius_m``, the first due east."""
+    angles = 2.0 * np.pi * np.arange(count) / max(count, 1)
+    return radius_m * np.column_stack([np.cos(angles), np.sin(angles)])
 
 
 def wrap_angle(angle: Any) -> Any:

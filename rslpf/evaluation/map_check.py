@@ -29,8 +29,9 @@ import time
 
 import numpy as np
 
-from ..errors import ConfigError, OutsideMapError
-from .perframe import trial_batches
+from ..errors import ConfigError
+from ..geometry import ring_offsets
+from .perframe import measure_trials, trial_batches
 
 __all__ = ["ALPHA", "MIN_RANK", "check_map", "decoy_offsets", "decoy_qualities", "qualities", "rank_test"]
 
@@ -45,24 +46,22 @@ def decoy_offsets(count: int = 8, radius_m: float = 250.0) -> np.ndarray:
     due east: at 250 m no decoy's crop (166 m across for the cpu network) overlaps the true place."""
     if count < 1 or not radius_m > 0:
         raise ConfigError(f"decoy_offsets: need count >= 1 and radius_m > 0, got {count}, {radius_m}")
-    angles = 2.0 * np.pi * np.arange(count) / count
-    return radius_m * np.column_stack([np.cos(angles), np.sin(angles)])
+    return ring_offsets(count, radius_m)
 
 
 def qualities(sensor, scans: list, satellite_map, priors: np.ndarray, velocities: list | None = None) -> np.ndarray:
     """``quality()`` of each scan measured at its prior (N, 3) on ``satellite_map``, in one batch:
     (N,), NaN where the crop leaves the map (those measured one by one, so only they are lost)."""
     velocities = velocities if velocities is not None else [None] * len(scans)
-    try:
-        return np.array([m.quality() for m in sensor.measure_batch(scans, satellite_map, priors, velocities)])
-    except OutsideMapError:
-        out = np.full(len(scans), np.nan)
-        for k, (scan, v) in enumerate(zip(scans, velocities, strict=True)):
-            try:
-                out[k] = sensor.measure(scan, satellite_map, priors[k], v).quality()
-            except OutsideMapError:
-                pass
-        return out
+
+    meas = measure_trials(
+        lambda s, p, v: sensor.measure_batch(s, satellite_map, p, v),
+        lambda s, p, v: sensor.measure(s, satellite_map, p, v),
+        scans,
+        np.asarray(priors),
+        velocities,
+    )
+    return np.array([np.nan if m is None else m.quality() for m in meas])
 
 
 def check_map(

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +25,7 @@ __all__ = [
     "draw_trials",
     "predict",
     "trial_batches",
+    "measure_trials",
     "score",
     "block",
     "per_scan",
@@ -104,6 +105,31 @@ def trial_batches(
         yield idx, scans, [frame_velocity(drive, int(frames[k])) for k in idx], read_s
 
 
+def measure_trials(
+    measure_batch: Callable[[list, np.ndarray, list], list],
+    measure_one: Callable[[object, np.ndarray, object], object],
+    scans: list,
+    priors: np.ndarray,
+    velocities: list,
+    on_skip: Callable[[int, OutsideMapError], None] | None = None,
+) -> list:
+    """``measure_batch(scans, priors, velocities)``; where a crop leaves the map, ``measure_one(scan,
+    prior, velocity)`` trial by trial, so that only the trials off the map are lost: None in their
+    place (``on_skip(k, error)`` is told of each)."""
+    try:
+        return list(measure_batch(scans, priors, velocities))
+    except OutsideMapError:
+        out = []
+        for k, (scan, velocity) in enumerate(zip(scans, velocities, strict=True)):
+            try:
+                out.append(measure_one(scan, priors[k], velocity))
+            except OutsideMapError as exc:
+                if on_skip is not None:
+                    on_skip(k, exc)
+                out.append(None)
+        return out
+
+
 def predict(
     drive,
     sensor,
@@ -127,6 +153,11 @@ def predict(
             return sensor.measure_batch(batch_scans, drive.satellite, batch_priors, batch_vels)
         return measure_multicrop(sensor, batch_scans, drive.satellite, batch_priors, crops[0], batch_vels, crops[1])
 
+    def measure_one(scan, prior: np.ndarray, velocity):
+        if crops is None:
+            return sensor.measure(scan, drive.satellite, prior, velocity)
+        return measure([scan], prior[None], [velocity])[0]
+
     est = np.full((frames.size, 3), np.nan)
     within = np.full((frames.size, 3), np.nan)
     soft = np.full((frames.size, 3), np.nan)
@@ -135,16 +166,11 @@ def predict(
     ms_data = np.full(frames.size, np.nan)
     for idx, scans, vels, read_s in trial_batches(drive, frames, batch_size, f"evaluate {drive.name}", progress):
         t1 = time.perf_counter()
-        try:
-            meas = measure(scans, priors[idx], vels)
-        except OutsideMapError:  # measure frame by frame so that only the off-map ones are lost
-            meas = []
-            for k, scan, v in zip(idx, scans, vels, strict=True):
-                try:
-                    meas.append(measure([scan], priors[k : k + 1], [v])[0])
-                except OutsideMapError as exc:
-                    log.warning("skipping frame %d: %s", frames[k], exc)
-                    meas.append(None)
+
+        def skipped(k: int, exc: OutsideMapError, idx: np.ndarray = idx) -> None:
+            log.warning("skipping frame %d: %s", frames[idx[k]], exc)
+
+        meas = measure_trials(measure, measure_one, scans, priors[idx], vels, skipped)
         t2 = time.perf_counter()
         for k, m in zip(idx, meas, strict=True):
             if m is None:

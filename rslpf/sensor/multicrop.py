@@ -20,11 +20,12 @@ import numpy as np
 from scipy.special import logsumexp
 
 from ..errors import ConfigError, ShapeError
+from ..geometry import ring_offsets
 from ..maps.raster import MapRaster
 from ..radar.scan import CartesianImage, RadarScan
 from .measurement import Measurement
 
-__all__ = ["RULES", "crop_offsets", "combine_crops", "measure_multicrop"]
+__all__ = ["RULES", "crop_offsets", "combine_crops", "measure_crops", "measure_multicrop"]
 
 RULES = ("mean", "product")
 
@@ -34,9 +35,7 @@ def crop_offsets(count: int, spacing_m: float) -> np.ndarray:
     ``count - 1`` points evenly on a circle of radius ``spacing_m``, the first one east."""
     if count < 1 or not spacing_m > 0 or not np.isfinite(spacing_m):
         raise ConfigError(f"crop_offsets: need count >= 1 and a finite spacing > 0, got {count}, {spacing_m}")
-    angles = 2.0 * np.pi * np.arange(count - 1) / max(count - 1, 1)
-    ring = spacing_m * np.column_stack([np.cos(angles), np.sin(angles)])
-    return np.vstack([np.zeros((1, 2)), ring])
+    return np.vstack([np.zeros((1, 2)), ring_offsets(count - 1, spacing_m)])
 
 
 def combine_crops(measurements: Sequence[Measurement], rule: str = "mean") -> Measurement:
@@ -80,19 +79,17 @@ def combine_crops(measurements: Sequence[Measurement], rule: str = "mean") -> Me
     )
 
 
-def measure_multicrop(
+def measure_crops(
     sensor,
     radars: Sequence[RadarScan | CartesianImage],
     satellite_map: MapRaster,
     prior_poses: np.ndarray,
     offsets_m: np.ndarray,
     velocities: Sequence[np.ndarray | None] | None = None,
-    rule: str = "mean",
-) -> list[Measurement]:
+) -> list[list[Measurement]]:
     """``sensor.measure_batch`` of each radar against the crops at its prior plus each of
-    ``offsets_m`` (K, 2) (m, east/north; the first usually (0, 0)), combined by ``combine_crops``
-    on the first crop's grid: one measurement per radar, K network passes each. The radar image
-    is made once per radar."""
+    ``offsets_m`` (K, 2) (m, east/north; the first usually (0, 0)), in one batch: per radar, its
+    K measurements in the order of the offsets. The radar image is made once per radar."""
     offsets = np.asarray(offsets_m, np.float64)
     if offsets.ndim != 2 or offsets.shape[1] != 2 or offsets.shape[0] < 1:
         raise ShapeError(f"measure_multicrop: offsets_m must be (K, 2) with K >= 1, got {offsets.shape}")
@@ -104,4 +101,19 @@ def measure_multicrop(
     shifted = np.repeat(priors, k, axis=0)
     shifted[:, :2] += np.tile(offsets, (len(images), 1))
     meas = sensor.measure_batch([img for img in images for _ in range(k)], satellite_map, shifted)
-    return [combine_crops(meas[i * k : (i + 1) * k], rule) for i in range(len(images))]
+    return [meas[i * k : (i + 1) * k] for i in range(len(images))]
+
+
+def measure_multicrop(
+    sensor,
+    radars: Sequence[RadarScan | CartesianImage],
+    satellite_map: MapRaster,
+    prior_poses: np.ndarray,
+    offsets_m: np.ndarray,
+    velocities: Sequence[np.ndarray | None] | None = None,
+    rule: str = "mean",
+) -> list[Measurement]:
+    """``measure_crops``, each radar's measurements combined by ``combine_crops`` on the first
+    crop's grid: one measurement per radar, K network passes each."""
+    groups = measure_crops(sensor, radars, satellite_map, prior_poses, offsets_m, velocities)
+    return [combine_crops(group, rule) for group in groups]
