@@ -3,7 +3,9 @@
 ``python benchmarks/radar_calibration.py --candidate "" --candidate "range_exponent=0.2,streak_db=-33"``
 
 A candidate is a comma-separated list of ``rslpf.sim.radar.RadarConfig`` physics settings (the
-empty string: the simulator as it is). Each is scored on
+empty string: the simulator as it is), and optionally ``traffic_per_km``, the urban scenes'
+density of moving traffic (vehicles per km of road, both directions; default the urban drives').
+Every scan is rendered among its scene's moving traffic. Each is scored on
 
 - **the real street** (``rslpf.evaluation.real_street``): the simulated scan at each of the 11
   real poses, from the world built from the OpenStreetMap map, against the real scan: the
@@ -27,6 +29,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +37,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from rslpf.cache import write_report  # noqa: E402
-from rslpf.cli import ArgumentParser, cli_main, existing_folder, output_file  # noqa: E402
+from rslpf.cli import ArgumentParser, cli_main, existing_folder, name_value, output_file  # noqa: E402
+from rslpf.sim.cars import clear_of  # noqa: E402
 from rslpf.sim.compare_real import (  # noqa: E402
     MAX_SCANS,
     load_world,
@@ -45,18 +49,25 @@ from rslpf.sim.compare_real import (  # noqa: E402
     sweep_poses,
     world_spec,
 )
-from rslpf.sim.radar import RadarConfig, RadarSimulator, parse_setting, with_overrides  # noqa: E402
+from rslpf.sim.drive import default_config  # noqa: E402
+from rslpf.sim.osm_world import OsmWorldConfig  # noqa: E402
+from rslpf.sim.radar import RadarConfig, RadarSimulator, physics_settings, with_overrides  # noqa: E402
+from rslpf.sim.route import edge_metadata  # noqa: E402
 from rslpf.sim.structure import uint8_power  # noqa: E402
+from rslpf.sim.traffic import Traffic, TrafficConfig  # noqa: E402
+from rslpf.sim.types import CarSet  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 STRUCTURE = ("strong_share", "behind_first_share", "peaks_per_azimuth", "median_strong_range_m")
 HISTOGRAM = ("mean", ">40", ">60", ">80")
+TRAFFIC = "traffic_per_km"  # a scene setting a candidate may give beside the radar's
 
 
 def candidate(text: str) -> dict[str, float]:
     """``NAME=VALUE,NAME=VALUE`` (or empty) as settings; ArgumentTypeError otherwise."""
-    pairs = [parse_setting(part) for part in text.split(",") if part.strip()]
+    parse = name_value(lambda: {**physics_settings(), TRAFFIC: float})
+    pairs = [parse(part) for part in text.split(",") if part.strip()]
     settings = dict(pairs)
     if len(settings) < len(pairs):
         raise argparse.ArgumentTypeError(f"{text!r}: a setting given more than once")
@@ -73,11 +84,19 @@ def _ratio(sim: float, real: float) -> float:
     return sim / real if real > 0 else float("nan")
 
 
-def street_score(drive, radar: RadarConfig) -> dict:
-    """Structure ratios of the simulated street at the real poses (one chance render a scan)."""
+def split_scene(settings: dict[str, float]) -> tuple[dict[str, float], float]:
+    """(the radar's settings, the urban traffic density): ``traffic_per_km`` is the scene's, not
+    the radar's (default the urban drives' ``TrafficConfig`` density)."""
+    radar = {k: v for k, v in settings.items() if k != TRAFFIC}
+    return radar, float(settings.get(TRAFFIC, TrafficConfig().density_per_km))
+
+
+def street_score(drive, radar: RadarConfig, traffic_per_km: float) -> dict:
+    """Structure ratios of the simulated street at the real poses (one chance render a scan),
+    with moving traffic at ``traffic_per_km``."""
     from rslpf.evaluation.real_street import compare
 
-    s = compare(drive, shifts=1, radar=radar)["summary"]
+    s = compare(drive, shifts=1, config=OsmWorldConfig(traffic_per_km=traffic_per_km), radar=radar)["summary"]
     ratios = {k: s[f"{k}_ratio"] for k in STRUCTURE}  # NaN where the real or simulated value is
     out = {"ratios": ratios, "streaks": s["streaks_sim"], "streaks_real": s["streaks_real"]}
     out["cartesian_correlation"] = s["cartesian_correlation"]
@@ -86,14 +105,26 @@ def street_score(drive, radar: RadarConfig) -> dict:
     return out
 
 
-def world_score(world, scans: int, radar: RadarConfig, real: dict, real_structure: dict) -> dict:
-    """Realism histogram and structure statistics of ``scans`` scans on a procedural world's roads."""
+def world_traffic(world, traffic_per_km: float, rng: np.random.Generator) -> CarSet:
+    """A snapshot of the world's drive traffic (an urban world's at ``traffic_per_km``)."""
+    config = default_config(world.kind).traffic
+    if world.kind == "urban":
+        config = replace(config, density_per_km=traffic_per_km)
+    one_way, offsets = edge_metadata(world)
+    return Traffic(world.road_graph, 1.0, rng, config, one_way=one_way, lane_offsets=offsets).cars_at(0.5)
+
+
+def world_score(world, scans: int, radar: RadarConfig, traffic_per_km: float, real: dict, real_structure: dict) -> dict:
+    """Realism histogram and structure statistics of ``scans`` scans on a procedural world's roads,
+    among its drives' traffic."""
     sim = RadarSimulator(world, radar)
     rng = np.random.default_rng(0)
+    cars = world_traffic(world, traffic_per_km, np.random.default_rng(1))
+    clearance = TrafficConfig().ego_clearance_m
     rendered = []
     for mid in road_poses(world, scans, rng):
         poses, ts = sweep_poses(mid, 9.0, 0.0, radar)
-        rendered.append(sim.simulate(poses, ts, rng))
+        rendered.append(sim.simulate(poses, ts, rng, clear_of(cars, mid[:2], clearance)))
     stats = scan_statistics([uint8_power(s) for s in rendered])
     structure = mean_structure(rendered)
     hist = {k: _ratio(stats[k], real[k]) for k in HISTOGRAM}
@@ -132,7 +163,8 @@ def main(argv: list[str] | None = None) -> int:
     from rslpf.data.arguments import loader_kwargs
     from rslpf.data.drives import load_drive
 
-    radars = [with_overrides(RadarConfig(), settings) for settings in a.candidate]  # before any work
+    scenes = [split_scene(settings) for settings in a.candidate]
+    radars = [with_overrides(RadarConfig(), settings) for settings, _ in scenes]  # before any work
     t0 = time.perf_counter()
     oxford, osm = a.data / "oxford_radar_tiny", a.data / "osm" / "oxford.osm"
     kw = loader_kwargs(str(oxford), str(a.data / "oxford_sdk_extrinsics"), False, str(osm))
@@ -142,9 +174,9 @@ def main(argv: list[str] | None = None) -> int:
     real_structure = mean_structure(real_scans)
     worlds = {name: load_world(name) for name in a.worlds}
     rows = []
-    for settings, radar in zip(a.candidate, radars, strict=True):
-        row = {"settings": settings, "street": street_score(drive, radar)}
-        row["worlds"] = {n: world_score(w, a.scans, radar, real, real_structure) for n, w in worlds.items()}
+    for settings, radar, (_, traffic) in zip(a.candidate, radars, scenes, strict=True):
+        row = {"settings": settings, "street": street_score(drive, radar, traffic)}
+        row["worlds"] = {n: world_score(w, a.scans, radar, traffic, real, real_structure) for n, w in worlds.items()}
         row["loss"] = row["street"]["loss"] + sum(w["loss"] for w in row["worlds"].values())
         rows.append(row)
         _print_row(row)

@@ -12,7 +12,15 @@ from rslpf.evaluation.real_street import compare, format_summary, structure_stat
 from rslpf.maps.vector import OsmLine, OsmMapData, OsmPolygon
 from rslpf.radar.scan import RadarScan
 from rslpf.run import subsample_drive
-from rslpf.sim.osm_world import TYPICAL_HEIGHT_M, to_local, world_from_osm
+from rslpf.sim.cars import clear_of
+from rslpf.sim.osm_world import (
+    TYPICAL_HEIGHT_M,
+    OsmWorldConfig,
+    to_local,
+    traffic_lanes,
+    traffic_snapshot,
+    world_from_osm,
+)
 from rslpf.sim.radar import RadarConfig, with_overrides
 
 pytest.importorskip("shapely")
@@ -38,6 +46,32 @@ def test_world_from_osm_heights_lines_and_what_the_map_lacks() -> None:
     again, _ = world_from_osm(data, data.bounds, seed=1)
     np.testing.assert_array_equal(again.cars_drive.xy, world.cars_drive.xy)
     np.testing.assert_allclose(to_local(np.array([1000.0, 1000.0, 0.3]), origin)[:2], [1000.0, 1000.0] - origin)
+
+
+def test_traffic_on_the_mapped_carriageways() -> None:
+    two_way = OsmLine(np.array([[0.0, 0.0], [2000.0, 0.0]]), "primary", "w1", width_m=8.0)
+    one_way = OsmLine(np.array([[0.0, 100.0], [2000.0, 100.0]]), "secondary", "w2", width_m=4.0, oneway=True)
+    path = OsmLine(np.array([[0.0, 50.0], [2000.0, 50.0]]), "footway", "w3")
+    tunnel = OsmLine(np.array([[0.0, 150.0], [2000.0, 150.0]]), "primary", "w4", tunnel=True)
+    data = OsmMapData("EPSG:32630", "t", (-10.0, -10.0, 2010.0, 160.0), (np.nan,) * 4, None,
+                      highways=(two_way, one_way, path, tunnel))  # fmt: skip
+    origin = np.array([1000.0, 0.0])
+    lanes = traffic_lanes(data, data.bounds, origin)
+    assert [off for _, off in lanes[0]] == [1.75, -1.75] and [off for _, off in lanes[1]] == [0.0]
+    np.testing.assert_allclose(lanes[0][0][0], two_way.points - origin)
+    cars = traffic_snapshot(lanes, np.random.default_rng(0), per_km=100.0)
+    # 100 a km over 2 km of each road, less 12 m clear of each end: about 200 on each
+    on_two_way = np.abs(cars.xy[:, 1]) < 3
+    assert 150 < on_two_way.sum() < 250 and 150 < (np.abs(cars.xy[:, 1] - 100) < 1).sum() < 250
+    assert len(cars) == on_two_way.sum() + (np.abs(cars.xy[:, 1] - 100) < 1).sum()  # nothing on the path or tunnel
+    left = cars.xy[:, 1] > 0  # left-hand traffic: the lane left of the polyline drives along it
+    np.testing.assert_allclose(np.cos(cars.yaw[on_two_way & left]), 1.0, atol=1e-6)
+    np.testing.assert_allclose(np.cos(cars.yaw[on_two_way & ~left]), -1.0, atol=1e-6)
+    again = traffic_snapshot(lanes, np.random.default_rng(0), per_km=100.0)
+    np.testing.assert_array_equal(again.xy, cars.xy)
+    near = clear_of(cars, np.array([0.0, 0.0]), 30.0)
+    assert len(near) < len(cars) and np.hypot(*near.xy.T).min() > 30.0
+    assert len(near.yaw) == len(near.length) == len(near.colour) == len(near)
 
 
 def test_structure_statistics_of_a_known_scan() -> None:
@@ -77,6 +111,8 @@ def test_the_real_street(shared_data: Path) -> None:
     sub, _ = subsample_drive(drive, every=5)
     result = compare(sub, shifts=1)
     s = result["summary"]
+    quiet = compare(sub, shifts=1, config=OsmWorldConfig(traffic_per_km=0.0))["summary"]
+    assert quiet["strong_share_10_20m_sim"] < s["strong_share_10_20m_sim"]  # the street's traffic
     brighter = compare(sub, shifts=1, radar=with_overrides(RadarConfig(), {"gain_db": 73.0}))
     assert brighter["radar_config"]["gain_db"] == 73.0 and result["radar_config"]["gain_db"] == RadarConfig().gain_db
     assert brighter["summary"]["strong_share_sim"] > s["strong_share_sim"]  # the same scenes, 6 dB more gain

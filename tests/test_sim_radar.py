@@ -224,7 +224,7 @@ def test_flat_ground_is_weak():
     wall = Building(world_of([[30, -20], [34, -20], [34, 20], [30, 20]]), 8.0, (0.5, 0.5, 0.5))
     built = static(RadarSimulator(make_world(areas=(grass, road), buildings=(wall,)), CLEAN))
     g = polar_u8(ground)[:, int(5 / 0.0432) :]
-    assert np.percentile(g, 99) < 40 and g.mean() < 15
+    assert np.percentile(g, 99) < 42 and g.mean() < 20
     assert window_peak(built, 30.0, 0.0, dr=1.0) - np.percentile(g, 99) > 40
 
 

@@ -5,7 +5,8 @@
 
 builds the simulator's world from the OpenStreetMap map around the drive
 (``rslpf.sim.osm_world``), renders a scan at each real scan's pose (its sweep from the radar
-odometry's velocity) and compares the two, each pairwise statistic beside its chance level,
+odometry's velocity, with a snapshot of moving traffic at the simulated drives' density, none
+within the drives' ego clearance) and compares the two, each pairwise statistic beside its chance level,
 the same statistic against scans rendered at ``--shifts`` random places 20-60 m away:
 
 - ``cartesian_correlation``: Pearson correlation of the two Cartesian images (forward up,
@@ -48,8 +49,9 @@ from ..cli import (
 from ..data.drive import Drive, frame_velocity
 from ..errors import RslpfError
 from ..radar.scan import RadarScan, polar_to_cartesian
+from ..sim.cars import clear_of
 from ..sim.compare_real import scan_statistics, sweep_poses
-from ..sim.osm_world import OsmWorldConfig, to_local, world_from_osm
+from ..sim.osm_world import OsmWorldConfig, to_local, traffic_lanes, traffic_snapshot, world_from_osm
 from ..sim.radar import RadarConfig, RadarSimulator, add_radar_option, radar_from_settings
 from ..sim.structure import (
     RANGE_BANDS_M,
@@ -60,6 +62,7 @@ from ..sim.structure import (
     structure_statistics,
     uint8_power,
 )
+from ..sim.traffic import TrafficConfig
 
 __all__ = ["STRONG", "structure_statistics", "pair_statistics", "near_structure", "compare", "main"]
 
@@ -137,7 +140,10 @@ def compare(
         raise RslpfError(f"{drive.name}: the real street needs an OpenStreetMap map (--map FILE.osm)")
     xy = drive.poses[:, :2]
     box = (xy[:, 0].min() - 260, xy[:, 1].min() - 260, xy[:, 0].max() + 260, xy[:, 1].max() + 260)
-    world, origin = world_from_osm(features, box, seed, config)
+    cfg = config or OsmWorldConfig()
+    world, origin = world_from_osm(features, box, seed, cfg)
+    lanes = traffic_lanes(features, box, origin)
+    clearance = TrafficConfig().ego_clearance_m
     sim = RadarSimulator(world, radar or RadarConfig())
     rng = np.random.default_rng(seed)
     _, lookup = _structure_distance(drive.satellite)
@@ -149,8 +155,11 @@ def compare(
         real = drive.scan(i)
 
         def render(pose: np.ndarray, k: int, v: np.ndarray = v, i: int = i) -> RadarScan:
-            poses, ts = sweep_poses(to_local(pose, origin), float(v[0]), float(v[2]), sim.config)
-            return sim.simulate(poses, ts, np.random.default_rng([seed, i, k]), None)
+            local = to_local(pose, origin)
+            poses, ts = sweep_poses(local, float(v[0]), float(v[2]), sim.config)
+            rng_k = np.random.default_rng([seed, i, k])
+            cars = clear_of(traffic_snapshot(lanes, rng_k, cfg.traffic_per_km), local[:2], clearance)
+            return sim.simulate(poses, ts, rng_k, cars)
 
         at_truth = render(drive.poses[i], 0)
         offsets = _shifts(rng, shifts)

@@ -7,7 +7,7 @@ import numpy as np
 from .polyline import cumulative_length
 from .types import CarSet
 
-__all__ = ["random_cars", "parked_car_sets", "traffic_cars", "concat_cars"]
+__all__ = ["random_cars", "parked_car_sets", "traffic_cars", "concat_cars", "clear_of"]
 
 
 # Car paint as seen from above (UK fleet: many white, black, grey, silver).
@@ -133,3 +133,10 @@ def traffic_cars(
 def concat_cars(parts: list[CarSet]) -> CarSet:
     """One CarSet holding all of ``parts`` in order."""
     return _concat_cars(parts)
+
+
+def clear_of(cars: CarSet, xy: np.ndarray, radius_m: float) -> CarSet:
+    """The vehicles of ``cars`` whose centres lie farther than ``radius_m`` (m) from ``xy`` (2,):
+    what a radar at ``xy`` can have around it without a collision."""
+    keep = np.hypot(*(cars.xy - np.asarray(xy, np.float64)[:2]).T) > radius_m
+    return CarSet(*(getattr(cars, f)[keep] for f in ("xy", "yaw", "length", "width", "height", "colour")))

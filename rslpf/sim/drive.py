@@ -40,7 +40,7 @@ log = logging.getLogger(__name__)
 
 #: Version of the drive model (route, trajectory, GNSS, odometry, traffic); caches key on it
 #: together with rslpf.sim.SIM_VERSION.
-DRIVE_MODEL_VERSION = "1"
+DRIVE_MODEL_VERSION = "2"  # 2: urban traffic at 20 vehicles per km (6 before)
 DEFAULT_LENGTH_M = {"urban": 2800.0, "highway": 6000.0}
 _TAG = 0x5D217E  # keeps the drive's random streams apart from the world's
 _STREAMS = {"route": 1, "speed": 2, "gnss": 3, "odometry": 4, "traffic": 5, "epoch": 6, "scan": 7}

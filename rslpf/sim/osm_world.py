@@ -13,7 +13,10 @@ the real scans (``rslpf.sim.real_street``):
 - what the map does not have, placed as the simulator's urban generator places it: parked cars
   along both kerbs of residential streets, unmapped street trees and lamp posts along the roads,
   all kept clear of the mapped buildings;
-- roads (their OSM widths) and ground areas (grass, gardens, car parks, water).
+- roads (their OSM widths) and ground areas (grass, gardens, car parks, water);
+- moving traffic, which no map has: ``traffic_lanes`` gives the carriageways' lanes, along which
+  ``traffic_snapshot`` draws vehicles on them at the simulated urban drives' density (left-hand
+  traffic, as in the urban generator).
 
 Coordinates are local: metres east/north of ``origin`` (the box's centre, rounded to 100 m), so
 that the simulator's float32 rasters keep centimetres; ``to_local`` maps UTM poses into them.
@@ -26,12 +29,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..maps.vector import OsmLine, OsmMapData, OsmPolygon
-from .cars import concat_cars, parked_car_sets
+from .cars import concat_cars, parked_car_sets, traffic_cars
 from .occupancy import Occupancy
 from .polyline import cumulative_length, polyline_normals, resample_polyline
+from .traffic import TrafficConfig
 from .types import Area, Building, CarSet, LineFeature, PointSet, Road, RoadGraph, World
 
-__all__ = ["OsmWorldConfig", "TYPICAL_HEIGHT_M", "world_from_osm", "to_local"]
+__all__ = ["OsmWorldConfig", "TYPICAL_HEIGHT_M", "world_from_osm", "to_local", "traffic_lanes", "traffic_snapshot"]
 
 #: Heights (m) of untagged buildings by their ``building`` value; "yes" (unspecified) in a
 #: British town centre is mostly two- to four-storey.
@@ -84,6 +88,8 @@ class OsmWorldConfig:
     lamp_spacing_m: tuple[float, float] = (26.0, 36.0)
     tree_radius_m: float = 4.0
     tree_height_m: float = 12.0
+    #: moving vehicles per km of road, both directions (the urban drives' TrafficConfig density)
+    traffic_per_km: float = TrafficConfig().density_per_km
 
 
 def to_local(poses: np.ndarray, origin: np.ndarray) -> np.ndarray:
@@ -142,6 +148,38 @@ def _roadside(
     lamps = [p for p in lamps if free(p)[0]]
     keep = free(slots_xy) if len(slots_xy) else np.zeros(0, bool)
     return trees, lamps, slots_xy[keep], slots_yaw[keep]
+
+
+Lane = tuple[np.ndarray, float]
+
+
+def traffic_lanes(
+    data: OsmMapData, box: tuple[float, float, float, float], origin: np.ndarray
+) -> tuple[list[Lane], list[Lane]]:
+    """The driving lanes of the carriageways within ``box`` (``data.crs``), (two-way roads' lanes,
+    one-way roads' lanes), each a (polyline in local metres, signed offset m left of it;
+    negative: driven against it) as ``rslpf.sim.cars.traffic_cars`` takes them. A two-way road
+    has one lane each way a quarter of its width from the centreline (at most 1.75 m), a one-way
+    road one on its centreline."""
+    two_way, one_way = [], []
+    for line in data.within(box).highways:
+        if line.kind not in _ROADS or line.tunnel:
+            continue
+        q = np.asarray(line.points, np.float64) - origin
+        if line.oneway:
+            one_way.append((q, 0.0))
+        else:
+            off = min((float(line.width_m) if np.isfinite(line.width_m) else 6.0) / 4.0, 1.75)
+            two_way += [(q, off), (q, -off)]
+    return two_way, one_way
+
+
+def traffic_snapshot(lanes: tuple[list[Lane], list[Lane]], rng: np.random.Generator, per_km: float) -> CarSet:
+    """Moving vehicles frozen in time on ``traffic_lanes``: ``per_km`` vehicles per km of road,
+    both directions together."""
+    two_way, one_way = lanes
+    per_lane_m = per_km / 1000.0
+    return concat_cars([traffic_cars(rng, two_way, per_lane_m / 2, 0.07), traffic_cars(rng, one_way, per_lane_m, 0.07)])
 
 
 def world_from_osm(

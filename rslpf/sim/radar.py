@@ -52,6 +52,7 @@ __all__ = [
     "radar_from_settings",
     "check_radar_config",
     "parse_setting",
+    "physics_settings",
     "add_radar_option",
 ]
 
@@ -89,9 +90,9 @@ class RadarConfig:
     range_sidelobe_db: float = -30.0  # range sidelobe pedestal energy
     range_sidelobe_halfwidth_m: float = 1.5
     # scene gains
-    gain_db: float = 67.0  # power of a unit return at the reference range
+    gain_db: float = 68.0  # power of a unit return at the reference range
     reference_range: float = 10.0  # m
-    range_exponent: float = 0.4  # returns fall as (reference / r) ** exponent (power)
+    range_exponent: float = 0.2  # returns fall as (reference / r) ** exponent (power)
     min_range: float = 2.0  # m: the range gain is flat below this
     stc_range: float = 5.0  # m: sensitivity time control halves the gain (and the noise) here
     specular_exponent: float = 30.0  # specular lobe cos^m(incidence)
@@ -107,9 +108,9 @@ class RadarConfig:
     range_tail_m: float = 0.3  # decay length of the tail behind returns (depth structure)
     range_tail_db: float = -6.0  # share of a return's energy in its tail
     streak_threshold_db: float = 65.5  # a return above this saturates its azimuth
-    streak_db: float = -32.0  # streak level near the sensor relative to the saturating return
-    streak_range: float = 5.0  # m: the streak falls as (streak_range / r) ** streak_exponent beyond
-    streak_exponent: float = 1.8
+    streak_db: float = -33.0  # streak level near the sensor relative to the saturating return
+    streak_range: float = 20.0  # m: the streak falls as (streak_range / r) ** streak_exponent beyond
+    streak_exponent: float = 2.5
     saturation_db: float = 71.0  # receiver compression point
     # receiver
     noise_db: float = 3.2  # mean receiver noise power (far from the sensor)
@@ -151,7 +152,7 @@ class RadarConfig:
 SENSOR_FIELDS = ("azimuths", "bins", "range_resolution", "encoder_ticks", "rotation_hz")
 
 
-def _settings() -> dict[str, type]:
+def physics_settings() -> dict[str, type]:
     """The numeric physics fields of RadarConfig (name -> float or int)."""
     out = {}
     for f in fields(RadarConfig):
@@ -190,7 +191,7 @@ def check_radar_config(config: RadarConfig) -> None:
         value, fixed = getattr(config, name), getattr(default, name)
         if value != fixed:
             problems.append(f"{name}={value} (the sensor's geometry is fixed: {fixed})")
-    for name, kind in _settings().items():
+    for name, kind in physics_settings().items():
         value = getattr(config, name)
         if not isinstance(value, (int, float)) or isinstance(value, bool) or not np.isfinite(value):
             problems.append(f"{name}={value!r} (a finite {kind.__name__})")
@@ -210,7 +211,7 @@ def with_overrides(config: RadarConfig, settings: dict[str, float]) -> RadarConf
     """``config`` with physics fields replaced (e.g. ``{"gain_db": 70.0}``), for calibration
     runs; ConfigError naming an unknown, non-numeric or out-of-range setting. The sensor
     geometry is fixed."""
-    allowed = _settings()
+    allowed = physics_settings()
     bad = sorted(set(settings) - set(allowed))
     if bad:
         raise ConfigError(f"radar settings {bad}: not numeric physics fields of RadarConfig ({', '.join(allowed)})")
@@ -240,7 +241,7 @@ def radar_from_settings(pairs: list[tuple[str, float]]) -> RadarConfig:
 
 def parse_setting(text: str) -> tuple[str, float]:
     """An argparse type for ``--radar NAME=VALUE`` (a RadarConfig physics field and a number)."""
-    return name_value(_settings)(text)
+    return name_value(physics_settings)(text)
 
 
 def add_radar_option(parser: argparse.ArgumentParser, what: str = "for calibration") -> None:

@@ -35,7 +35,7 @@ class TrafficConfig:
     the limit, lane width (m) for choosing among a wide road's lanes, and the ego's
     clearance (m): vehicles closer than that to the ego are hidden (no collisions)."""
 
-    density_per_km: float = 6.0
+    density_per_km: float = 20.0
     speed_fraction: tuple[float, float] = (0.65, 1.0)
     lane_width: float = 3.6
     heavy_share_scale: float = 1.0  # scales the van and lorry shares (highways: more lorries)
