@@ -47,6 +47,14 @@ class TestPlan:
                 "cpu_osm" if osm else "cpu"
             )
 
+    def test_exports_record_the_pipeline_and_its_recipe(self, tmp_path: Path) -> None:
+        steps = {s.name: s for s in plan(tmp_path, Recipe(), command="python -m rslpf.training.retrain --out x")}
+        for name in ("rslnet_cpu", "rslnet_cpu_osm"):
+            opts = args_of(steps[f"export_{name}"])
+            assert opts["--command"] == "python -m rslpf.training.retrain --out x"
+            assert f"of the {name} shipped before" in opts["--note"] and "10 training worlds" in opts["--note"]
+        assert "--command" not in args_of({s.name: s for s in plan(tmp_path, Recipe())}["export_rslnet_cpu"])
+
     def test_steps_come_after_what_they_need(self, tmp_path: Path) -> None:
         seen: set[str] = set()
         for step in plan(tmp_path, QUICK):

@@ -124,9 +124,31 @@ class Step:
         return " ".join(["python -m", self.module, *self.args])
 
 
-def plan(out: Path, recipe: Recipe, radar: Sequence[str] = (), threads: int = 1, workers: int = 2) -> list[Step]:
+def recipe_note(recipe: Recipe, name: str) -> str:
+    """The model card's line on how the pipeline made ``name`` from the weights before."""
+    r = recipe
+    return (
+        f"a fine-tune for simulator {SIM_VERSION} of the {name} shipped before (its recipe: the commands of that "
+        f"card, in the git history of this file), all modules started from it; rslpf.training.retrain's Recipe: "
+        f"{r.train_worlds} training worlds (first training seed {r.train_first}, {r.length_m:g} m, {r.train_frames} "
+        f"scans each), validated on {r.val_worlds} validation worlds (first validation seed {r.val_first}, "
+        f"{r.val_frames} scans each), generator {r.rslnet_steps[0]} and end-to-end {r.rslnet_steps[1]} steps at "
+        f"learning rate {r.rslnet_lr:g}, batch {r.batch_size}; h frozen (its stage skipped), g frozen in the "
+        "end-to-end stage; the validation figures below are the fine-tune's validation worlds"
+    )
+
+
+def plan(
+    out: Path,
+    recipe: Recipe,
+    radar: Sequence[str] = (),
+    threads: int = 1,
+    workers: int = 2,
+    command: str | None = None,
+) -> list[Step]:
     """The pipeline's steps in an order that respects their ``after`` dependencies. ``radar``:
-    ``NAME=VALUE`` settings of a candidate simulator, given to every bank."""
+    ``NAME=VALUE`` settings of a candidate simulator, given to every bank; ``command``: the
+    pipeline's command line, recorded in the exported weights with the recipe."""
     r = recipe
     radar_args = tuple(a for setting in radar for a in ("--radar", setting))
     banks = out / "banks"
@@ -160,7 +182,8 @@ def plan(out: Path, recipe: Recipe, radar: Sequence[str] = (), threads: int = 1,
         steps.append(Step(f"train_{name}", "rslpf.train", args, run / "trained", banks_done, marker=True))
         export = (
             "--run", str(run), "--val-bank", str(val), "--out", str(weights / f"{name}.pt"), "--name", name,
-            "--heading-modes", *HEADING_MODES,
+            "--heading-modes", *HEADING_MODES, "--note", recipe_note(r, name),
+            *(("--command", command) if command else ()),
         )  # fmt: skip
         steps.append(Step(f"export_{name}", "rslpf.export", export, weights / f"{name}.pt", (f"train_{name}",)))
     for method in BASELINES:
@@ -259,7 +282,8 @@ def main(argv: list[str] | None = None) -> int:
         recipe = replace(recipe, rslnet_steps=tuple(a.rslnet_steps))
     out = Path(a.out)
     radar = [f"{name}={value:g}" for name, value in a.radar]
-    steps = plan(out, recipe, radar, a.threads, a.workers)
+    command = command_line("python -m rslpf.training.retrain", argv)
+    steps = plan(out, recipe, radar, a.threads, a.workers, command)
     if a.dry_run:
         for step in steps:
             print(step.command())
@@ -273,7 +297,7 @@ def main(argv: list[str] | None = None) -> int:
         "steps": done,
         "validation": _validation(out),
         "minutes": round((time.perf_counter() - t0) / 60.0, 2),
-        "command": command_line("python -m rslpf.training.retrain", argv),
+        "command": command,
     }
     write_report(out / "retrain.json", report)
     print(f"wrote {out / 'retrain.json'}: {len(steps)} steps, {sum(1 for d in done.values() if 'minutes' in d)} run")
