@@ -119,10 +119,10 @@ def test_a_simulated_bank_with_other_radar_physics(tmp_path: Path, monkeypatch: 
     net_json.write_text(json.dumps(TINY_OSM.to_dict()))
     bank = tmp_path / "louder.npz"
     argv = ["--split", "val", "--worlds", "2", "--frames-per-drive", "2", "--map", "osm", "--net", str(net_json)]
-    assert bank_main([*argv, "--radar", "gain_db=70", "--radar", "streak_db=-33", "--out", str(bank)]) == 0
-    want = with_overrides(RadarConfig(), {"gain_db": 70.0, "streak_db": -33.0})
+    assert bank_main([*argv, "--radar", "gain_db=70", "--radar", "streak_db=-30", "--out", str(bank)]) == 0
+    want = with_overrides(RadarConfig(), {"gain_db": 70.0, "streak_db": -30.0})
     assert len(seen) == 2 and all(kw == {"radar": want} for _, kw in seen)
-    assert PairBank(bank).meta["radar_settings"] == {"gain_db": 70.0, "streak_db": -33.0}
+    assert PairBank(bank).meta["radar_settings"] == {"gain_db": 70.0, "streak_db": -30.0}
     assert not list(tmp_path.glob("louder.parts*"))  # the parts go once the bank is written
     interrupted = tmp_path / "louder.parts-0123456789"  # parts of a build with other settings
     interrupted.mkdir()
