@@ -219,12 +219,13 @@ def estimator_configs(cfg: RunConfig) -> tuple[ParticleFilterConfig, SmootherCon
     sm = {"measurement_factor": cfg.smoother_factor, "gnss_sigma_scale": cfg.smoother_gnss_sigma_scale}
     pf_config = filter_preset(preset, **{k: v for k, v in pf.items() if v is not None})
     smoother_config = smoother_preset(preset, **{k: v for k, v in sm.items() if v is not None})
-    if cfg.map_shift_sigma is not None and cfg.map_alignment:
-        pf_align = replace(pf_config.map_alignment, shift_sigma_m=cfg.map_shift_sigma)
-        smoother_align = replace(smoother_config.map_alignment, shift_sigma_m=cfg.map_shift_sigma)
-        pf_config = replace(pf_config, map_alignment=pf_align)
-        smoother_config = replace(smoother_config, map_alignment=smoother_align)
-    return pf_config, smoother_config
+    if cfg.map_shift_sigma is None or not cfg.map_alignment:
+        return pf_config, smoother_config
+
+    def shifted(config):
+        return replace(config, map_alignment=replace(config.map_alignment, shift_sigma_m=cfg.map_shift_sigma))
+
+    return shifted(pf_config), shifted(smoother_config)
 
 
 def run_pipeline(drive: Drive, sensor, cfg: RunConfig) -> dict:

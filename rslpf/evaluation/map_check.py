@@ -53,7 +53,6 @@ def qualities(sensor, scans: list, satellite_map, priors: np.ndarray, velocities
     """``quality()`` of each scan measured at its prior (N, 3) on ``satellite_map``, in one batch:
     (N,), NaN where the crop leaves the map (those measured one by one, so only they are lost)."""
     velocities = velocities if velocities is not None else [None] * len(scans)
-
     meas = measure_trials(
         lambda s, p, v: sensor.measure_batch(s, satellite_map, p, v),
         lambda s, p, v: sensor.measure(s, satellite_map, p, v),
