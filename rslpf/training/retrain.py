@@ -68,8 +68,9 @@ HEADING_MODES = (DEFAULT_HEADING_MODE.key, "orient+volume", "orient", "top3+volu
 
 @dataclass(frozen=True)
 class Recipe:
-    """The worlds, seeds and step budgets of a retraining (defaults: the fine-tune that took the
-    imagery weights back on the first simulator candidate, docs/performance.md).
+    """The worlds, seeds and step budgets of a retraining (defaults: the fine-tune that made the
+    weights shipped for simulator 1.3.0; 10 worlds and 250 + 300 steps before, which left the
+    imagery model's validation mean e_xy at 4.60 m against 2.74 m, docs/results.md).
 
     Worlds: ``train_worlds`` from training seed ``train_first`` (rslpf.data.bank's --first-world),
     ``val_worlds`` from validation seed ``val_first``, each ``length_m`` long with
@@ -77,7 +78,7 @@ class Recipe:
     skipped; e_A, e_B and p train end to end) at ``rslnet_lr``; baselines: ``baseline_steps``
     over their stages at ``baseline_lr``. ``minutes``: the cap of every training stage."""
 
-    train_worlds: int = 10
+    train_worlds: int = 30
     train_first: int = 20
     val_worlds: int = 4
     val_first: int = 30
@@ -85,7 +86,7 @@ class Recipe:
     train_frames: int = 30
     val_frames: int = 25
     bank_seeds: tuple[int, int] = (11, 12)
-    rslnet_steps: tuple[int, int] = (250, 300)
+    rslnet_steps: tuple[int, int] = (400, 1200)
     rslnet_lr: float = 1e-4
     baseline_steps: int = 300
     baseline_lr: float = 1e-4
@@ -264,6 +265,7 @@ def _parser() -> ArgumentParser:
     p.add_argument("--jobs", type=int_at_least(1), default=2, help="steps run at once (>= 1)")
     p.add_argument("--threads", type=int_at_least(1), default=1, help="torch threads of each training (>= 1)")
     p.add_argument("--workers", type=int_at_least(1), default=2, help="processes of each bank (>= 1)")
+    p.add_argument("--train-worlds", type=int_at_least(1), default=None, help="training worlds of every bank")
     p.add_argument("--baseline-steps", type=int_at_least(1), default=None, help="steps of each baseline")
     p.add_argument("--rslnet-steps", type=int_at_least(1), nargs=2, default=None, metavar=("GEN", "E2E"))
     p.add_argument("--quick", action="store_true", help="a tiny recipe that checks the pipeline, not a model")
@@ -276,6 +278,8 @@ def main(argv: list[str] | None = None) -> int:
     a = _parser().parse_args(argv)
     radar_from_settings(a.radar)  # every setting checked before anything runs
     recipe = QUICK if a.quick else Recipe()
+    if a.train_worlds:
+        recipe = replace(recipe, train_worlds=a.train_worlds)
     if a.baseline_steps:
         recipe = replace(recipe, baseline_steps=a.baseline_steps)
     if a.rslnet_steps:
