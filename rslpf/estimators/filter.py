@@ -73,8 +73,9 @@ _CHI2_2DOF_99 = 9.21  # chi-square, 2 dof, 99%
 # the suite's urban frames, 17.6% of its highway frames. It was 0.30 with top3+volume, and 0.38
 # when chosen on the first two drives alone. With simulator 1.2.0 and its weights the same rule
 # on that suite rerun chose 0.31 again (1.0% urban, 17.1% highway); with simulator 1.3.0 (more
-# traffic, the calibrated radar) and its weights, 0.27 (1.9% urban, 14.1% highway).
-TRUST_QUALITY = 0.27
+# traffic, the calibrated radar) and its first weights, 0.27 (1.9% urban, 14.1% highway); with the
+# longer fine-tune's weights, 0.37 (0.8% urban, 17.5% highway).
+TRUST_QUALITY = 0.37
 
 
 @dataclass(frozen=True)
