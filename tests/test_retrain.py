@@ -105,9 +105,10 @@ def test_cli_dry_run_and_bad_radar(tmp_path: Path, capsys) -> None:
     assert main(["--out", str(tmp_path / "r"), "--dry-run", "--quick", "--radar", "range_step_bins=4"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert len(lines) == len(plan(tmp_path, QUICK)) and lines[0].startswith("python -m rslpf.data.bank")
-    assert main(["--out", str(tmp_path / "r"), "--dry-run", "--train-worlds", "30", "--rslnet-steps", "400", "1200"]) == 0
+    assert main(["--out", str(tmp_path / "r"), "--dry-run", "--train-worlds", "12", "--rslnet-steps", "40", "80"]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert "--worlds 30 --first-world 20" in lines[0] and "--steps 0 400 1200" in next(x for x in lines if "rslpf.train" in x)
+    train = next(x for x in lines if "rslpf.train" in x)
+    assert "--worlds 12 --first-world 20" in lines[0] and "--steps 0 40 80" in train
     assert main(["--out", str(tmp_path / "r"), "--dry-run", "--radar", "range_step_bins=0"]) == 2
     assert "range_step_bins=0" in capsys.readouterr().err
     assert not (tmp_path / "r" / "banks").exists()
