@@ -52,7 +52,7 @@ class TestPlan:
         for name in ("rslnet_cpu", "rslnet_cpu_osm"):
             opts = args_of(steps[f"export_{name}"])
             assert opts["--command"] == "python -m rslpf.training.retrain --out x"
-            assert f"of the {name} shipped before" in opts["--note"] and "10 training worlds" in opts["--note"]
+            assert f"of the {name} shipped before" in opts["--note"] and "30 training worlds" in opts["--note"]
         assert "--command" not in args_of({s.name: s for s in plan(tmp_path, Recipe())}["export_rslnet_cpu"])
 
     def test_steps_come_after_what_they_need(self, tmp_path: Path) -> None:
