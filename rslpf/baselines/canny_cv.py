@@ -68,10 +68,10 @@ class CannyCVSetting:
 #: The settings chosen by ``python benchmarks/canny_cv_check.py [--map osm]`` on validation
 #: worlds, per kind of map (benchmarks/results/canny_cv_check[_osm].json).
 TUNED = {
-    "imagery": CannyCVSetting(  # simulator 1.2.0 (1.1.1: blur 1.5 px, quantiles 0.6 / 0.85, 170 px at 1.3 m/px)
-        CannyCVConfig(blur_sigma_px=0.8, low_quantile=0.8, high_quantile=0.95, spread_sigma_px=1.0),
-        256,
-        0.8665,
+    "imagery": CannyCVSetting(  # simulator 1.3.0, as for 1.1.1 (1.2.0: blur 0.8 px, quantiles 0.8 / 0.95, 256 px)
+        CannyCVConfig(blur_sigma_px=1.5, low_quantile=0.6, high_quantile=0.85, spread_sigma_px=1.0),
+        170,
+        1.3,
         ("urban:2000:1500", "highway:2002"),
     ),
     "osm": CannyCVSetting(
