@@ -69,8 +69,7 @@ HEADING_MODES = (DEFAULT_HEADING_MODE.key, "orient+volume", "orient", "top3+volu
 @dataclass(frozen=True)
 class Recipe:
     """The worlds, seeds and step budgets of a retraining (defaults: the fine-tune that made the
-    weights shipped for simulator 1.3.0; 10 worlds and 250 + 300 steps before, which left the
-    imagery model's validation mean e_xy at 4.60 m against 2.74 m, docs/results.md).
+    shipped weights; its earlier, shorter recipes are in docs/results.md and CHANGELOG.md).
 
     Worlds: ``train_worlds`` from training seed ``train_first`` (rslpf.data.bank's --first-world),
     ``val_worlds`` from validation seed ``val_first``, each ``length_m`` long with
@@ -278,12 +277,12 @@ def main(argv: list[str] | None = None) -> int:
     a = _parser().parse_args(argv)
     radar_from_settings(a.radar)  # every setting checked before anything runs
     recipe = QUICK if a.quick else Recipe()
-    if a.train_worlds:
-        recipe = replace(recipe, train_worlds=a.train_worlds)
-    if a.baseline_steps:
-        recipe = replace(recipe, baseline_steps=a.baseline_steps)
-    if a.rslnet_steps:
-        recipe = replace(recipe, rslnet_steps=tuple(a.rslnet_steps))
+    overrides = {
+        "train_worlds": a.train_worlds,
+        "baseline_steps": a.baseline_steps,
+        "rslnet_steps": tuple(a.rslnet_steps) if a.rslnet_steps else None,
+    }
+    recipe = replace(recipe, **{k: v for k, v in overrides.items() if v is not None})
     out = Path(a.out)
     radar = [f"{name}={value:g}" for name, value in a.radar]
     command = command_line("python -m rslpf.training.retrain", argv)
