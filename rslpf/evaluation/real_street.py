@@ -264,6 +264,11 @@ def main(argv: list[str] | None = None) -> int:
         "--shifts", type=positive_int, default=3, help="renders per scan at random places, for chance levels (>= 1)"
     )
     p.add_argument("--seed", type=non_negative_int, default=0)
+    p.add_argument(
+        "--no-frontage",
+        action="store_true",
+        help="build the street without the front walls and hedges the map lacks (the street before they came)",
+    )
     add_radar_option(p)
     p.add_argument("--out", type=output_folder, default="runs/real_street", help="output folder")
     a = p.parse_args(argv)
@@ -273,7 +278,8 @@ def main(argv: list[str] | None = None) -> int:
 
     kw = loader_kwargs(str(a.drive), None if a.extrinsics is None else str(a.extrinsics), False, str(a.map))
     drive = load_drive(a.drive, map=a.map, **kw)
-    result = compare(drive, a.shifts, a.seed, radar=radar)
+    config = OsmWorldConfig(frontage=None) if a.no_frontage else None
+    result = compare(drive, a.shifts, a.seed, config=config, radar=radar)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     write_report(out / "real_street.json", result)

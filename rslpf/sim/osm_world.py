@@ -12,7 +12,8 @@ the real scans (``rslpf.sim.real_street``):
 - mapped trees (and tree rows, sampled every 8 m) as canopies;
 - what the map does not have, placed as the simulator's urban generator places it: parked cars
   along both kerbs of residential streets, unmapped street trees and lamp posts along the roads,
-  all kept clear of the mapped buildings;
+  all kept clear of the mapped buildings, and front walls and hedges at the back of the footways
+  (``rslpf.sim.frontage``) except where a mapped facade stands there;
 - roads (their OSM widths) and ground areas (grass, gardens, car parks, water);
 - moving traffic, which no map has: ``traffic_lanes`` gives the carriageways' lanes, along which
   ``traffic_snapshot`` draws vehicles on them at the simulated urban drives' density (left-hand
@@ -24,12 +25,13 @@ that the simulator's float32 rasters keep centimetres; ``to_local`` maps UTM pos
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from ..maps.vector import OsmLine, OsmMapData, OsmPolygon
 from .cars import concat_cars, parked_car_sets, traffic_cars
+from .frontage import FrontageConfig, front_boundaries
 from .occupancy import Occupancy
 from .polyline import cumulative_length, polyline_normals, resample_polyline
 from .traffic import TrafficConfig
@@ -90,6 +92,8 @@ class OsmWorldConfig:
     tree_height_m: float = 12.0
     #: moving vehicles per km of road, both directions (the urban drives' TrafficConfig density)
     traffic_per_km: float = TrafficConfig().density_per_km
+    #: front boundaries along the footways, as the urban generator gives house fronts (None: none)
+    frontage: FrontageConfig | None = FrontageConfig()
 
 
 def to_local(poses: np.ndarray, origin: np.ndarray) -> np.ndarray:
@@ -230,6 +234,14 @@ def world_from_osm(
         np.full(n, 0.25),
         np.full(n, "broad", dtype="<U8"),
     )
+    if cfg.frontage is not None:
+        carriageways = [
+            (np.asarray(h.points, np.float64) - origin, float(h.width_m) if np.isfinite(h.width_m) else 6.0)
+            for h in region.highways
+            if h.kind in _ROADS and not h.tunnel
+        ]
+        # a stream of its own, so that every other feature is what it was without them
+        lines += front_boundaries(carriageways, bounds, np.random.default_rng([7413, int(seed), 1]), cfg.frontage, occ)
     m = len(lamps)
     poles = PointSet(np.array(lamps).reshape(m, 2), np.full(m, 0.1), np.full(m, 6.5), np.zeros(m), np.full(m, "lamp"))
     sxy = np.concatenate(slots_xy) if slots_xy else np.zeros((0, 2))
@@ -260,7 +272,7 @@ def world_from_osm(
                 sum(not (np.isfinite(b.height_m) or np.isfinite(b.levels)) for b in region.buildings)
             ),
             "buildings": len(buildings),
-            "config": {k: v for k, v in cfg.__dict__.items()},
+            "config": asdict(cfg),
         },
     )
     return world, origin

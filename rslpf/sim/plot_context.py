@@ -13,7 +13,18 @@ from .occupancy import Occupancy
 from .polyline import cumulative_length, polyline_normals
 from .types import Area, Building, LineFeature, PointSet
 
-__all__ = ["FLAT_ROOFS", "HOUSE_ROOFS", "ROOFS", "Frontage", "PlotContext", "add_boundary", "garden_colour", "take_lot"]
+__all__ = [
+    "FLAT_ROOFS",
+    "HOUSE_ROOFS",
+    "ROOFS",
+    "Frontage",
+    "PlotContext",
+    "FRONT_BOUNDARY",
+    "add_boundary",
+    "boundary_spec",
+    "garden_colour",
+    "take_lot",
+]
 
 ROOFS = {
     "slate": (0.33, 0.35, 0.39),
@@ -249,14 +260,25 @@ def garden_colour(rng: np.random.Generator) -> tuple[float, float, float]:
     return tuple(float(v) for v in np.clip(c, 0, 1))
 
 
-def add_boundary(ctx: PlotContext, a: np.ndarray, b: np.ndarray, weights: dict[str, float]) -> None:
+#: a house's front boundary along the footway (kind -> weight)
+FRONT_BOUNDARY = {"wall": 0.65, "hedge": 0.2, "none": 0.15}
+
+
+def boundary_spec(rng: np.random.Generator, weights: dict[str, float]) -> tuple[str, float, float] | None:
+    """A property boundary drawn from ``weights`` (kind -> weight; "none" for no boundary): its
+    (kind, height m, thickness m), or None."""
     kinds, p = list(weights), np.array(list(weights.values()))
-    kind = ctx.rng.choice(kinds, p=p / p.sum())
+    kind = rng.choice(kinds, p=p / p.sum())
     spec = {
-        "wall": (ctx.rng.uniform(0.8, 2.0), 0.3),
-        "fence": (ctx.rng.uniform(1.2, 1.9), 0.06),
-        "hedge": (ctx.rng.uniform(1.0, 2.5), ctx.rng.uniform(0.6, 1.2)),
+        "wall": (rng.uniform(0.8, 2.0), 0.3),
+        "fence": (rng.uniform(1.2, 1.9), 0.06),
+        "hedge": (rng.uniform(1.0, 2.5), rng.uniform(0.6, 1.2)),
         "none": None,
     }[kind]
+    return None if spec is None else (str(kind), *spec)
+
+
+def add_boundary(ctx: PlotContext, a: np.ndarray, b: np.ndarray, weights: dict[str, float]) -> None:
+    spec = boundary_spec(ctx.rng, weights)
     if spec:
-        ctx.add_line(np.stack([a, b]), kind, *spec)
+        ctx.add_line(np.stack([a, b]), *spec)

@@ -13,7 +13,16 @@ import math
 import numpy as np
 
 from .occupancy import Occupancy
-from .plot_context import FLAT_ROOFS, HOUSE_ROOFS, Frontage, PlotContext, add_boundary, garden_colour, take_lot
+from .plot_context import (
+    FLAT_ROOFS,
+    FRONT_BOUNDARY,
+    HOUSE_ROOFS,
+    Frontage,
+    PlotContext,
+    add_boundary,
+    garden_colour,
+    take_lot,
+)
 
 __all__ = ["fill_frontage"]
 
@@ -47,7 +56,7 @@ def _terrace(ctx: PlotContext, fr: Frontage, s: float, s1: float) -> float | Non
     if setback > 1.2:
         ctx.add_area(f.rect(0, w, 0, setback), "garden", garden_colour(rng))
     ctx.add_area(f.rect(0, w, setback + d, depth), "garden", garden_colour(rng))
-    add_boundary(ctx, f.pt(0, 0.3), f.pt(w, 0.3), {"wall": 0.65, "hedge": 0.2, "none": 0.15})
+    add_boundary(ctx, f.pt(0, 0.3), f.pt(w, 0.3), FRONT_BOUNDARY)
     for k in range(n + 1):
         ctx.add_line(np.stack([f.pt(k * wh, setback + d + 0.2), f.pt(k * wh, depth - 0.2)]), "fence", 1.8, 0.06)
     add_boundary(ctx, f.pt(0, depth - 0.2), f.pt(w, depth - 0.2), {"wall": 0.4, "fence": 0.35, "hedge": 0.25})
