@@ -163,7 +163,9 @@ def compare(
 
         at_truth = render(drive.poses[i], 0)
         offsets = _shifts(rng, shifts)
-        chance = [pair_statistics(real, render(drive.poses[i] + [*d, 0.0], k + 1), v) for k, d in enumerate(offsets)]
+        elsewhere = [render(drive.poses[i] + [*d, 0.0], k + 1) for k, d in enumerate(offsets)]
+        chance = [pair_statistics(real, scan, v) for scan in elsewhere]
+        sim_chance = [structure_statistics(scan) for scan in elsewhere]
         row = {
             "frame": i,
             **pair_statistics(real, at_truth, v),
@@ -175,6 +177,7 @@ def compare(
             },
             "real": structure_statistics(real),
             "sim": structure_statistics(at_truth),
+            "sim_chance": {k: finite_mean([c[k] for c in sim_chance]) for k in sim_chance[0]},
         }
         rows.append(row)
         real_u8.append(uint8_power(real))
@@ -192,7 +195,8 @@ def compare(
 
 
 def _summary(rows: list[dict]) -> dict:
-    """Means over scans; structure statistics with the simulated / real ratio."""
+    """Means over scans; structure statistics with the simulated / real ratio, at the truth and
+    at the chance renders' places."""
 
     def mean(key: str) -> float:
         return finite_mean([r[key] for r in rows])
@@ -205,8 +209,10 @@ def _summary(rows: list[dict]) -> dict:
     for key in rows[0]["real"]:
         real = finite_mean([r["real"][key] for r in rows])
         sim = finite_mean([r["sim"][key] for r in rows])
-        out[f"{key}_real"], out[f"{key}_sim"] = real, sim
+        elsewhere = finite_mean([r["sim_chance"][key] for r in rows])
+        out[f"{key}_real"], out[f"{key}_sim"], out[f"{key}_sim_chance"] = real, sim, elsewhere
         out[f"{key}_ratio"] = sim / real if real else float("nan")
+        out[f"{key}_chance_ratio"] = elsewhere / real if real else float("nan")
     return out
 
 
@@ -222,7 +228,8 @@ def format_summary(s: dict) -> str:
     lines += ["|---|---|---|"]
     for band, name in (("all", "all ranges"), ("near", "under 60 m"), ("far", "60 m and beyond")):
         lines.append(f"| {name} | {s[f'near_structure_{band}']:.3f} | {s[f'near_structure_{band}_chance']:.3f} |")
-    lines += ["", "| structure statistic | real | simulated | simulated / real |", "|---|---|---|---|"]
+    lines += ["", "| structure statistic | real | simulated | simulated / real | chance: sim 20-60 m away / real |"]
+    lines += ["|---|---|---|---|---|"]
     names = {
         "strong_share": "share of bins strong (> 60)",
         "behind_first_share": "strong returns > 5 m behind the first",
@@ -231,11 +238,18 @@ def format_summary(s: dict) -> str:
         "streaks": "bright azimuth streaks per scan",
     }
     for key, name in names.items():
-        lines.append(f"| {name} | {s[f'{key}_real']:.3f} | {s[f'{key}_sim']:.3f} | {s[f'{key}_ratio']:.2f} |")
-    lines += ["", "| share of bins strong, by range | real | simulated | simulated / real |", "|---|---|---|---|"]
+        lines.append(
+            f"| {name} | {s[f'{key}_real']:.3f} | {s[f'{key}_sim']:.3f} | {s[f'{key}_ratio']:.2f} | "
+            f"{s[f'{key}_chance_ratio']:.2f} |"
+        )
+    lines += ["", "| share of bins strong, by range | real | simulated | simulated / real | chance / real |"]
+    lines += ["|---|---|---|---|---|"]
     for lo, hi in pairwise(RANGE_BANDS_M):
         key = f"strong_share_{lo:g}_{hi:g}m"
-        lines.append(f"| {lo:g}-{hi:g} m | {s[f'{key}_real']:.4f} | {s[f'{key}_sim']:.4f} | {s[f'{key}_ratio']:.2f} |")
+        lines.append(
+            f"| {lo:g}-{hi:g} m | {s[f'{key}_real']:.4f} | {s[f'{key}_sim']:.4f} | {s[f'{key}_ratio']:.2f} | "
+            f"{s[f'{key}_chance_ratio']:.2f} |"
+        )
     return "\n".join(lines)
 
 
