@@ -68,13 +68,10 @@ _CHI2_2DOF_99 = 9.21  # chi-square, 2 dof, 99%
 
 # ParticleFilterConfig.trust_quality: the largest threshold that leaves at most 5% of the right-map
 # frames untrusted, pooled over the validation drives urban:2001 and highway:2002 (GNSS on and
-# off) and the ten drives of the validation suite, with the default heading mode orient+volume6
-# (benchmarks/quality_gate.py --suite benchmarks/results/worlds_validation_orient.json): 1.0% of
-# the suite's urban frames, 17.6% of its highway frames. It was 0.30 with top3+volume, and 0.38
-# when chosen on the first two drives alone. With simulator 1.2.0 and its weights the same rule
-# on that suite rerun chose 0.31 again (1.0% urban, 17.1% highway); with simulator 1.3.0 (more
-# traffic, the calibrated radar) and its first weights, 0.27 (1.9% urban, 14.1% highway); with the
-# longer fine-tune's weights, 0.37 (0.8% urban, 17.5% highway).
+# off) and the ten drives of the validation suite, with the default heading mode
+# (benchmarks/quality_gate.py --suite benchmarks/results/worlds_validation_orient.json); with the
+# shipped weights 0.8% of the suite's urban frames, 17.5% of its highway frames. The earlier
+# values, one per simulator and weights, are in CHANGELOG.md.
 TRUST_QUALITY = 0.37
 
 
