@@ -126,6 +126,7 @@ class EvalConfig:
     crops: int = 1  # crops each trial is measured against (rslpf.sensor.multicrop); 1: the prior's only
     crop_spacing_m: float = CROP_SPACING_M  # the other crops' distance from the prior (m)
     crop_rule: str = CROP_RULE  # how the crops' surfaces combine (rslpf.sensor.multicrop.RULES)
+    simulated_street: bool = False  # a real drive's scans replaced by the simulated street's at the same poses
 
 
 def parse_args(argv: list[str] | None) -> EvalConfig:
@@ -163,6 +164,12 @@ def parse_args(argv: list[str] | None) -> EvalConfig:
         metavar=("DX", "DY"),
         default=None,
         help="a control: the map moved DX, DY metres east/north (a map of the wrong place)",
+    )
+    p.add_argument(
+        "--simulated-street",
+        action="store_true",
+        help="a real drive with an OpenStreetMap map: its scans replaced by the simulator's, rendered at the same "
+        "poses in the street built from the map (rslpf.evaluation.real_street), the rest unchanged",
     )
     p.add_argument(
         "--extrinsics",
@@ -256,7 +263,10 @@ def parse_args(argv: list[str] | None) -> EvalConfig:
         radar=tuple(a.radar),
         map_check=a.map_check,
         map_check_radius_m=a.map_check_radius,
+        simulated_street=a.simulated_street,
     )
+    if cfg.simulated_street and not (is_drive_folder(cfg.drive) and map_kind_of(cfg.map or cfg.satellite) == "osm"):
+        raise ConfigError("--simulated-street: only for a real drive folder with an OpenStreetMap map (--map FILE.osm)")
     loader_kwargs(cfg.drive, cfg.extrinsics, cfg.allow_partial, cfg.map or cfg.satellite)
     if cfg.radar:
         if is_drive_folder(cfg.drive):
@@ -278,6 +288,10 @@ def _load(cfg: EvalConfig):
         raise with_cli_hint(exc) from None
     if drive.satellite is None:
         raise ConfigError(f"{cfg.drive}: no map; pass --map (imagery or an OpenStreetMap file)")
+    if cfg.simulated_street:  # the street built from the map where it is, before any shift of it
+        from .evaluation.real_street import simulated_street
+
+        drive = simulated_street(drive)
     if cfg.map_shift_m is not None:
         drive = replace(drive, satellite=drive.satellite.shifted(*cfg.map_shift_m))
     return drive

@@ -120,3 +120,27 @@ def test_the_real_street(shared_data: Path) -> None:
     assert len(result["scans"]) == 3 and result["world"]["buildings"] > 100
     assert -1 <= s["cartesian_correlation"] <= 1 and 0 <= s["near_structure_all"] <= 1
     assert s["streaks_real"] >= 0 and "| Cartesian correlation |" in format_summary(s)
+
+
+def test_the_simulated_street_replaces_only_the_scans(shared_data: Path) -> None:
+    from rslpf.evaluation.real_street import simulated_street
+
+    drive = load_drive(shared_data / "oxford_radar_tiny", map=shared_data / "osm" / "oxford.osm")
+    sub, _ = subsample_drive(drive, every=5)
+    street = simulated_street(sub)
+    assert street.name == f"{sub.name}:simulated_street" and street.meta["simulated_street"]["seed"] == 0
+    for field in ("poses", "gnss", "odometry", "timestamps"):
+        np.testing.assert_array_equal(getattr(street, field), getattr(sub, field))
+    assert street.satellite is sub.satellite
+    real, sim = sub.scan(1), street.scan(1)
+    assert sim.power.shape[0] == real.power.shape[0] and not np.array_equal(sim.power[:, :100], real.power[:, :100])
+    assert abs(sim.mid_time_us - int(sub.timestamps[1])) < 1000  # the real scan's time, within 1 ms
+    np.testing.assert_array_equal(simulated_street(sub).scan(1).power, sim.power)  # deterministic
+
+
+def test_evaluate_refuses_a_simulated_street_without_a_real_drive_and_osm_map() -> None:
+    from rslpf.errors import ConfigError
+    from rslpf.evaluate import parse_args
+
+    with pytest.raises(ConfigError, match="--simulated-street"):
+        parse_args(["--drive", "robotcar_01", "--simulated-street", "--out", "x"])

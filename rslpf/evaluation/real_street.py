@@ -29,7 +29,8 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Callable
-from dataclasses import asdict
+from dataclasses import asdict, dataclass, replace
+from functools import partial
 from itertools import pairwise
 from pathlib import Path
 
@@ -64,7 +65,17 @@ from ..sim.structure import (
 )
 from ..sim.traffic import TrafficConfig
 
-__all__ = ["STRONG", "structure_statistics", "pair_statistics", "near_structure", "compare", "main"]
+__all__ = [
+    "STRONG",
+    "StreetScans",
+    "structure_statistics",
+    "pair_statistics",
+    "near_structure",
+    "street_scans",
+    "simulated_street",
+    "compare",
+    "main",
+]
 
 CART_SIZE, CART_RES = 256, 0.65
 
@@ -125,6 +136,66 @@ def _shifts(rng: np.random.Generator, k: int) -> np.ndarray:
     return np.stack([dist * np.cos(angle), dist * np.sin(angle)], -1)
 
 
+@dataclass(frozen=True)
+class StreetScans:
+    """Simulated scans of the street a real drive's OpenStreetMap map shows (``street_scans``)."""
+
+    drive: Drive
+    sim: RadarSimulator
+    origin: np.ndarray
+    lanes: tuple
+    config: OsmWorldConfig
+    seed: int
+
+    def render(self, i: int, pose: np.ndarray, k: int = 0) -> RadarScan:
+        """Frame ``i``'s scan with the radar's middle azimuth at ``pose`` (UTM x, y, heading),
+        its sweep from the frame's odometry velocity, among the ``k``-th snapshot of the
+        street's traffic (none within the drives' ego clearance); deterministic by (seed, i, k),
+        its middle azimuth at the real scan's timestamp."""
+        velocity = frame_velocity(self.drive, i)
+        v = velocity if velocity is not None and np.all(np.isfinite(velocity)) else np.zeros(3)
+        local = to_local(pose, self.origin)
+        half = (self.sim.config.azimuths // 2) * (self.sim.config.sweep_us / self.sim.config.azimuths)
+        t0 = int(self.drive.timestamps[i]) - int(round(half))
+        poses, ts = sweep_poses(local, float(v[0]), float(v[2]), self.sim.config, t0)
+        rng = np.random.default_rng([self.seed, i, k])
+        traffic = traffic_snapshot(self.lanes, rng, self.config.traffic_per_km)
+        cars = clear_of(traffic, local[:2], TrafficConfig().ego_clearance_m)
+        return self.sim.simulate(poses, ts, rng, cars)
+
+
+def street_scans(
+    drive: Drive, seed: int = 0, config: OsmWorldConfig | None = None, radar: RadarConfig | None = None
+) -> StreetScans:
+    """The street within 260 m of ``drive`` (which must carry an OSM map with its features)
+    built as the simulator's world (``rslpf.sim.osm_world``), ready to render at any pose."""
+    features = getattr(drive.satellite, "features", None)
+    if features is None or drive.satellite.kind != "osm":
+        raise RslpfError(f"{drive.name}: the real street needs an OpenStreetMap map (--map FILE.osm)")
+    xy = drive.poses[:, :2]
+    box = (xy[:, 0].min() - 260, xy[:, 1].min() - 260, xy[:, 0].max() + 260, xy[:, 1].max() + 260)
+    cfg = config or OsmWorldConfig()
+    world, origin = world_from_osm(features, box, seed, cfg)
+    sim = RadarSimulator(world, radar or RadarConfig())
+    return StreetScans(drive, sim, origin, traffic_lanes(features, box, origin), cfg, int(seed))
+
+
+def simulated_street(
+    drive: Drive, seed: int = 0, config: OsmWorldConfig | None = None, radar: RadarConfig | None = None
+) -> Drive:
+    """``drive`` with each real scan replaced by the simulated street's scan at the same pose
+    (``StreetScans.render``, the scans ``compare`` sets beside the real ones): the same poses,
+    GNSS, odometry and map, so that a localisation on it measures the simulator's realism gap
+    where it matters, on the real street and its real map."""
+    street = street_scans(drive, seed, config, radar)
+    return replace(
+        drive,
+        name=f"{drive.name}:simulated_street",
+        scan_source=lambda i: street.render(int(i), drive.poses[int(i)], 0),
+        meta=dict(drive.meta, simulated_street={"seed": int(seed), "world": street.sim.world.meta}),
+    )
+
+
 def compare(
     drive: Drive,
     shifts: int = 3,
@@ -135,32 +206,16 @@ def compare(
     """Every statistic of the module docstring for every scan of ``drive`` (which must carry an
     OSM map with its features), with the chance levels; ``radar``: the simulator's physics
     (default RadarConfig(), the current simulator version)."""
-    features = getattr(drive.satellite, "features", None)
-    if features is None or drive.satellite.kind != "osm":
-        raise RslpfError(f"{drive.name}: the real street needs an OpenStreetMap map (--map FILE.osm)")
-    xy = drive.poses[:, :2]
-    box = (xy[:, 0].min() - 260, xy[:, 1].min() - 260, xy[:, 0].max() + 260, xy[:, 1].max() + 260)
-    cfg = config or OsmWorldConfig()
-    world, origin = world_from_osm(features, box, seed, cfg)
-    lanes = traffic_lanes(features, box, origin)
-    clearance = TrafficConfig().ego_clearance_m
-    sim = RadarSimulator(world, radar or RadarConfig())
-    rng = np.random.default_rng(seed)
+    street = street_scans(drive, seed, config, radar)
     _, lookup = _structure_distance(drive.satellite)
+    rng = np.random.default_rng(seed)
     rows, real_u8, sim_u8 = [], [], []
     t0 = time.perf_counter()
     for i in range(len(drive)):
         velocity = frame_velocity(drive, i)
         v = velocity if velocity is not None and np.all(np.isfinite(velocity)) else np.zeros(3)
         real = drive.scan(i)
-
-        def render(pose: np.ndarray, k: int, v: np.ndarray = v, i: int = i) -> RadarScan:
-            local = to_local(pose, origin)
-            poses, ts = sweep_poses(local, float(v[0]), float(v[2]), sim.config)
-            rng_k = np.random.default_rng([seed, i, k])
-            cars = clear_of(traffic_snapshot(lanes, rng_k, cfg.traffic_per_km), local[:2], clearance)
-            return sim.simulate(poses, ts, rng_k, cars)
-
+        render = partial(street.render, i)
         at_truth = render(drive.poses[i], 0)
         offsets = _shifts(rng, shifts)
         elsewhere = [render(drive.poses[i] + [*d, 0.0], k + 1) for k, d in enumerate(offsets)]
@@ -185,8 +240,8 @@ def compare(
     return {
         "drive": drive.name,
         "map": drive.satellite.source,
-        "world": world.meta,
-        "radar_config": asdict(sim.config),
+        "world": street.sim.world.meta,
+        "radar_config": asdict(street.sim.config),
         "seconds": time.perf_counter() - t0,
         "scans": rows,
         "summary": _summary(rows),
