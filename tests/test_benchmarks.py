@@ -414,3 +414,19 @@ class TestSimSpeed:
         if affinity is not None:
             assert os.sched_getaffinity(0) == affinity  # the one-core pin is undone
         assert sim_speed.main(["--drive", "urban:3:300", "--first", "290", "--json", str(out)]) == 2
+
+
+class TestStreetMapErrors:
+    def test_the_street_against_its_map_and_degraded_copies(self, shared_data: Path, tmp_path: Path, capsys) -> None:
+        import street_map_errors
+
+        out = tmp_path / "street.json"
+        args = ["--drive", str(shared_data / "oxford_radar_tiny"), "--map", str(shared_data / "osm" / "oxford.osm")]
+        assert street_map_errors.main([*args, "--priors-per-frame", "1", "--map-seeds", "1", "--json", str(out)]) == 0
+        res = json.loads(out.read_text())
+        rows = {r["variant"]: r for r in res["variants"]}
+        assert list(rows) == [name for name, _ in street_map_errors.VARIANTS] and res["trials"] == 11
+        assert rows["the map itself"]["runs"][0]["map_seed"] is None and len(rows["shifts x2"]["runs"]) == 1
+        # the simulated street against its own map is easy; four times the simulator's shifts cost metres
+        assert rows["the map itself"]["e_xy_mean"] < 1.0 < rows["shifts x4 (footprints ~4 m off)"]["e_xy_mean"]
+        assert "| the map itself |" in capsys.readouterr().out
