@@ -91,6 +91,18 @@ def _parser() -> ArgumentParser:
         default=["rotation"],
         choices=["rotation", "generator", "embed_a", "embed_b", "correlation"],
     )
+    p.add_argument(
+        "--radar-clutter",
+        type=non_negative_float,
+        default=0.0,
+        help="end to end: mean point returns added to each training radar image (rslpf.training.augment; 0: none)",
+    )
+    p.add_argument(
+        "--radar-sector-dropout",
+        type=non_negative_float,
+        default=0.0,
+        help="end to end: share of training radar images with a random sector blanked (0-1; 0: none)",
+    )
     p.add_argument("--stop-after-steps", type=non_negative_int, default=0, help=argparse.SUPPRESS)
     return p
 
@@ -116,6 +128,8 @@ def parse_args(argv: list[str] | None = None) -> TrainConfig:
         init_from=None if a.init_from is None else str(a.init_from),
         init_modules=tuple(a.init_modules),
         stop_after_steps=a.stop_after_steps,
+        radar_clutter=a.radar_clutter,
+        radar_sector_dropout=a.radar_sector_dropout,
     )
     if a.steps:
         cfg = replace(cfg, steps=dict(zip(STAGES, a.steps, strict=True)))

@@ -15,6 +15,7 @@ import torch
 from tiny_net import TINY
 
 from rslpf.data.pairs import PairConfig
+from rslpf.errors import ConfigError
 from rslpf.net.checkpoint import load_checkpoint, load_model
 from rslpf.net.config import resolve_net_config
 from rslpf.net.rslnet import RSLNet
@@ -194,3 +195,18 @@ def test_init_from_copies_the_named_modules(banks, tmp_path: Path) -> None:
         if k.startswith("rotation.") and donor[k].is_floating_point():
             torch.testing.assert_close(got[k], donor[k], rtol=0, atol=0)
     assert any(not torch.equal(got[k], donor[k]) for k in donor if k.startswith("generator."))
+
+
+def test_radar_augmentation_changes_only_the_end_to_end_inputs(banks, tmp_path: Path) -> None:
+    """The augmentation's own random stream: the same batches and headings as without it, so the
+    stages before the end-to-end one end the same, and the embeddings differently."""
+    frozen = {"pretrained_lr_scale": 0.0}  # h and g frozen end to end, as for the shipped weights
+    plain = Trainer(config(banks, tmp_path / "plain", **frozen)).run()
+    aug = Trainer(config(banks, tmp_path / "aug", radar_clutter=20.0, radar_sector_dropout=0.5, **frozen)).run()
+    assert plain["history"][1]["train_loss"] == aug["history"][1]["train_loss"]  # generator stage, unaugmented
+    a = load_checkpoint(tmp_path / "plain" / "checkpoint.pt")["model"]
+    b = load_checkpoint(tmp_path / "aug" / "checkpoint.pt")["model"]
+    assert any(not torch.equal(a[k], b[k]) for k in a if k.startswith("embed_"))
+    assert all(torch.equal(a[k], b[k]) for k in a if k.startswith("generator."))
+    with pytest.raises(ConfigError, match="radar_sector_dropout"):
+        config(banks, tmp_path / "bad", radar_sector_dropout=1.5)

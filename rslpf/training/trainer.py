@@ -29,6 +29,7 @@ from ..geometry import wrap_angle
 from ..net.checkpoint import load_checkpoint, require_training_state, save_checkpoint
 from ..net.config import NetConfig, resolve_net_config
 from ..net.rslnet import RSLNet
+from .augment import RadarAugment, augment_radar
 from .loop import StageBudget, run_stage
 from .losses import StageLoss
 
@@ -70,6 +71,10 @@ class TrainConfig:
     init_from: str | None = None  # a checkpoint whose fitting modules initialise a fresh run
     init_modules: tuple = ("rotation",)  # which modules init_from provides
     stop_after_steps: int = 0  # testing aid: stop (as if killed) after this many steps
+    #: end to end: mean returns added to each radar image, share of images with a sector blanked
+    #: (``rslpf.training.augment``; 0 and 0: the radar as the bank holds it)
+    radar_clutter: float = 0.0
+    radar_sector_dropout: float = 0.0
 
     def __post_init__(self) -> None:
         check_train_config(self)
@@ -117,7 +122,13 @@ def check_train_config(config: TrainConfig) -> None:
         config.checkpoint_every_s,
         "must be >= 0 s",
     )
-    for name in ("rotation_nll_weight", "pretrained_lr_scale"):
+    _require(
+        _finite_at_least(config.radar_sector_dropout, 0.0) and config.radar_sector_dropout <= 1,
+        "radar_sector_dropout",
+        config.radar_sector_dropout,
+        "must lie in [0, 1]",
+    )
+    for name in ("rotation_nll_weight", "pretrained_lr_scale", "radar_clutter"):
         _require(_finite_at_least(getattr(config, name), 0.0), name, getattr(config, name), "must be >= 0")
     for name in ("seed", "threads", "stop_after_steps"):
         value = getattr(config, name)
@@ -165,6 +176,11 @@ class Trainer:
         torch.manual_seed(self.config.seed + self.rank)
         self.model = RSLNet(self.net_config).to(self.device)
         self.gen = torch.Generator().manual_seed(self.config.seed * 7919 + self.rank)
+        # a stream of its own, so that augmenting leaves the batches and headings drawn as without
+        self.augment_gen = torch.Generator().manual_seed(self.config.seed * 7919 + self.rank + 104729)
+        self.augment = RadarAugment(
+            clutter_per_image=self.config.radar_clutter, sector_dropout=self.config.radar_sector_dropout
+        )
         self.state = {"stage": 0, "step": 0, "elapsed_s": 0.0, "history": []}
         self.optimizer = None
         # Every drive these weights learnt from, those of the weights they started from included:
@@ -247,6 +263,8 @@ class Trainer:
         if data.get("optimizer") is not None:
             self.optimizer.load_state_dict(data["optimizer"])
         self.gen.set_state(data["generator_state"])
+        if "augment_generator_state" in data:
+            self.augment_gen.set_state(data["augment_generator_state"])
         log.info("resumed %s at stage %s step %d", path, STAGES[min(self.state["stage"], 2)], self.state["step"])
         print(
             f"resumed from {path}: stage {STAGES[min(self.state['stage'], 2)]}, step {self.state['step']}",
@@ -266,6 +284,7 @@ class Trainer:
                 "optimizer": self.optimizer.state_dict() if self.optimizer else None,
                 "state": self.state,
                 "generator_state": self.gen.get_state(),
+                "augment_generator_state": self.augment_gen.get_state(),
                 "meta": {"train_bank": {"drives": self.trained_on}},
             },
             write_digest=True,
@@ -336,6 +355,9 @@ class Trainer:
             )
 
             def step(batch: dict, stage_model: nn.Module = stage_model, stage: str = stage) -> float:
+                if stage == "end_to_end" and self.augment.active:
+                    res = self.net_config.resolution
+                    batch = {**batch, "radar": augment_radar(batch["radar"], res, self.augment, self.augment_gen)}
                 loss = stage_model(stage, self._batch(batch))
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
