@@ -136,6 +136,12 @@ def _shifts(rng: np.random.Generator, k: int) -> np.ndarray:
     return np.stack([dist * np.cos(angle), dist * np.sin(angle)], -1)
 
 
+def _velocity(drive: Drive, i: int) -> np.ndarray:
+    """Frame ``i``'s odometry velocity (forward m/s, lateral m/s, yaw rate rad/s); zero where unknown."""
+    v = frame_velocity(drive, i)
+    return v if v is not None and np.all(np.isfinite(v)) else np.zeros(3)
+
+
 @dataclass(frozen=True)
 class StreetScans:
     """Simulated scans of the street a real drive's OpenStreetMap map shows (``street_scans``)."""
@@ -152,8 +158,7 @@ class StreetScans:
         its sweep from the frame's odometry velocity, among the ``k``-th snapshot of the
         street's traffic (none within the drives' ego clearance); deterministic by (seed, i, k),
         its middle azimuth at the real scan's timestamp."""
-        velocity = frame_velocity(self.drive, i)
-        v = velocity if velocity is not None and np.all(np.isfinite(velocity)) else np.zeros(3)
+        v = _velocity(self.drive, i)
         local = to_local(pose, self.origin)
         half = (self.sim.config.azimuths // 2) * (self.sim.config.sweep_us / self.sim.config.azimuths)
         t0 = int(self.drive.timestamps[i]) - int(round(half))
@@ -212,8 +217,7 @@ def compare(
     rows, real_u8, sim_u8 = [], [], []
     t0 = time.perf_counter()
     for i in range(len(drive)):
-        velocity = frame_velocity(drive, i)
-        v = velocity if velocity is not None and np.all(np.isfinite(velocity)) else np.zeros(3)
+        v = _velocity(drive, i)
         real = drive.scan(i)
         render = partial(street.render, i)
         at_truth = render(drive.poses[i], 0)

@@ -17,7 +17,7 @@ import numpy as np
 
 from .occupancy import Occupancy
 from .plot_context import FRONT_BOUNDARY, boundary_spec
-from .polyline import cumulative_length, polyline_normals, resample_polyline
+from .polyline import cumulative_length, offset_polyline, resample_polyline
 from .types import LineFeature
 
 __all__ = ["FrontageConfig", "Carriageway", "front_boundaries"]
@@ -57,8 +57,9 @@ def front_boundaries(
     out = []
     for (q0, w), pav in zip(roads, footways, strict=True):
         q = resample_polyline(np.asarray(q0, np.float64), 1.0)
-        s, nrm = cumulative_length(q), polyline_normals(q)
+        s = cumulative_length(q)
         for side in (1.0, -1.0):
+            edge = offset_polyline(q, side * (w / 2.0 + pav + 0.6))  # just behind the footway's stamp
             cuts = np.cumsum(rng.uniform(*cfg.plot_width_m, int(s[-1] / cfg.plot_width_m[0]) + 2))
             cuts = np.concatenate([[0.0], cuts[cuts < s[-1]], [s[-1]]])
             for a, b in zip(cuts[:-1], cuts[1:], strict=True):
@@ -66,9 +67,7 @@ def front_boundaries(
                 if spec is None or b - a < 2.0:
                     continue
                 si = np.linspace(a, b, max(2, int(b - a) + 1))
-                offset = side * (w / 2.0 + pav + 0.6)  # just behind the footway's stamp
-                xy = np.stack([np.interp(si, s, q[:, 0]), np.interp(si, s, q[:, 1])], -1)
-                xy += offset * np.stack([np.interp(si, s, nrm[:, 0]), np.interp(si, s, nrm[:, 1])], -1)
+                xy = np.stack([np.interp(si, s, edge[:, 0]), np.interp(si, s, edge[:, 1])], -1)
                 for part in streets.split_free(xy, Occupancy.ROAD | Occupancy.BUILDING, 0.5, 2.0):
                     out.append(LineFeature(part, *spec))
     return out

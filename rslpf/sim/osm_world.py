@@ -103,6 +103,16 @@ def to_local(poses: np.ndarray, origin: np.ndarray) -> np.ndarray:
     return out
 
 
+def _width(line: OsmLine) -> float:
+    """A highway's carriageway width (m): its mapped width, else a typical 6 m."""
+    return float(line.width_m) if np.isfinite(line.width_m) else 6.0
+
+
+def _carriageways(lines: tuple[OsmLine, ...]) -> list[OsmLine]:
+    """The highways vehicles drive on above ground."""
+    return [line for line in lines if line.kind in _ROADS and not line.tunnel]
+
+
 def _height(b: OsmPolygon, cfg: OsmWorldConfig) -> float:
     if np.isfinite(b.height_m) and b.height_m > 0:
         return float(b.height_m)
@@ -119,7 +129,7 @@ def _roadside(
     s = cumulative_length(q)
     if s[-1] < 30:
         return [], [], np.zeros((0, 2)), np.zeros(0)
-    w = float(line.width_m) if np.isfinite(line.width_m) else 6.0
+    w = _width(line)
     nrm = polyline_normals(q)
     yaw = np.unwrap(np.arctan2(-nrm[:, 0], nrm[:, 1]))
 
@@ -166,14 +176,12 @@ def traffic_lanes(
     has one lane each way a quarter of its width from the centreline (at most 1.75 m), a one-way
     road one on its centreline."""
     two_way, one_way = [], []
-    for line in data.within(box).highways:
-        if line.kind not in _ROADS or line.tunnel:
-            continue
+    for line in _carriageways(data.within(box).highways):
         q = np.asarray(line.points, np.float64) - origin
         if line.oneway:
             one_way.append((q, 0.0))
         else:
-            off = min((float(line.width_m) if np.isfinite(line.width_m) else 6.0) / 4.0, 1.75)
+            off = min(_width(line) / 4.0, 1.75)
             two_way += [(q, off), (q, -off)]
     return two_way, one_way
 
@@ -206,10 +214,7 @@ def world_from_osm(
     for ln in region.barriers:
         kind, height, thickness = _LINES.get(ln.kind, ("barrier", 1.0, 0.2))
         lines.append(LineFeature(np.asarray(ln.points, np.float64) - origin, kind, height, thickness))
-    roads = tuple(
-        Road(np.asarray(h.points, np.float64) - origin, float(h.width_m) if np.isfinite(h.width_m) else 6.0, "street")
-        for h in region.highways
-    )
+    roads = tuple(Road(np.asarray(h.points, np.float64) - origin, _width(h), "street") for h in region.highways)
     areas = [Area(p.exterior - origin, _AREAS[p.kind]) for p in region.vegetation + region.parking if p.kind in _AREAS]
     occ = Occupancy(bounds)
     for b in buildings:
@@ -218,9 +223,7 @@ def world_from_osm(
         p - origin for r in region.tree_rows for p in resample_polyline(np.asarray(r.points), 8.0)
     ]
     lamps, slots_xy, slots_yaw = [], [], []
-    for line in region.highways:
-        if line.kind not in _ROADS or line.tunnel:
-            continue
+    for line in _carriageways(region.highways):
         t, lp, sxy, syaw = _roadside(line, occ, rng, cfg, origin)
         tree_xy += t
         lamps += lp
@@ -235,11 +238,7 @@ def world_from_osm(
         np.full(n, "broad", dtype="<U8"),
     )
     if cfg.frontage is not None:
-        carriageways = [
-            (np.asarray(h.points, np.float64) - origin, float(h.width_m) if np.isfinite(h.width_m) else 6.0)
-            for h in region.highways
-            if h.kind in _ROADS and not h.tunnel
-        ]
+        carriageways = [(np.asarray(h.points, np.float64) - origin, _width(h)) for h in _carriageways(region.highways)]
         # a stream of its own, so that every other feature is what it was without them
         lines += front_boundaries(carriageways, bounds, np.random.default_rng([7413, int(seed), 1]), cfg.frontage, occ)
     m = len(lamps)
