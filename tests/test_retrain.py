@@ -4,6 +4,7 @@ by the steps' outputs, failures in one line, and its command line."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -34,6 +35,24 @@ class TestPlan:
             # h and g from the new RSL-Net, not the shipped one
             assert (opts.get("--init-from") == str(tmp_path / "weights" / "rslnet_cpu.pt")) == (method in REUSES_RSLNET)
             assert ("export_rslnet_cpu" in step.after) == (method in REUSES_RSLNET)
+
+    def test_the_osm_model_continues_on_augmented_radar_and_that_run_is_exported(self, tmp_path: Path) -> None:
+        steps = {s.name: s for s in plan(tmp_path, Recipe())}
+        augmented = steps["train_rslnet_cpu_osm_augmented"]
+        opts = args_of(augmented)
+        first = tmp_path / "runs" / "rslnet_cpu_osm"
+        assert opts["--init-from"] == str(first / "checkpoint.pt") and augmented.after == ("train_rslnet_cpu_osm",)
+        assert opts["--radar-clutter"] == "30" and opts["--radar-sector-dropout"] == "0.5"
+        assert augmented.args[augmented.args.index("--steps") + 1 :][:3] == ("0", "0", "1200")
+        assert opts["--seed"] != args_of(steps["train_rslnet_cpu_osm"])["--seed"]  # other batches
+        export = steps["export_rslnet_cpu_osm"]
+        assert args_of(export)["--run"] == str(tmp_path / "runs" / "rslnet_cpu_osm_augmented")
+        assert export.after == ("train_rslnet_cpu_osm_augmented",) and "radar augmentation" in args_of(export)["--note"]
+        # the imagery model has no such stage, and none is planned without augmented steps
+        assert "radar augmentation" not in args_of(steps["export_rslnet_cpu"])["--note"]
+        plain = {s.name: s for s in plan(tmp_path, replace(Recipe(), osm_augmented_steps=0))}
+        assert not any("augmented" in name for name in plain)
+        assert args_of(plain["export_rslnet_cpu_osm"])["--run"] == str(first)
 
     def test_banks_carry_the_candidate_and_the_map_kind(self, tmp_path: Path) -> None:
         banks = [

@@ -43,15 +43,17 @@ def augment_radar(radar: torch.Tensor, resolution_m: float, aug: RadarAugment, g
     """``radar`` (B, 1, N, N) Cartesian images in [0, 1], sensor at the centre, ``resolution_m``
     m/px: a copy with Poisson-many blurred point returns added (clipped to 1) and, with
     probability ``aug.sector_dropout`` each, one angular sector blanked. Deterministic by
-    ``gen`` (a CPU generator); the result is on ``radar``'s device."""
+    ``gen`` (a CPU generator: only the few random parameters are drawn on the CPU, the images
+    stay on ``radar``'s device)."""
     if radar.ndim != 4 or radar.shape[1] != 1 or radar.shape[2] != radar.shape[3]:
         raise ValueError(f"augment_radar: need (B, 1, N, N), got {tuple(radar.shape)}")
     if not aug.active:
         return radar
     b, _, n, _ = radar.shape
-    axis = (torch.arange(n, dtype=torch.float32) - (n - 1) / 2.0) * resolution_m  # metres from the centre
+    dev = radar.device
+    axis = (torch.arange(n, dtype=torch.float32, device=dev) - (n - 1) / 2.0) * resolution_m  # m from the centre
     yy, xx = torch.meshgrid(axis, axis, indexing="ij")
-    out = radar.detach().cpu().clone()
+    out = radar.detach().clone()
     if aug.clutter_per_image > 0:
         counts = torch.poisson(torch.full((b,), float(aug.clutter_per_image)), generator=gen).long()
         k = max(int(counts.max()), 1)
@@ -60,6 +62,7 @@ def augment_radar(radar: torch.Tensor, resolution_m: float, aug: RadarAugment, g
         angle = _uniform((b, k), 0.0, 2 * math.pi, gen)
         sigma_m = _uniform((b, k), *aug.clutter_sigma_px, gen) * resolution_m
         power = _uniform((b, k), *aug.clutter_power, gen) * (torch.arange(k)[None] < counts[:, None])
+        rng_m, angle, sigma_m, power = (t.to(dev) for t in (rng_m, angle, sigma_m, power))
         cx, cy = rng_m * torch.cos(angle), rng_m * torch.sin(angle)
         d2 = (xx[None, None] - cx[..., None, None]) ** 2 + (yy[None, None] - cy[..., None, None]) ** 2
         blobs = (power[..., None, None] * torch.exp(-0.5 * d2 / sigma_m[..., None, None] ** 2)).sum(1)
@@ -68,8 +71,9 @@ def augment_radar(radar: torch.Tensor, resolution_m: float, aug: RadarAugment, g
         drop = torch.rand(b, generator=gen) < aug.sector_dropout
         centre = _uniform((b,), -math.pi, math.pi, gen)
         half = torch.deg2rad(_uniform((b,), *aug.sector_width_deg, gen)) / 2
+        drop, centre, half = drop.to(dev), centre.to(dev), half.to(dev)
         theta = torch.atan2(yy, xx)
         off = torch.remainder(theta[None] - centre[:, None, None] + math.pi, 2 * math.pi) - math.pi
         blank = drop[:, None, None] & (off.abs() < half[:, None, None])
         out[:, 0] = out[:, 0].masked_fill(blank, 0.0)
-    return out.to(radar.device)
+    return out

@@ -11,7 +11,10 @@ already there (a rerun with the same ``--out`` resumes; the trainers resume thei
 
 1. pair banks (``rslpf.data.bank``): imagery and OSM maps, training and validation worlds;
 2. ``rslnet_cpu`` and ``rslnet_cpu_osm`` (``rslpf.train --init-from`` the shipped weights, then
-   ``rslpf.export`` with every heading mode calibrated on the validation bank);
+   ``rslpf.export`` with every heading mode calibrated on the validation bank); the OSM model's
+   end-to-end stage then continues on radar images perturbed with near-field clutter and blanked
+   sectors (``rslpf.train --radar-clutter --radar-sector-dropout``, from the first run's checkpoint)
+   and that run is the one exported;
 3. the baselines (``rslpf.baselines.train --init-weights`` their shipped weights);
 4. ``DIR/retrain.json``: every command, its minutes, and each model's validation figures.
 
@@ -75,7 +78,10 @@ class Recipe:
     ``val_worlds`` from validation seed ``val_first``, each ``length_m`` long with
     ``*_frames`` scans. RSL-Net: generator and end-to-end steps (h stays frozen, its stage is
     skipped; e_A, e_B and p train end to end) at ``rslnet_lr``; baselines: ``baseline_steps``
-    over their stages at ``baseline_lr``. ``minutes``: the cap of every training stage."""
+    over their stages at ``baseline_lr``; the OSM model then ``osm_augmented_steps`` more end-to-end
+    steps with ``radar_clutter`` returns per image and sectors blanked in a ``radar_sector_dropout``
+    share of them (0 steps: none, the OSM run is exported as it is). ``minutes``: the cap of every
+    training stage."""
 
     train_worlds: int = 30
     train_first: int = 20
@@ -87,6 +93,9 @@ class Recipe:
     bank_seeds: tuple[int, int] = (11, 12)
     rslnet_steps: tuple[int, int] = (400, 1200)
     rslnet_lr: float = 1e-4
+    osm_augmented_steps: int = 1200
+    radar_clutter: float = 30.0
+    radar_sector_dropout: float = 0.5
     baseline_steps: int = 300
     baseline_lr: float = 1e-4
     batch_size: int = 8
@@ -102,6 +111,7 @@ QUICK = Recipe(
     train_frames=4,
     val_frames=3,
     rslnet_steps=(2, 2),
+    osm_augmented_steps=2,
     baseline_steps=2,
     batch_size=2,
 )
@@ -135,6 +145,16 @@ def recipe_note(recipe: Recipe, name: str) -> str:
         f"{r.val_frames} scans each), generator {r.rslnet_steps[0]} and end-to-end {r.rslnet_steps[1]} steps at "
         f"learning rate {r.rslnet_lr:g}, batch {r.batch_size}; h frozen (its stage skipped), g frozen in the "
         "end-to-end stage; the validation figures below are the fine-tune's validation worlds"
+        + (_augmented_note(r) if name == "rslnet_cpu_osm" and r.osm_augmented_steps else "")
+    )
+
+
+def _augmented_note(recipe: Recipe) -> str:
+    r = recipe
+    return (
+        f"; then {r.osm_augmented_steps} more end-to-end steps from that run's checkpoint with radar augmentation "
+        f"(rslpf.training.augment: Poisson({r.radar_clutter:g}) point returns per radar image, a sector blanked in "
+        f"{r.radar_sector_dropout:g} of them; batch order seed {r.seed + 1}), validated unaugmented"
     )
 
 
@@ -180,12 +200,29 @@ def plan(
         )  # fmt: skip
         banks_done = (f"bank_{kind}_train", f"bank_{kind}_val")
         steps.append(Step(f"train_{name}", "rslpf.train", args, run / "trained", banks_done, marker=True))
+        trained = f"train_{name}"
+        if kind == "osm" and r.osm_augmented_steps:
+            # the end-to-end stage again, on perturbed radar images: h and g frozen, e_A, e_B and p
+            # start from the run above (a new run: its batches come from another seed)
+            first, run = run, out / "runs" / f"{name}_augmented"
+            args = (
+                "--train-bank", str(train), "--val-bank", str(val), "--out", str(run), "--net", net,
+                "--batch-size", str(r.batch_size), "--lr", f"{r.rslnet_lr:g}",
+                "--steps", "0", "0", str(r.osm_augmented_steps), "--minutes", "0", "0", f"{r.minutes:g}",
+                "--val-every", str(max(1, r.osm_augmented_steps // 3)), "--rotation-nll-weight", "0.01",
+                "--pretrained-lr-scale", "0", "--seed", str(r.seed + 1), "--threads", str(threads),
+                "--radar-clutter", f"{r.radar_clutter:g}", "--radar-sector-dropout", f"{r.radar_sector_dropout:g}",
+                "--init-from", str(first / "checkpoint.pt"),
+                "--init-modules", "rotation", "generator", "embed_a", "embed_b", "correlation",
+            )  # fmt: skip
+            steps.append(Step(f"{trained}_augmented", "rslpf.train", args, run / "trained", (trained,), marker=True))
+            trained = f"{trained}_augmented"
         export = (
             "--run", str(run), "--val-bank", str(val), "--out", str(weights / f"{name}.pt"), "--name", name,
             "--heading-modes", *HEADING_MODES, "--note", recipe_note(r, name),
             *(("--command", command) if command else ()),
         )  # fmt: skip
-        steps.append(Step(f"export_{name}", "rslpf.export", export, weights / f"{name}.pt", (f"train_{name}",)))
+        steps.append(Step(f"export_{name}", "rslpf.export", export, weights / f"{name}.pt", (trained,)))
     for method in BASELINES:
         run = out / "runs" / method
         args = (
