@@ -7,12 +7,14 @@ Each ``--variant`` is a comma-separated list of ``rslpf.sim.radar.RadarConfig`` 
 frames of the drive on one core (the process pinned to one CPU), once with the checks below
 (untimed), then in ``--rounds`` timed passes over every setting in turn (a noisy machine's drift
 weighs on all alike): the median milliseconds per scan and its ratio to the simulator as it
-is; then, against the simulator as it is at the same frames, the fidelity checks a faster
-simulator has to pass: the correlation of mean-power renders (no speckle, no noise drift) at
->= 0.95, and the structure statistics (strong returns more than 5 m behind the first, peaks per
-azimuth, median range of strong returns) within 10%. The mean-power renders cannot see the
-speckle, so the speckle's own statistics (lag-1 correlation along range and across azimuths,
-shares above 40 and 60) are reported beside them as differences, unchecked. Writes ``--json``
+is, over the scans that found their scatter window rasterised (a run's consecutive frames reuse
+one for 20 frames or more; the scans that rasterised one are timed apart); then, against the
+simulator as it is at the same frames, the fidelity checks a faster simulator has to pass: the
+correlation of mean-power renders (no speckle, no noise drift) at >= 0.95, and the structure
+statistics (strong returns more than 5 m behind the first, peaks per azimuth, median range of
+strong returns) within 10%. The mean-power renders cannot see the speckle, so the speckle's own
+statistics (lag-1 correlation along range and across azimuths, shares above 40 and 60) are
+reported beside them as differences, unchecked. Writes ``--json``
 (default results/sim_speed.json) and prints a table.
 """
 
@@ -80,25 +82,31 @@ def one_core() -> Iterator[int | None]:
 
 def render(drive, radar: RadarConfig, frames: list[int], checks: bool = True) -> dict:
     """``frames`` with one simulator: with ``checks``, their structure statistics, mean-power
-    renders and speckle statistics (untimed); else each scan's seconds and their median in ms
-    (as a run uses the simulator: settings rendered in turn evict each other's raster windows
-    from the caches, and time differently)."""
+    renders and speckle statistics (untimed); else the seconds of each scan that found its
+    scatter window rasterised, their median in ms, and the seconds of the scans that rasterised
+    one (as a run uses the simulator: settings rendered in turn evict each other's raster
+    windows from the caches, and time differently). Frames this far apart leave the raster
+    window every second scan or so, where consecutive frames of a run leave it every 20 or more:
+    the median of all the scans would be the slowest of those that did not."""
     sim = RadarSimulator(drive.world, radar)
     mean = RadarSimulator(drive.world, replace(radar, stochastic=False)) if checks else None
     drive.simulate_scan(frames[0], sim)  # the raster window, once, untimed
-    seconds, stats, powers, levels = [], [], [], []
+    seconds, window_seconds, stats, powers, levels = [], [], [], [], []
     for i in frames:
+        built = sim.windows_built
         t0 = time.perf_counter()
         scan = drive.simulate_scan(i, sim)
-        seconds.append(time.perf_counter() - t0)
+        (seconds if sim.windows_built == built else window_seconds).append(time.perf_counter() - t0)
         if checks:
             stats.append(structure_statistics(scan))
             levels.append(uint8_power(scan))
             powers.append(drive.simulate_scan(i, mean).power.astype(np.float64))
+    if not checks and not seconds:
+        raise ConfigError("every scan rasterised a window of its own: ask for frames closer together (--step)")
     if not checks:
-        return {"ms_median": 1e3 * float(np.median(seconds)), "seconds": seconds}
+        return {"ms_median": 1e3 * float(np.median(seconds)), "seconds": seconds, "window_seconds": window_seconds}
     speckle = {k: v for k, v in scan_statistics(levels).items() if k in SPECKLE}
-    return {"stats": stats, "powers": powers, "speckle": speckle, "seconds": []}
+    return {"stats": stats, "powers": powers, "speckle": speckle, "seconds": [], "window_seconds": []}
 
 
 def fidelity(ref: dict, other: dict) -> dict:
@@ -166,13 +174,15 @@ def main(argv: list[str] | None = None) -> int:
     with one_core() as cpu:
         # the checks' pass is not timed (its mean-power renders and statistics between the
         # scans evict what a scan keeps in cache); then timed rounds over every setting in turn,
-        # so that the machine's drift during the run weighs on each alike
+        # every other round in the reverse order, so that the machine's drift during the run
+        # weighs on each alike
         rendered = {name: render(sim_drive, cfg, frames) for name, cfg in configs.items()}
         by_round: dict[str, list[float]] = {name: [] for name in configs}
-        for _ in range(args.rounds):
-            for name, cfg in configs.items():
+        for k in range(args.rounds):
+            for name, cfg in list(configs.items())[:: -1 if k % 2 else 1]:
                 again = render(sim_drive, cfg, frames, checks=False)
                 rendered[name]["seconds"] += again["seconds"]
+                rendered[name]["window_seconds"] += again["window_seconds"]
                 by_round[name].append(again["ms_median"])
     ref = rendered[""]
     ref_ms = 1e3 * float(np.median(ref["seconds"]))
@@ -182,24 +192,36 @@ def main(argv: list[str] | None = None) -> int:
         rows[name or "as it is"] = {
             "ms_median": ms,
             "ms_median_by_round": by_round[name],
+            "scans_timed": len(r["seconds"]),
+            # a scan that rasterised its window, beyond the median scan
+            "window_ms_median": 1e3 * float(np.median(r["window_seconds"])) - ms if r["window_seconds"] else None,
             "time_against_as_it_is": ms / ref_ms,
+            # the same ratio round by round, each against the round's own reference (the VM's
+            # speed drifts by tens of percent over minutes): its median is the figure printed
+            "time_against_as_it_is_by_round": [a / b for a, b in zip(by_round[name], by_round[""], strict=True)],
+            "time_against_as_it_is_median_of_rounds": float(np.median(np.divide(by_round[name], by_round[""]))),
             **fidelity(ref, r),
         }
     print(
         f"{args.drive}, frames {frames[0]}..{frames[-1]} every {args.step}; one core (CPU {cpu}); {args.rounds} "
         f"rounds; the simulator as it is, per round: {', '.join(f'{x:.1f}' for x in by_round[''])} ms"
     )
-    head = ["settings", "ms per scan (median)", "time / as it is", "mean-power correlation", *CHECKED, "passes"]
+    head = ["settings", "ms per scan (median)", "time / as it is (median of rounds)", "mean-power correlation"]
+    head += [*CHECKED, "passes"]
     print("| " + " | ".join(head + [f"{k} difference" for k in SPECKLE]) + " |")
     print("|" + "---|" * (len(head) + len(SPECKLE)))
     for name, r in rows.items():
         ratios = " | ".join(f"{r['structure_ratios'][k]:.3f}" for k in CHECKED)
         speckle = " | ".join(f"{r['speckle_differences'][k]:+.4f}" for k in SPECKLE)
         cells = (
-            f"{r['ms_median']:.1f} | {r['time_against_as_it_is']:.3f} | {r['mean_power_correlation']:.3f} | "
+            f"{r['ms_median']:.1f} | {r['time_against_as_it_is_median_of_rounds']:.3f} | "
+            f"{r['mean_power_correlation']:.3f} | "
             f"{ratios} | {r['passes']} | {speckle}"
         )
         print(f"| {name} | {cells} |")
+    windows = [r["window_ms_median"] for r in rows.values() if r["window_ms_median"] is not None]
+    if windows:
+        print(f"a scan that rasterised its window took {min(windows):.0f}-{max(windows):.0f} ms more (per setting)")
     write_report(
         args.json,
         {

@@ -406,6 +406,8 @@ class TestSimSpeed:
         same, coarse = res["rows"]["as it is"], res["rows"]["range_step_bins=3"]
         assert res["rounds"] == 2 and len(same["ms_median_by_round"]) == len(coarse["ms_median_by_round"]) == 2
         assert same["time_against_as_it_is"] == pytest.approx(1.0) and coarse["time_against_as_it_is"] > 0
+        assert same["time_against_as_it_is_by_round"] == pytest.approx([1.0, 1.0])
+        assert coarse["time_against_as_it_is_median_of_rounds"] > 0 and same["scans_timed"] >= 2
         assert same["mean_power_correlation"] == pytest.approx(1.0) and same["passes"] is True
         assert all(v == pytest.approx(1.0) for v in same["structure_ratios"].values())
         assert all(v == 0.0 for v in same["speckle_differences"].values())

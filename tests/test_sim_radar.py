@@ -142,6 +142,16 @@ def test_scan_independent_of_what_was_cast_before(street):
     np.testing.assert_array_equal(static(sim, pose, 7).power, fresh)
 
 
+def test_windows_built_counts_the_rasterisations(street):
+    sim = RadarSimulator(street)
+    assert sim.windows_built == 0
+    static(sim, np.array([0.0, -1.5, 0.3]))
+    static(sim, np.array([10.0, -1.5, 0.3]))  # inside the window's margin: reused
+    assert sim.windows_built == 1
+    static(sim, np.array([0.0, -1.5 + sim.config.raster_margin, 0.3]))  # beyond it: a new window
+    assert sim.windows_built == 2
+
+
 def test_a_speckle_bank_keeps_the_speckle_and_the_determinism(street):
     """speckle_bank N: the fields are drawn once per simulator (a fresh one gives the same scan),
     each scan takes one of them circularly shifted (seeds differ), and the field is the same

@@ -345,6 +345,11 @@ class RadarSimulator:
         self._speckle_bank: list[np.ndarray] | None = None
 
     # ------------------------------------------------------------------ public
+    @property
+    def windows_built(self) -> int:
+        """Scatter windows rasterised so far: a scan that built one took that time too."""
+        return self._raster.windows_built
+
     def azimuth_angles(self) -> np.ndarray:
         """(A,) azimuths (rad, clockwise from forward) at the encoder counts of the sensor."""
         c = self.config

@@ -229,6 +229,7 @@ class ScatterRaster:
         self.beam_height = float(beam_height)
         self._window: ScatterWindow | None = None
         self._index: dict[str, tuple[list, np.ndarray]] | None = None
+        self.windows_built = 0  # windows rasterised so far (a benchmark tells scans that built one)
 
     # --- spatial index: (objects, (N, 4) bounding boxes) per layer, built on first use ---
     def _build_index(self) -> dict[str, tuple[list, np.ndarray]]:
@@ -274,6 +275,7 @@ class ScatterRaster:
         georef = RasterGeoref(float(x_left), float(y_top), res, height, width)
         self._window = None  # free the old window before allocating the new one
         self._window = self._rasterise(georef)
+        self.windows_built += 1
         log.debug("rasterised scatter window %d x %d px at %.2f m/px", width, height, res)
         return self._window
 
