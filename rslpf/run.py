@@ -501,7 +501,8 @@ def parse_args(argv: list[str] | None) -> RunConfig:
         "--map-shift-sigma",
         type=positive_float,
         default=None,
-        help="the map alignment's prior sigma on the map's shift, m (default: the preset's, 10)",
+        help="the map alignment's prior sigma on the map's shift, m, in the filter and the smoother "
+        "(default: the preset's, 3 in the filter and 10 in the smoother)",
     )
     p.add_argument(
         "--smoother-factor",

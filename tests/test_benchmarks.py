@@ -17,6 +17,7 @@ from tiny_net import TINY
 from rslpf.baselines.common import BaselineConfig
 from rslpf.baselines.registry import METHODS, build_baseline, export_baseline
 from rslpf.data.drive import Drive
+from rslpf.errors import ConfigError
 from rslpf.geometry import relative
 from rslpf.net.checkpoint import export_weights
 from rslpf.net.rslnet import RSLNet
@@ -388,6 +389,42 @@ class TestCannyCheck:
             est = canny_cv_check.run(drive, frames, priors, CannyCVConfig(), res)
             err = np.hypot(*(est[:, :2] - drive.poses[frames, :2]).T)
             assert est.shape == (2, 3) and np.all(err < 3.0), (res, err)
+
+
+class TestFilterReplay:
+    def test_variants_replayed_on_recorded_measurements(self, tmp_path, monkeypatch) -> None:
+        import filter_replay
+
+        monkeypatch.setenv("RSLPF_CACHE", str(tmp_path / "cache"))
+        out = tmp_path / "replay.json"
+        args = ["--worlds", "urban:3:300", "--seeds", "1", "--smoother", "--json", str(out)]
+        assert filter_replay.main([*args, "--variant", "map_shift_sigma=3,motion_variance_scale=1"]) == 0
+        res = json.loads(out.read_text())
+        same, other = res["rows"]
+        assert same["settings"] == {} and other["settings"] == {"map_shift_sigma": 3.0, "motion_variance_scale": 1.0}
+        for row in res["rows"]:
+            for method in ("particle_filter", "smoother"):
+                e = row[method]["per_world"]["urban:3:300"]
+                assert 0 < e < 5.0 and row[method]["urban"] == row[method]["all"] == e
+        recorded = list((tmp_path / "cache" / "replay").glob("urban_3_300_*.npz"))
+        assert len(recorded) == 1
+        # the settings as they are replay what the recording filter did, with its seed
+        from rslpf.data.drives import load_drive
+        from rslpf.estimators.filter import run_filter
+
+        name, measurements = filter_replay.load_measurements(recorded[0])
+        drive = load_drive(name)
+        again = run_filter(drive, measurements, filter_replay.configs({})[0], seed=0)
+        assert np.isfinite(again.estimates).all() and sum(m is not None for m in measurements) > 0.9 * len(drive)
+
+    def test_bad_variants_are_one_line(self) -> None:
+        import filter_replay
+
+        assert filter_replay.variant("") == {}
+        assert filter_replay.variant("n_particles=500, map_exponent=0.1") == {"n_particles": 500, "map_exponent": 0.1}
+        for bad in ("particles=5", "n_particles=", "n_particles=many"):
+            with pytest.raises(ConfigError):
+                filter_replay.variant(bad)
 
 
 class TestSimSpeed:

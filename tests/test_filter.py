@@ -43,6 +43,25 @@ class TestMotionModel:
         assert drive[0, 0] > 4 * still[0, 0] and drive[2, 2] > still[2, 2]
         assert turn[2, 2] > drive[2, 2]
 
+    def test_inflated_scales_every_variance_and_nothing_else(self) -> None:
+        noise = MotionNoise()
+        wide = noise.inflated(2.0)
+        for motion in (Motion(np.zeros(3)), Motion(np.array([3.0, 0.2, 0.4]))):
+            np.testing.assert_allclose(odometry_covariance(motion, wide), 2.0 * odometry_covariance(motion, noise))
+        assert (wide.missing_sigma_xy, wide.max_translation_m) == (noise.missing_sigma_xy, noise.max_translation_m)
+        with pytest.raises(ConfigError):
+            noise.inflated(0.0)
+
+    def test_the_filter_defaults_to_the_inflated_model_the_smoother_to_the_odometry_own(self) -> None:
+        from rslpf.estimators.filter import FILTER_MAP_SHIFT_SIGMA_M, FILTER_MOTION_VARIANCE_SCALE, ParticleFilterConfig
+        from rslpf.estimators.presets import filter_preset
+        from rslpf.estimators.smoother import SmootherConfig
+
+        pf, sm = ParticleFilterConfig(), SmootherConfig()
+        assert pf.motion == MotionNoise().inflated(FILTER_MOTION_VARIANCE_SCALE) and sm.motion == MotionNoise()
+        assert pf.map_alignment.shift_sigma_m == FILTER_MAP_SHIFT_SIGMA_M < sm.map_alignment.shift_sigma_m
+        assert filter_preset("no_gnss_bias").map_alignment.shift_sigma_m == FILTER_MAP_SHIFT_SIGMA_M
+
     def test_resolver_missing_and_spike_fall_back_to_constant_velocity(self) -> None:
         r = MotionResolver(MotionNoise(nominal_dt_s=0.25))
         assert r.resolve(np.array([2.0, 0.1, 0.02]), 0.25).status == "ok"

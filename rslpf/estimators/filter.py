@@ -69,10 +69,21 @@ _CHI2_2DOF_99 = 9.21  # chi-square, 2 dof, 99%
 # ParticleFilterConfig.trust_quality: the largest threshold that leaves at most 5% of the right-map
 # frames untrusted, pooled over the validation drives urban:2001 and highway:2002 (GNSS on and
 # off) and the ten drives of the validation suite, with the default heading mode
-# (benchmarks/quality_gate.py --suite benchmarks/results/worlds_validation_orient.json); with the
-# shipped weights 0.8% of the suite's urban frames, 17.5% of its highway frames. The earlier
-# values, one per simulator and weights, are in CHANGELOG.md.
-TRUST_QUALITY = 0.37
+# (benchmarks/quality_gate.py --suite benchmarks/results/worlds_validation.json); with the shipped
+# weights and the filter below, 0.6% of the suite's urban frames, 17.2% of its highway frames. The
+# earlier values, one per simulator, weights and filter, are in CHANGELOG.md.
+TRUST_QUALITY = 0.36
+
+# The filter's motion noise (the odometry model's variances times this) and its map alignment's
+# prior sigma on the map's shift (m): chosen together on the ten worlds of the validation suite by
+# replaying each world's recorded closed-loop measurements through variants of the filter (mean
+# e_xy over the worlds and two filter seeds 1.619 -> 1.547 m; docs/results.md). A looser motion
+# model keeps particles around a measurement that odometry drift has moved from; the tighter
+# prior lets the map alignment take less of the drive's mean GNSS bias for the map's error. The
+# smoother keeps the odometry's own noise and the 10 m prior: replayed the same way, 3 m did no better
+# (1.35 m over the worlds either way, better in town and worse on the highways).
+FILTER_MOTION_VARIANCE_SCALE = 2.0
+FILTER_MAP_SHIFT_SIGMA_M = 3.0
 
 
 @dataclass(frozen=True)
@@ -111,12 +122,14 @@ class ParticleFilterConfig:
     recovery_min_speed_mps: no injection while the odometry says the vehicle moves slower than
         this: standing still it cannot get lost, its scans repeat (so do their errors) and the
         GNSS course over ground, the injected particles' heading prior, is meaningless.
+    motion: the odometry model, by default with its variances times ``FILTER_MOTION_VARIANCE_SCALE``.
     map_alignment: estimate the map's georeferencing error online with these settings, by
-        default with the GNSS bias in its state (None: off).
+        default with the GNSS bias in its state and a ``FILTER_MAP_SHIFT_SIGMA_M`` prior on the
+        map's shift (None: off).
     """
 
     n_particles: int = 2000
-    motion: MotionNoise = field(default_factory=MotionNoise)
+    motion: MotionNoise = field(default_factory=lambda: MotionNoise().inflated(FILTER_MOTION_VARIANCE_SCALE))
     likelihood_exponent: float = 0.5
     quality_threshold: float = 0.0
     trust_quality: float = TRUST_QUALITY
@@ -139,7 +152,9 @@ class ParticleFilterConfig:
     recovery_from_measurement: bool = False
     recovery_min_speed_mps: float = 0.5  # urban:2001 (validation): fewer heading slips at standstill
     gnss_gate: bool = True
-    map_alignment: MapAlignmentConfig | None = field(default_factory=lambda: MapAlignmentConfig(gnss_bias=GnssBias()))
+    map_alignment: MapAlignmentConfig | None = field(
+        default_factory=lambda: MapAlignmentConfig(shift_sigma_m=FILTER_MAP_SHIFT_SIGMA_M, gnss_bias=GnssBias())
+    )
 
     def __post_init__(self) -> None:
         if self.n_particles < 2:

@@ -18,7 +18,7 @@ that estimators keep going; :class:`MotionResolver` makes that decision in one p
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -69,6 +69,22 @@ class MotionNoise:
             )
         if self.nominal_dt_s <= 0:
             raise ConfigError("MotionNoise: nominal_dt_s must be > 0")
+
+    def inflated(self, variance_scale: float) -> MotionNoise:
+        """The same model with every per-frame variance (the alphas' terms and the floors) times
+        ``variance_scale``; the handling of missing and implausible odometry unchanged."""
+        if variance_scale <= 0:
+            raise ConfigError(f"MotionNoise.inflated: variance_scale must be > 0, got {variance_scale}")
+        k, root = variance_scale, variance_scale**0.5
+        return replace(
+            self,
+            alpha1=self.alpha1 * k,
+            alpha2=self.alpha2 * k,
+            alpha3=self.alpha3 * k,
+            alpha4=self.alpha4 * k,
+            min_sigma_xy=self.min_sigma_xy * root,
+            min_sigma_theta=self.min_sigma_theta * root,
+        )
 
 
 @dataclass(frozen=True)
