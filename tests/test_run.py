@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ from tiny_net import TINY
 
 import rslpf
 import rslpf.errors
-from rslpf.estimators.filter import ParticleFilter, ParticleFilterConfig
+from rslpf.estimators.filter import FILTER_MAP_SHIFT_SIGMA_M, ParticleFilter, ParticleFilterConfig
 from rslpf.estimators.presets import PRESETS, filter_preset, smoother_preset
 from rslpf.estimators.smoother import PoseGraphSmoother, SmootherConfig
 from rslpf.net.checkpoint import export_weights
@@ -138,7 +139,9 @@ def test_gnss_outlier_mixture_is_on_by_default_and_can_be_turned_off() -> None:
 def test_estimator_configs_resolve_the_run_config() -> None:
     pf, sm = estimator_configs(RunConfig(drive="robotcar_01", out="", particles=500, gnss_outlier_weight=0.1))
     assert pf.n_particles == 500 and pf.gnss_outlier_weight == 0.1 and pf.gnss_gate
-    assert pf.map_alignment is not None and sm.map_alignment == pf.map_alignment
+    # the same alignment model in both, the filter's with its own prior on the map's shift
+    assert pf.map_alignment is not None and pf.map_alignment.shift_sigma_m == FILTER_MAP_SHIFT_SIGMA_M
+    assert replace(sm.map_alignment, shift_sigma_m=FILTER_MAP_SHIFT_SIGMA_M) == pf.map_alignment
     pf, sm = estimator_configs(RunConfig(drive="robotcar_01", out="", map_alignment=False, smoother_factor="gaussian"))
     assert pf.map_alignment is None and sm.map_alignment is None and sm.measurement_factor == "gaussian"
     pf, sm = estimator_configs(parse_args(["--drive", "robotcar_01", "--map-shift-sigma", "4"]))
@@ -197,12 +200,12 @@ def test_pipeline_on_an_osm_map(tmp_path, monkeypatch, capsys) -> None:
 
 # -- short runs, partial maps, failed runs ---------------------------------------------------
 def test_a_short_run_says_why_its_figures_are_unreliable(tmp_path, monkeypatch, tiny_weights, capsys) -> None:
-    """4 frames of urban:3:300: the car has not yet moved 10 m (no course over ground, so no
+    """3 frames of urban:3:300: the car has not yet moved 10 m (no course over ground, so no
     heading prior), the filter's heading is still spread and the tiny untrained weights'
     surfaces agree with no map: one warning line each, on stderr and in metrics.json."""
     monkeypatch.setenv("RSLPF_CACHE", str(tmp_path / "cache"))
     out = tmp_path / "run"
-    args = ["--drive", "urban:3:300", "--frames", "4", "--particles", "300", "--weights", str(tiny_weights)]
+    args = ["--drive", "urban:3:300", "--frames", "3", "--particles", "300", "--weights", str(tiny_weights)]
     assert main([*args, "--out", str(out)]) == 0
     err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("warning: ")]
     metrics = json.loads((out / "metrics.json").read_text())
