@@ -161,11 +161,9 @@ def replay_world(path: Path, variants: list[dict], seeds: int, smoother: bool) -
     out = []
     for settings in variants:
         pf, sm = configs(settings)
-        errors, estimates = [], None
-        for seed in range(seeds):
-            run = run_filter(drive, measurements, pf, seed=seed)
-            errors.append(summarise(run.estimates, drive.poses)["e_xy_mean"])
-            estimates = run.estimates if estimates is None else estimates
+        runs = [run_filter(drive, measurements, pf, seed=seed) for seed in range(seeds)]
+        errors = [summarise(run.estimates, drive.poses)["e_xy_mean"] for run in runs]
+        estimates = runs[0].estimates  # the smoother starts from seed 0's, as rslpf.run's from its filter's
         row = {"particle_filter": float(np.mean(errors)), "particle_filter_by_seed": errors}
         if smoother:
             summaries = [None if m is None else m.summary(sm.max_modes, sm.mode_separation_m) for m in measurements]

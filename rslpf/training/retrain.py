@@ -158,6 +158,34 @@ def _augmented_note(recipe: Recipe) -> str:
     )
 
 
+def _rslnet_train_args(
+    r: Recipe,
+    train: Path,
+    val: Path,
+    run: Path,
+    net: str,
+    steps: tuple[int, int],
+    seed: int,
+    threads: int,
+    init: str,
+    extra: tuple[str, ...] = (),
+) -> tuple[str, ...]:
+    """``rslpf.train``'s options for a fine-tune of every RSL-Net module from ``init``: h's stage
+    skipped, ``steps`` (generator, end to end), h and g frozen end to end; a stage of 0 steps gets
+    no time either, and validation comes twice over the last stage, or three times when it is the
+    only one. ``extra``: more options, before the initialisation's."""
+    minutes = [f"{r.minutes:g}" if n else "0" for n in steps]
+    val_every = max(1, steps[-1] // (2 if steps[0] else 3))
+    return (
+        "--train-bank", str(train), "--val-bank", str(val), "--out", str(run), "--net", net,
+        "--batch-size", str(r.batch_size), "--lr", f"{r.rslnet_lr:g}",
+        "--steps", "0", *map(str, steps), "--minutes", "0", *minutes,
+        "--val-every", str(val_every), "--rotation-nll-weight", "0.01",
+        "--pretrained-lr-scale", "0", "--seed", str(seed), "--threads", str(threads), *extra,
+        "--init-from", init, "--init-modules", "rotation", "generator", "embed_a", "embed_b", "correlation",
+    )  # fmt: skip
+
+
 def plan(
     out: Path,
     recipe: Recipe,
@@ -189,15 +217,7 @@ def plan(
     for name, kind, net in (("rslnet_cpu", "imagery", "cpu"), ("rslnet_cpu_osm", "osm", "cpu_osm")):
         run = out / "runs" / name
         train, val = banks / f"{kind}_train.npz", banks / f"{kind}_val.npz"
-        args = (
-            "--train-bank", str(train), "--val-bank", str(val), "--out", str(run), "--net", net,
-            "--batch-size", str(r.batch_size), "--lr", f"{r.rslnet_lr:g}",
-            "--steps", "0", *map(str, r.rslnet_steps), "--minutes", "0", f"{r.minutes:g}", f"{r.minutes:g}",
-            "--val-every", str(max(1, r.rslnet_steps[-1] // 2)), "--rotation-nll-weight", "0.01",
-            "--pretrained-lr-scale", "0", "--seed", str(r.seed), "--threads", str(threads),
-            "--init-from", _weights(f"{name}.pt"),
-            "--init-modules", "rotation", "generator", "embed_a", "embed_b", "correlation",
-        )  # fmt: skip
+        args = _rslnet_train_args(r, train, val, run, net, r.rslnet_steps, r.seed, threads, _weights(f"{name}.pt"))
         banks_done = (f"bank_{kind}_train", f"bank_{kind}_val")
         steps.append(Step(f"train_{name}", "rslpf.train", args, run / "trained", banks_done, marker=True))
         trained = f"train_{name}"
@@ -205,16 +225,16 @@ def plan(
             # the end-to-end stage again, on perturbed radar images: h and g frozen, e_A, e_B and p
             # start from the run above (a new run: its batches come from another seed)
             first, run = run, out / "runs" / f"{name}_augmented"
-            args = (
-                "--train-bank", str(train), "--val-bank", str(val), "--out", str(run), "--net", net,
-                "--batch-size", str(r.batch_size), "--lr", f"{r.rslnet_lr:g}",
-                "--steps", "0", "0", str(r.osm_augmented_steps), "--minutes", "0", "0", f"{r.minutes:g}",
-                "--val-every", str(max(1, r.osm_augmented_steps // 3)), "--rotation-nll-weight", "0.01",
-                "--pretrained-lr-scale", "0", "--seed", str(r.seed + 1), "--threads", str(threads),
-                "--radar-clutter", f"{r.radar_clutter:g}", "--radar-sector-dropout", f"{r.radar_sector_dropout:g}",
-                "--init-from", str(first / "checkpoint.pt"),
-                "--init-modules", "rotation", "generator", "embed_a", "embed_b", "correlation",
-            )  # fmt: skip
+            augment = (
+                "--radar-clutter",
+                f"{r.radar_clutter:g}",
+                "--radar-sector-dropout",
+                f"{r.radar_sector_dropout:g}",
+            )
+            init = str(first / "checkpoint.pt")
+            args = _rslnet_train_args(
+                r, train, val, run, net, (0, r.osm_augmented_steps), r.seed + 1, threads, init, augment
+            )
             steps.append(Step(f"{trained}_augmented", "rslpf.train", args, run / "trained", (trained,), marker=True))
             trained = f"{trained}_augmented"
         export = (
