@@ -10,7 +10,13 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 
 from rslpf.errors import ConfigError
-from rslpf.sim.polyline import clip_polygon_to_box, points_in_polygon, polyline_length
+from rslpf.sim.polyline import (
+    clip_polygon_to_box,
+    cumulative_length,
+    point_beside,
+    points_in_polygon,
+    polyline_length,
+)
 from rslpf.sim.types import World
 from rslpf.sim.world import generate_world
 
@@ -191,3 +197,13 @@ def test_polygon_helpers() -> None:
     assert clipped.min(0).tolist() == [1.0, 0.0] and clipped.max(0).tolist() == [2.0, 1.0]
     assert clip_polygon_to_box(square, (5.0, 5.0, 6.0, 6.0)).shape == (0, 2)
     assert points_in_polygon(np.array([[1.0, 1.0], [3.0, 1.0]]), square).tolist() == [True, False]
+
+
+def test_point_beside_an_l_shaped_polyline() -> None:
+    p = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]])
+    s = cumulative_length(p)
+    normals = np.array([[0.0, 1.0], [0.0, 1.0], [-1.0, 0.0]])  # left of east, then of north
+    pts = point_beside(p, s, normals, np.array([0.0, 5.0, 15.0, 20.0]), 2.0)
+    # between the corner vertex and the next the normal blends the two: (10, 5) + 2 * (-0.5, 0.5)
+    np.testing.assert_allclose(pts, [[0.0, 2.0], [5.0, 2.0], [9.0, 6.0], [8.0, 10.0]])
+    np.testing.assert_allclose(point_beside(p, s, normals, np.array([5.0]), -1.0), [[5.0, -1.0]])

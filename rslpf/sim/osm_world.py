@@ -26,6 +26,7 @@ that the simulator's float32 rasters keep centimetres; ``to_local`` maps UTM pos
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from functools import partial
 
 import numpy as np
 
@@ -33,7 +34,7 @@ from ..maps.vector import OsmLine, OsmMapData, OsmPolygon
 from .cars import concat_cars, parked_car_sets, traffic_cars
 from .frontage import FrontageConfig, front_boundaries
 from .occupancy import Occupancy
-from .polyline import cumulative_length, polyline_normals, resample_polyline
+from .polyline import cumulative_length, point_beside, polyline_normals, resample_polyline
 from .traffic import TrafficConfig
 from .types import Area, Building, CarSet, LineFeature, PointSet, Road, RoadGraph, World
 
@@ -133,9 +134,7 @@ def _roadside(
     nrm = polyline_normals(q)
     yaw = np.unwrap(np.arctan2(-nrm[:, 0], nrm[:, 1]))
 
-    def at(si: np.ndarray, lateral: float) -> np.ndarray:
-        xy = np.stack([np.interp(si, s, q[:, 0]), np.interp(si, s, q[:, 1])], -1)
-        return xy + lateral * np.stack([np.interp(si, s, nrm[:, 0]), np.interp(si, s, nrm[:, 1])], -1)
+    at = partial(point_beside, q, s, nrm)  # (arc lengths, lateral m) -> points
 
     trees, lamps = [], []
     side = 1

@@ -12,6 +12,7 @@ __all__ = [
     "resample_polyline",
     "polyline_normals",
     "offset_polyline",
+    "point_beside",
     "strip_polygon",
     "buffer_polyline",
     "signed_area",
@@ -51,6 +52,14 @@ def polyline_normals(p: np.ndarray) -> np.ndarray:
 def offset_polyline(p: np.ndarray, d: float | np.ndarray) -> np.ndarray:
     """The polyline moved ``d`` metres to its left (negative: right)."""
     return p + np.asarray(d, dtype=np.float64)[..., None] * polyline_normals(p)
+
+
+def point_beside(p: np.ndarray, s: np.ndarray, normals: np.ndarray, at_s: np.ndarray, lateral: float) -> np.ndarray:
+    """Points (M, 2) at arc lengths ``at_s`` (M,) m along a polyline ``p`` (K, 2) whose vertices
+    have arc lengths ``s`` (K,) and unit left normals ``normals`` (K, 2), moved ``lateral`` m to
+    the left (negative: right); position and normal interpolated linearly between vertices."""
+    xy = np.stack([np.interp(at_s, s, p[:, 0]), np.interp(at_s, s, p[:, 1])], -1)
+    return xy + lateral * np.stack([np.interp(at_s, s, normals[:, 0]), np.interp(at_s, s, normals[:, 1])], -1)
 
 
 def strip_polygon(p: np.ndarray, d_from: float, d_to: float) -> np.ndarray:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from functools import partial
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -25,6 +26,7 @@ from .plot_context import PlotContext
 from .polyline import (
     clip_polygon_to_box,
     cumulative_length,
+    point_beside,
     polyline_length,
     polyline_normals,
     resample_polyline,
@@ -393,9 +395,7 @@ def _street_furniture(
         tangent = np.stack([nrm[:, 1], -nrm[:, 0]], -1)
         yaw = np.arctan2(tangent[:, 1], tangent[:, 0])
 
-        def at(si: np.ndarray, lateral: float, q=q, s=s, nrm=nrm) -> np.ndarray:
-            xy = np.stack([np.interp(si, s, q[:, 0]), np.interp(si, s, q[:, 1])], -1)
-            return xy + lateral * np.stack([np.interp(si, s, nrm[:, 0]), np.interp(si, s, nrm[:, 1])], -1)
+        at = partial(point_beside, q, s, nrm)  # (arc lengths, lateral m) -> points
 
         if s[-1] < 30:
             continue
