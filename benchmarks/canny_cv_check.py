@@ -7,9 +7,11 @@ the offsets RSL-Net searches (``--search-radius``; the benchmark's, not a tuning
 scores it on every k-th frame of a test drive at the paper's default offsets (prior = truth +
 U(+-21.66 m) in x and y, U(+-pi/8) in heading). Prints mean e_xy for the prior alone and for the
 matcher. If the matcher gets under 8 m, the simulated radar is too much like the satellite image.
-``benchmarks/compare.py`` reads the chosen config and geometry from the JSON this writes.
+With ``--install`` the chosen config and geometry become the package's tuned setting for the
+map's kind (``rslpf/baselines/canny_cv_tuned.json``), which ``rslpf.evaluate`` and
+``benchmarks/compare.py`` use.
 
-    python benchmarks/canny_cv_check.py [--drive robotcar_01] [--every 5] [--frames 200]
+    python benchmarks/canny_cv_check.py [--map osm] [--drive robotcar_01] [--every 5] [--frames 200] [--install]
 """
 
 from __future__ import annotations
@@ -27,11 +29,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import network_inputs  # noqa: E402
 
-from rslpf.baselines.canny_cv import CannyCVConfig, localise, map_grey  # noqa: E402
+from rslpf.baselines.canny_cv import (  # noqa: E402
+    CannyCVConfig,
+    CannyCVSetting,
+    install_tuned,
+    localise,
+    map_grey,
+    setting_to_dict,
+)
 from rslpf.cache import write_report  # noqa: E402
 from rslpf.cli import (  # noqa: E402
     ArgumentParser,
     cli_main,
+    command_line,
     non_negative_int,
     output_file,
     positive_float,
@@ -82,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--map", choices=("imagery", "osm"), default="imagery", help="the simulated worlds' map")
     p.add_argument("--out", type=output_file, default=None, help="default benchmarks/results/canny_cv_check[_osm].json")
+    p.add_argument("--install", action="store_true", help="make the chosen setting the package's for this kind of map")
     a = p.parse_args(argv)
     if a.out is None:  # the default place must be writable too
         try:
@@ -131,6 +142,7 @@ def main(argv: list[str] | None = None) -> int:
         )
     verdict = "too easy: make the radar more realistic" if canny_m["e_xy_mean"] < 8.0 else "hard enough (>= 8 m)"
     print(f"  {ms:.0f} ms per frame; verdict: {verdict}")
+    chosen = CannyCVSetting(best_cfg, size_for(best_res), best_res, tuple(w[0].name for w in worlds))
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     write_report(
@@ -140,10 +152,7 @@ def main(argv: list[str] | None = None) -> int:
             frames=int(frames.size),
             every=a.every,
             seed=a.seed,
-            config=asdict(best_cfg),
-            size=size_for(best_res),
-            resolution=best_res,
-            tuned_on=[w[0].name for w in worlds],
+            **setting_to_dict(chosen),
             map=a.map,
             tuning=tuning,
             prior=prior_m,
@@ -151,6 +160,9 @@ def main(argv: list[str] | None = None) -> int:
             ms_per_frame=ms,
         ),
     )
+    if a.install:
+        install_tuned(a.map, chosen, command_line("python benchmarks/canny_cv_check.py", argv))
+        print(f"installed as the tuned setting for {a.map} maps")
     return 0
 
 

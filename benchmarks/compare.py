@@ -3,8 +3,9 @@
     python benchmarks/compare.py [--drives robotcar_01 highway_01] [--every 5] [--quick]
         [--overwrite] [--train-missing --train-bank B.npz --val-bank V.npz] [--out DIR]
 
-Methods: RSL-Net (the shipped weights or --weights); Canny edges + cost volume (its tuning
-read from benchmarks/results/canny_cv_check.json, written by benchmarks/canny_cv_check.py);
+Methods: RSL-Net (the shipped weights or --weights); Canny edges + cost volume (the package's
+tuned setting for imagery, installed by ``benchmarks/canny_cv_check.py --install``, or
+--canny-config RECORD);
 each learned comparison method of rslpf.baselines.registry whose weights exist
 (--baseline-dir/<method>.pt, or OUT/train/<method>/weights.pt from --train-missing), listed
 as "not trained" otherwise; and, from rslpf.run.run_pipeline on the same drive, GNSS alone,
@@ -51,7 +52,12 @@ from common import (  # noqa: E402
     table_one,
 )
 
-from rslpf.baselines.canny_cv import CannyCVConfig  # noqa: E402
+from rslpf.baselines.canny_cv import (  # noqa: E402
+    TUNED_FILE,
+    CannyCVConfig,
+    setting_from_dict,
+    tuned_settings,
+)
 from rslpf.cache import portable_path, write_report  # noqa: E402
 from rslpf.cli import (  # noqa: E402
     ArgumentParser,
@@ -101,8 +107,8 @@ class CompareConfig:
     val_bank: str | None = None
     train_steps: int = 3000
     train_minutes: float = 30.0
-    canny_config: str = str(RESULTS / "canny_cv_check.json")
-    canny_size: int = 256  # canny_cv_check's geometry (the paper's)
+    canny_config: str | None = None  # a canny_cv_check record; None: the package's tuned setting
+    canny_size: int = 256  # the geometry without a setting (the paper's)
     canny_resolution: float = 0.8665
     pipeline: bool = True
     pipeline_every: int = 1
@@ -151,22 +157,27 @@ class CannySettings:
 
 
 def canny_settings(cfg: CompareConfig, search_radius_m: float) -> CannySettings:
-    """The tuned config and geometry from canny_cv_check's JSON, or the defaults (and the
-    paper's geometry, ``cfg.canny_size`` at ``cfg.canny_resolution``). The matcher searches
-    ``search_radius_m`` (m), RSL-Net's search space, whatever the JSON says: every method is
-    compared over the same offsets."""
-    path = Path(cfg.canny_config)
-    if not path.is_file():
-        log.warning("%s absent (run benchmarks/canny_cv_check.py): Canny + CV uses its defaults", path)
+    """The tuned config and geometry: the package's for imagery maps
+    (``rslpf.baselines.canny_cv.tuned_settings``), or those of the canny_cv_check record
+    ``cfg.canny_config``, or without that file the defaults (and the paper's geometry,
+    ``cfg.canny_size`` at ``cfg.canny_resolution``). The matcher searches ``search_radius_m``
+    (m), RSL-Net's search space, whatever the setting says: every method is compared over the
+    same offsets."""
+    if cfg.canny_config is None:
+        setting = tuned_settings()["imagery"]
+        source = f"{portable_path(TUNED_FILE)} (tuned on {list(setting.tuned_on)})"
+        config, size, resolution = setting.config, setting.size, setting.resolution
+    elif not Path(cfg.canny_config).is_file():
+        log.warning("%s absent: Canny + CV uses its defaults", cfg.canny_config)
         config, size, resolution, source = CannyCVConfig(), cfg.canny_size, cfg.canny_resolution, "defaults"
     else:
+        path = Path(cfg.canny_config)
         try:
-            data = json.loads(path.read_text())
-            config, size = CannyCVConfig(**data["config"]), int(data.get("size", cfg.canny_size))
-            resolution = float(data.get("resolution", cfg.canny_resolution))
+            setting = setting_from_dict(json.loads(path.read_text()))
         except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
             raise ConfigError(f"{path}: not a canny_cv_check result ({exc})") from exc
-        source = f"{portable_path(path)} (tuned on {data.get('tuned_on')})"
+        config, size, resolution = setting.config, setting.size, setting.resolution
+        source = f"{portable_path(path)} (tuned on {list(setting.tuned_on)})"
     if not math.isclose(config.search_radius_m, search_radius_m):
         log.warning(
             "Canny + CV: searching RSL-Net's +-%.1f m (its settings say +-%.1f m)",
@@ -551,8 +562,8 @@ def parse_args(argv: list[str] | None = None) -> CompareConfig:
     p.add_argument(
         "--canny-config",
         type=not_a_folder,
-        default=str(RESULTS / "canny_cv_check.json"),
-        help="canny_cv_check.py's JSON with the tuned matcher settings",
+        default=None,
+        help="a canny_cv_check.py record whose setting to use (default: the package's tuned setting)",
     )
     p.add_argument("--no-pipeline", action="store_true", help="skip GNSS/odometry/filter/smoother rows")
     p.add_argument("--pipeline-every", type=positive_int, default=1, help="run the filter on every K-th frame")

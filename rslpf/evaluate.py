@@ -370,7 +370,7 @@ def _write_figures(out: Path, draw) -> list[Path]:
 @cli_main
 def main(argv: list[str] | None = None) -> int:
     cfg = parse_args(argv)
-    from .baselines.canny_cv import TUNED, predict_canny
+    from .baselines.canny_cv import predict_canny, tuned_settings
     from .maps.osm import road_direction, snap_to_roads
     from .sensor.model import SensorModel
 
@@ -418,7 +418,8 @@ def main(argv: list[str] | None = None) -> int:
         if features is not None:
             metrics["prior_on_road"] = block(snap_to_roads(pred["priors"], features), gt)
         if cfg.classical:
-            setting = TUNED.get(drive.satellite.kind, TUNED["imagery"])
+            tuned = tuned_settings()
+            setting = tuned.get(drive.satellite.kind, tuned["imagery"])
             canny_cfg = replace(setting.config, search_radius_m=sensor.config.correlation.search_radius_m)
             canny = predict_canny(drive, pred["frames"], pred["priors"], setting.size, setting.resolution, canny_cfg)
             with atomic_path(out / "predictions_canny_cv.npz") as tmp:

@@ -2,12 +2,24 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import cv2
 import numpy as np
 import pytest
 
-from rslpf.baselines.canny_cv import CannyCVConfig, correlate_shifts, localise
+from rslpf.baselines.canny_cv import (
+    CannyCVConfig,
+    CannyCVSetting,
+    correlate_shifts,
+    install_tuned,
+    localise,
+    setting_from_dict,
+    tuned_settings,
+)
 from rslpf.data.pairs import shift_image
+from rslpf.errors import ConfigError
 from rslpf.radar.scan import rotate_north_up
 
 
@@ -50,17 +62,33 @@ def test_default_search_space_is_rslnets() -> None:
 
 @pytest.mark.parametrize("kind, name", [("imagery", "canny_cv_check.json"), ("osm", "canny_cv_check_osm.json")])
 def test_the_tuned_settings_are_those_the_check_chose(kind: str, name: str) -> None:
-    import json
-    from dataclasses import asdict
-    from pathlib import Path
-
-    from rslpf.baselines.canny_cv import TUNED
-
     record = json.loads((Path(__file__).resolve().parents[1] / "benchmarks" / "results" / name).read_text())
-    setting = TUNED[kind]
-    assert asdict(setting.config) == pytest.approx(record["config"])
-    assert (setting.size, setting.resolution, list(setting.tuned_on)) == (
-        record["size"],
-        pytest.approx(record["resolution"]),
-        record["tuned_on"],
-    )
+    assert tuned_settings()[kind] == setting_from_dict(record)
+
+
+def test_installing_a_tuned_setting_keeps_the_other_kinds(tmp_path: Path) -> None:
+    path = tmp_path / "tuned.json"
+    shipped = tuned_settings()
+    install_tuned("imagery", shipped["imagery"], "first", path)
+    mine = CannyCVSetting(CannyCVConfig(blur_sigma_px=2.0), 64, 2.0, ("urban:2001",))
+    install_tuned("osm", mine, "second", path)
+    assert tuned_settings(path) == {"imagery": shipped["imagery"], "osm": mine}
+    assert json.loads(path.read_text())["osm"]["command"] == "second"
+
+
+BAD_TUNED_FILES = [
+    "{not json",
+    '{"osm": {"size": 64}}',
+    '{"osm": {"config": {}, "size": 64, "resolution": 1.0, "tuned_on": "urban:2001"}}',
+    '["imagery"]',
+]
+
+
+@pytest.mark.parametrize("text", BAD_TUNED_FILES)
+def test_a_bad_tuned_settings_file_is_one_config_error(tmp_path: Path, text: str) -> None:
+    path = tmp_path / "tuned.json"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match="tuned.json: not a file of tuned Canny"):
+        tuned_settings(path)
+    with pytest.raises(ConfigError, match="absent.json"):
+        tuned_settings(tmp_path / "absent.json")

@@ -182,7 +182,7 @@ class TestCompare:
             "config": {"blur_sigma_px": 0.8, "spread_sigma_px": 2.5},
             "size": 48,
             "resolution": 1.25,
-            "tuned_on": "urban:2000",
+            "tuned_on": ["urban:2000"],
         }
         canny.write_text(json.dumps(tuned))
         cfg = replace(

@@ -13,12 +13,17 @@ d = (u_col * res, -u_row * res).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
 
+from ..cache import write_report
 from ..data.drive import Drive
+from ..errors import ConfigError
 from ..evaluation.matchers import network_inputs, predict_frames
 from ..radar.scan import RadarScan, rotate_north_up
 
@@ -26,7 +31,11 @@ __all__ = [
     "CannyCVConfig",
     "CannyCVSetting",
     "CannyCVResult",
-    "TUNED",
+    "TUNED_FILE",
+    "tuned_settings",
+    "install_tuned",
+    "setting_to_dict",
+    "setting_from_dict",
     "canny_edges",
     "localise",
     "correlate_shifts",
@@ -65,22 +74,49 @@ class CannyCVSetting:
     tuned_on: tuple[str, ...]
 
 
-#: The settings chosen by ``python benchmarks/canny_cv_check.py [--map osm]`` on validation
-#: worlds, per kind of map (benchmarks/results/canny_cv_check[_osm].json).
-TUNED = {
-    "imagery": CannyCVSetting(  # simulator 1.3.0, as for 1.1.1 (1.2.0: blur 0.8 px, quantiles 0.8 / 0.95, 256 px)
-        CannyCVConfig(blur_sigma_px=1.5, low_quantile=0.6, high_quantile=0.85, spread_sigma_px=1.0),
-        170,
-        1.3,
-        ("urban:2000:1500", "highway:2002"),
-    ),
-    "osm": CannyCVSetting(
-        CannyCVConfig(blur_sigma_px=0.8, low_quantile=0.6, high_quantile=0.85, spread_sigma_px=1.0),
-        256,
-        0.8665,
-        ("urban:2000:1500", "highway:2002"),
-    ),
-}
+#: The settings chosen by ``python benchmarks/canny_cv_check.py [--map osm] --install`` on
+#: validation worlds, per kind of map; that command writes this file.
+TUNED_FILE = Path(__file__).with_name("canny_cv_tuned.json")
+
+
+def setting_to_dict(setting: CannyCVSetting, **extra: Any) -> dict:
+    """The setting as plain JSON values (the form of ``TUNED_FILE``'s entries), plus ``extra``."""
+    return dict(
+        config=asdict(setting.config),
+        size=setting.size,
+        resolution=setting.resolution,
+        tuned_on=list(setting.tuned_on),
+        **extra,
+    )
+
+
+def setting_from_dict(entry: dict) -> CannyCVSetting:
+    """Inverse of ``setting_to_dict`` (extra keys ignored)."""
+    if not isinstance(entry["tuned_on"], list):
+        raise TypeError(f"tuned_on must be a list of world names, got {entry['tuned_on']!r}")
+    return CannyCVSetting(
+        CannyCVConfig(**entry["config"]), int(entry["size"]), float(entry["resolution"]), tuple(entry["tuned_on"])
+    )
+
+
+def tuned_settings(path: str | Path = TUNED_FILE) -> dict[str, CannyCVSetting]:
+    """The tuned settings per kind of map ("imagery", "osm") from ``path``; a missing or
+    malformed file is a ``ConfigError`` naming it."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+        return {kind: setting_from_dict(entry) for kind, entry in data.items()}
+    except (OSError, json.JSONDecodeError, AttributeError, KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(f"{path}: not a file of tuned Canny + CV settings ({exc})") from exc
+
+
+def install_tuned(kind: str, setting: CannyCVSetting, command: str, path: str | Path = TUNED_FILE) -> None:
+    """Make ``setting`` the tuned one for maps of ``kind`` in ``path`` (the other kinds kept),
+    with the ``command`` that chose it."""
+    path = Path(path)
+    data = json.loads(path.read_text()) if path.is_file() else {}
+    data[kind] = setting_to_dict(setting, command=command)
+    write_report(path, data)
 
 
 @dataclass(frozen=True)
