@@ -17,7 +17,12 @@ prediction's difference, inside a search space of +-83 m: a first cut, to be con
 Variant settings: ``likelihood_exponent``, ``gnss_exponent``, ``n_particles``,
 ``resample_threshold`` (the filter's), ``motion_variance_scale`` (the filter's odometry variances
 against the odometry model's own), ``map_shift_sigma`` and ``map_exponent`` (its map alignment's
-prior sigma on the map's shift, m, and its tempering); the smoother takes ``map_shift_sigma``.
+prior sigma on the map's shift, m, and its tempering); the smoother takes ``map_shift_sigma`` too.
+The smoother's own (``smoother_*``, with ``--smoother``): ``likelihood_exponent``,
+``gnss_sigma_scale``, ``motion_variance_scale``, ``max_modes``, ``min_sigma_xy``,
+``map_shift_sigma`` (its alone), ``gnss_bias_sigma`` and ``gnss_bias_tau`` (its GNSS bias model,
+m and s, in its graph and its map alignment). The smoother runs on the recording filter's
+measurements, as in ``rslpf.run``, so a variant of the smoother alone replays it exactly.
 """
 
 from __future__ import annotations
@@ -51,6 +56,14 @@ SETTINGS = {
     "motion_variance_scale": float,
     "map_shift_sigma": float,
     "map_exponent": float,
+    "smoother_likelihood_exponent": float,
+    "smoother_gnss_sigma_scale": float,
+    "smoother_motion_variance_scale": float,
+    "smoother_max_modes": int,
+    "smoother_min_sigma_xy": float,
+    "smoother_map_shift_sigma": float,
+    "smoother_gnss_bias_sigma": float,
+    "smoother_gnss_bias_tau": float,
 }
 KINDS = ("urban", "highway", "all")
 FIELDS = ("prior_pose", "grid_x", "grid_y", "log_surface", "headings", "rotation_probs", "floor")
@@ -85,7 +98,28 @@ def configs(settings: dict[str, float]):
         pf = replace(pf, map_alignment=replace(pf.map_alignment, **changed))
     if sm.map_alignment is not None and shift is not None:
         sm = replace(sm, map_alignment=replace(sm.map_alignment, shift_sigma_m=shift))
-    return replace(pf, **{k: int(v) if k == "n_particles" else v for k, v in s.items()}), sm
+    own = {k.removeprefix("smoother_"): s.pop(k) for k in list(s) if k.startswith("smoother_")}
+    return replace(pf, **{k: int(v) if k == "n_particles" else v for k, v in s.items()}), smoother_config(sm, own)
+
+
+def smoother_config(sm, own: dict[str, float]):
+    """``sm`` with the smoother's own settings ``own`` (SETTINGS' names less ``smoother_``)."""
+    from rslpf.estimators.gnss_bias import GnssBias
+    from rslpf.estimators.motion_model import MotionNoise
+
+    own = dict(own)
+    if "motion_variance_scale" in own:
+        sm = replace(sm, motion=MotionNoise().inflated(own.pop("motion_variance_scale")))
+    bias = {k: own.pop(f"gnss_bias_{k}") for k in ("sigma", "tau") if f"gnss_bias_{k}" in own}
+    if bias and sm.gnss_bias is not None:
+        model = GnssBias(bias.get("sigma", sm.gnss_bias.sigma_m), bias.get("tau", sm.gnss_bias.tau_s))
+        sm = replace(sm, gnss_bias=model)
+        if sm.map_alignment is not None and sm.map_alignment.gnss_bias is not None:
+            sm = replace(sm, map_alignment=replace(sm.map_alignment, gnss_bias=model))
+    shift = own.pop("map_shift_sigma", None)
+    if shift is not None and sm.map_alignment is not None:
+        sm = replace(sm, map_alignment=replace(sm.map_alignment, shift_sigma_m=shift))
+    return replace(sm, **{k: int(v) if k == "max_modes" else v for k, v in own.items()})
 
 
 def record_path(name: str, weights_sha: str, seed: int) -> Path:
@@ -158,10 +192,13 @@ def replay_world(path: Path, variants: list[dict], seeds: int, smoother: bool) -
 
     name, measurements = load_measurements(path)
     drive = load_drive(name)
-    out = []
+    out, filter_runs = [], {}
     for settings in variants:
         pf, sm = configs(settings)
-        runs = [run_filter(drive, measurements, pf, seed=seed) for seed in range(seeds)]
+        key = repr(pf)  # variants of the smoother alone share the filter's runs
+        if key not in filter_runs:
+            filter_runs[key] = [run_filter(drive, measurements, pf, seed=seed) for seed in range(seeds)]
+        runs = filter_runs[key]
         errors = [summarise(run.estimates, drive.poses)["e_xy_mean"] for run in runs]
         estimates = runs[0].estimates  # the smoother starts from seed 0's, as rslpf.run's from its filter's
         row = {"particle_filter": float(np.mean(errors)), "particle_filter_by_seed": errors}

@@ -417,6 +417,21 @@ class TestFilterReplay:
         again = run_filter(drive, measurements, filter_replay.configs({})[0], seed=0)
         assert np.isfinite(again.estimates).all() and sum(m is not None for m in measurements) > 0.9 * len(drive)
 
+    def test_smoother_settings_leave_the_filter_as_it_is(self) -> None:
+        import filter_replay
+
+        pf0, sm0 = filter_replay.configs({})
+        text = (
+            "smoother_likelihood_exponent=0.5,smoother_motion_variance_scale=2,smoother_max_modes=3,"
+            "smoother_gnss_bias_tau=100,smoother_map_shift_sigma=4,smoother_gnss_sigma_scale=3"
+        )
+        pf, sm = filter_replay.configs(filter_replay.variant(text))
+        assert pf == pf0 and sm != sm0
+        assert (sm.likelihood_exponent, sm.max_modes, sm.gnss_sigma_scale) == (0.5, 3, 3.0)
+        assert sm.motion.alpha1 == pytest.approx(2 * sm0.motion.alpha1)
+        assert sm.gnss_bias.tau_s == 100.0 and sm.gnss_bias.sigma_m == sm0.gnss_bias.sigma_m
+        assert sm.map_alignment.shift_sigma_m == 4.0 and pf.map_alignment == pf0.map_alignment
+
     def test_bad_variants_are_one_line(self) -> None:
         import filter_replay
 
