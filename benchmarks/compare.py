@@ -163,19 +163,18 @@ def canny_settings(cfg: CompareConfig, search_radius_m: float) -> CannySettings:
     ``cfg.canny_size`` at ``cfg.canny_resolution``). The matcher searches ``search_radius_m``
     (m), RSL-Net's search space, whatever the setting says: every method is compared over the
     same offsets."""
-    if cfg.canny_config is None:
-        setting = tuned_settings()["imagery"]
-        source = f"{portable_path(TUNED_FILE)} (tuned on {list(setting.tuned_on)})"
-        config, size, resolution = setting.config, setting.size, setting.resolution
-    elif not Path(cfg.canny_config).is_file():
+    if cfg.canny_config is not None and not Path(cfg.canny_config).is_file():
         log.warning("%s absent: Canny + CV uses its defaults", cfg.canny_config)
         config, size, resolution, source = CannyCVConfig(), cfg.canny_size, cfg.canny_resolution, "defaults"
     else:
-        path = Path(cfg.canny_config)
-        try:
-            setting = setting_from_dict(json.loads(path.read_text()))
-        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
-            raise ConfigError(f"{path}: not a canny_cv_check result ({exc})") from exc
+        path = TUNED_FILE if cfg.canny_config is None else Path(cfg.canny_config)
+        if cfg.canny_config is None:
+            setting = tuned_settings()["imagery"]
+        else:
+            try:
+                setting = setting_from_dict(json.loads(path.read_text()))
+            except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+                raise ConfigError(f"{path}: not a canny_cv_check result ({exc})") from exc
         config, size, resolution = setting.config, setting.size, setting.resolution
         source = f"{portable_path(path)} (tuned on {list(setting.tuned_on)})"
     if not math.isclose(config.search_radius_m, search_radius_m):
