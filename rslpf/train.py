@@ -60,6 +60,12 @@ def _parser() -> ArgumentParser:
     p.add_argument("--batch-size", type=positive_int, default=8)
     p.add_argument("--lr", type=positive_float, default=3e-4)
     p.add_argument(
+        "--lr-schedule",
+        choices=("constant", "cosine"),
+        default="constant",
+        help="learning rate over each stage's steps: constant, or a short linear warm-up then a half cosine to 0",
+    )
+    p.add_argument(
         "--steps", type=non_negative_int, nargs=3, metavar=("ROT", "GEN", "E2E"), help="step budget per stage"
     )
     p.add_argument(
@@ -120,6 +126,7 @@ def parse_args(argv: list[str] | None = None) -> TrainConfig:
         seed=a.seed,
         batch_size=a.batch_size,
         lr=a.lr,
+        lr_schedule=a.lr_schedule,
         train_headings=a.train_headings,
         rotation_nll_weight=a.rotation_nll_weight,
         pretrained_lr_scale=a.pretrained_lr_scale,

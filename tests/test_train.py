@@ -21,6 +21,7 @@ from rslpf.net.config import resolve_net_config
 from rslpf.net.rslnet import RSLNet
 from rslpf.train import TrainConfig, Trainer
 from rslpf.training.losses import subsample_deltas
+from rslpf.training.trainer import lr_factor
 
 
 def write_bank(path: Path, n: int, seed: int) -> None:
@@ -210,3 +211,27 @@ def test_radar_augmentation_changes_only_the_end_to_end_inputs(banks, tmp_path: 
     assert all(torch.equal(a[k], b[k]) for k in a if k.startswith("generator."))
     with pytest.raises(ConfigError, match="radar_sector_dropout"):
         config(banks, tmp_path / "bad", radar_sector_dropout=1.5)
+
+
+def test_cosine_schedule_warms_up_then_decays_to_zero() -> None:
+    factors = [lr_factor("cosine", s, 100, 0.05) for s in range(100)]
+    assert factors[:5] == pytest.approx([(s + 1) / 6 for s in range(5)])  # warm-up over 5 steps
+    assert factors[5] == 1.0 and all(a >= b for a, b in zip(factors[5:], factors[6:], strict=False))
+    assert factors[5 + 95 // 2] == pytest.approx(0.5, abs=0.02) and 0 < factors[-1] < 1e-3
+    assert lr_factor("constant", 50, 100, 0.05) == 1.0 and lr_factor("cosine", 0, 1, 0.05) == 1.0
+
+
+def test_the_schedule_sets_the_optimizer_and_resumes(banks, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    cfg = config(banks, out, lr=1e-3, lr_schedule="cosine", warmup_share=0.0)
+    assert Trainer(replace(cfg, stop_after_steps=2)).run()["stopped"]  # in the rotation stage (3 steps)
+    groups = load_checkpoint(out / "checkpoint.pt")["optimizer"]["param_groups"]
+    assert [g["lr"] for g in groups] == pytest.approx([1e-3 * lr_factor("cosine", 1, 3, 0.0)] * len(groups))
+    assert all(g["base_lr"] == 1e-3 for g in groups)
+    assert not Trainer(cfg).run()["stopped"]  # resumes on the same schedule and finishes
+
+
+@pytest.mark.parametrize("field, value", [("lr_schedule", "linear"), ("warmup_share", 1.0), ("warmup_share", -0.1)])
+def test_bad_schedules_are_config_errors(banks, tmp_path: Path, field: str, value: object) -> None:
+    with pytest.raises(ConfigError, match=field):
+        config(banks, tmp_path / "run", **{field: value})

@@ -131,4 +131,10 @@ def _training_choices(train: dict) -> list[str]:
         )
     elif scale != 1:
         lines.append(f"- end to end: h and g at {scale} x the learning rate of e_A and e_B")
+    if train.get("lr_schedule", "constant") == "cosine":
+        share = train.get("warmup_share", 0.05)
+        lines.append(
+            f"- learning rate {train.get('lr')} per stage: a linear warm-up over {share:.0%} of its steps, "
+            "then a half cosine to 0"
+        )
     return lines

@@ -75,6 +75,10 @@ class TrainConfig:
     #: (``rslpf.training.augment``; 0 and 0: the radar as the bank holds it)
     radar_clutter: float = 0.0
     radar_sector_dropout: float = 0.0
+    #: learning rate over each stage's step budget: "constant", or "cosine" (linear warm-up over
+    #: ``warmup_share`` of the steps, then a half cosine down to 0 at the last step)
+    lr_schedule: str = "constant"
+    warmup_share: float = 0.05
 
     def __post_init__(self) -> None:
         check_train_config(self)
@@ -87,6 +91,21 @@ def _require(ok: bool, field_name: str, value: object, allowed: str) -> None:
 
 def _finite_at_least(value: object, low: float) -> bool:
     return isinstance(value, (int, float)) and math.isfinite(value) and value >= low
+
+
+LR_SCHEDULES = ("constant", "cosine")
+
+
+def lr_factor(schedule: str, step: int, total: int, warmup_share: float) -> float:
+    """The learning rate of step ``step`` (0-based) of a stage of ``total`` steps, relative to the
+    configured one: 1 for "constant"; for "cosine" a linear rise over the first ``warmup_share``
+    of the steps, then a half cosine from 1 down to 0 after the last step."""
+    if schedule == "constant" or total <= 1:
+        return 1.0
+    warmup = int(round(warmup_share * total))
+    if step < warmup:
+        return (step + 1) / (warmup + 1)
+    return 0.5 * (1.0 + math.cos(math.pi * min(step - warmup, total - warmup) / max(total - warmup, 1)))
 
 
 def _check_budgets(config: TrainConfig) -> None:
@@ -127,6 +146,13 @@ def check_train_config(config: TrainConfig) -> None:
         "radar_sector_dropout",
         config.radar_sector_dropout,
         "must lie in [0, 1]",
+    )
+    _require(config.lr_schedule in LR_SCHEDULES, "lr_schedule", config.lr_schedule, f"one of {LR_SCHEDULES}")
+    _require(
+        _finite_at_least(config.warmup_share, 0.0) and config.warmup_share < 1,
+        "warmup_share",
+        config.warmup_share,
+        "must lie in [0, 1)",
     )
     for name in ("rotation_nll_weight", "pretrained_lr_scale", "radar_clutter"):
         _require(_finite_at_least(getattr(config, name), 0.0), name, getattr(config, name), "must be >= 0")
@@ -243,7 +269,7 @@ class Trainer:
             for p in params:
                 p.requires_grad_(True)
             if params:
-                param_groups.append({"params": params, "lr": group_lr})
+                param_groups.append({"params": params, "lr": group_lr, "base_lr": group_lr})
         return torch.optim.AdamW(param_groups, lr=lr, weight_decay=self.config.weight_decay)
 
     def _resume(self) -> None:
@@ -362,6 +388,10 @@ class Trainer:
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 torch.nn.utils.clip_grad_norm_(self.model.parameters(), 5.0)
+                c = self.config
+                factor = lr_factor(c.lr_schedule, self.state["step"], int(c.steps[stage]), c.warmup_share)
+                for group in self.optimizer.param_groups:
+                    group["lr"] = group["base_lr"] * factor
                 self.optimizer.step()
                 return loss.item()
 
