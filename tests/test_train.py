@@ -235,3 +235,16 @@ def test_the_schedule_sets_the_optimizer_and_resumes(banks, tmp_path: Path) -> N
 def test_bad_schedules_are_config_errors(banks, tmp_path: Path, field: str, value: object) -> None:
     with pytest.raises(ConfigError, match=field):
         config(banks, tmp_path / "run", **{field: value})
+
+
+def test_a_checkpoint_from_before_schedules_resumes(banks, tmp_path: Path) -> None:
+    from rslpf.net.checkpoint import save_checkpoint
+
+    out = tmp_path / "run"
+    cfg = config(banks, out, lr=1e-3)
+    assert Trainer(replace(cfg, stop_after_steps=2)).run()["stopped"]
+    data = load_checkpoint(out / "checkpoint.pt")
+    for group in data["optimizer"]["param_groups"]:
+        del group["base_lr"]
+    save_checkpoint(out / "checkpoint.pt", data, write_digest=True)
+    assert not Trainer(cfg).run()["stopped"]

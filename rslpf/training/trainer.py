@@ -76,7 +76,7 @@ class TrainConfig:
     radar_clutter: float = 0.0
     radar_sector_dropout: float = 0.0
     #: learning rate over each stage's step budget: "constant", or "cosine" (linear warm-up over
-    #: ``warmup_share`` of the steps, then a half cosine down to 0 at the last step)
+    #: ``warmup_share`` of the steps, then a half cosine down to 0 after the last step)
     lr_schedule: str = "constant"
     warmup_share: float = 0.05
 
@@ -390,8 +390,8 @@ class Trainer:
                 torch.nn.utils.clip_grad_norm_(self.model.parameters(), 5.0)
                 c = self.config
                 factor = lr_factor(c.lr_schedule, self.state["step"], int(c.steps[stage]), c.warmup_share)
-                for group in self.optimizer.param_groups:
-                    group["lr"] = group["base_lr"] * factor
+                for group in self.optimizer.param_groups:  # a checkpoint from before schedules: its lr
+                    group["lr"] = group.setdefault("base_lr", group["lr"]) * factor
                 self.optimizer.step()
                 return loss.item()
 
