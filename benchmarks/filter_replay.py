@@ -99,7 +99,7 @@ def configs(settings: dict[str, float]):
     if sm.map_alignment is not None and shift is not None:
         sm = replace(sm, map_alignment=replace(sm.map_alignment, shift_sigma_m=shift))
     own = {k.removeprefix("smoother_"): s.pop(k) for k in list(s) if k.startswith("smoother_")}
-    return replace(pf, **{k: int(v) if k == "n_particles" else v for k, v in s.items()}), smoother_config(sm, own)
+    return replace(pf, **s), smoother_config(sm, own)
 
 
 def smoother_config(sm, own: dict[str, float]):
@@ -119,7 +119,7 @@ def smoother_config(sm, own: dict[str, float]):
     shift = own.pop("map_shift_sigma", None)
     if shift is not None and sm.map_alignment is not None:
         sm = replace(sm, map_alignment=replace(sm.map_alignment, shift_sigma_m=shift))
-    return replace(sm, **{k: int(v) if k == "max_modes" else v for k, v in own.items()})
+    return replace(sm, **own)
 
 
 def record_path(name: str, weights_sha: str, seed: int) -> Path:

@@ -24,7 +24,7 @@ from dataclasses import replace
 from typing import Any
 
 from ..errors import ConfigError
-from .filter import FILTER_MAP_SHIFT_SIGMA_M, ParticleFilterConfig
+from .filter import ParticleFilterConfig
 from .gnss_bias import GnssBias
 from .map_alignment import MapAlignmentConfig
 from .smoother import SmootherConfig
@@ -63,11 +63,7 @@ def filter_preset(name: str = "tuned", **overrides: Any) -> ParticleFilterConfig
         config = replace(
             config,
             gnss_exponent=UNMODELLED_GNSS_EXPONENT,
-            map_alignment=(
-                MapAlignmentConfig(shift_sigma_m=FILTER_MAP_SHIFT_SIGMA_M, gnss_bias=GnssBias() if bias else None)
-                if alignment
-                else None
-            ),
+            map_alignment=replace(config.map_alignment, gnss_bias=GnssBias() if bias else None) if alignment else None,
         )
     return replace(config, **overrides)
 
